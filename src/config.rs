@@ -1,0 +1,515 @@
+//! Run configuration: typed, with a documented default on every field.
+//!
+//! Precedence, lowest first: the defaults below, the scene's `[image]`
+//! table, a `--config FILE`, then each `--set KEY=VALUE` in order. Unknown
+//! keys and invalid values are errors that name the key.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+
+/// Strategy that turns the energy table and the BRDF into final-gather directions.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sampling {
+    /// Pure BRDF sampling (cosine lobe for diffuse, Phong lobe for glossy).
+    Brdf,
+    /// Pure photon-energy-table sampling.
+    Photon,
+    /// Mixture `p = (N_B/N) p_B + (N_P/N) p_P` of the two (the default).
+    CisMixture,
+    /// Tabulated product of the energy table and the BRDF over the table's cells.
+    CisProduct,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Master seed of every random stream. Default 1.
+    pub seed: u64,
+    /// Final-gather direction sampling. Default `cis-mixture`.
+    pub sampling: Sampling,
+    pub image: ImageConfig,
+    pub tile: TileConfig,
+    pub eye: EyeConfig,
+    pub direct: DirectConfig,
+    pub photons: PhotonConfig,
+    pub gather: GatherConfig,
+    pub final_gather: FinalGatherConfig,
+    pub irradiance_cache: IrradianceCacheConfig,
+    pub importance: ImportanceConfig,
+    pub reorder: ReorderConfig,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImageConfig {
+    /// [pixels] Image width. Default 128 (or the scene's `[image]`).
+    pub width: u32,
+    /// [pixels] Image height. Default 128 (or the scene's `[image]`).
+    pub height: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TileConfig {
+    /// [pixels] Side of the square tiles the host hands out; irradiance
+    /// caching and both reorderings work within one tile. Default 16.
+    pub size: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct EyeConfig {
+    /// [rays/pixel] Eye rays per pixel; 1 goes through the pixel centre,
+    /// more are stratified jittered. Default 1.
+    pub samples_per_pixel: u32,
+    /// [bounces] Mirror/glass bounces an eye or final-gather ray may follow
+    /// before it is dropped. Default 8.
+    pub max_specular_depth: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct DirectConfig {
+    /// [rays/hit point] Shadow rays to the area lights. Default 16.
+    pub shadow_rays: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhotonConfig {
+    /// [photons] Records to store in the global (indirect) map. Default 100000.
+    pub global: u32,
+    /// [photons] Records to store in the caustic map (scenes with mirrors or
+    /// glass only). Default 50000.
+    pub caustic: u32,
+    /// [bounces] Longest photon path. Default 16.
+    pub max_bounces: u32,
+    /// Give up emitting once `max_emitted_factor * target` photons were shot
+    /// (a map whose paths are rare stays short instead of looping). Default 200.
+    pub max_emitted_factor: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct GatherConfig {
+    /// [photons] k of the importance gather at `x` and of the indirect gathers at `y_i`. Default 64.
+    pub k: u32,
+    /// [photons] k of the caustic gather at `x`. Default 64.
+    pub caustic_k: u32,
+    /// [fraction of the scene's diagonal] Largest gather radius. Default 0.05.
+    pub max_radius_rel: f32,
+    /// Cone-filter constant of the caustic estimate (Jensen's k >= 1). Default 1.1.
+    pub cone_filter_k: f32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FinalGatherConfig {
+    /// [rays/record] `N_FG`, final-gather rays per record hit point. Default 64.
+    pub rays: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct IrradianceCacheConfig {
+    /// Decide per tile which hit points interpolate. Off: every hit point final-gathers. Default true.
+    pub enabled: bool,
+    /// Ward's error tolerance `a`: records with weight `w > 1/a` are used. Default 0.15.
+    pub tolerance: f32,
+    /// [fraction of the scene's diagonal] Lower clamp of `Ravg`. Default 0.01.
+    pub min_radius_rel: f32,
+    /// [fraction of the scene's diagonal] Upper clamp of `Ravg`. Default 0.25.
+    pub max_radius_rel: f32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImportanceConfig {
+    /// [cells] Polar resolution of the energy table (uniform in cos theta). Default 4.
+    pub table_theta: u32,
+    /// [cells] Azimuthal resolution of the energy table. Default 8.
+    pub table_phi: u32,
+    /// Floor added to every cell, as a fraction of the mean cell energy. Default 0.1.
+    pub floor: f32,
+    /// `N_B/N`, the BRDF share of the mixture (`cis-mixture` only). Default 0.5.
+    pub brdf_fraction: f32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReorderConfig {
+    /// [bins] Direction bins of the final-gather rays of a tile; 1 = off. Default 16.
+    pub direction_bins: u32,
+    /// [queues] Hashed-reordering queues of the indirect gathers; 1 = off. Default 64.
+    pub hash_queues: u32,
+    /// [requests] Depth of each hashed-reordering queue. Default 64.
+    pub queue_depth: u32,
+    /// [fraction of the scene's diagonal] Side of the hash grid's cells. Default 0.02.
+    pub hash_cell_rel: f32,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            seed: 1,
+            sampling: Sampling::CisMixture,
+            image: ImageConfig::default(),
+            tile: TileConfig::default(),
+            eye: EyeConfig::default(),
+            direct: DirectConfig::default(),
+            photons: PhotonConfig::default(),
+            gather: GatherConfig::default(),
+            final_gather: FinalGatherConfig::default(),
+            irradiance_cache: IrradianceCacheConfig::default(),
+            importance: ImportanceConfig::default(),
+            reorder: ReorderConfig::default(),
+        }
+    }
+}
+
+impl Default for ImageConfig {
+    fn default() -> Self {
+        ImageConfig {
+            width: 128,
+            height: 128,
+        }
+    }
+}
+
+impl Default for TileConfig {
+    fn default() -> Self {
+        TileConfig { size: 16 }
+    }
+}
+
+impl Default for EyeConfig {
+    fn default() -> Self {
+        EyeConfig {
+            samples_per_pixel: 1,
+            max_specular_depth: 8,
+        }
+    }
+}
+
+impl Default for DirectConfig {
+    fn default() -> Self {
+        DirectConfig { shadow_rays: 16 }
+    }
+}
+
+impl Default for PhotonConfig {
+    fn default() -> Self {
+        PhotonConfig {
+            global: 100_000,
+            caustic: 50_000,
+            max_bounces: 16,
+            max_emitted_factor: 200,
+        }
+    }
+}
+
+impl Default for GatherConfig {
+    fn default() -> Self {
+        GatherConfig {
+            k: 64,
+            caustic_k: 64,
+            max_radius_rel: 0.05,
+            cone_filter_k: 1.1,
+        }
+    }
+}
+
+impl Default for FinalGatherConfig {
+    fn default() -> Self {
+        FinalGatherConfig { rays: 64 }
+    }
+}
+
+impl Default for IrradianceCacheConfig {
+    fn default() -> Self {
+        IrradianceCacheConfig {
+            enabled: true,
+            tolerance: 0.15,
+            min_radius_rel: 0.01,
+            max_radius_rel: 0.25,
+        }
+    }
+}
+
+impl Default for ImportanceConfig {
+    fn default() -> Self {
+        ImportanceConfig {
+            table_theta: 4,
+            table_phi: 8,
+            floor: 0.1,
+            brdf_fraction: 0.5,
+        }
+    }
+}
+
+impl Default for ReorderConfig {
+    fn default() -> Self {
+        ReorderConfig {
+            direction_bins: 16,
+            hash_queues: 64,
+            queue_depth: 64,
+            hash_cell_rel: 0.02,
+        }
+    }
+}
+
+/// Largest image side accepted (a 16k x 16k frame buffer is already 3 GiB of hit points).
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
+
+/// Builds a [`Config`] layer by layer, checking every key against the defaults.
+pub struct ConfigBuilder {
+    value: toml::Table,
+}
+
+impl Default for ConfigBuilder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl ConfigBuilder {
+    pub fn new() -> Self {
+        let value = toml::Table::try_from(Config::default()).expect("defaults serialise");
+        ConfigBuilder { value }
+    }
+
+    /// Overlay a TOML document (a `--config` file); `origin` names it in errors.
+    pub fn merge_toml(&mut self, text: &str, origin: &str) -> Result<(), Error> {
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| Error::Config {
+            key: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        let mut pairs = Vec::new();
+        flatten("", &toml::Value::Table(table), &mut pairs);
+        for (key, value) in pairs {
+            self.set_value(&key, value)?;
+        }
+        Ok(())
+    }
+
+    /// Apply one `KEY=VALUE`; VALUE is a TOML value, or a bare string.
+    pub fn set(&mut self, assignment: &str) -> Result<(), Error> {
+        let Some((key, raw)) = assignment.split_once('=') else {
+            return Err(Error::Config {
+                key: assignment.to_string(),
+                message: "expected KEY=VALUE".into(),
+            });
+        };
+        let key = key.trim();
+        let raw = raw.trim();
+        let value = match format!("v = {raw}").parse::<toml::Table>() {
+            Ok(mut t) => t.remove("v").expect("parsed key"),
+            Err(_) => toml::Value::String(raw.to_string()),
+        };
+        self.set_value(key, value)
+    }
+
+    /// Set a dotted key that must exist in the defaults and keep its type.
+    pub fn set_value(&mut self, key: &str, value: toml::Value) -> Result<(), Error> {
+        let unknown = || Error::Config {
+            key: key.to_string(),
+            message: "unknown configuration key".into(),
+        };
+        let mut table = &mut self.value;
+        let parts: Vec<&str> = key.split('.').collect();
+        for part in &parts[..parts.len() - 1] {
+            table = match table.get_mut(*part) {
+                Some(toml::Value::Table(t)) => t,
+                _ => return Err(unknown()),
+            };
+        }
+        let last = parts[parts.len() - 1];
+        let slot = table.get_mut(last).ok_or_else(unknown)?;
+        let value = match (&*slot, value) {
+            (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+            (toml::Value::Table(_), _) => {
+                return Err(Error::Config {
+                    key: key.to_string(),
+                    message: "is a table; set one of its keys".into(),
+                });
+            }
+            (old, new) if old.type_str() != new.type_str() => {
+                return Err(Error::Config {
+                    key: key.to_string(),
+                    message: format!("expected a {}, got {}", old.type_str(), new),
+                });
+            }
+            (_, new) => new,
+        };
+        *slot = value;
+        Ok(())
+    }
+
+    /// Deserialise and validate.
+    pub fn build(self) -> Result<Config, Error> {
+        let config: Config =
+            toml::Value::Table(self.value)
+                .try_into()
+                .map_err(|e: toml::de::Error| Error::Config {
+                    key: "configuration".into(),
+                    message: e.message().to_string(),
+                })?;
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+fn flatten(prefix: &str, value: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
+    match value {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&key, v, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.clone())),
+    }
+}
+
+fn check(ok: bool, key: &str, message: String) -> Result<(), Error> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::Config {
+            key: key.to_string(),
+            message,
+        })
+    }
+}
+
+fn at_least(key: &str, value: u32, min: u32) -> Result<(), Error> {
+    check(
+        value >= min,
+        key,
+        format!("must be at least {min} (got {value})"),
+    )
+}
+
+fn positive(key: &str, value: f32) -> Result<(), Error> {
+    check(
+        value.is_finite() && value > 0.0,
+        key,
+        format!("must be a finite number above 0 (got {value})"),
+    )
+}
+
+impl Config {
+    /// Check every value; the error names the key.
+    pub fn validate(&self) -> Result<(), Error> {
+        for (key, side) in [
+            ("image.width", self.image.width),
+            ("image.height", self.image.height),
+        ] {
+            check(
+                (1..=MAX_IMAGE_SIDE).contains(&side),
+                key,
+                format!("must be between 1 and {MAX_IMAGE_SIDE} pixels (got {side})"),
+            )?;
+        }
+        at_least("tile.size", self.tile.size, 1)?;
+        at_least("eye.samples_per_pixel", self.eye.samples_per_pixel, 1)?;
+        at_least("direct.shadow_rays", self.direct.shadow_rays, 1)?;
+        at_least("photons.global", self.photons.global, 1)?;
+        at_least("photons.max_bounces", self.photons.max_bounces, 1)?;
+        at_least("photons.max_emitted_factor", self.photons.max_emitted_factor, 1)?;
+        at_least("gather.k", self.gather.k, 1)?;
+        at_least("gather.caustic_k", self.gather.caustic_k, 1)?;
+        positive("gather.max_radius_rel", self.gather.max_radius_rel)?;
+        check(
+            self.gather.cone_filter_k.is_finite() && self.gather.cone_filter_k >= 1.0,
+            "gather.cone_filter_k",
+            format!("must be at least 1 (got {})", self.gather.cone_filter_k),
+        )?;
+        at_least("final_gather.rays", self.final_gather.rays, 1)?;
+        positive("irradiance_cache.tolerance", self.irradiance_cache.tolerance)?;
+        positive(
+            "irradiance_cache.min_radius_rel",
+            self.irradiance_cache.min_radius_rel,
+        )?;
+        positive(
+            "irradiance_cache.max_radius_rel",
+            self.irradiance_cache.max_radius_rel,
+        )?;
+        check(
+            self.irradiance_cache.min_radius_rel <= self.irradiance_cache.max_radius_rel,
+            "irradiance_cache.min_radius_rel",
+            "must not exceed irradiance_cache.max_radius_rel".into(),
+        )?;
+        at_least("importance.table_theta", self.importance.table_theta, 1)?;
+        at_least("importance.table_phi", self.importance.table_phi, 1)?;
+        check(
+            self.importance.floor.is_finite() && self.importance.floor > 0.0,
+            "importance.floor",
+            format!(
+                "must be above 0, or empty cells could never be sampled (got {})",
+                self.importance.floor
+            ),
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.importance.brdf_fraction),
+            "importance.brdf_fraction",
+            format!(
+                "must be between 0 and 1 (got {})",
+                self.importance.brdf_fraction
+            ),
+        )?;
+        at_least("reorder.direction_bins", self.reorder.direction_bins, 1)?;
+        at_least("reorder.hash_queues", self.reorder.hash_queues, 1)?;
+        at_least("reorder.queue_depth", self.reorder.queue_depth, 1)?;
+        positive("reorder.hash_cell_rel", self.reorder.hash_cell_rel)?;
+        Ok(())
+    }
+
+    /// The configuration as TOML (written next to every result).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("config serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_overrides_and_round_trips() {
+        let mut b = ConfigBuilder::new();
+        b.set("gather.k=32").unwrap();
+        b.set("sampling=cis-product").unwrap();
+        b.set("irradiance_cache.tolerance=1").unwrap();
+        let c = b.build().unwrap();
+        assert_eq!(c.gather.k, 32);
+        assert_eq!(c.sampling, Sampling::CisProduct);
+        assert_eq!(c.irradiance_cache.tolerance, 1.0);
+        let back: Config = toml::from_str(&c.to_toml()).unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        let err = |s: &str| {
+            let mut b = ConfigBuilder::new();
+            match b.set(s) {
+                Err(e) => e.to_string(),
+                Ok(()) => b.build().unwrap_err().to_string(),
+            }
+        };
+        assert!(err("gather.kk=3").contains("gather.kk"));
+        assert!(err("gather.k=0").contains("gather.k"));
+        assert!(err("gather.max_radius_rel=nan").contains("gather.max_radius_rel"));
+        assert!(err("image.width=0").contains("image.width"));
+        assert!(err("image.width=100000").contains("image.width"));
+        assert!(err("irradiance_cache.enabled=3").contains("irradiance_cache.enabled"));
+        assert!(err("sampling=magic").contains("magic"));
+    }
+}

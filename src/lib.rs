@@ -1,0 +1,44 @@
+//! pmsim: a simulator of a photon-mapping ray-tracing chip.
+//!
+//! ```text
+//!             +-------------------------- host --------------------------+
+//!             |  image split into tiles; a queue of tiles per chip       |
+//!             +---------------+------------------------------^-----------+
+//!                   tiles     |                              | finished tiles
+//!             +---------------v------------------------------+-----------+
+//!             |                       controller                         |
+//!             | tile records, irradiance-cache decisions, combined       |
+//!             | importance sampling, direction bins, frame buffer        |
+//!             +---+-----------^---------------+------------^-------------+
+//!      eye rays,  |           | eye hits      | caustic &  | gather
+//!   final-gather  |           | (x, BRDF,     | importance | results
+//!          rays   |           |  direct)      | gathers    |
+//!             +---v-----------+---+       +---v------------+-------------+
+//!             |    ray caster     |------>|       photon gatherer        |
+//!             | BVH, eye/shadow/  | y_i   | 2 input queues, hashed       |
+//!             | final-gather rays | hits  | reorder queues, kNN engines  |
+//!             +--------+----------+       +--------------+---------------+
+//!                      | BVH nodes, triangles            | kd nodes, photons
+//!                  [ ray cache ]                    [ photon cache ]
+//!                      +----------------+----------------+
+//!                                     DRAM
+//! ```
+//!
+//! This crate holds the functional algorithm of that chip (the [`render`]
+//! stages, the [`photon`] maps, the [`scene`]) as plain functions that also
+//! report the memory they touch ([`memory`]).
+
+pub mod compare;
+pub mod config;
+pub mod error;
+pub mod material;
+pub mod math;
+pub mod memory;
+pub mod output;
+pub mod photon;
+pub mod render;
+pub mod rng;
+pub mod scene;
+
+pub use config::{Config, ConfigBuilder};
+pub use error::Error;

@@ -1,0 +1,218 @@
+//! The `pmsim` command line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use pmsim::error::Error;
+use pmsim::render::functional::render;
+use pmsim::scene::{self, Scene};
+use pmsim::{ConfigBuilder, compare, output};
+
+#[derive(Parser)]
+#[command(name = "pmsim", version, about = "Simulator of a photon-mapping ray-tracing chip")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Mode {
+    /// The untimed renderer: the chip's algorithm without its timing.
+    Functional,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene; writes image.exr, image.png, report.json and config.toml.
+    Run {
+        #[arg(long, value_enum, default_value = "functional")]
+        mode: Mode,
+        /// scene.toml of a scene folder (default: the embedded Cornell box).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// A TOML file of configuration keys.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Override one configuration key, e.g. `--set gather.k=32` (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Worker threads (default: all cores). The image does not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print nothing but errors.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Compare an EXR image with a reference EXR (mean per channel, 8x8-block luminance).
+    Compare {
+        image: PathBuf,
+        reference: PathBuf,
+        #[arg(long, default_value_t = 8)]
+        block: u32,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run {
+            mode: Mode::Functional,
+            scene,
+            out,
+            config,
+            sets,
+            threads,
+            quiet,
+        } => run(scene, out, config, sets, threads, quiet),
+        Command::Compare {
+            image,
+            reference,
+            block,
+        } => compare_images(image, reference, block),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("pmsim: error: {e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}
+
+fn load_scene(path: &Option<PathBuf>) -> Result<Scene, Error> {
+    match path {
+        Some(p) => scene::load(p),
+        None => scene::load_embedded_cornell(),
+    }
+}
+
+fn run(
+    scene_path: Option<PathBuf>,
+    out: PathBuf,
+    config_path: Option<PathBuf>,
+    sets: Vec<String>,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<(), Error> {
+    let started = Instant::now();
+    let scene = load_scene(&scene_path)?;
+    let mut builder = ConfigBuilder::new();
+    if let Some((w, h)) = scene.image {
+        builder.set(&format!("image.width={w}"))?;
+        builder.set(&format!("image.height={h}"))?;
+    }
+    if let Some(path) = &config_path {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
+            key: path.display().to_string(),
+            message: format!("cannot read: {e}"),
+        })?;
+        builder.merge_toml(&text, &path.display().to_string())?;
+    }
+    for s in &sets {
+        builder.set(s)?;
+    }
+    let config = builder.build()?;
+    if threads == Some(0) {
+        return Err(Error::Config {
+            key: "--threads".into(),
+            message: "must be at least 1".into(),
+        });
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Config {
+            key: "--threads".into(),
+            message: e.to_string(),
+        })?;
+    output::create_dir(&out)?;
+
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template("{msg:>14} [{bar:40}] {pos}/{len} tiles ({eta})")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_message("photon maps");
+        bar
+    };
+    let progress = |done: u64, total: u64| {
+        if bar.length() != Some(total) {
+            bar.set_length(total);
+            bar.set_message("tiles");
+        }
+        bar.set_position(done);
+    };
+    let rendered = pool.install(|| render(&scene, &config, &progress));
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+
+    let digest = output::image_digest(&rendered.pixels);
+    let report = serde_json::json!({
+        "mode": "functional",
+        "scene": scene.name,
+        "image": {
+            "width": rendered.width,
+            "height": rendered.height,
+            "mean_rgb": compare::mean_rgb(&rendered.pixels),
+            "digest": digest,
+        },
+        "work": rendered.work,
+    });
+    let report_text = serde_json::to_string_pretty(&report).expect("report serialises") + "\n";
+    output::write_images(&out, rendered.width, rendered.height, &rendered.pixels)?;
+    output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
+    output::write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
+    if !quiet {
+        let w = &rendered.work;
+        println!(
+            "{}: {}x{} in {:.2} s -> {}",
+            scene.name,
+            rendered.width,
+            rendered.height,
+            elapsed,
+            out.display()
+        );
+        println!(
+            "  photons {} global / {} caustic; eye rays {}, shadow rays {}, final-gather rays {}",
+            w.global_photons_stored,
+            w.caustic_photons_stored,
+            w.eye_rays,
+            w.shadow_rays,
+            w.final_gather_rays
+        );
+        println!(
+            "  gathers: caustic {}, importance {}, indirect {}; irradiance records {}, interpolated {}",
+            w.caustic_gathers,
+            w.importance_gathers,
+            w.indirect_gathers,
+            w.irradiance_records,
+            w.interpolated_points
+        );
+    }
+    Ok(())
+}
+
+fn compare_images(image: PathBuf, reference: PathBuf, block: u32) -> Result<(), Error> {
+    let (w, h, a) = output::read_exr(&image)?;
+    let (rw, rh, b) = output::read_exr(&reference)?;
+    if (w, h) != (rw, rh) || block == 0 {
+        return Err(Error::Output {
+            path: image,
+            message: format!("is {w}x{h}, the reference {rw}x{rh} (block {block})"),
+        });
+    }
+    let c = compare::compare(w, h, &a, &b, block);
+    println!("{}", serde_json::to_string_pretty(&c).expect("serialises"));
+    Ok(())
+}

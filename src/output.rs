@@ -1,0 +1,158 @@
+//! Output files: the EXR image, the PNG preview, the report and the
+//! effective configuration. Every file is written to a temporary name in the
+//! output folder and renamed into place, so a failed run never leaves a
+//! half-written file under a final name.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::math::Color;
+
+fn output_error(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn temporary(path: &Path) -> PathBuf {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    path.with_file_name(format!(".{name}.partial"))
+}
+
+/// Write `bytes` to `path` through a temporary file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let tmp = temporary(path);
+    let result = (|| {
+        let mut f = fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result.map_err(|e| output_error(path, e))
+}
+
+/// Encode a linear RGB image as a 32-bit float EXR.
+pub fn encode_exr(width: u32, height: u32, pixels: &[Color]) -> Result<Vec<u8>, String> {
+    use exr::prelude::*;
+    let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
+        let c = pixels[y * width as usize + x];
+        (c.x, c.y, c.z)
+    });
+    let image = Image::from_channels((width as usize, height as usize), channels);
+    let mut buffer = std::io::Cursor::new(Vec::new());
+    image
+        .write()
+        .non_parallel()
+        .to_buffered(&mut buffer)
+        .map_err(|e| e.to_string())?;
+    Ok(buffer.into_inner())
+}
+
+/// Read the RGB channels of an EXR file (for tests and comparisons).
+pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Color>), Error> {
+    use exr::prelude::*;
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| {
+            (
+                resolution.width(),
+                vec![Color::ZERO; resolution.width() * resolution.height()],
+            )
+        },
+        |(width, pixels), position, (r, g, b, _a): (f32, f32, f32, f32)| {
+            pixels[position.y() * *width + position.x()] = Color::new(r, g, b);
+        },
+    )
+    .map_err(|e| output_error(path, e))?;
+    let size = image.layer_data.size;
+    let (_, pixels) = image.layer_data.channel_data.pixels;
+    Ok((size.width() as u32, size.height() as u32, pixels))
+}
+
+fn srgb_byte(linear: f32) -> u8 {
+    let c = if linear.is_finite() { linear.clamp(0.0, 1.0) } else { 0.0 };
+    let s = if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
+    (s * 255.0 + 0.5) as u8
+}
+
+/// The preview: linear values clamped to [0, 1] and sRGB-encoded.
+pub fn encode_png(width: u32, height: u32, pixels: &[Color]) -> Result<Vec<u8>, String> {
+    let mut bytes = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut bytes, width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
+        let data: Vec<u8> = pixels
+            .iter()
+            .flat_map(|c| [srgb_byte(c.x), srgb_byte(c.y), srgb_byte(c.z)])
+            .collect();
+        writer.write_image_data(&data).map_err(|e| e.to_string())?;
+    }
+    Ok(bytes)
+}
+
+/// Write `image.exr` and `image.png` into `dir`.
+pub fn write_images(dir: &Path, width: u32, height: u32, pixels: &[Color]) -> Result<(), Error> {
+    let exr_path = dir.join("image.exr");
+    let exr = encode_exr(width, height, pixels).map_err(|e| output_error(&exr_path, e))?;
+    let png_path = dir.join("image.png");
+    let png = encode_png(width, height, pixels).map_err(|e| output_error(&png_path, e))?;
+    write_atomic(&exr_path, &exr)?;
+    write_atomic(&png_path, &png)
+}
+
+/// Create the output folder.
+pub fn create_dir(dir: &Path) -> Result<(), Error> {
+    fs::create_dir_all(dir).map_err(|e| output_error(dir, e))
+}
+
+/// A 64-bit FNV-1a digest of the image's float bits (for reports and snapshots).
+pub fn image_digest(pixels: &[Color]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for c in pixels {
+        for v in [c.x, c.y, c.z] {
+            for b in v.to_bits().to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+    }
+    format!("{h:016x}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trips_exactly() {
+        let pixels: Vec<Color> = (0..12).map(|i| Color::new(i as f32, 0.5, 1e-3 * i as f32)).collect();
+        let dir = std::env::temp_dir().join(format!("pmsim-exr-{}", std::process::id()));
+        create_dir(&dir).unwrap();
+        write_images(&dir, 4, 3, &pixels).unwrap();
+        let (w, h, back) = read_exr(&dir.join("image.exr")).unwrap();
+        assert_eq!((w, h), (4, 3));
+        assert_eq!(back, pixels);
+        assert!(!dir.join(".image.exr.partial").exists());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn srgb_endpoints() {
+        assert_eq!(srgb_byte(0.0), 0);
+        assert_eq!(srgb_byte(1.0), 255);
+        assert_eq!(srgb_byte(f32::NAN), 0);
+        assert_eq!(srgb_byte(0.214_041_14), 128);
+    }
+}

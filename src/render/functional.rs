@@ -1,0 +1,391 @@
+//! The functional (untimed) renderer: the chip's algorithm, tile by tile.
+//!
+//! Per tile, as the seed orders it: eye rays and direct light (ray caster);
+//! caustic and importance gathers (photon gatherer); irradiance-cache
+//! decisions and final-gather directions by combined importance sampling
+//! (controller); direction-bin reordering; final-gather rays (ray caster);
+//! hashed reordering and indirect gathers (photon gatherer); accumulation
+//! into the tile's frame buffer (controller). Tiles run in parallel; every
+//! tile's result depends only on its own counter-based random streams.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::config::Config;
+use crate::math::Color;
+use crate::memory::NoObserver;
+use crate::photon::{KnnScratch, PhotonMaps, trace_photon_maps};
+use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
+use crate::render::direct::direct_lighting;
+use crate::render::eye::trace_eye;
+use crate::render::final_gather::{FinalGatherRay, trace_final_gather};
+use crate::render::gathers::{caustic_radiance, importance_gather, indirect_radiance};
+use crate::render::importance::DirectionSampler;
+use crate::render::irradiance_cache::{CacheCandidate, CacheDecision, plan_tile};
+use crate::render::reorder::{direction_bin_order, hashed_order};
+use crate::rng::{Domain, Rng};
+use crate::scene::Scene;
+
+/// Counts of the work done (the `"work"` object of `report.json`).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Work {
+    pub photon_rays: u64,
+    pub global_photons_emitted: u64,
+    pub global_photons_stored: u64,
+    pub caustic_photons_emitted: u64,
+    pub caustic_photons_stored: u64,
+    /// Primary eye rays (one per pixel sample).
+    pub eye_rays: u64,
+    /// Eye-ray segments after mirror/glass bounces.
+    pub eye_bounce_rays: u64,
+    pub shadow_rays: u64,
+    /// Hit points: eye samples that reached a non-specular surface.
+    pub hit_points: u64,
+    pub caustic_gathers: u64,
+    pub importance_gathers: u64,
+    /// Hit points that final-gather (all of them with irradiance caching off).
+    pub irradiance_records: u64,
+    /// Hit points that interpolate from records.
+    pub interpolated_points: u64,
+    pub final_gather_rays: u64,
+    /// Final-gather segments after mirror/glass bounces.
+    pub final_gather_bounce_rays: u64,
+    /// Gathers at secondary points `y_i`.
+    pub indirect_gathers: u64,
+}
+
+impl Work {
+    fn add(&mut self, o: &Work) {
+        self.eye_rays += o.eye_rays;
+        self.eye_bounce_rays += o.eye_bounce_rays;
+        self.shadow_rays += o.shadow_rays;
+        self.hit_points += o.hit_points;
+        self.caustic_gathers += o.caustic_gathers;
+        self.importance_gathers += o.importance_gathers;
+        self.irradiance_records += o.irradiance_records;
+        self.interpolated_points += o.interpolated_points;
+        self.final_gather_rays += o.final_gather_rays;
+        self.final_gather_bounce_rays += o.final_gather_bounce_rays;
+        self.indirect_gathers += o.indirect_gathers;
+    }
+
+    pub(crate) fn add_photons(&mut self, maps: &PhotonMaps) {
+        self.photon_rays = maps.rays;
+        self.global_photons_emitted = maps.global.emitted;
+        self.global_photons_stored = maps.global.len() as u64;
+        self.caustic_photons_emitted = maps.caustic.emitted;
+        self.caustic_photons_stored = maps.caustic.len() as u64;
+    }
+}
+
+/// A rectangle of pixels handed out as one unit of work.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tile {
+    pub index: u32,
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+/// The image's tiles in scanline order.
+pub fn tiles(width: u32, height: u32, size: u32) -> Vec<Tile> {
+    let mut out = Vec::new();
+    for y0 in (0..height).step_by(size as usize) {
+        for x0 in (0..width).step_by(size as usize) {
+            out.push(Tile {
+                index: out.len() as u32,
+                x0,
+                y0,
+                x1: (x0 + size).min(width),
+                y1: (y0 + size).min(height),
+            });
+        }
+    }
+    out
+}
+
+/// Scale-dependent parameters resolved against a scene.
+#[derive(Clone, Copy, Debug)]
+pub struct Resolved {
+    pub max_radius: f32,
+    pub ravg_range: (f32, f32),
+    pub hash_cell: f32,
+}
+
+impl Resolved {
+    pub fn new(scene: &Scene, config: &Config) -> Self {
+        let d = scene.diagonal();
+        Resolved {
+            max_radius: config.gather.max_radius_rel * d,
+            ravg_range: (
+                config.irradiance_cache.min_radius_rel * d,
+                config.irradiance_cache.max_radius_rel * d,
+            ),
+            hash_cell: config.reorder.hash_cell_rel * d,
+        }
+    }
+}
+
+/// A rendered image and the work it took.
+pub struct Rendered {
+    pub width: u32,
+    pub height: u32,
+    /// Linear RGB, row 0 at the top.
+    pub pixels: Vec<Color>,
+    pub work: Work,
+}
+
+/// Render one tile; returns `(pixel index, radiance)` in scanline order.
+pub fn render_tile(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    tile: &Tile,
+) -> (Vec<(u32, Color)>, Work) {
+    let (width, height) = (config.image.width, config.image.height);
+    let spp = config.eye.samples_per_pixel;
+    let resolved = Resolved::new(scene, config);
+    let mut work = Work::default();
+    let mut scratch = KnnScratch::default();
+    let mut obs = NoObserver;
+
+    // Ray caster: eye rays and direct illumination.
+    let mut points: Vec<HitPointState> = Vec::new();
+    for py in tile.y0..tile.y1 {
+        for px in tile.x0..tile.x1 {
+            let pixel = py * width + px;
+            for s in 0..spp {
+                let eye = trace_eye(
+                    scene,
+                    width,
+                    height,
+                    px,
+                    py,
+                    s,
+                    spp,
+                    config.eye.max_specular_depth,
+                    config.seed,
+                    &mut obs,
+                );
+                work.eye_rays += 1;
+                work.eye_bounce_rays += eye.segments as u64 - 1;
+                let mut direct = Color::ZERO;
+                if let Some(p) = &eye.point {
+                    let mut rng = Rng::new(config.seed, Domain::Direct, pixel as u64, s as u64);
+                    let (d, traced) =
+                        direct_lighting(scene, p, config.direct.shadow_rays, &mut rng, &mut obs);
+                    direct = d;
+                    work.shadow_rays += traced as u64;
+                    work.hit_points += 1;
+                }
+                points.push(HitPointState {
+                    pixel,
+                    sample: s,
+                    emitted: eye.emitted,
+                    throughput: eye.throughput,
+                    point: eye.point,
+                    direct,
+                    caustic: Color::ZERO,
+                    decision: CacheDecision::Record,
+                });
+            }
+        }
+    }
+
+    // Photon gatherer: caustic and importance gathers at every hit point.
+    let mut importance = Vec::with_capacity(points.len());
+    for h in points.iter_mut() {
+        let Some(p) = &h.point else {
+            importance.push(None);
+            continue;
+        };
+        h.caustic = caustic_radiance(
+            &maps.caustic,
+            p,
+            config.gather.caustic_k as usize,
+            resolved.max_radius,
+            config.gather.cone_filter_k,
+            &mut scratch,
+            &mut obs,
+        );
+        work.caustic_gathers += 1;
+        importance.push(Some(importance_gather(
+            &maps.global,
+            p,
+            config.gather.k as usize,
+            resolved.max_radius,
+            resolved.ravg_range,
+            (config.importance.table_theta, config.importance.table_phi),
+            &mut scratch,
+            &mut obs,
+        )));
+        work.importance_gathers += 1;
+    }
+
+    // Controller: irradiance-cache decisions over the tile's hit points.
+    let with_point: Vec<u32> = (0..points.len() as u32)
+        .filter(|&i| points[i as usize].point.is_some())
+        .collect();
+    let candidates: Vec<CacheCandidate> = with_point
+        .iter()
+        .map(|&i| {
+            let p = points[i as usize].point.as_ref().expect("filtered");
+            CacheCandidate {
+                position: p.position,
+                normal: p.normal,
+                ravg: importance[i as usize].as_ref().expect("gathered").ravg,
+                must_record: p.bsdf.is_glossy(),
+            }
+        })
+        .collect();
+    let plan = plan_tile(
+        &candidates,
+        config.irradiance_cache.enabled,
+        config.irradiance_cache.tolerance,
+    );
+    for (slot, decision) in plan.into_iter().enumerate() {
+        let decision = match decision {
+            CacheDecision::Record => CacheDecision::Record,
+            CacheDecision::Interpolate(used) => CacheDecision::Interpolate(
+                used.into_iter().map(|(r, w)| (with_point[r as usize], w)).collect(),
+            ),
+        };
+        match decision {
+            CacheDecision::Record => work.irradiance_records += 1,
+            CacheDecision::Interpolate(_) => work.interpolated_points += 1,
+        }
+        points[with_point[slot] as usize].decision = decision;
+    }
+
+    // Controller: final-gather directions for the records (combined importance sampling).
+    let n_fg = config.final_gather.rays;
+    let mut rays: Vec<FinalGatherRay> = Vec::new();
+    let mut slots: Vec<RecordSlots> = vec![RecordSlots::default(); points.len()];
+    for (i, h) in points.iter().enumerate() {
+        let (Some(p), CacheDecision::Record) = (&h.point, &h.decision) else {
+            continue;
+        };
+        slots[i] = RecordSlots::new(n_fg);
+        let table = &importance[i].as_ref().expect("gathered").table;
+        let sampler = DirectionSampler::new(p, table, config.sampling, &config.importance, n_fg);
+        let mut rng = Rng::new(config.seed, Domain::FinalGather, h.pixel as u64, h.sample as u64);
+        for k in 0..n_fg {
+            if let Some(g) = sampler.sample(k, &mut rng) {
+                rays.push(FinalGatherRay {
+                    point: i as u32,
+                    sample: k,
+                    origin: p.ray_origin(scene, g.direction),
+                    direction: g.direction,
+                    weight: g.weight,
+                    irradiance_weight: g.irradiance_weight,
+                });
+            }
+        }
+    }
+
+    // Direction-bin reordering, then the ray caster traces the final-gather rays.
+    let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
+    let ray_order = direction_bin_order(&dirs, config.reorder.direction_bins);
+    let mut secondary = Vec::new(); // (ray index, point)
+    for &r in &ray_order {
+        let ray = &rays[r as usize];
+        let h = &points[ray.point as usize];
+        let path_id = h.pixel as u64 * spp as u64 + h.sample as u64;
+        let (y, segments) = trace_final_gather(
+            scene,
+            ray,
+            path_id,
+            config.eye.max_specular_depth,
+            config.seed,
+            &mut obs,
+        );
+        work.final_gather_rays += 1;
+        work.final_gather_bounce_rays += segments as u64 - 1;
+        if let Some(y) = y {
+            secondary.push((r, y));
+        }
+    }
+
+    // Hashed reordering, then the indirect gathers at the secondary points.
+    let positions: Vec<glam::Vec3> = secondary.iter().map(|(_, y)| y.point.position).collect();
+    let gather_order = hashed_order(
+        &positions,
+        resolved.hash_cell,
+        config.reorder.hash_queues,
+        config.reorder.queue_depth,
+    );
+    for &g in &gather_order {
+        let (r, y) = &secondary[g as usize];
+        let ray = &rays[*r as usize];
+        let l = y.throughput
+            * indirect_radiance(
+                &maps.global,
+                &y.point,
+                config.gather.k as usize,
+                resolved.max_radius,
+                &mut scratch,
+                &mut obs,
+            );
+        work.indirect_gathers += 1;
+        slots[ray.point as usize].store(ray.sample, ray.weight * l, l * ray.irradiance_weight);
+    }
+
+    // Controller: accumulate into the tile's frame buffer.
+    let radiance = resolve_tile(&points, &slots);
+    let pixels = pixel_averages(&radiance, spp);
+    let out = points
+        .chunks(spp as usize)
+        .zip(pixels)
+        .map(|(c, color)| (c[0].pixel, color))
+        .collect();
+    (out, work)
+}
+
+/// Render the whole image: photon maps, then every tile.
+/// `progress` is called with `(tiles done, tiles total)`.
+pub fn render(
+    scene: &Scene,
+    config: &Config,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Rendered {
+    let maps = trace_photon_maps(scene, &config.photons, config.seed);
+    render_with_maps(scene, &maps, config, progress)
+}
+
+pub fn render_with_maps(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Rendered {
+    let (width, height) = (config.image.width, config.image.height);
+    let all = tiles(width, height, config.tile.size);
+    let total = all.len() as u64;
+    let done = AtomicU64::new(0);
+    let results: Vec<(Vec<(u32, Color)>, Work)> = all
+        .par_iter()
+        .map(|tile| {
+            let r = render_tile(scene, maps, config, tile);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            r
+        })
+        .collect();
+    let mut pixels = vec![Color::ZERO; (width * height) as usize];
+    let mut work = Work::default();
+    work.add_photons(maps);
+    for (tile_pixels, tile_work) in &results {
+        for &(p, c) in tile_pixels {
+            pixels[p as usize] = c;
+        }
+        work.add(tile_work);
+    }
+    Rendered {
+        width,
+        height,
+        pixels,
+        work,
+    }
+}

@@ -1,0 +1,367 @@
+//! The energy table and combined importance sampling of final-gather directions.
+//!
+//! The table divides `x`'s hemisphere into `theta x phi` cells uniform in
+//! `cos theta` and in `phi`, so every cell has the same solid angle
+//! `2 pi / (theta phi)`. A cell holds the luminance of the photon power that
+//! arrived through it. As a pdf, every cell gets a floor of `floor x` the
+//! mean cell energy (Jensen 1995 floors empty cells so that no direction
+//! with light goes unsampled), and directions are uniform inside a cell.
+
+use std::f32::consts::PI;
+
+use glam::Vec3;
+
+use crate::config::{ImportanceConfig, Sampling};
+use crate::math::{Color, Frame, luminance};
+use crate::render::ShadingPoint;
+use crate::rng::Rng;
+
+/// Photon energy by incoming direction at one point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnergyTable {
+    theta: u32,
+    phi: u32,
+    frame_normal: Vec3,
+    cells: Vec<f32>,
+}
+
+impl EnergyTable {
+    pub fn new(theta: u32, phi: u32, normal: Vec3) -> Self {
+        EnergyTable {
+            theta,
+            phi,
+            frame_normal: normal,
+            cells: vec![0.0; (theta * phi) as usize],
+        }
+    }
+
+    pub fn cells(&self) -> &[f32] {
+        &self.cells
+    }
+
+    /// [bytes] Size of the table in a packet (one f32 a cell).
+    pub fn bytes(&self) -> usize {
+        self.cells.len() * 4
+    }
+
+    fn frame(&self) -> Frame {
+        Frame::from_normal(self.frame_normal)
+    }
+
+    /// The cell of a local direction with `z > 0`.
+    fn cell_of_local(&self, d: Vec3) -> usize {
+        let t = ((1.0 - d.z) * self.theta as f32).clamp(0.0, self.theta as f32 - 1.0) as u32;
+        let phi = d.y.atan2(d.x).rem_euclid(2.0 * PI);
+        let p = (phi / (2.0 * PI) * self.phi as f32).clamp(0.0, self.phi as f32 - 1.0) as u32;
+        (t * self.phi + p) as usize
+    }
+
+    /// Add `energy` arriving from world direction `incoming` (upper hemisphere only).
+    pub fn add(&mut self, incoming: Vec3, energy: f32) {
+        let local = self.frame().to_local(incoming);
+        if local.z > 0.0 {
+            let c = self.cell_of_local(local);
+            self.cells[c] += energy;
+        }
+    }
+
+    /// [sr] Solid angle of one cell.
+    fn cell_solid_angle(&self) -> f32 {
+        2.0 * PI / self.cells.len() as f32
+    }
+
+    /// Cell probabilities with the floor applied.
+    pub fn cell_pdf(&self, floor: f32) -> Vec<f32> {
+        let n = self.cells.len() as f32;
+        let total: f32 = self.cells.iter().sum();
+        if !(total > 0.0) {
+            return vec![1.0 / n; self.cells.len()];
+        }
+        let f = floor * total / n;
+        let norm = total + f * n;
+        self.cells.iter().map(|&c| (c + f) / norm).collect()
+    }
+
+    /// Local direction uniformly inside cell `c`.
+    fn direction_in_cell(&self, c: usize, u1: f32, u2: f32) -> Vec3 {
+        let (t, p) = (c as u32 / self.phi, c as u32 % self.phi);
+        let z = 1.0 - (t as f32 + u1) / self.theta as f32;
+        let phi = (p as f32 + u2) / self.phi as f32 * 2.0 * PI;
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        Vec3::new(r * phi.cos(), r * phi.sin(), z.max(1e-6))
+    }
+
+    fn centre_direction(&self, c: usize) -> Vec3 {
+        self.frame().to_world(self.direction_in_cell(c, 0.5, 0.5))
+    }
+}
+
+/// A discrete distribution with its cdf.
+#[derive(Clone, Debug)]
+pub struct Distribution {
+    pub pdf: Vec<f32>,
+    cdf: Vec<f32>,
+}
+
+impl Distribution {
+    /// From non-negative weights with a positive sum.
+    pub fn new(weights: &[f32]) -> Distribution {
+        let total: f32 = weights.iter().sum();
+        let pdf: Vec<f32> = weights.iter().map(|w| w / total).collect();
+        let mut acc = 0.0;
+        let cdf = pdf
+            .iter()
+            .map(|p| {
+                acc += p;
+                acc
+            })
+            .collect();
+        Distribution { pdf, cdf }
+    }
+
+    /// The bin of uniform number `u` (cells of probability 0 are never chosen).
+    pub fn sample(&self, u: f32) -> usize {
+        let u = u * self.cdf[self.cdf.len() - 1];
+        let i = self.cdf.partition_point(|&c| c <= u);
+        let mut i = i.min(self.pdf.len() - 1);
+        while self.pdf[i] <= 0.0 && i > 0 {
+            i -= 1;
+        }
+        i
+    }
+}
+
+/// One final-gather direction and its weights.
+#[derive(Clone, Copy, Debug)]
+pub struct GatherDirection {
+    /// Index of this sample among the point's `N_FG` (fixes accumulation order).
+    pub sample: u32,
+    pub direction: Vec3,
+    /// `f cos / (pdf N_FG)`: multiplies the radiance found along the ray.
+    pub weight: Color,
+    /// `cos / (pdf N_FG)`: the same for irradiance (for interpolating pixels).
+    pub irradiance_weight: f32,
+}
+
+/// The sampling densities of one point: the BRDF and the table-derived ones.
+pub struct DirectionSampler<'a> {
+    point: &'a ShadingPoint,
+    table: &'a EnergyTable,
+    frame: Frame,
+    sampling: Sampling,
+    /// Table (photon) distribution over cells.
+    photon: Distribution,
+    /// Product distribution over cells (`cis-product` only).
+    product: Option<Distribution>,
+    brdf_samples: u32,
+    count: u32,
+}
+
+impl<'a> DirectionSampler<'a> {
+    pub fn new(
+        point: &'a ShadingPoint,
+        table: &'a EnergyTable,
+        sampling: Sampling,
+        config: &ImportanceConfig,
+        count: u32,
+    ) -> Self {
+        let photon = Distribution::new(&table.cell_pdf(config.floor));
+        let product = (sampling == Sampling::CisProduct).then(|| {
+            let brdf: Vec<f32> = (0..table.cells.len())
+                .map(|c| {
+                    let d = table.centre_direction(c);
+                    luminance(point.bsdf.eval(point.normal, point.wo, d)) * d.dot(point.normal).max(0.0)
+                })
+                .collect();
+            let mean = brdf.iter().sum::<f32>() / brdf.len() as f32;
+            // A small share of the mean keeps cells whose centre misses a
+            // narrow lobe samplable.
+            let weights: Vec<f32> = photon
+                .pdf
+                .iter()
+                .zip(&brdf)
+                .map(|(p, b)| p * (b + 0.05 * mean + 1e-12))
+                .collect();
+            Distribution::new(&weights)
+        });
+        let brdf_samples = match sampling {
+            Sampling::Brdf => count,
+            Sampling::Photon | Sampling::CisProduct => 0,
+            Sampling::CisMixture => (config.brdf_fraction * count as f32).round() as u32,
+        };
+        DirectionSampler {
+            point,
+            table,
+            frame: Frame::from_normal(table.frame_normal),
+            sampling,
+            photon,
+            product,
+            brdf_samples,
+            count,
+        }
+    }
+
+    /// [1/sr] Density of `d` under a cell distribution.
+    fn cell_density(&self, dist: &Distribution, d: Vec3) -> f32 {
+        let local = self.frame.to_local(d);
+        if local.z <= 0.0 {
+            return 0.0;
+        }
+        dist.pdf[self.table.cell_of_local(local)] / self.table.cell_solid_angle()
+    }
+
+    /// [1/sr] The combined density with which directions are drawn.
+    pub fn pdf(&self, d: Vec3) -> f32 {
+        let p = self.point;
+        match self.sampling {
+            Sampling::Brdf => p.bsdf.pdf(p.normal, p.wo, d),
+            Sampling::Photon => self.cell_density(&self.photon, d),
+            Sampling::CisProduct => self.cell_density(self.product.as_ref().expect("product"), d),
+            Sampling::CisMixture => {
+                let nb = self.brdf_samples as f32 / self.count as f32;
+                nb * p.bsdf.pdf(p.normal, p.wo, d) + (1.0 - nb) * self.cell_density(&self.photon, d)
+            }
+        }
+    }
+
+    /// Final-gather sample `sample` (None when it cannot contribute).
+    pub fn sample(&self, sample: u32, rng: &mut Rng) -> Option<GatherDirection> {
+        let p = self.point;
+        let (u0, u1, u2) = (rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let direction = if sample < self.brdf_samples {
+            p.bsdf.sample(p.normal, p.wo, u0, u1, u2)?.wi
+        } else {
+            let dist = self.product.as_ref().unwrap_or(&self.photon);
+            let c = dist.sample(u0);
+            self.frame.to_world(self.table.direction_in_cell(c, u1, u2))
+        };
+        let pdf = self.pdf(direction);
+        let cos = direction.dot(p.normal);
+        if !(pdf > 0.0) || cos <= 0.0 || direction.dot(p.geometric_normal) <= 0.0 {
+            return None;
+        }
+        let f = p.bsdf.eval(p.normal, p.wo, direction);
+        let n = self.count as f32;
+        Some(GatherDirection {
+            sample,
+            direction,
+            weight: f * (cos / (pdf * n)),
+            irradiance_weight: cos / (pdf * n),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::Bsdf;
+    use crate::rng::Domain;
+
+    fn point(bsdf: Bsdf) -> ShadingPoint {
+        ShadingPoint {
+            position: Vec3::ZERO,
+            normal: Vec3::Z,
+            geometric_normal: Vec3::Z,
+            wo: Vec3::new(0.3, 0.0, 1.0).normalize(),
+            bsdf,
+        }
+    }
+
+    #[test]
+    fn distribution_samples_follow_the_pdf() {
+        let weights = [1.0, 0.0, 3.0, 6.0];
+        let d = Distribution::new(&weights);
+        let mut rng = Rng::new(2, Domain::FinalGather, 0, 0);
+        let n = 200_000;
+        let mut counts = [0u32; 4];
+        for _ in 0..n {
+            counts[d.sample(rng.next_f32())] += 1;
+        }
+        assert_eq!(counts[1], 0, "a zero-probability bin is never chosen");
+        // Chi-square against the pdf (3 degrees of freedom; 16.3 is p = 0.001).
+        let chi2: f64 = [0, 2, 3]
+            .iter()
+            .map(|&i| {
+                let expected = n as f64 * weights[i] / 10.0;
+                (counts[i] as f64 - expected).powi(2) / expected
+            })
+            .sum();
+        assert!(chi2 < 16.3, "chi2 {chi2}, counts {counts:?}");
+    }
+
+    fn table_with_light_from(dir: Vec3) -> EnergyTable {
+        let mut t = EnergyTable::new(4, 8, Vec3::Z);
+        t.add(dir, 10.0);
+        t.add(Vec3::new(-0.5, 0.2, 0.8).normalize(), 2.0);
+        t
+    }
+
+    #[test]
+    fn table_directions_follow_the_table() {
+        let table = table_with_light_from(Vec3::new(0.6, 0.1, 0.3).normalize());
+        let p = point(Bsdf::Diffuse { kd: Color::splat(0.5) });
+        let config = ImportanceConfig::default();
+        let sampler = DirectionSampler::new(&p, &table, Sampling::Photon, &config, 1);
+        let pdf = table.cell_pdf(config.floor);
+        let mut rng = Rng::new(4, Domain::FinalGather, 0, 0);
+        let n = 100_000;
+        let mut counts = vec![0u32; pdf.len()];
+        for _ in 0..n {
+            let s = sampler.sample(0, &mut rng).unwrap();
+            counts[table.cell_of_local(s.direction)] += 1;
+        }
+        let chi2: f64 = counts
+            .iter()
+            .zip(&pdf)
+            .map(|(&c, &p)| {
+                let e = n as f64 * p as f64;
+                (c as f64 - e).powi(2) / e
+            })
+            .sum();
+        // 31 degrees of freedom; 61.1 is p = 0.001.
+        assert!(chi2 < 61.1, "chi2 {chi2}");
+    }
+
+    /// Every strategy is unbiased: the mean weight estimates the albedo.
+    #[test]
+    fn every_strategy_estimates_the_albedo() {
+        let table = table_with_light_from(Vec3::new(0.6, 0.1, 0.3).normalize());
+        let glossy = Bsdf::Glossy {
+            kd: Color::splat(0.3),
+            ks: Color::splat(0.5),
+            exponent: 20.0,
+        };
+        let config = ImportanceConfig::default();
+        for bsdf in [Bsdf::Diffuse { kd: Color::splat(0.5) }, glossy] {
+            let p = point(bsdf);
+            let reference = {
+                let s = DirectionSampler::new(&p, &table, Sampling::Brdf, &config, 1);
+                let mut rng = Rng::new(8, Domain::FinalGather, 1, 0);
+                (0..400_000)
+                    .filter_map(|_| s.sample(0, &mut rng))
+                    .map(|g| g.weight.x as f64)
+                    .sum::<f64>()
+                    / 400_000.0
+            };
+            for sampling in [Sampling::Photon, Sampling::CisMixture, Sampling::CisProduct] {
+                let n = 64;
+                let s = DirectionSampler::new(&p, &table, sampling, &config, n);
+                let mut rng = Rng::new(8, Domain::FinalGather, 2, 0);
+                let rounds = 6000;
+                let mut sum = 0.0f64;
+                for _ in 0..rounds {
+                    for k in 0..n {
+                        if let Some(g) = s.sample(k, &mut rng) {
+                            sum += g.weight.x as f64;
+                        }
+                    }
+                }
+                let mean = sum / rounds as f64;
+                assert!(
+                    (mean - reference).abs() / reference < 0.03,
+                    "{sampling:?} on {bsdf:?}: {mean} vs {reference}"
+                );
+            }
+        }
+    }
+}

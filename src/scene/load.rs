@@ -1,0 +1,465 @@
+//! Reading a scene folder: `scene.toml`, the OBJ and its MTL files.
+//!
+//! tobj does the parsing; a line scan before it finds what tobj would
+//! silently accept or report without a place (an index out of range, a
+//! non-finite number, an unknown material), so that every error names the
+//! file and the line.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+use serde::Deserialize;
+
+use super::{Camera, Scene, SceneTriangle};
+use crate::config::MAX_IMAGE_SIDE;
+use crate::error::Error;
+use crate::material::{Bsdf, Material};
+use crate::math::Color;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    obj: String,
+    camera: CameraFile,
+    image: Option<ImageFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraFile {
+    position: [f32; 3],
+    look_at: [f32; 3],
+    up: [f32; 3],
+    fov_y_deg: f32,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ImageFile {
+    width: u32,
+    height: u32,
+}
+
+/// Where scene files come from: the disk, or the copy embedded in the binary.
+trait Source {
+    fn read(&self, path: &Path) -> Result<String, String>;
+}
+
+struct Disk;
+
+impl Source for Disk {
+    fn read(&self, path: &Path) -> Result<String, String> {
+        std::fs::read_to_string(path).map_err(|e| e.to_string())
+    }
+}
+
+struct Embedded(&'static [(&'static str, &'static str)]);
+
+impl Source for Embedded {
+    fn read(&self, path: &Path) -> Result<String, String> {
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        self.0
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, text)| text.to_string())
+            .ok_or_else(|| "no such embedded file".to_string())
+    }
+}
+
+const CORNELL_FILES: &[(&str, &str)] = &[
+    ("scene.toml", include_str!("../../scenes/cornell/scene.toml")),
+    ("cornell.obj", include_str!("../../scenes/cornell/cornell.obj")),
+    ("cornell.mtl", include_str!("../../scenes/cornell/cornell.mtl")),
+];
+
+/// Load a scene from `scene.toml` on disk.
+pub fn load(scene_toml: &Path) -> Result<Scene, Error> {
+    load_from(&Disk, scene_toml)
+}
+
+/// The Cornell box compiled into the binary (`scenes/cornell`).
+pub fn load_embedded_cornell() -> Result<Scene, Error> {
+    load_from(&Embedded(CORNELL_FILES), Path::new("<embedded>/cornell/scene.toml"))
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+fn load_from(source: &dyn Source, scene_toml: &Path) -> Result<Scene, Error> {
+    let text = source
+        .read(scene_toml)
+        .map_err(|e| Error::scene(scene_toml, None, format!("cannot read: {e}")))?;
+    let file: SceneFile = toml::from_str(&text).map_err(|e| {
+        let line = e.span().map(|s| line_of(&text, s.start));
+        Error::scene(scene_toml, line, e.message().to_string())
+    })?;
+    let camera = camera_from(&file.camera, scene_toml)?;
+    let image = match &file.image {
+        Some(img) => {
+            for (key, side) in [("image.width", img.width), ("image.height", img.height)] {
+                if !(1..=MAX_IMAGE_SIDE).contains(&side) {
+                    return Err(Error::scene(
+                        scene_toml,
+                        None,
+                        format!("{key} must be between 1 and {MAX_IMAGE_SIDE} (got {side})"),
+                    ));
+                }
+            }
+            Some((img.width, img.height))
+        }
+        None => None,
+    };
+    let folder = scene_toml.parent().unwrap_or(Path::new("."));
+    let obj_path = folder.join(&file.obj);
+    let obj_text = source
+        .read(&obj_path)
+        .map_err(|e| Error::scene(&obj_path, None, format!("cannot read OBJ: {e}")))?;
+    let libraries = scan_obj(source, &obj_path, &obj_text)?;
+    let (materials, triangles) = build_geometry(&obj_path, &obj_text, &libraries)?;
+    let name = folder
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("scene")
+        .to_string();
+    Ok(Scene::build(name, camera, image, materials, triangles))
+}
+
+fn camera_from(c: &CameraFile, path: &Path) -> Result<Camera, Error> {
+    let finite = c
+        .position
+        .iter()
+        .chain(&c.look_at)
+        .chain(&c.up)
+        .chain(std::iter::once(&c.fov_y_deg))
+        .all(|v| v.is_finite());
+    if !finite {
+        return Err(Error::scene(path, None, "camera: every number must be finite"));
+    }
+    if !(c.fov_y_deg > 0.0 && c.fov_y_deg < 180.0) {
+        return Err(Error::scene(
+            path,
+            None,
+            format!("camera.fov_y_deg must be between 0 and 180 (got {})", c.fov_y_deg),
+        ));
+    }
+    Camera::new(
+        Vec3::from(c.position),
+        Vec3::from(c.look_at),
+        Vec3::from(c.up),
+        c.fov_y_deg,
+    )
+    .ok_or_else(|| {
+        Error::scene(
+            path,
+            None,
+            "camera: position equals look_at, or up is parallel to the view direction",
+        )
+    })
+}
+
+/// One MTL file as scanned: its text and where each material starts.
+struct Library {
+    path: PathBuf,
+    text: String,
+    material_lines: HashMap<String, usize>,
+}
+
+fn parse_numbers(
+    path: &Path,
+    line_no: usize,
+    keyword: &str,
+    rest: &[&str],
+    count: usize,
+) -> Result<Vec<f32>, Error> {
+    if rest.len() < count {
+        return Err(Error::scene(
+            path,
+            Some(line_no),
+            format!("`{keyword}` needs {count} numbers"),
+        ));
+    }
+    rest[..count]
+        .iter()
+        .map(|s| match s.parse::<f32>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(Error::scene(
+                path,
+                Some(line_no),
+                format!("`{keyword}`: `{s}` is not a finite number"),
+            )),
+        })
+        .collect()
+}
+
+fn scan_mtl(path: &Path, text: &str) -> Result<HashMap<String, usize>, Error> {
+    let mut names = HashMap::new();
+    for (i, line) in text.lines().enumerate() {
+        let line_no = i + 1;
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let Some((&keyword, rest)) = words.split_first() else {
+            continue;
+        };
+        match keyword {
+            "newmtl" => {
+                let name = rest.join(" ");
+                if name.is_empty() {
+                    return Err(Error::scene(path, Some(line_no), "`newmtl` without a name"));
+                }
+                names.insert(name, line_no);
+            }
+            "Kd" | "Ks" | "Ke" | "Ka" => {
+                let v = parse_numbers(path, line_no, keyword, rest, 3)?;
+                if v.iter().any(|&c| c < 0.0) {
+                    return Err(Error::scene(
+                        path,
+                        Some(line_no),
+                        format!("`{keyword}` must not be negative"),
+                    ));
+                }
+            }
+            "Ni" | "Ns" | "d" | "Tr" | "illum" => {
+                let v = parse_numbers(path, line_no, keyword, rest, 1)?;
+                if v[0] < 0.0 {
+                    return Err(Error::scene(
+                        path,
+                        Some(line_no),
+                        format!("`{keyword}` must not be negative"),
+                    ));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(names)
+}
+
+/// Check every line of the OBJ; read and check the MTL files it names.
+fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Library>, Error> {
+    let folder = obj_path.parent().unwrap_or(Path::new("."));
+    let mut libraries: Vec<Library> = Vec::new();
+    let (mut positions, mut normals, mut texcoords) = (0usize, 0usize, 0usize);
+    let mut current_material: Option<String> = None;
+    let mut faces = 0usize;
+    for (i, line) in text.lines().enumerate() {
+        let line_no = i + 1;
+        let err = |message: String| Error::scene(obj_path, Some(line_no), message);
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let Some((&keyword, rest)) = words.split_first() else {
+            continue;
+        };
+        match keyword {
+            "v" => {
+                parse_numbers(obj_path, line_no, "v", rest, 3)?;
+                positions += 1;
+            }
+            "vn" => {
+                parse_numbers(obj_path, line_no, "vn", rest, 3)?;
+                normals += 1;
+            }
+            "vt" => {
+                parse_numbers(obj_path, line_no, "vt", rest, 1)?;
+                texcoords += 1;
+            }
+            "mtllib" => {
+                for name in rest {
+                    let path = folder.join(name);
+                    let text = source
+                        .read(&path)
+                        .map_err(|e| err(format!("cannot read MTL `{}`: {e}", path.display())))?;
+                    let material_lines = scan_mtl(&path, &text)?;
+                    libraries.push(Library {
+                        path,
+                        text,
+                        material_lines,
+                    });
+                }
+            }
+            "usemtl" => {
+                let name = rest.join(" ");
+                if !libraries.iter().any(|l| l.material_lines.contains_key(&name)) {
+                    return Err(err(format!(
+                        "material `{name}` is not defined by any mtllib before this line"
+                    )));
+                }
+                current_material = Some(name);
+            }
+            "f" => {
+                if rest.len() < 3 {
+                    return Err(err("a face needs at least 3 vertices".into()));
+                }
+                if current_material.is_none() {
+                    return Err(err("face without a material (no `usemtl` before it)".into()));
+                }
+                for vertex in rest {
+                    let mut parts = vertex.split('/');
+                    for (slot, count, what) in [
+                        (parts.next(), positions, "vertex"),
+                        (parts.next(), texcoords, "texture coordinate"),
+                        (parts.next(), normals, "normal"),
+                    ] {
+                        let Some(s) = slot.filter(|s| !s.is_empty()) else {
+                            if what == "vertex" {
+                                return Err(err(format!("bad face vertex `{vertex}`")));
+                            }
+                            continue;
+                        };
+                        let index: i64 = s
+                            .parse()
+                            .map_err(|_| err(format!("bad {what} index `{s}` in `{vertex}`")))?;
+                        let ok = (index > 0 && index as usize <= count)
+                            || (index < 0 && index.unsigned_abs() as usize <= count);
+                        if !ok {
+                            return Err(err(format!(
+                                "{what} index {index} out of range ({count} defined so far)"
+                            )));
+                        }
+                    }
+                }
+                faces += 1;
+            }
+            _ => {}
+        }
+    }
+    if faces == 0 {
+        return Err(Error::scene(obj_path, None, "empty scene: no faces"));
+    }
+    Ok(libraries)
+}
+
+fn material_from(m: &tobj::Material, library: &Library) -> Result<Material, Error> {
+    let line = library.material_lines.get(&m.name).copied();
+    let err = |message: String| {
+        Error::scene(
+            &library.path,
+            line,
+            format!("material `{}`: {message}", m.name),
+        )
+    };
+    let kd = Color::from(m.diffuse.unwrap_or([0.0; 3]));
+    let ks = Color::from(m.specular.unwrap_or([0.0; 3]));
+    let emission = Color::from(m.emissive.unwrap_or([0.0; 3]));
+    if kd.max_element() > 1.0 {
+        return Err(err("Kd must not exceed 1".into()));
+    }
+    let bsdf = match m.illumination_model {
+        Some(3) => {
+            if ks.max_element() <= 0.0 || ks.max_element() > 1.0 {
+                return Err(err("a mirror (illum 3) needs Ks in (0, 1]".into()));
+            }
+            Bsdf::Mirror { ks }
+        }
+        Some(7) => match m.optical_density {
+            Some(ior) if ior > 0.0 => Bsdf::Glass { ior },
+            _ => return Err(err("glass (illum 7) needs Ni above 0".into())),
+        },
+        Some(2) if ks.max_element() > 0.0 => {
+            if (kd + ks).max_element() > 1.0 + 1e-6 {
+                return Err(err("Kd + Ks exceeds 1: the glossy BRDF would create energy".into()));
+            }
+            Bsdf::Glossy {
+                kd,
+                ks,
+                exponent: m.shininess.unwrap_or(1.0),
+            }
+        }
+        _ => Bsdf::Diffuse { kd },
+    };
+    Ok(Material {
+        name: m.name.clone(),
+        bsdf,
+        emission,
+    })
+}
+
+fn build_geometry(
+    obj_path: &Path,
+    obj_text: &str,
+    libraries: &[Library],
+) -> Result<(Vec<Material>, Vec<SceneTriangle>), Error> {
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    let (models, materials) = tobj::load_obj_buf(&mut obj_text.as_bytes(), &options, |p| {
+        let wanted = p.file_name();
+        let lib = libraries
+            .iter()
+            .find(|l| l.path.file_name() == wanted)
+            .ok_or(tobj::LoadError::OpenFileFailed)?;
+        tobj::load_mtl_buf(&mut lib.text.as_bytes())
+    })
+    .map_err(|e| Error::scene(obj_path, None, format!("OBJ parse error: {e}")))?;
+    let tobj_materials =
+        materials.map_err(|e| Error::scene(obj_path, None, format!("MTL parse error: {e}")))?;
+    let mut out_materials = Vec::with_capacity(tobj_materials.len());
+    for m in &tobj_materials {
+        let library = libraries
+            .iter()
+            .find(|l| l.material_lines.contains_key(&m.name))
+            .expect("scanned libraries define every tobj material");
+        out_materials.push(material_from(m, library)?);
+    }
+    let mut triangles = Vec::new();
+    for model in &models {
+        let mesh = &model.mesh;
+        let Some(material) = mesh.material_id else {
+            return Err(Error::scene(
+                obj_path,
+                None,
+                format!("object `{}` has no material", model.name),
+            ));
+        };
+        let vertex = |i: u32| {
+            let i = i as usize * 3;
+            Vec3::new(mesh.positions[i], mesh.positions[i + 1], mesh.positions[i + 2])
+        };
+        let normal = |i: u32| {
+            let i = i as usize * 3;
+            Vec3::new(mesh.normals[i], mesh.normals[i + 1], mesh.normals[i + 2])
+        };
+        for face in mesh.indices.chunks_exact(3) {
+            let (v0, v1, v2) = (vertex(face[0]), vertex(face[1]), vertex(face[2]));
+            let cross = (v1 - v0).cross(v2 - v0);
+            let area = 0.5 * cross.length();
+            if !(area > 0.0) {
+                continue; // degenerate: no surface to hit or emit from
+            }
+            let vertex_normals = if mesh.normals.is_empty() {
+                None
+            } else {
+                let ns = [normal(face[0]), normal(face[1]), normal(face[2])];
+                ns.iter()
+                    .all(|n| n.length_squared() > 0.0)
+                    .then(|| ns.map(|n| n.normalize()))
+            };
+            triangles.push(SceneTriangle {
+                v0,
+                v1,
+                v2,
+                normal: cross.normalize(),
+                vertex_normals,
+                material: material as u32,
+                area,
+            });
+        }
+    }
+    if triangles.is_empty() {
+        return Err(Error::scene(obj_path, None, "empty scene: every face is degenerate"));
+    }
+    let emits = triangles
+        .iter()
+        .any(|t| out_materials[t.material as usize].emission.max_element() > 0.0);
+    if !emits {
+        return Err(Error::scene(
+            obj_path,
+            None,
+            "no emitter: no face uses a material with Ke above 0",
+        ));
+    }
+    Ok((out_materials, triangles))
+}
