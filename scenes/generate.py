@@ -158,23 +158,45 @@ def cornell():
                 "The Cornell box (measured geometry, camera 35 mm lens on a 25 mm film).")
 
 
-def room(o, size, height, wall="white"):
-    """An open-front room: floor, ceiling, back and side walls."""
+def room(o, size, height, wall="white", front=None):
+    """A room from z = -size to z = size (or to `front`, closed by a wall there)."""
     s, h = size, height
+    f = s if front is None else front
     o.use(wall)
-    o.polygon([(-s, 0, -s), (-s, 0, s), (s, 0, s), (s, 0, -s)])
-    o.polygon([(-s, h, -s), (s, h, -s), (s, h, s), (-s, h, s)])
+    o.polygon([(-s, 0, -s), (-s, 0, f), (s, 0, f), (s, 0, -s)])
+    o.polygon([(-s, h, -s), (s, h, -s), (s, h, f), (-s, h, f)])
     o.polygon([(-s, 0, -s), (s, 0, -s), (s, h, -s), (-s, h, -s)])
+    if front is not None:
+        o.polygon([(-s, 0, f), (-s, h, f), (s, h, f), (s, 0, f)])
     o.use("red")
-    o.polygon([(-s, 0, -s), (-s, h, -s), (-s, h, s), (-s, 0, s)])
+    o.polygon([(-s, 0, -s), (-s, h, -s), (-s, h, f), (-s, 0, f)])
     o.use("blue")
-    o.polygon([(s, 0, -s), (s, 0, s), (s, h, s), (s, h, -s)])
+    o.polygon([(s, 0, -s), (s, 0, f), (s, h, f), (s, h, -s)])
 
 
-def ceiling_light(o, half, height, material="light"):
+def ceiling_light(o, half, height, material="light", centre=(0.0, 0.0)):
     o.use(material)
     y = height - 0.001
-    o.polygon([(-half, y, -half), (half, y, -half), (half, y, half), (-half, y, half)])
+    cx, cz = centre
+    o.polygon([(cx - half, y, cz - half), (cx + half, y, cz - half),
+               (cx + half, y, cz + half), (cx - half, y, cz + half)])
+
+
+def rotated_box(o, centre, half, height, angle_deg):
+    """A box standing on the floor, turned about the vertical axis; faces wound outwards."""
+    a = math.radians(angle_deg)
+    c, s = math.cos(a), math.sin(a)
+    cx, cz = centre
+    hx, hz = half
+    corners = [(-hx, -hz), (hx, -hz), (hx, hz), (-hx, hz)]
+    ring = [(cx + x * c - z * s, cz + x * s + z * c) for x, z in corners]
+    bottom = [(x, 0.0, z) for x, z in ring]
+    top = [(x, height, z) for x, z in ring]
+    o.polygon(bottom)
+    o.polygon(top[::-1])
+    for k in range(4):
+        m = (k + 1) % 4
+        o.polygon([bottom[k], top[k], top[m], bottom[m]])
 
 
 ROOM_MATERIALS = [
@@ -187,12 +209,12 @@ ROOM_MATERIALS = [
 def caustics():
     """A glass sphere and a mirror block under a small light."""
     o = Obj()
-    room(o, 1.0, 2.0)
+    room(o, 1.0, 2.0, front=3.8)
     o.use("glass")
-    o.sphere((-0.35, 0.35, -0.1), 0.35, 24, 48, smooth=True)
+    o.sphere((-0.4, 0.35, 0.0), 0.35, 24, 48, smooth=True)
     o.use("mirror")
-    o.box((0.25, 0.0, -0.55), (0.75, 0.6, -0.25))
-    ceiling_light(o, 0.12, 2.0)
+    rotated_box(o, (0.45, -0.55), (0.25, 0.12), 0.7, 25.0)
+    ceiling_light(o, 0.12, 2.0, centre=(0.5, 0.3))
     materials = ROOM_MATERIALS + [
         ("glass", [("illum", "7"), ("Ni", "1.5"), ("Kd", "0 0 0")]),
         ("mirror", [("illum", "3"), ("Ks", "0.9 0.9 0.9"), ("Kd", "0 0 0")]),
