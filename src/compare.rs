@@ -40,7 +40,13 @@ pub fn block_luminance(width: u32, height: u32, pixels: &[Color], block: u32) ->
 }
 
 /// Compare `pixels` with `reference` (same size).
-pub fn compare(width: u32, height: u32, pixels: &[Color], reference: &[Color], block: u32) -> Comparison {
+pub fn compare(
+    width: u32,
+    height: u32,
+    pixels: &[Color],
+    reference: &[Color],
+    block: u32,
+) -> Comparison {
     let (m, r) = (mean_rgb(pixels), mean_rgb(reference));
     let rel = [0, 1, 2].map(|i| (m[i] - r[i]).abs() / r[i].max(1e-12));
     let a = block_luminance(width, height, pixels, block);

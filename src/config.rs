@@ -422,7 +422,11 @@ impl Config {
         at_least("direct.shadow_rays", self.direct.shadow_rays, 1)?;
         at_least("photons.global", self.photons.global, 1)?;
         at_least("photons.max_bounces", self.photons.max_bounces, 1)?;
-        at_least("photons.max_emitted_factor", self.photons.max_emitted_factor, 1)?;
+        at_least(
+            "photons.max_emitted_factor",
+            self.photons.max_emitted_factor,
+            1,
+        )?;
         at_least("gather.k", self.gather.k, 1)?;
         at_least("gather.caustic_k", self.gather.caustic_k, 1)?;
         positive("gather.max_radius_rel", self.gather.max_radius_rel)?;
@@ -432,7 +436,10 @@ impl Config {
             format!("must be at least 1 (got {})", self.gather.cone_filter_k),
         )?;
         at_least("final_gather.rays", self.final_gather.rays, 1)?;
-        positive("irradiance_cache.tolerance", self.irradiance_cache.tolerance)?;
+        positive(
+            "irradiance_cache.tolerance",
+            self.irradiance_cache.tolerance,
+        )?;
         positive(
             "irradiance_cache.min_radius_rel",
             self.irradiance_cache.min_radius_rel,

@@ -20,7 +20,11 @@ pub enum Error {
 }
 
 impl Error {
-    pub fn scene(path: impl Into<PathBuf>, line: Option<usize>, message: impl Into<String>) -> Self {
+    pub fn scene(
+        path: impl Into<PathBuf>,
+        line: Option<usize>,
+        message: impl Into<String>,
+    ) -> Self {
         Error::Scene {
             path: path.into(),
             line,

@@ -13,7 +13,11 @@ use pmsim::scene::{self, Scene};
 use pmsim::{ConfigBuilder, compare, output};
 
 #[derive(Parser)]
-#[command(name = "pmsim", version, about = "Simulator of a photon-mapping ray-tracing chip")]
+#[command(
+    name = "pmsim",
+    version,
+    about = "Simulator of a photon-mapping ray-tracing chip"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -183,7 +183,9 @@ mod tests {
         let n = 200_000;
         let mut sum = Color::ZERO;
         for _ in 0..n {
-            if let Some(s) = bsdf.sample(Vec3::Z, wo, rng.next_f32(), rng.next_f32(), rng.next_f32()) {
+            if let Some(s) =
+                bsdf.sample(Vec3::Z, wo, rng.next_f32(), rng.next_f32(), rng.next_f32())
+            {
                 sum += s.f * s.wi.z / s.pdf;
             }
         }
@@ -192,7 +194,12 @@ mod tests {
 
     #[test]
     fn diffuse_albedo_is_kd() {
-        let a = albedo(&Bsdf::Diffuse { kd: Color::splat(0.5) }, Vec3::Z);
+        let a = albedo(
+            &Bsdf::Diffuse {
+                kd: Color::splat(0.5),
+            },
+            Vec3::Z,
+        );
         assert!((a.x - 0.5).abs() < 1e-3, "{a}");
     }
 

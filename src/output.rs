@@ -76,7 +76,11 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Color>), Error> {
 }
 
 fn srgb_byte(linear: f32) -> u8 {
-    let c = if linear.is_finite() { linear.clamp(0.0, 1.0) } else { 0.0 };
+    let c = if linear.is_finite() {
+        linear.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let s = if c <= 0.003_130_8 {
         12.92 * c
     } else {
@@ -137,7 +141,9 @@ mod tests {
 
     #[test]
     fn exr_round_trips_exactly() {
-        let pixels: Vec<Color> = (0..12).map(|i| Color::new(i as f32, 0.5, 1e-3 * i as f32)).collect();
+        let pixels: Vec<Color> = (0..12)
+            .map(|i| Color::new(i as f32, 0.5, 1e-3 * i as f32))
+            .collect();
         let dir = std::env::temp_dir().join(format!("pmsim-exr-{}", std::process::id()));
         create_dir(&dir).unwrap();
         write_images(&dir, 4, 3, &pixels).unwrap();

@@ -64,7 +64,7 @@ pub struct Photon {
 /// Ward's shared-exponent RGB encoding.
 pub fn encode_rgbe(c: Color) -> [u8; 4] {
     let v = c.max_element();
-    if !(v > 1e-32) {
+    if v.is_nan() || v <= 1e-32 {
         return [0; 4];
     }
     let exponent = v.log2().floor() as i32 + 1; // v = m * 2^exponent, m in [0.5, 1)
@@ -237,7 +237,11 @@ impl PhotonMap {
             };
             n
         ];
-        let scale = if emitted > 0 { 1.0 / emitted as f32 } else { 0.0 };
+        let scale = if emitted > 0 {
+            1.0 / emitted as f32
+        } else {
+            0.0
+        };
         // Iterative balancing: (segment start, segment end, heap slot).
         let mut work = vec![(0usize, n, 0usize)];
         while let Some((lo, hi, slot)) = work.pop() {
@@ -266,9 +270,8 @@ impl PhotonMap {
             let median = left_subtree_size(len);
             if axis != LEAF_AXIS {
                 let a = axis as usize;
-                segment.select_nth_unstable_by(median, |p, q| {
-                    p.position[a].total_cmp(&q.position[a])
-                });
+                segment
+                    .select_nth_unstable_by(median, |p, q| p.position[a].total_cmp(&q.position[a]));
             }
             let p = segment[median];
             let (theta, phi) = encode_direction(p.incoming);
@@ -426,7 +429,10 @@ mod tests {
             }
             let node = map.nodes[i];
             let p = Vec3::from(node.position);
-            assert!(p.cmpge(lo).all() && p.cmple(hi).all(), "node {i} outside its cell");
+            assert!(
+                p.cmpge(lo).all() && p.cmple(hi).all(),
+                "node {i} outside its cell"
+            );
             if node.axis != LEAF_AXIS {
                 let a = node.axis as usize;
                 let (mut left_hi, mut right_lo) = (hi, lo);
@@ -471,18 +477,34 @@ mod tests {
     fn gather_reports_nodes_and_records() {
         let map = PhotonMap::build(random_photons(500, 3), 1);
         let mut log = TouchLog::default();
-        let got = map.gather(Vec3::splat(0.5), 10, 1.0, &mut KnnScratch::default(), &mut log);
+        let got = map.gather(
+            Vec3::splat(0.5),
+            10,
+            1.0,
+            &mut KnnScratch::default(),
+            &mut log,
+        );
         assert_eq!(log.count(DataKind::PhotonRecord), 10);
         assert_eq!(log.count(DataKind::KdNode), got.nodes_visited as usize);
-        assert!(got.nodes_visited < 500, "a gather must not visit the whole tree");
-        assert_eq!(log.touches[0], (DataKind::KdNode, 0), "search starts at the root");
+        assert!(
+            got.nodes_visited < 500,
+            "a gather must not visit the whole tree"
+        );
+        assert_eq!(
+            log.touches[0],
+            (DataKind::KdNode, 0),
+            "search starts at the root"
+        );
     }
 
     #[test]
     fn packing_round_trips_within_quantisation() {
         for c in [Color::new(1.0, 0.5, 0.25), Color::new(3e-7, 1e-7, 0.0)] {
             let d = decode_rgbe(encode_rgbe(c));
-            assert!((d - c).abs().max_element() <= c.max_element() / 128.0, "{c} -> {d}");
+            assert!(
+                (d - c).abs().max_element() <= c.max_element() / 128.0,
+                "{c} -> {d}"
+            );
         }
         for d in [Vec3::Z, Vec3::new(0.6, -0.48, 0.64), -Vec3::X] {
             let (t, p) = encode_direction(d);

@@ -149,7 +149,14 @@ fn trace_path(
 
 /// Emit photon paths in index order until `target` records are stored or
 /// `cap` paths were emitted; returns the map and the rays traced.
-fn fill_map(scene: &Scene, kind: MapKind, target: u32, cap: u64, seed: u64, max_bounces: u32) -> (PhotonMap, u64) {
+fn fill_map(
+    scene: &Scene,
+    kind: MapKind,
+    target: u32,
+    cap: u64,
+    seed: u64,
+    max_bounces: u32,
+) -> (PhotonMap, u64) {
     const BATCH: u64 = 8192;
     let mut photons: Vec<Photon> = Vec::with_capacity(target as usize + 64);
     let mut emitted = 0u64;

@@ -250,7 +250,9 @@ pub fn render_tile(
         let decision = match decision {
             CacheDecision::Record => CacheDecision::Record,
             CacheDecision::Interpolate(used) => CacheDecision::Interpolate(
-                used.into_iter().map(|(r, w)| (with_point[r as usize], w)).collect(),
+                used.into_iter()
+                    .map(|(r, w)| (with_point[r as usize], w))
+                    .collect(),
             ),
         };
         match decision {
@@ -271,7 +273,12 @@ pub fn render_tile(
         slots[i] = RecordSlots::new(n_fg);
         let table = &importance[i].as_ref().expect("gathered").table;
         let sampler = DirectionSampler::new(p, table, config.sampling, &config.importance, n_fg);
-        let mut rng = Rng::new(config.seed, Domain::FinalGather, h.pixel as u64, h.sample as u64);
+        let mut rng = Rng::new(
+            config.seed,
+            Domain::FinalGather,
+            h.pixel as u64,
+            h.sample as u64,
+        );
         for k in 0..n_fg {
             if let Some(g) = sampler.sample(k, &mut rng) {
                 rays.push(FinalGatherRay {
@@ -346,11 +353,7 @@ pub fn render_tile(
 
 /// Render the whole image: photon maps, then every tile.
 /// `progress` is called with `(tiles done, tiles total)`.
-pub fn render(
-    scene: &Scene,
-    config: &Config,
-    progress: &(dyn Fn(u64, u64) + Sync),
-) -> Rendered {
+pub fn render(scene: &Scene, config: &Config, progress: &(dyn Fn(u64, u64) + Sync)) -> Rendered {
     let maps = trace_photon_maps(scene, &config.photons, config.seed);
     render_with_maps(scene, &maps, config, progress)
 }

@@ -120,7 +120,12 @@ mod tests {
     use super::*;
     use glam::Vec3;
 
-    fn photon_at(position: Vec3, incoming: Vec3, power: Color, flight: f32) -> crate::photon::Photon {
+    fn photon_at(
+        position: Vec3,
+        incoming: Vec3,
+        power: Color,
+        flight: f32,
+    ) -> crate::photon::Photon {
         crate::photon::Photon {
             position,
             power,
@@ -173,7 +178,10 @@ mod tests {
             &mut NoObserver,
         );
         let expected = 0.5 / PI;
-        assert!((l.x - expected).abs() / expected < 0.05, "{l} vs {expected}");
+        assert!(
+            (l.x - expected).abs() / expected < 0.05,
+            "{l} vs {expected}"
+        );
     }
 
     #[test]
@@ -189,7 +197,10 @@ mod tests {
             &mut NoObserver,
         );
         let expected = 0.5 / PI;
-        assert!((l.x - expected).abs() / expected < 0.06, "{l} vs {expected}");
+        assert!(
+            (l.x - expected).abs() / expected < 0.06,
+            "{l} vs {expected}"
+        );
     }
 
     #[test]
@@ -221,7 +232,14 @@ mod tests {
         let photons = [1.0f32, 2.0, 4.0]
             .iter()
             .enumerate()
-            .map(|(i, &len)| photon_at(Vec3::new(0.5 + 0.01 * i as f32, 0.5, 0.0), Vec3::Z, Color::ONE, len))
+            .map(|(i, &len)| {
+                photon_at(
+                    Vec3::new(0.5 + 0.01 * i as f32, 0.5, 0.0),
+                    Vec3::Z,
+                    Color::ONE,
+                    len,
+                )
+            })
             .collect();
         let map = PhotonMap::build(photons, 1);
         let g = importance_gather(

@@ -74,7 +74,7 @@ impl EnergyTable {
     pub fn cell_pdf(&self, floor: f32) -> Vec<f32> {
         let n = self.cells.len() as f32;
         let total: f32 = self.cells.iter().sum();
-        if !(total > 0.0) {
+        if total.is_nan() || total <= 0.0 {
             return vec![1.0 / n; self.cells.len()];
         }
         let f = floor * total / n;
@@ -170,7 +170,8 @@ impl<'a> DirectionSampler<'a> {
             let brdf: Vec<f32> = (0..table.cells.len())
                 .map(|c| {
                     let d = table.centre_direction(c);
-                    luminance(point.bsdf.eval(point.normal, point.wo, d)) * d.dot(point.normal).max(0.0)
+                    luminance(point.bsdf.eval(point.normal, point.wo, d))
+                        * d.dot(point.normal).max(0.0)
                 })
                 .collect();
             let mean = brdf.iter().sum::<f32>() / brdf.len() as f32;
@@ -237,7 +238,7 @@ impl<'a> DirectionSampler<'a> {
         };
         let pdf = self.pdf(direction);
         let cos = direction.dot(p.normal);
-        if !(pdf > 0.0) || cos <= 0.0 || direction.dot(p.geometric_normal) <= 0.0 {
+        if pdf.is_nan() || pdf <= 0.0 || cos <= 0.0 || direction.dot(p.geometric_normal) <= 0.0 {
             return None;
         }
         let f = p.bsdf.eval(p.normal, p.wo, direction);
@@ -282,7 +283,7 @@ mod tests {
         let chi2: f64 = [0, 2, 3]
             .iter()
             .map(|&i| {
-                let expected = n as f64 * weights[i] / 10.0;
+                let expected = n as f64 * weights[i] as f64 / 10.0;
                 (counts[i] as f64 - expected).powi(2) / expected
             })
             .sum();
@@ -299,7 +300,9 @@ mod tests {
     #[test]
     fn table_directions_follow_the_table() {
         let table = table_with_light_from(Vec3::new(0.6, 0.1, 0.3).normalize());
-        let p = point(Bsdf::Diffuse { kd: Color::splat(0.5) });
+        let p = point(Bsdf::Diffuse {
+            kd: Color::splat(0.5),
+        });
         let config = ImportanceConfig::default();
         let sampler = DirectionSampler::new(&p, &table, Sampling::Photon, &config, 1);
         let pdf = table.cell_pdf(config.floor);
@@ -332,7 +335,12 @@ mod tests {
             exponent: 20.0,
         };
         let config = ImportanceConfig::default();
-        for bsdf in [Bsdf::Diffuse { kd: Color::splat(0.5) }, glossy] {
+        for bsdf in [
+            Bsdf::Diffuse {
+                kd: Color::splat(0.5),
+            },
+            glossy,
+        ] {
             let p = point(bsdf);
             let reference = {
                 let s = DirectionSampler::new(&p, &table, Sampling::Brdf, &config, 1);

@@ -39,7 +39,11 @@ pub fn ward_weight(x: Vec3, n: Vec3, xi: Vec3, ni: Vec3, ri: f32) -> f32 {
 }
 
 /// Decide every hit point of a tile. With `enabled == false` all are records.
-pub fn plan_tile(candidates: &[CacheCandidate], enabled: bool, tolerance: f32) -> Vec<CacheDecision> {
+pub fn plan_tile(
+    candidates: &[CacheCandidate],
+    enabled: bool,
+    tolerance: f32,
+) -> Vec<CacheDecision> {
     if !enabled {
         return vec![CacheDecision::Record; candidates.len()];
     }
@@ -84,12 +88,18 @@ mod tests {
     #[test]
     fn ward_weight_values() {
         let n = Vec3::Z;
-        assert_eq!(ward_weight(Vec3::new(1.0, 0.0, 0.0), n, Vec3::ZERO, n, 2.0), 2.0);
+        assert_eq!(
+            ward_weight(Vec3::new(1.0, 0.0, 0.0), n, Vec3::ZERO, n, 2.0),
+            2.0
+        );
         // Normals 60 degrees apart: sqrt(1 - 0.5).
         let ni = Vec3::new(3f32.sqrt() / 2.0, 0.0, 0.5);
         let w = ward_weight(Vec3::ZERO, n, Vec3::ZERO, ni, 1.0);
         assert!((w - 1.0 / 0.5f32.sqrt()).abs() < 1e-5, "{w}");
-        assert_eq!(ward_weight(Vec3::ZERO, n, Vec3::ZERO, n, 1.0), f32::INFINITY);
+        assert_eq!(
+            ward_weight(Vec3::ZERO, n, Vec3::ZERO, n, 1.0),
+            f32::INFINITY
+        );
     }
 
     fn row(n: usize, spacing: f32, ravg: f32) -> Vec<CacheCandidate> {
@@ -107,7 +117,9 @@ mod tests {
     fn records_are_chosen_in_scanline_order() {
         // Spacing 1, R = 10, a = 0.25: a record covers points closer than 2.5.
         let plan = plan_tile(&row(8, 1.0, 10.0), true, 0.25);
-        let records: Vec<usize> = (0..8).filter(|&i| plan[i] == CacheDecision::Record).collect();
+        let records: Vec<usize> = (0..8)
+            .filter(|&i| plan[i] == CacheDecision::Record)
+            .collect();
         assert_eq!(records, vec![0, 3, 6]);
         match &plan[4] {
             CacheDecision::Interpolate(used) => {
@@ -120,9 +132,11 @@ mod tests {
 
     #[test]
     fn disabled_or_glossy_points_are_records() {
-        assert!(plan_tile(&row(5, 0.01, 10.0), false, 0.25)
-            .iter()
-            .all(|d| *d == CacheDecision::Record));
+        assert!(
+            plan_tile(&row(5, 0.01, 10.0), false, 0.25)
+                .iter()
+                .all(|d| *d == CacheDecision::Record)
+        );
         let mut glossy = row(3, 0.01, 10.0);
         glossy[1].must_record = true;
         let plan = plan_tile(&glossy, true, 0.25);

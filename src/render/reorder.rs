@@ -88,8 +88,12 @@ mod tests {
         let mut rng = Rng::new(1, Domain::FinalGather, 0, 0);
         (0..n)
             .map(|_| {
-                Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5)
-                    .normalize()
+                Vec3::new(
+                    rng.next_f32() - 0.5,
+                    rng.next_f32() - 0.5,
+                    rng.next_f32() - 0.5,
+                )
+                .normalize()
             })
             .collect()
     }
@@ -100,7 +104,10 @@ mod tests {
         for bins in [1, 2, 16, 64, 1000] {
             let order = direction_bin_order(&dirs, bins);
             assert!(is_permutation(&order, dirs.len()), "bins {bins}");
-            let keys: Vec<u32> = order.iter().map(|&i| direction_bin(dirs[i as usize], bins)).collect();
+            let keys: Vec<u32> = order
+                .iter()
+                .map(|&i| direction_bin(dirs[i as usize], bins))
+                .collect();
             assert!(keys.windows(2).all(|w| w[0] <= w[1]));
             assert!(keys.iter().all(|&k| k < bins));
         }
@@ -117,10 +124,16 @@ mod tests {
             let order = hashed_order(&positions, 0.5, queues, depth);
             assert!(is_permutation(&order, positions.len()), "{queues}x{depth}");
         }
-        assert_eq!(hashed_order(&positions, 0.5, 1, 64), (0..2000).collect::<Vec<_>>());
+        assert_eq!(
+            hashed_order(&positions, 0.5, 1, 64),
+            (0..2000).collect::<Vec<_>>()
+        );
         // With deep queues, gathers of one queue come out together.
         let order = hashed_order(&positions, 0.5, 16, 100_000);
-        let queues: Vec<u32> = order.iter().map(|&i| hash_queue(positions[i as usize], 0.5, 16)).collect();
+        let queues: Vec<u32> = order
+            .iter()
+            .map(|&i| hash_queue(positions[i as usize], 0.5, 16))
+            .collect();
         let switches = queues.windows(2).filter(|w| w[0] != w[1]).count();
         assert!(switches < 16, "{switches}");
     }

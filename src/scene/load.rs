@@ -68,9 +68,18 @@ impl Source for Embedded {
 }
 
 const CORNELL_FILES: &[(&str, &str)] = &[
-    ("scene.toml", include_str!("../../scenes/cornell/scene.toml")),
-    ("cornell.obj", include_str!("../../scenes/cornell/cornell.obj")),
-    ("cornell.mtl", include_str!("../../scenes/cornell/cornell.mtl")),
+    (
+        "scene.toml",
+        include_str!("../../scenes/cornell/scene.toml"),
+    ),
+    (
+        "cornell.obj",
+        include_str!("../../scenes/cornell/cornell.obj"),
+    ),
+    (
+        "cornell.mtl",
+        include_str!("../../scenes/cornell/cornell.mtl"),
+    ),
 ];
 
 /// Load a scene from `scene.toml` on disk.
@@ -80,7 +89,10 @@ pub fn load(scene_toml: &Path) -> Result<Scene, Error> {
 
 /// The Cornell box compiled into the binary (`scenes/cornell`).
 pub fn load_embedded_cornell() -> Result<Scene, Error> {
-    load_from(&Embedded(CORNELL_FILES), Path::new("<embedded>/cornell/scene.toml"))
+    load_from(
+        &Embedded(CORNELL_FILES),
+        Path::new("<embedded>/cornell/scene.toml"),
+    )
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -135,13 +147,20 @@ fn camera_from(c: &CameraFile, path: &Path) -> Result<Camera, Error> {
         .chain(std::iter::once(&c.fov_y_deg))
         .all(|v| v.is_finite());
     if !finite {
-        return Err(Error::scene(path, None, "camera: every number must be finite"));
+        return Err(Error::scene(
+            path,
+            None,
+            "camera: every number must be finite",
+        ));
     }
     if !(c.fov_y_deg > 0.0 && c.fov_y_deg < 180.0) {
         return Err(Error::scene(
             path,
             None,
-            format!("camera.fov_y_deg must be between 0 and 180 (got {})", c.fov_y_deg),
+            format!(
+                "camera.fov_y_deg must be between 0 and 180 (got {})",
+                c.fov_y_deg
+            ),
         ));
     }
     Camera::new(
@@ -278,7 +297,10 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
             }
             "usemtl" => {
                 let name = rest.join(" ");
-                if !libraries.iter().any(|l| l.material_lines.contains_key(&name)) {
+                if !libraries
+                    .iter()
+                    .any(|l| l.material_lines.contains_key(&name))
+                {
                     return Err(err(format!(
                         "material `{name}` is not defined by any mtllib before this line"
                     )));
@@ -356,7 +378,9 @@ fn material_from(m: &tobj::Material, library: &Library) -> Result<Material, Erro
         },
         Some(2) if ks.max_element() > 0.0 => {
             if (kd + ks).max_element() > 1.0 + 1e-6 {
-                return Err(err("Kd + Ks exceeds 1: the glossy BRDF would create energy".into()));
+                return Err(err(
+                    "Kd + Ks exceeds 1: the glossy BRDF would create energy".into(),
+                ));
             }
             Bsdf::Glossy {
                 kd,
@@ -383,7 +407,6 @@ fn build_geometry(
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, materials) = tobj::load_obj_buf(&mut obj_text.as_bytes(), &options, |p| {
         let wanted = p.file_name();
@@ -416,7 +439,11 @@ fn build_geometry(
         };
         let vertex = |i: u32| {
             let i = i as usize * 3;
-            Vec3::new(mesh.positions[i], mesh.positions[i + 1], mesh.positions[i + 2])
+            Vec3::new(
+                mesh.positions[i],
+                mesh.positions[i + 1],
+                mesh.positions[i + 2],
+            )
         };
         let normal = |i: u32| {
             let i = i as usize * 3;
@@ -426,7 +453,7 @@ fn build_geometry(
             let (v0, v1, v2) = (vertex(face[0]), vertex(face[1]), vertex(face[2]));
             let cross = (v1 - v0).cross(v2 - v0);
             let area = 0.5 * cross.length();
-            if !(area > 0.0) {
+            if area.is_nan() || area <= 0.0 {
                 continue; // degenerate: no surface to hit or emit from
             }
             let vertex_normals = if mesh.normals.is_empty() {
@@ -449,7 +476,11 @@ fn build_geometry(
         }
     }
     if triangles.is_empty() {
-        return Err(Error::scene(obj_path, None, "empty scene: every face is degenerate"));
+        return Err(Error::scene(
+            obj_path,
+            None,
+            "empty scene: every face is degenerate",
+        ));
     }
     let emits = triangles
         .iter()

@@ -336,7 +336,9 @@ mod tests {
         // Above the tall block, to the back wall (z = 0.5592).
         let dir = (Vec3::new(0.45, 0.45, 0.5592) - cam.position).normalize();
         let mut log = TouchLog::default();
-        let hit = scene.intersect(cam.position, dir, f32::INFINITY, &mut log).unwrap();
+        let hit = scene
+            .intersect(cam.position, dir, f32::INFINITY, &mut log)
+            .unwrap();
         assert!(log.count(DataKind::BvhNode) > 0 && log.count(DataKind::Triangle) > 0);
         assert!((hit.position.z - 0.5592).abs() < 1e-3, "{:?}", hit.position);
         assert!(scene.unoccluded(cam.position, dir, hit.t * 0.99, &mut NoObserver));

@@ -1,0 +1,10 @@
+//! pmsim's integration tests: one binary, one module per concern.
+
+mod analytic;
+mod cli;
+mod common;
+mod determinism;
+mod scene_errors;
+mod snapshots;
+mod switches;
+mod validation;

@@ -1,0 +1,57 @@
+//! pmsim's images against Mitsuba 3 references (`scenes/*/reference_64.exr`,
+//! made by `scenes/mitsuba_reference.py`): the mean of each channel within
+//! 5%, and the relative L1 error of 8x8-block mean luminance at most 0.10.
+
+use pmsim::compare::compare;
+use pmsim::output::read_exr;
+
+use crate::common::{committed_scene, config, render_quiet, repo};
+
+/// Render `scene` at 64x64 with `sets` and check it against its reference.
+pub fn check_against_reference(scene_name: &str, sets: &[&str]) -> pmsim::compare::Comparison {
+    let scene = committed_scene(scene_name);
+    let mut all = vec![
+        "image.width=64",
+        "image.height=64",
+        "eye.samples_per_pixel=8",
+    ];
+    all.extend_from_slice(sets);
+    let rendered = render_quiet(&scene, &config(&all));
+    let (w, h, reference) = read_exr(
+        &repo()
+            .join("scenes")
+            .join(scene_name)
+            .join("reference_64.exr"),
+    )
+    .unwrap();
+    assert_eq!((w, h), (64, 64));
+    let c = compare(64, 64, &rendered.pixels, &reference, 8);
+    eprintln!("{scene_name} {sets:?}: {c:?}");
+    for (channel, e) in c.mean_relative_error.iter().enumerate() {
+        assert!(
+            *e <= 0.05,
+            "{scene_name} {sets:?}: channel {channel} mean off by {e:.4}"
+        );
+    }
+    assert!(
+        c.block_relative_l1 <= 0.10,
+        "{scene_name} {sets:?}: 8x8-block relative L1 {:.4}",
+        c.block_relative_l1
+    );
+    c
+}
+
+#[test]
+fn cornell_matches_mitsuba() {
+    check_against_reference("cornell", &[]);
+}
+
+#[test]
+fn caustics_matches_mitsuba() {
+    check_against_reference("caustics", &[]);
+}
+
+#[test]
+fn large_matches_mitsuba() {
+    check_against_reference("large", &[]);
+}
