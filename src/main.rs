@@ -8,9 +8,10 @@ use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use pmsim::error::Error;
-use pmsim::render::functional::render;
+use pmsim::photon::trace_photon_maps;
+use pmsim::render::functional::{render, render_with_maps};
 use pmsim::scene::{self, Scene};
-use pmsim::{ConfigBuilder, compare, output};
+use pmsim::{Config, ConfigBuilder, compare, output};
 
 #[derive(Parser)]
 #[command(
@@ -54,6 +55,21 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Time the functional renderer: photon tracing, rendering, rays and gathers per second.
+    Bench {
+        /// scene.toml of a scene folder (default: the embedded Cornell box).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Override one configuration key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Frames to render; the median is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: u32,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Compare an EXR image with a reference EXR (mean per channel, 8x8-block luminance).
     Compare {
         image: PathBuf,
@@ -80,6 +96,12 @@ fn main() -> ExitCode {
             reference,
             block,
         } => compare_images(image, reference, block),
+        Command::Bench {
+            scene,
+            sets,
+            repeat,
+            threads,
+        } => bench(scene, sets, repeat, threads),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -97,6 +119,44 @@ fn load_scene(path: &Option<PathBuf>) -> Result<Scene, Error> {
     }
 }
 
+/// Defaults, then the scene's `[image]`, the config file, and the `--set`s.
+fn build_config(
+    scene: &Scene,
+    config_path: Option<&PathBuf>,
+    sets: &[String],
+) -> Result<Config, Error> {
+    let mut builder = ConfigBuilder::new();
+    if let Some((w, h)) = scene.image {
+        builder.set(&format!("image.width={w}"))?;
+        builder.set(&format!("image.height={h}"))?;
+    }
+    if let Some(path) = config_path {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
+            key: path.display().to_string(),
+            message: format!("cannot read: {e}"),
+        })?;
+        builder.merge_toml(&text, &path.display().to_string())?;
+    }
+    for s in sets {
+        builder.set(s)?;
+    }
+    builder.build()
+}
+
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Error> {
+    let error = |message: String| Error::Config {
+        key: "--threads".into(),
+        message,
+    };
+    if threads == Some(0) {
+        return Err(error("must be at least 1".into()));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| error(e.to_string()))
+}
+
 fn run(
     scene_path: Option<PathBuf>,
     out: PathBuf,
@@ -107,35 +167,8 @@ fn run(
 ) -> Result<(), Error> {
     let started = Instant::now();
     let scene = load_scene(&scene_path)?;
-    let mut builder = ConfigBuilder::new();
-    if let Some((w, h)) = scene.image {
-        builder.set(&format!("image.width={w}"))?;
-        builder.set(&format!("image.height={h}"))?;
-    }
-    if let Some(path) = &config_path {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
-            key: path.display().to_string(),
-            message: format!("cannot read: {e}"),
-        })?;
-        builder.merge_toml(&text, &path.display().to_string())?;
-    }
-    for s in &sets {
-        builder.set(s)?;
-    }
-    let config = builder.build()?;
-    if threads == Some(0) {
-        return Err(Error::Config {
-            key: "--threads".into(),
-            message: "must be at least 1".into(),
-        });
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::Config {
-            key: "--threads".into(),
-            message: e.to_string(),
-        })?;
+    let config = build_config(&scene, config_path.as_ref(), &sets)?;
+    let pool = thread_pool(threads)?;
     output::create_dir(&out)?;
 
     let bar = if quiet {
@@ -218,5 +251,69 @@ fn compare_images(image: PathBuf, reference: PathBuf, block: u32) -> Result<(), 
     }
     let c = compare::compare(w, h, &a, &b, block);
     println!("{}", serde_json::to_string_pretty(&c).expect("serialises"));
+    Ok(())
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+fn bench(
+    scene_path: Option<PathBuf>,
+    sets: Vec<String>,
+    repeat: u32,
+    threads: Option<usize>,
+) -> Result<(), Error> {
+    let t = Instant::now();
+    let scene = load_scene(&scene_path)?;
+    let load_s = t.elapsed().as_secs_f64();
+    let config = build_config(&scene, None, &sets)?;
+    let pool = thread_pool(threads)?;
+    let repeat = repeat.max(1);
+    let (mut photon_s, mut frame_s) = (Vec::new(), Vec::new());
+    let mut last = None;
+    for _ in 0..repeat {
+        let t = Instant::now();
+        let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
+        photon_s.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let rendered = pool.install(|| render_with_maps(&scene, &maps, &config, &|_, _| {}));
+        frame_s.push(t.elapsed().as_secs_f64());
+        last = Some(rendered.work);
+    }
+    let w = last.expect("at least one frame");
+    let (photon, frame) = (median(photon_s), median(frame_s));
+    let rays = w.eye_rays
+        + w.eye_bounce_rays
+        + w.shadow_rays
+        + w.final_gather_rays
+        + w.final_gather_bounce_rays;
+    let gathers = w.caustic_gathers + w.importance_gathers + w.indirect_gathers;
+    println!(
+        "scene {} ({} triangles), {}x{}, {} threads, median of {repeat}",
+        scene.name,
+        scene.triangles.len(),
+        config.image.width,
+        config.image.height,
+        pool.current_num_threads()
+    );
+    println!("  load + BVH build      {:>10.3} s", load_s);
+    println!(
+        "  photon tracing        {:>10.3} s  {:>12.0} photon rays/s",
+        photon,
+        w.photon_rays as f64 / photon
+    );
+    println!("  frame (after maps)    {:>10.3} s", frame);
+    println!(
+        "  rays                  {:>10}    {:>12.0} rays per frame-second",
+        rays,
+        rays as f64 / frame
+    );
+    println!(
+        "  gathers               {:>10}    {:>12.0} gathers per frame-second",
+        gathers,
+        gathers as f64 / frame
+    );
     Ok(())
 }
