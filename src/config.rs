@@ -94,8 +94,10 @@ pub struct PhotonConfig {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct GatherConfig {
-    /// [photons] k of the importance gather at `x` and of the indirect gathers at `y_i`. Default 64.
+    /// [photons] k of the indirect gathers at `y_i`. Default 64.
     pub k: u32,
+    /// [photons] k of the importance gather at `x` (`Ravg` and the energy table). Default 64.
+    pub importance_k: u32,
     /// [photons] k of the caustic gather at `x`. Default 64.
     pub caustic_k: u32,
     /// [fraction of the scene's diagonal] Largest gather radius. Default 0.05.
@@ -107,7 +109,7 @@ pub struct GatherConfig {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct FinalGatherConfig {
-    /// [rays/record] `N_FG`, final-gather rays per record hit point. Default 64.
+    /// [rays/record] `N_FG`, final-gather rays per record hit point. Default 128.
     pub rays: u32,
 }
 
@@ -116,7 +118,7 @@ pub struct FinalGatherConfig {
 pub struct IrradianceCacheConfig {
     /// Decide per tile which hit points interpolate. Off: every hit point final-gathers. Default true.
     pub enabled: bool,
-    /// Ward's error tolerance `a`: records with weight `w > 1/a` are used. Default 0.15.
+    /// Ward's error tolerance `a`: records with weight `w > 1/a` are used. Default 0.1.
     pub tolerance: f32,
     /// [fraction of the scene's diagonal] Lower clamp of `Ravg`. Default 0.01.
     pub min_radius_rel: f32,
@@ -214,6 +216,7 @@ impl Default for GatherConfig {
     fn default() -> Self {
         GatherConfig {
             k: 64,
+            importance_k: 64,
             caustic_k: 64,
             max_radius_rel: 0.05,
             cone_filter_k: 1.1,
@@ -223,7 +226,7 @@ impl Default for GatherConfig {
 
 impl Default for FinalGatherConfig {
     fn default() -> Self {
-        FinalGatherConfig { rays: 64 }
+        FinalGatherConfig { rays: 128 }
     }
 }
 
@@ -231,7 +234,7 @@ impl Default for IrradianceCacheConfig {
     fn default() -> Self {
         IrradianceCacheConfig {
             enabled: true,
-            tolerance: 0.15,
+            tolerance: 0.1,
             min_radius_rel: 0.01,
             max_radius_rel: 0.25,
         }
@@ -428,6 +431,7 @@ impl Config {
             1,
         )?;
         at_least("gather.k", self.gather.k, 1)?;
+        at_least("gather.importance_k", self.gather.importance_k, 1)?;
         at_least("gather.caustic_k", self.gather.caustic_k, 1)?;
         positive("gather.max_radius_rel", self.gather.max_radius_rel)?;
         check(

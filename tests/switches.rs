@@ -87,7 +87,7 @@ fn work_counts_balance() {
     assert_eq!(w.eye_rays, 32 * 32 * 2);
     assert_eq!(w.caustic_gathers, w.hit_points);
     assert_eq!(w.importance_gathers, w.hit_points);
-    assert!(w.final_gather_rays <= w.irradiance_records * 64);
+    assert!(w.final_gather_rays <= w.irradiance_records * 128);
     assert!(w.indirect_gathers <= w.final_gather_rays);
     assert!(w.shadow_rays <= w.hit_points * 16);
     assert_eq!(

@@ -215,7 +215,7 @@ pub fn render_tile(
         importance.push(Some(importance_gather(
             &maps.global,
             p,
-            config.gather.k as usize,
+            config.gather.importance_k as usize,
             resolved.max_radius,
             resolved.ravg_range,
             (config.importance.table_theta, config.importance.table_phi),
