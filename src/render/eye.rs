@@ -1,24 +1,13 @@
 //! Eye rays: from the camera to the first surface that is not highly
 //! specular, following mirror and glass bounces.
 
-use crate::math::Color;
 use crate::memory::MemoryObserver;
-use crate::render::ShadingPoint;
+use crate::render::{SpecularPath, trace_through_specular};
 use crate::rng::{Domain, Rng};
 use crate::scene::Scene;
 
-/// What an eye sample found.
-#[derive(Clone, Copy, Debug)]
-pub struct EyeHit {
-    /// Emission seen along the specular chain, including at the final point.
-    pub emitted: Color,
-    /// Product of the mirror reflectances on the way to `point`.
-    pub throughput: Color,
-    /// The first non-specular point, if the ray reached one.
-    pub point: Option<ShadingPoint>,
-    /// Ray segments traced (1 + specular bounces).
-    pub segments: u32,
-}
+/// What an eye sample found: its hit point `x`, and the emission seen on the way.
+pub type EyeHit = SpecularPath;
 
 /// Film position of sample `sample` of `samples` in pixel `(px, py)`: the
 /// centre for one sample, else stratified jittered.
@@ -53,43 +42,13 @@ pub fn trace_eye<O: MemoryObserver>(
     let pixel = (py * width + px) as u64;
     let mut rng = Rng::new(seed, Domain::Eye, pixel, sample as u64);
     let (fx, fy) = film_position(px, py, sample, samples, &mut rng);
-    let mut origin = scene.camera.position;
-    let mut dir = scene.camera.direction(fx, fy, width, height);
-    let mut throughput = Color::ONE;
-    let mut emitted = Color::ZERO;
-    let mut segments = 0;
-    for _ in 0..=max_specular_depth {
-        segments += 1;
-        let Some(hit) = scene.intersect(origin, dir, f32::INFINITY, observer) else {
-            break;
-        };
-        let material = scene.material_of(hit.triangle);
-        if dir.dot(hit.geometric_normal) < 0.0 {
-            emitted += throughput * material.emission;
-        }
-        let point = ShadingPoint::at(scene, &hit, dir);
-        if !point.bsdf.is_delta() {
-            return EyeHit {
-                emitted,
-                throughput,
-                point: Some(point),
-                segments,
-            };
-        }
-        let Some(s) = point
-            .bsdf
-            .scatter_delta(hit.shading_normal, dir, rng.next_f32())
-        else {
-            break;
-        };
-        throughput *= s.weight;
-        origin = point.ray_origin(scene, s.direction);
-        dir = s.direction;
-    }
-    EyeHit {
-        emitted,
-        throughput,
-        point: None,
-        segments,
-    }
+    let dir = scene.camera.direction(fx, fy, width, height);
+    trace_through_specular(
+        scene,
+        scene.camera.position,
+        dir,
+        max_specular_depth,
+        &mut rng,
+        observer,
+    )
 }

@@ -9,7 +9,7 @@ use glam::Vec3;
 
 use crate::math::Color;
 use crate::memory::MemoryObserver;
-use crate::render::ShadingPoint;
+use crate::render::{ShadingPoint, trace_through_specular};
 use crate::rng::{Domain, Rng};
 use crate::scene::Scene;
 
@@ -47,27 +47,17 @@ pub fn trace_final_gather<O: MemoryObserver>(
     observer: &mut O,
 ) -> (Option<SecondaryPoint>, u32) {
     let mut rng = Rng::new(seed, Domain::FinalGatherPath, path_id, ray.sample as u64);
-    let (mut origin, mut dir) = (ray.origin, ray.direction);
-    let mut throughput = Color::ONE;
-    let mut segments = 0;
-    for _ in 0..=max_specular_depth {
-        segments += 1;
-        let Some(hit) = scene.intersect(origin, dir, f32::INFINITY, observer) else {
-            break;
-        };
-        let point = ShadingPoint::at(scene, &hit, dir);
-        if !point.bsdf.is_delta() {
-            return (Some(SecondaryPoint { point, throughput }), segments);
-        }
-        let Some(s) = point
-            .bsdf
-            .scatter_delta(hit.shading_normal, dir, rng.next_f32())
-        else {
-            break;
-        };
-        throughput *= s.weight;
-        origin = point.ray_origin(scene, s.direction);
-        dir = s.direction;
-    }
-    (None, segments)
+    let path = trace_through_specular(
+        scene,
+        ray.origin,
+        ray.direction,
+        max_specular_depth,
+        &mut rng,
+        observer,
+    );
+    let secondary = path.point.map(|point| SecondaryPoint {
+        point,
+        throughput: path.throughput,
+    });
+    (secondary, path.segments)
 }

@@ -22,6 +22,9 @@ pub mod reorder;
 use glam::Vec3;
 
 use crate::material::Bsdf;
+use crate::math::Color;
+use crate::memory::MemoryObserver;
+use crate::rng::Rng;
 use crate::scene::{Scene, SurfaceHit};
 
 /// A surface point with its BRDF partially evaluated: position, normal and
@@ -66,4 +69,61 @@ impl ShadingPoint {
         };
         self.position + side * scene.ray_epsilon()
     }
+}
+
+/// Where a ray ended after following mirror and glass bounces.
+#[derive(Clone, Copy, Debug)]
+pub struct SpecularPath {
+    /// The first non-specular point, if the ray reached one.
+    pub point: Option<ShadingPoint>,
+    /// Product of the mirror reflectances on the way.
+    pub throughput: Color,
+    /// Emission of front faces met on the way, including at `point`
+    /// (weighted by the throughput up to each).
+    pub emitted: Color,
+    /// Ray segments traced (1 + specular bounces).
+    pub segments: u32,
+}
+
+/// Trace from `origin` along `dir` to the first surface that is not purely
+/// specular, following at most `max_specular_depth` mirror/glass bounces
+/// (glass: reflect with the Fresnel probability drawn from `rng`, else refract).
+pub fn trace_through_specular<O: MemoryObserver>(
+    scene: &Scene,
+    mut origin: Vec3,
+    mut dir: Vec3,
+    max_specular_depth: u32,
+    rng: &mut Rng,
+    observer: &mut O,
+) -> SpecularPath {
+    let mut path = SpecularPath {
+        point: None,
+        throughput: Color::ONE,
+        emitted: Color::ZERO,
+        segments: 0,
+    };
+    for _ in 0..=max_specular_depth {
+        path.segments += 1;
+        let Some(hit) = scene.intersect(origin, dir, f32::INFINITY, observer) else {
+            break;
+        };
+        if dir.dot(hit.geometric_normal) < 0.0 {
+            path.emitted += path.throughput * scene.material_of(hit.triangle).emission;
+        }
+        let point = ShadingPoint::at(scene, &hit, dir);
+        if !point.bsdf.is_delta() {
+            path.point = Some(point);
+            break;
+        }
+        let Some(s) = point
+            .bsdf
+            .scatter_delta(hit.shading_normal, dir, rng.next_f32())
+        else {
+            break;
+        };
+        path.throughput *= s.weight;
+        origin = point.ray_origin(scene, s.direction);
+        dir = s.direction;
+    }
+    path
 }
