@@ -341,7 +341,7 @@ impl ConfigBuilder {
             (old, new) if old.type_str() != new.type_str() => {
                 return Err(Error::Config {
                     key: key.to_string(),
-                    message: format!("expected a {}, got {}", old.type_str(), new),
+                    message: format!("expected {}, got {}", with_article(old.type_str()), new),
                 });
             }
             (_, new) => new,
@@ -352,16 +352,23 @@ impl ConfigBuilder {
 
     /// Deserialise and validate.
     pub fn build(self) -> Result<Config, Error> {
-        let config: Config =
-            toml::Value::Table(self.value)
-                .try_into()
-                .map_err(|e: toml::de::Error| Error::Config {
-                    key: "configuration".into(),
-                    message: e.message().to_string(),
-                })?;
+        let config: Config = serde_path_to_error::deserialize(toml::Value::Table(self.value))
+            .map_err(|e| Error::Config {
+                key: e.path().to_string(),
+                message: e.inner().message().to_string(),
+            })?;
         config.validate()?;
         Ok(config)
     }
+}
+
+fn with_article(noun: &str) -> String {
+    let article = if noun.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        "an"
+    } else {
+        "a"
+    };
+    format!("{article} {noun}")
 }
 
 fn flatten(prefix: &str, value: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
@@ -522,5 +529,8 @@ mod tests {
         assert!(err("image.width=100000").contains("image.width"));
         assert!(err("irradiance_cache.enabled=3").contains("irradiance_cache.enabled"));
         assert!(err("sampling=magic").contains("magic"));
+        assert!(err("gather.k=-3").contains("gather.k"));
+        assert!(err("photons.global=5000000000").contains("photons.global"));
+        assert!(err("image.width=64.5").contains("an integer"));
     }
 }

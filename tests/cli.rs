@@ -104,3 +104,57 @@ fn compare_reports_metrics() {
     let c: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     assert_eq!(c["block_relative_l1"], 0.0);
 }
+
+#[test]
+fn outputs_are_byte_identical_whatever_the_thread_count() {
+    let runs: Vec<_> = ["1", "2"]
+        .iter()
+        .map(|threads| {
+            let out = temp_dir(&format!("cli-threads-{threads}"));
+            let r = pmsim(&[
+                "run",
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+                "--threads",
+                threads,
+                "--set",
+                "image.width=32",
+                "--set",
+                "image.height=32",
+                "--set",
+                "photons.global=10000",
+            ]);
+            assert!(r.status.success());
+            out
+        })
+        .collect();
+    for f in ["image.exr", "image.png", "report.json", "config.toml"] {
+        let a = std::fs::read(runs[0].join(f)).unwrap();
+        let b = std::fs::read(runs[1].join(f)).unwrap();
+        assert!(a == b, "{f} differs between 1 and 2 threads");
+    }
+    for out in runs {
+        std::fs::remove_dir_all(out).unwrap();
+    }
+}
+
+#[test]
+fn the_embedded_scene_needs_no_files() {
+    let dir = temp_dir("cli-anywhere");
+    let r = Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .current_dir(&dir)
+        .args([
+            "run",
+            "--quiet",
+            "--set",
+            "image.width=8",
+            "--set",
+            "image.height=8",
+        ])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(dir.join("out/image.exr").is_file());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
