@@ -77,7 +77,13 @@ pub fn decode_rgbe(rgbe: [u8; 4]) -> Color {
     if rgbe[3] == 0 {
         return Color::ZERO;
     }
-    let f = 2f32.powi(rgbe[3] as i32 - (128 + 8));
+    // 2^(e - 136), built from its bits where it is a normal float.
+    let exponent = rgbe[3] as i32 - (128 + 8);
+    let f = if exponent >= -126 {
+        f32::from_bits(((exponent + 127) as u32) << 23)
+    } else {
+        2f32.powi(exponent)
+    };
     Color::new(
         (rgbe[0] as f32 + 0.5) * f,
         (rgbe[1] as f32 + 0.5) * f,
@@ -184,7 +190,8 @@ impl KnnScratch {
 /// What a k-nearest gather found.
 #[derive(Clone, Debug, Default)]
 pub struct GatherResult {
-    /// The photons, nearest first.
+    /// The photons, in the max-heap's array order (the farthest first; a
+    /// fixed order for a given map and query, so sums over it are reproducible).
     pub photons: Vec<GatheredPhoton>,
     /// [scene units^2] Squared radius of the disc the estimate divides by:
     /// the k-th distance when k photons were found, else the search radius.
@@ -323,9 +330,8 @@ impl PhotonMap {
             self.locate(0, p, k, &mut radius2, scratch, &mut visited, observer);
         }
         let mut found = std::mem::take(&mut scratch.heap);
-        found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let radius2 = if found.len() == k {
-            found.last().map_or(radius2, |f| f.0)
+            found[0].0 // the heap's root is the k-th nearest
         } else {
             max_radius * max_radius
         };
@@ -466,7 +472,8 @@ mod tests {
                     .collect();
                 all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
                 all.truncate(k);
-                let got_d: Vec<f32> = got.photons.iter().map(|p| p.distance2).collect();
+                let mut got_d: Vec<f32> = got.photons.iter().map(|p| p.distance2).collect();
+                got_d.sort_by(f32::total_cmp);
                 let want_d: Vec<f32> = all.iter().map(|a| a.0).collect();
                 assert_eq!(got_d, want_d, "k={k} r={radius} at {q}");
             }
