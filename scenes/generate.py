@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the committed pmsim scenes: cornell, caustics, glossy and large.
+"""Writes the committed pmsim scenes: cornell, indirect, caustics, glossy and large.
 
 Deterministic and standard-library only: `python3 scenes/generate.py` rewrites
 every scene folder byte for byte. Each scene is `scene.toml`, one OBJ and one
@@ -115,9 +115,20 @@ GREEN = "0.14 0.45 0.091"
 LIGHT_KE = "17 12 4"
 
 
-def cornell():
-    """The Cornell box from its published measured geometry (mm, scaled to m)."""
-    mm = lambda pts: [tuple(c / 1000.0 for c in p) for p in pts]
+def mm(pts):
+    return [tuple(c / 1000.0 for c in p) for p in pts]
+
+
+TALL_TOP = [(423, 330, 247), (265, 330, 296), (314, 330, 456), (472, 330, 406)]
+
+
+def cornell(name="cornell", lamp_on_tall_block=False):
+    """The Cornell box from its published measured geometry (mm, scaled to m).
+
+    With `lamp_on_tall_block`, the ceiling light is replaced by a panel lying on
+    the tall block and facing the ceiling: the camera sees no light, and all of
+    the room is lit indirectly, from the bright patch of ceiling above it.
+    """
     o = Obj()
     o.use("white")
     o.polygon(mm([(552.8, 0, 0), (0, 0, 0), (0, 0, 559.2), (549.6, 0, 559.2)]))  # floor
@@ -136,7 +147,7 @@ def cornell():
         [(240, 0, 272), (240, 165, 272), (82, 165, 225), (82, 0, 225)],
     ]
     tall = [
-        [(423, 330, 247), (265, 330, 296), (314, 330, 456), (472, 330, 406)],
+        TALL_TOP,
         [(423, 0, 247), (423, 330, 247), (472, 330, 406), (472, 0, 406)],
         [(472, 0, 406), (472, 330, 406), (314, 330, 456), (314, 0, 456)],
         [(314, 0, 456), (314, 330, 456), (265, 330, 296), (265, 0, 296)],
@@ -145,8 +156,15 @@ def cornell():
     for quad in short + tall:
         o.polygon(mm(quad))
     o.use("light")
-    # 0.1 mm below the ceiling; wound so that it emits downwards.
-    o.polygon(mm([(343, 548.7, 227), (343, 548.7, 332), (213, 548.7, 332), (213, 548.7, 227)]))
+    if lamp_on_tall_block:
+        # The tall block's top shrunk to 60% about its centre, 0.5 mm above it,
+        # wound (like the top itself) so that it emits upwards.
+        cx = sum(p[0] for p in TALL_TOP) / 4
+        cz = sum(p[2] for p in TALL_TOP) / 4
+        o.polygon(mm([(cx + 0.6 * (x - cx), 330.5, cz + 0.6 * (z - cz)) for x, _, z in TALL_TOP]))
+    else:
+        # 0.1 mm below the ceiling; wound so that it emits downwards.
+        o.polygon(mm([(343, 548.7, 227), (343, 548.7, 332), (213, 548.7, 332), (213, 548.7, 227)]))
     materials = [
         ("white", [("Kd", WHITE)]),
         ("red", [("Kd", RED)]),
@@ -154,8 +172,12 @@ def cornell():
         ("light", [("Kd", "0.78 0.78 0.78"), ("Ke", LIGHT_KE)]),
     ]
     camera = ((0.278, 0.273, -0.8), (0.278, 0.273, 0.0), 39.3077)
-    write_scene("cornell", o, materials, camera, (128, 128),
-                "The Cornell box (measured geometry, camera 35 mm lens on a 25 mm film).")
+    if lamp_on_tall_block:
+        write_scene(name, o, materials, camera, (128, 128),
+                    "The Cornell box lit only indirectly: a lamp on the tall block faces the ceiling.")
+    else:
+        write_scene(name, o, materials, camera, (128, 128),
+                    "The Cornell box (measured geometry, camera 35 mm lens on a 25 mm film).")
 
 
 def room(o, size, height, wall="white", front=None):
@@ -283,6 +305,7 @@ def large():
 
 if __name__ == "__main__":
     cornell()
+    cornell("indirect", lamp_on_tall_block=True)
     caustics()
     glossy()
     large()

@@ -96,7 +96,7 @@ pub struct PhotonConfig {
 pub struct GatherConfig {
     /// [photons] k of the indirect gathers at `y_i`. Default 64.
     pub k: u32,
-    /// [photons] k of the importance gather at `x` (`Ravg` and the energy table). Default 64.
+    /// [photons] k of the importance gather at `x` (`Ravg` and the energy table). Default 128.
     pub importance_k: u32,
     /// [photons] k of the caustic gather at `x`. Default 64.
     pub caustic_k: u32,
@@ -133,7 +133,7 @@ pub struct ImportanceConfig {
     pub table_theta: u32,
     /// [cells] Azimuthal resolution of the energy table. Default 8.
     pub table_phi: u32,
-    /// Floor added to every cell, as a fraction of the mean cell energy. Default 0.1.
+    /// Floor added to every cell, as a fraction of the mean cell energy. Default 0.5.
     pub floor: f32,
     /// `N_B/N`, the BRDF share of the mixture (`cis-mixture` only). Default 0.5.
     pub brdf_fraction: f32,
@@ -216,7 +216,7 @@ impl Default for GatherConfig {
     fn default() -> Self {
         GatherConfig {
             k: 64,
-            importance_k: 64,
+            importance_k: 128,
             caustic_k: 64,
             max_radius_rel: 0.05,
             cone_filter_k: 1.1,
@@ -246,7 +246,7 @@ impl Default for ImportanceConfig {
         ImportanceConfig {
             table_theta: 4,
             table_phi: 8,
-            floor: 0.1,
+            floor: 0.5,
             brdf_fraction: 0.5,
         }
     }

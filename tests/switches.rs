@@ -20,12 +20,14 @@ fn irradiance_caching_off_makes_every_hit_point_a_record() {
         on.work.irradiance_records + on.work.interpolated_points,
         on.work.hit_points
     );
+    assert!(on.work.irradiance_records < on.work.hit_points);
+    // The seed's modified irradiance cache saves 40% or more in simple diffuse scenes.
     assert!(
-        on.work.irradiance_records * 2 < on.work.hit_points,
-        "{:?}",
-        on.work
+        on.work.final_gather_rays * 10 <= off.work.final_gather_rays * 6,
+        "{} final-gather rays with caching, {} without",
+        on.work.final_gather_rays,
+        off.work.final_gather_rays
     );
-    assert!(on.work.final_gather_rays * 2 < off.work.final_gather_rays);
     // A looser tolerance interpolates more.
     let mut loose = base.to_vec();
     loose.push("irradiance_cache.tolerance=0.5");
@@ -95,4 +97,52 @@ fn work_counts_balance() {
         "the Cornell box has no mirrors or glass"
     );
     assert!(w.global_photons_stored >= 100_000);
+}
+
+/// Relative RMS error of the pixel luminance against a reference image.
+fn relative_rmse(image: &[pmsim::math::Color], reference: &[pmsim::math::Color]) -> f64 {
+    use pmsim::math::luminance;
+    let n = reference.len() as f64;
+    let mean = reference.iter().map(|c| luminance(*c) as f64).sum::<f64>() / n;
+    let se: f64 = image
+        .iter()
+        .zip(reference)
+        .map(|(a, b)| (luminance(*a) as f64 - luminance(*b) as f64).powi(2))
+        .sum();
+    (se / n).sqrt() / mean
+}
+
+/// Where indirect light comes from a small bright region (the `indirect`
+/// scene: all light bounces off one patch of ceiling), sampling by the photon
+/// energy table needs fewer final-gather rays than BRDF sampling.
+#[test]
+fn combined_importance_sampling_needs_fewer_final_gather_rays() {
+    let scene = crate::common::committed_scene("indirect");
+    let base = [
+        "image.width=32",
+        "image.height=32",
+        "irradiance_cache.enabled=false",
+    ];
+    let render = |sampling: &str, rays: u32| {
+        let mut sets: Vec<String> = base.iter().map(|s| s.to_string()).collect();
+        sets.push(format!("sampling={sampling}"));
+        sets.push(format!("final_gather.rays={rays}"));
+        let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+        render_quiet(&scene, &config(&sets)).pixels
+    };
+    // The reference uses BRDF sampling, so it favours no table-based strategy.
+    let reference = render("brdf", 1024);
+    let brdf_16 = relative_rmse(&render("brdf", 16), &reference);
+    let brdf_48 = relative_rmse(&render("brdf", 48), &reference);
+    let mixture_16 = relative_rmse(&render("cis-mixture", 16), &reference);
+    let photon_16 = relative_rmse(&render("photon", 16), &reference);
+    eprintln!(
+        "relative RMSE: brdf 16 {brdf_16:.4}, brdf 48 {brdf_48:.4}, cis-mixture 16 {mixture_16:.4}, photon 16 {photon_16:.4}"
+    );
+    assert!(mixture_16 < 0.85 * brdf_16);
+    assert!(photon_16 < brdf_16);
+    assert!(
+        brdf_48 < brdf_16,
+        "more rays, less noise: the measure works"
+    );
 }

@@ -55,3 +55,8 @@ fn caustics_matches_mitsuba() {
 fn large_matches_mitsuba() {
     check_against_reference("large", &[]);
 }
+
+#[test]
+fn indirect_matches_mitsuba() {
+    check_against_reference("indirect", &[]);
+}

@@ -6,9 +6,9 @@
 //! * `nodes[i]`, [`KdNode`], 16 bytes: position (3 x f32) and split axis
 //!   (u32: 0, 1, 2 = x, y, z; 3 = leaf). Read at every visited node.
 //! * `records[i]`, [`PhotonRecord`], 12 bytes: power (RGBE, 4 bytes),
-//!   incoming direction (Jensen's theta/phi bytes, 2 bytes), flags (2 bytes,
-//!   reserved), last-flight length (f32, 4 bytes). Read for the k photons a
-//!   gather returns.
+//!   incoming direction (Jensen's theta/phi bytes, 2 bytes), flags (u16:
+//!   [`FLAG_DIRECT`], [`FLAG_CAUSTIC`]), last-flight length (f32, 4 bytes).
+//!   Read for the k photons a gather returns.
 //!
 //! Photon `i` is at byte `16 i` of the node array and `12 i` of the record
 //! array. 28 bytes a photon: Jensen's 20-byte record, plus the flight length
@@ -26,6 +26,11 @@ use crate::memory::{DataKind, MemoryObserver};
 pub const KD_NODE_BYTES: u32 = 16;
 /// [bytes] One photon record.
 pub const PHOTON_RECORD_BYTES: u32 = 12;
+
+/// Record flag: the photon came straight from a light (its first hit).
+pub const FLAG_DIRECT: u16 = 1;
+/// Record flag: the photon came from a light through mirrors or glass only.
+pub const FLAG_CAUSTIC: u16 = 2;
 
 /// Split axis value of a node without children.
 pub const LEAF_AXIS: u32 = 3;
@@ -59,6 +64,9 @@ pub struct Photon {
     pub incoming: Vec3,
     /// Length of its last flight (previous vertex to `position`).
     pub flight: f32,
+    /// [`FLAG_DIRECT`] and [`FLAG_CAUSTIC`]; 0 for light that has already
+    /// been reflected diffusely (the light final gathers integrate).
+    pub flags: u16,
 }
 
 /// Ward's shared-exponent RGB encoding.
@@ -143,6 +151,7 @@ pub struct GatheredPhoton {
     pub power: Color,
     pub incoming: Vec3,
     pub flight: f32,
+    pub flags: u16,
 }
 
 /// Reusable max-heap of the k nearest photons found so far.
@@ -292,7 +301,7 @@ impl PhotonMap {
                 power_rgbe: encode_rgbe(p.power * scale),
                 theta,
                 phi,
-                flags: 0,
+                flags: p.flags,
                 flight: p.flight,
             };
             work.push((lo, lo + median, 2 * slot + 1));
@@ -348,6 +357,7 @@ impl PhotonMap {
                     power: decode_rgbe(rec.power_rgbe),
                     incoming: decode_direction(rec.theta, rec.phi),
                     flight: rec.flight,
+                    flags: rec.flags,
                 }
             })
             .collect();
@@ -414,6 +424,7 @@ mod tests {
                 power: Color::new(1.0, 0.5, 0.25),
                 incoming: Vec3::Z,
                 flight: 1.0,
+                flags: 0,
             })
             .collect()
     }

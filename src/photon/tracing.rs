@@ -7,6 +7,10 @@
 //!   more mirror/glass bounces only (paths `L S+ D`); the record is stored
 //!   there and the path ends.
 //!
+//! Records are flagged by how the light reached them: straight from a light
+//! (`FLAG_DIRECT`), through mirrors and glass only (`FLAG_CAUSTIC`), or after
+//! a diffuse or glossy bounce (no flag).
+//!
 //! Russian roulette: at a diffuse or glossy surface a photon survives with
 //! probability `max(Kd)` (diffuse lobe) plus `max(Ks)` (glossy lobe), at a
 //! mirror with `max(Ks)`; survivors' power is divided by their survival
@@ -17,7 +21,7 @@
 
 use rayon::prelude::*;
 
-use super::kdtree::{Photon, PhotonMap};
+use super::kdtree::{FLAG_CAUSTIC, FLAG_DIRECT, Photon, PhotonMap};
 use crate::config::PhotonConfig;
 use crate::material::Bsdf;
 use crate::math::{Color, Frame, cosine_hemisphere, uniform_triangle};
@@ -64,6 +68,7 @@ fn trace_path(
     let mut stored = Vec::new();
     let mut rays = 0u64;
     let mut specular_bounces = 0u32;
+    let mut diffuse_bounces = 0u32;
     for _ in 0..max_bounces {
         rays += 1;
         let Some(hit) = scene.intersect(origin, dir, f32::INFINITY, &mut NoObserver) else {
@@ -93,6 +98,11 @@ fn trace_path(
             power,
             incoming: -dir,
             flight: hit.t,
+            flags: match (diffuse_bounces, specular_bounces) {
+                (0, 0) => FLAG_DIRECT,
+                (0, _) => FLAG_CAUSTIC,
+                _ => 0,
+            },
         };
         match kind {
             MapKind::Global => stored.push(photon),
@@ -140,6 +150,7 @@ fn trace_path(
             break;
         }
         power *= weight;
+        diffuse_bounces += 1;
         let side = if new_dir.dot(ng) > 0.0 { ng } else { -ng };
         origin = hit.position + side * scene.ray_epsilon();
         dir = new_dir;
@@ -208,5 +219,119 @@ pub fn trace_photon_maps(scene: &Scene, config: &PhotonConfig, seed: u64) -> Pho
         global,
         caustic,
         rays: global_rays + caustic_rays,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::photon::kdtree::{FLAG_CAUSTIC, FLAG_DIRECT, decode_rgbe};
+    use crate::scene::load_embedded_cornell;
+
+    fn config(global: u32, caustic: u32) -> PhotonConfig {
+        PhotonConfig {
+            global,
+            caustic,
+            ..PhotonConfig::default()
+        }
+    }
+
+    #[test]
+    fn maps_reach_their_targets_and_flag_how_light_arrived() {
+        let scene = load_embedded_cornell().unwrap();
+        let maps = trace_photon_maps(&scene, &config(5000, 1000), 1);
+        let n = maps.global.len();
+        assert!((5000..5000 + 16).contains(&n), "{n} records");
+        assert!(
+            maps.caustic.is_empty(),
+            "no mirrors or glass in the Cornell box"
+        );
+        let count = |flag| {
+            maps.global
+                .records
+                .iter()
+                .filter(|r| r.flags == flag)
+                .count()
+        };
+        // At most one direct record per path (some leave through the open front).
+        assert!(count(FLAG_DIRECT) as u64 <= maps.global.emitted);
+        assert!(count(FLAG_DIRECT) as u64 > maps.global.emitted / 2);
+        assert!(count(0) > 0);
+        assert_eq!(count(FLAG_CAUSTIC), 0);
+    }
+
+    /// In a closed box every path's first hit stores a direct record, so the
+    /// direct records carry exactly the lights' power.
+    #[test]
+    fn direct_records_carry_the_light_power() {
+        let dir = std::env::temp_dir().join(format!("pmsim-closed-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut obj = String::from("mtllib box.mtl\nusemtl wall\n");
+        for z in [-1, 1] {
+            for y in [-1, 1] {
+                for x in [-1, 1] {
+                    obj += &format!("v {x} {y} {z}\n");
+                }
+            }
+        }
+        obj += "f 1 2 4 3\nf 5 7 8 6\nf 1 5 6 2\nf 3 4 8 7\nf 2 6 8 4\nusemtl light\nf 1 3 7 5\n";
+        std::fs::write(dir.join("box.obj"), obj).unwrap();
+        std::fs::write(
+            dir.join("box.mtl"),
+            "newmtl wall\nKd 0.5 0.5 0.5\nnewmtl light\nKd 0.5 0.5 0.5\nKe 2 1 1\n",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("scene.toml"),
+            "obj = \"box.obj\"\n[camera]\nposition = [0.0, 0.0, 0.0]\nlook_at = [0.0, 0.0, -1.0]\nup = [0.0, 1.0, 0.0]\nfov_y_deg = 60.0\n",
+        )
+        .unwrap();
+        let scene = crate::scene::load(&dir.join("scene.toml")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let maps = trace_photon_maps(&scene, &config(20_000, 0), 1);
+        let direct: Vec<_> = maps
+            .global
+            .records
+            .iter()
+            .filter(|r| r.flags == FLAG_DIRECT)
+            .collect();
+        assert_eq!(direct.len() as u64, maps.global.emitted);
+        let power: crate::math::Color = direct.iter().map(|r| decode_rgbe(r.power_rgbe)).sum();
+        let expected = scene.total_light_power(); // pi * area * Le = pi * 4 * (2, 1, 1)
+        assert!(
+            (expected - crate::math::Color::new(8.0, 4.0, 4.0) * std::f32::consts::PI).length()
+                < 1e-3
+        );
+        let error = (power - expected).abs() / expected;
+        assert!(error.max_element() < 0.01, "{power} vs {expected}");
+    }
+
+    #[test]
+    fn caustic_map_holds_only_specular_paths() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/caustics/scene.toml");
+        let scene = crate::scene::load(&path).unwrap();
+        let maps = trace_photon_maps(&scene, &config(5000, 2000), 1);
+        assert!(maps.caustic.len() >= 2000);
+        assert!(maps.caustic.records.iter().all(|r| r.flags == FLAG_CAUSTIC));
+        assert!(maps.global.records.iter().any(|r| r.flags == FLAG_CAUSTIC));
+        assert!(
+            maps.caustic.emitted > maps.caustic.len() as u64,
+            "most paths miss the specular objects"
+        );
+    }
+
+    #[test]
+    fn maps_do_not_depend_on_threads() {
+        let scene = load_embedded_cornell().unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let a = one.install(|| trace_photon_maps(&scene, &config(20_000, 0), 3));
+        let b = trace_photon_maps(&scene, &config(20_000, 0), 3);
+        assert_eq!(a.global.nodes, b.global.nodes);
+        assert_eq!(a.global.records, b.global.records);
+        assert_eq!(a.global.emitted, b.global.emitted);
     }
 }

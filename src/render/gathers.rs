@@ -70,14 +70,16 @@ pub fn indirect_radiance<O: MemoryObserver>(
 /// Result of the special indirect gather at `x`.
 #[derive(Clone, Debug)]
 pub struct ImportanceGather {
-    /// [scene units] Harmonic mean of the gathered photons' last-flight
-    /// lengths, clamped to the configured range: Ward's `R_i` without rays.
+    /// [scene units] Harmonic mean of the last-flight lengths of the gathered
+    /// indirect photons, clamped to the configured range: Ward's `R_i` without rays.
     pub ravg: f32,
     /// Photon energy by incoming direction in `x`'s local frame.
     pub table: EnergyTable,
 }
 
-/// The special gather at `x`: `Ravg` and the energy table.
+/// The special gather at `x`: `Ravg` and the energy table, both from the
+/// indirect photons (no [`crate::photon::kdtree::FLAG_DIRECT`] or
+/// [`crate::photon::kdtree::FLAG_CAUSTIC`] flag) among the k nearest.
 #[allow(clippy::too_many_arguments)]
 pub fn importance_gather<O: MemoryObserver>(
     map: &PhotonMap,
@@ -94,7 +96,10 @@ pub fn importance_gather<O: MemoryObserver>(
     if !map.is_empty() {
         let found = map.gather(point.position, k, max_radius, scratch, observer);
         for p in &found.photons {
-            if p.incoming.dot(point.normal) <= 0.0 {
+            // Direct light and caustics at `x` come from shadow rays and the
+            // caustic map: only light that has bounced diffusely is what the
+            // final gathers integrate, and what guides them.
+            if p.flags != 0 || p.incoming.dot(point.normal) <= 0.0 {
                 continue;
             }
             table.add(p.incoming, luminance(p.power));
@@ -131,6 +136,7 @@ mod tests {
             power,
             incoming,
             flight,
+            flags: 0,
         }
     }
     use crate::material::Bsdf;
