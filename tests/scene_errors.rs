@@ -114,3 +114,10 @@ fn a_minimal_valid_scene_loads() {
     assert_eq!(scene.lights.len(), 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn overflowing_geometry_is_reported() {
+    let huge = "mtllib scene.mtl\nv 1e38 0 -1\nv -1e38 0 -1\nv 0 1e38 -1\nusemtl light\nf 1 2 3\n";
+    let e = load_error("huge", huge, Some(MTL));
+    assert!(e.contains("scene.obj") && e.contains("overflows"), "{e}");
+}

@@ -456,6 +456,17 @@ fn build_geometry(
             if area.is_nan() || area <= 0.0 {
                 continue; // degenerate: no surface to hit or emit from
             }
+            if !area.is_finite() {
+                return Err(Error::scene(
+                    obj_path,
+                    None,
+                    format!(
+                        "object `{}`, triangle {}: coordinates so large that its area overflows",
+                        model.name,
+                        triangles.len()
+                    ),
+                ));
+            }
             let vertex_normals = if mesh.normals.is_empty() {
                 None
             } else {
