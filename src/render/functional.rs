@@ -22,7 +22,7 @@ use crate::render::direct::direct_lighting;
 use crate::render::eye::trace_eye;
 use crate::render::final_gather::{FinalGatherRay, trace_final_gather};
 use crate::render::gathers::{caustic_radiance, importance_gather, indirect_radiance};
-use crate::render::importance::DirectionSampler;
+use crate::render::importance::{DirectionSampler, EnergyTable};
 use crate::render::irradiance_cache::{CacheCandidate, CacheDecision, plan_tile};
 use crate::render::reorder::{direction_bin_order, hashed_order};
 use crate::rng::{Domain, Rng};
@@ -138,6 +138,76 @@ pub struct Rendered {
     pub work: Work,
 }
 
+/// The irradiance-cache decision of every hit point of a tile (in place);
+/// `ravg[i]` is hit point `i`'s `Ravg` (ignored for points without a hit).
+pub fn decide_tile(points: &mut [HitPointState], ravg: &[f32], config: &Config) {
+    let with_point: Vec<u32> = (0..points.len() as u32)
+        .filter(|&i| points[i as usize].point.is_some())
+        .collect();
+    let candidates: Vec<CacheCandidate> = with_point
+        .iter()
+        .map(|&i| {
+            let p = points[i as usize].point.as_ref().expect("filtered");
+            CacheCandidate {
+                position: p.position,
+                normal: p.normal,
+                ravg: ravg[i as usize],
+                must_record: p.bsdf.is_glossy(),
+            }
+        })
+        .collect();
+    let plan = plan_tile(
+        &candidates,
+        config.irradiance_cache.enabled,
+        config.irradiance_cache.tolerance,
+    );
+    // The plan indexes candidates; translate to hit-point indices.
+    for (slot, decision) in plan.into_iter().enumerate() {
+        points[with_point[slot] as usize].decision = match decision {
+            CacheDecision::Record => CacheDecision::Record,
+            CacheDecision::Interpolate(used) => CacheDecision::Interpolate(
+                used.into_iter()
+                    .map(|(r, w)| (with_point[r as usize], w))
+                    .collect(),
+            ),
+        };
+    }
+}
+
+/// The final-gather rays of record hit point `index` (`h`), drawn from the
+/// combined pdf of its energy table and BRDF, in sample order.
+pub fn record_rays(
+    scene: &Scene,
+    config: &Config,
+    index: u32,
+    h: &HitPointState,
+    table: &EnergyTable,
+) -> Vec<FinalGatherRay> {
+    let Some(p) = &h.point else {
+        return Vec::new();
+    };
+    let n_fg = config.final_gather.rays;
+    let sampler = DirectionSampler::new(p, table, config.sampling, &config.importance, n_fg);
+    let mut rng = Rng::new(
+        config.seed,
+        Domain::FinalGather,
+        h.pixel as u64,
+        h.sample as u64,
+    );
+    (0..n_fg)
+        .filter_map(|k| {
+            sampler.sample(k, &mut rng).map(|g| FinalGatherRay {
+                point: index,
+                sample: k,
+                origin: p.ray_origin(scene, g.direction),
+                direction: g.direction,
+                weight: g.weight,
+                irradiance_weight: g.irradiance_weight,
+            })
+        })
+        .collect()
+}
+
 /// Render one tile; returns `(pixel index, radiance)` in scanline order.
 pub fn render_tile(
     scene: &Scene,
@@ -226,70 +296,26 @@ pub fn render_tile(
     }
 
     // Controller: irradiance-cache decisions over the tile's hit points.
-    let with_point: Vec<u32> = (0..points.len() as u32)
-        .filter(|&i| points[i as usize].point.is_some())
-        .collect();
-    let candidates: Vec<CacheCandidate> = with_point
+    let ravg: Vec<f32> = importance
         .iter()
-        .map(|&i| {
-            let p = points[i as usize].point.as_ref().expect("filtered");
-            CacheCandidate {
-                position: p.position,
-                normal: p.normal,
-                ravg: importance[i as usize].as_ref().expect("gathered").ravg,
-                must_record: p.bsdf.is_glossy(),
-            }
-        })
+        .map(|g| g.as_ref().map_or(0.0, |g| g.ravg))
         .collect();
-    let plan = plan_tile(
-        &candidates,
-        config.irradiance_cache.enabled,
-        config.irradiance_cache.tolerance,
-    );
-    for (slot, decision) in plan.into_iter().enumerate() {
-        let decision = match decision {
-            CacheDecision::Record => CacheDecision::Record,
-            CacheDecision::Interpolate(used) => CacheDecision::Interpolate(
-                used.into_iter()
-                    .map(|(r, w)| (with_point[r as usize], w))
-                    .collect(),
-            ),
-        };
-        match decision {
+    decide_tile(&mut points, &ravg, config);
+    for h in points.iter().filter(|h| h.point.is_some()) {
+        match h.decision {
             CacheDecision::Record => work.irradiance_records += 1,
             CacheDecision::Interpolate(_) => work.interpolated_points += 1,
         }
-        points[with_point[slot] as usize].decision = decision;
     }
 
     // Controller: final-gather directions for the records (combined importance sampling).
-    let n_fg = config.final_gather.rays;
     let mut rays: Vec<FinalGatherRay> = Vec::new();
     let mut slots: Vec<RecordSlots> = vec![RecordSlots::default(); points.len()];
     for (i, h) in points.iter().enumerate() {
-        let (Some(p), CacheDecision::Record) = (&h.point, &h.decision) else {
-            continue;
-        };
-        slots[i] = RecordSlots::new(n_fg);
-        let table = &importance[i].as_ref().expect("gathered").table;
-        let sampler = DirectionSampler::new(p, table, config.sampling, &config.importance, n_fg);
-        let mut rng = Rng::new(
-            config.seed,
-            Domain::FinalGather,
-            h.pixel as u64,
-            h.sample as u64,
-        );
-        for k in 0..n_fg {
-            if let Some(g) = sampler.sample(k, &mut rng) {
-                rays.push(FinalGatherRay {
-                    point: i as u32,
-                    sample: k,
-                    origin: p.ray_origin(scene, g.direction),
-                    direction: g.direction,
-                    weight: g.weight,
-                    irradiance_weight: g.irradiance_weight,
-                });
-            }
+        if let (Some(_), CacheDecision::Record) = (&h.point, &h.decision) {
+            slots[i] = RecordSlots::new(config.final_gather.rays);
+            let table = &importance[i].as_ref().expect("gathered").table;
+            rays.extend(record_rays(scene, config, i as u32, h, table));
         }
     }
 
