@@ -398,11 +398,11 @@ fn check(ok: bool, key: &str, message: String) -> Result<(), Error> {
     }
 }
 
-fn at_least(key: &str, value: u32, min: u32) -> Result<(), Error> {
+fn in_range(key: &str, value: u32, min: u32, max: u32) -> Result<(), Error> {
     check(
-        value >= min,
+        (min..=max).contains(&value),
         key,
-        format!("must be at least {min} (got {value})"),
+        format!("must be between {min} and {max} (got {value})"),
     )
 }
 
@@ -427,26 +427,36 @@ impl Config {
                 format!("must be between 1 and {MAX_IMAGE_SIDE} pixels (got {side})"),
             )?;
         }
-        at_least("tile.size", self.tile.size, 1)?;
-        at_least("eye.samples_per_pixel", self.eye.samples_per_pixel, 1)?;
-        at_least("direct.shadow_rays", self.direct.shadow_rays, 1)?;
-        at_least("photons.global", self.photons.global, 1)?;
-        at_least("photons.max_bounces", self.photons.max_bounces, 1)?;
-        at_least(
+        // Upper bounds keep a typo from exhausting memory or running for days;
+        // each is far beyond what a useful run needs.
+        in_range("tile.size", self.tile.size, 1, MAX_IMAGE_SIDE)?;
+        in_range("eye.samples_per_pixel", self.eye.samples_per_pixel, 1, 4096)?;
+        in_range(
+            "eye.max_specular_depth",
+            self.eye.max_specular_depth,
+            0,
+            1024,
+        )?;
+        in_range("direct.shadow_rays", self.direct.shadow_rays, 1, 65_536)?;
+        in_range("photons.global", self.photons.global, 1, 100_000_000)?;
+        in_range("photons.caustic", self.photons.caustic, 0, 100_000_000)?;
+        in_range("photons.max_bounces", self.photons.max_bounces, 1, 1024)?;
+        in_range(
             "photons.max_emitted_factor",
             self.photons.max_emitted_factor,
             1,
+            1_000_000,
         )?;
-        at_least("gather.k", self.gather.k, 1)?;
-        at_least("gather.importance_k", self.gather.importance_k, 1)?;
-        at_least("gather.caustic_k", self.gather.caustic_k, 1)?;
+        in_range("gather.k", self.gather.k, 1, 65_536)?;
+        in_range("gather.importance_k", self.gather.importance_k, 1, 65_536)?;
+        in_range("gather.caustic_k", self.gather.caustic_k, 1, 65_536)?;
         positive("gather.max_radius_rel", self.gather.max_radius_rel)?;
         check(
             self.gather.cone_filter_k.is_finite() && self.gather.cone_filter_k >= 1.0,
             "gather.cone_filter_k",
             format!("must be at least 1 (got {})", self.gather.cone_filter_k),
         )?;
-        at_least("final_gather.rays", self.final_gather.rays, 1)?;
+        in_range("final_gather.rays", self.final_gather.rays, 1, 65_536)?;
         positive(
             "irradiance_cache.tolerance",
             self.irradiance_cache.tolerance,
@@ -464,8 +474,13 @@ impl Config {
             "irradiance_cache.min_radius_rel",
             "must not exceed irradiance_cache.max_radius_rel".into(),
         )?;
-        at_least("importance.table_theta", self.importance.table_theta, 1)?;
-        at_least("importance.table_phi", self.importance.table_phi, 1)?;
+        in_range(
+            "importance.table_theta",
+            self.importance.table_theta,
+            1,
+            256,
+        )?;
+        in_range("importance.table_phi", self.importance.table_phi, 1, 256)?;
         check(
             self.importance.floor.is_finite() && self.importance.floor > 0.0,
             "importance.floor",
@@ -482,9 +497,15 @@ impl Config {
                 self.importance.brdf_fraction
             ),
         )?;
-        at_least("reorder.direction_bins", self.reorder.direction_bins, 1)?;
-        at_least("reorder.hash_queues", self.reorder.hash_queues, 1)?;
-        at_least("reorder.queue_depth", self.reorder.queue_depth, 1)?;
+        // More bins than the 65,536 quantised directions would leave bins empty.
+        in_range(
+            "reorder.direction_bins",
+            self.reorder.direction_bins,
+            1,
+            65_536,
+        )?;
+        in_range("reorder.hash_queues", self.reorder.hash_queues, 1, 1 << 20)?;
+        in_range("reorder.queue_depth", self.reorder.queue_depth, 1, 1 << 20)?;
         positive("reorder.hash_cell_rel", self.reorder.hash_cell_rel)?;
         Ok(())
     }
@@ -532,5 +553,8 @@ mod tests {
         assert!(err("gather.k=-3").contains("gather.k"));
         assert!(err("photons.global=5000000000").contains("photons.global"));
         assert!(err("image.width=64.5").contains("an integer"));
+        assert!(err("importance.table_theta=65536").contains("importance.table_theta"));
+        assert!(err("photons.global=4000000000").contains("photons.global"));
+        assert!(err("reorder.hash_queues=4000000000").contains("reorder.hash_queues"));
     }
 }

@@ -40,6 +40,16 @@ pub struct DeltaScatter {
     pub weight: Color,
 }
 
+/// With interpolated shading normals a scattered direction can fall on the
+/// other side of the true (geometric) surface than the shading normal says:
+/// a reflection that would go into the surface or a refraction that would
+/// stay outside. Such a path is ended (a small, documented energy loss at
+/// silhouettes of smooth-shaded meshes) rather than leaked through the surface.
+#[inline]
+pub fn sides_agree(direction: Vec3, geometric_normal: Vec3, shading_normal: Vec3) -> bool {
+    (direction.dot(geometric_normal) > 0.0) == (direction.dot(shading_normal) > 0.0)
+}
+
 /// A sampled non-delta direction.
 #[derive(Clone, Copy, Debug)]
 pub struct BsdfSample {

@@ -121,3 +121,33 @@ fn overflowing_geometry_is_reported() {
     let e = load_error("huge", huge, Some(MTL));
     assert!(e.contains("scene.obj") && e.contains("overflows"), "{e}");
 }
+
+#[test]
+fn names_with_spaces_load_like_tobj_reads_them() {
+    let dir = temp_dir("spaces");
+    let toml = write_scene(
+        &dir,
+        "mtllib scene.mtl\nv 0 0 -1\nv 1 0 -1\nv 0 1 -1\nusemtl warm  light\nf 1 2 3\n",
+        Some("newmtl warm  light\nKe 1 1 1\nnewmtl unused\tname\nKd 0.5 0.5 0.5\n"),
+    );
+    let scene = pmsim::scene::load(&toml).unwrap();
+    assert_eq!(scene.lights.len(), 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn faces_with_some_normals_missing_name_the_line() {
+    let body = "vn 0 0 1\nusemtl light\nf 1//1 2 3\n";
+    let e = load_error("mixed-normals", &obj(body), Some(MTL));
+    assert!(e.contains("scene.obj:7:") && e.contains("normal"), "{e}");
+}
+
+#[test]
+fn an_emitter_too_faint_to_count_is_no_emitter() {
+    let e = load_error(
+        "faint",
+        &obj("usemtl light\nf 1 2 3\n"),
+        Some("newmtl light\nKe 0 0 1e-45\n"),
+    );
+    assert!(e.contains("no emitter"), "{e}");
+}

@@ -1,6 +1,9 @@
 //! pmsim's images against Mitsuba 3 references (`scenes/*/reference_64.exr`,
-//! made by `scenes/mitsuba_reference.py`): the mean of each channel within
-//! 5%, and the relative L1 error of 8x8-block mean luminance at most 0.10.
+//! made by `scenes/mitsuba_reference.py`). The required bounds are the mean
+//! of each channel within 5% and the relative L1 error of 8x8-block mean
+//! luminance at most 0.10; the measured errors are about ten times smaller,
+//! so the tests hold pmsim to 2% and 0.04, tight enough to notice a missing
+//! light path (without the caustic map `caustics` is 4 to 6% dark).
 
 use pmsim::compare::compare;
 use pmsim::output::read_exr;
@@ -34,7 +37,7 @@ pub fn check_against_reference(scene_name: &str, sets: &[&str]) -> pmsim::compar
         );
     }
     assert!(
-        c.block_relative_l1 <= 0.10,
+        c.block_relative_l1 <= 0.04,
         "{scene_name} {sets:?}: 8x8-block relative L1 {:.4}",
         c.block_relative_l1
     );

@@ -92,11 +92,10 @@ pub fn decode_rgbe(rgbe: [u8; 4]) -> Color {
     } else {
         2f32.powi(exponent)
     };
-    Color::new(
-        (rgbe[0] as f32 + 0.5) * f,
-        (rgbe[1] as f32 + 0.5) * f,
-        (rgbe[2] as f32 + 0.5) * f,
-    )
+    // Mid-point reconstruction, except that a stored 0 stays 0 (so a pure
+    // colour's empty channels do not leak).
+    let channel = |m: u8| if m == 0 { 0.0 } else { (m as f32 + 0.5) * f };
+    Color::new(channel(rgbe[0]), channel(rgbe[1]), channel(rgbe[2]))
 }
 
 /// Jensen's two-byte direction: theta and phi quantised to 256 steps.
@@ -464,30 +463,75 @@ mod tests {
         check(&map, 0, Vec3::splat(f32::MIN), Vec3::splat(f32::MAX));
     }
 
+    /// The gathered photons' positions, sorted, against brute force over the *input*.
+    fn check_knn(photons: &[Photon], queries: &[Vec3], k: usize, radius: f32) {
+        let map = PhotonMap::build(photons.to_vec(), 1);
+        let mut scratch = KnnScratch::default();
+        for &q in queries {
+            let got = map.gather(q, k, radius, &mut scratch, &mut NoObserver);
+            let mut got_d: Vec<f32> = got.photons.iter().map(|p| p.distance2).collect();
+            got_d.sort_by(f32::total_cmp);
+            let mut want: Vec<f32> = photons
+                .iter()
+                .map(|p| p.position.distance_squared(q))
+                .filter(|d2| *d2 < radius * radius)
+                .collect();
+            want.sort_by(f32::total_cmp);
+            want.truncate(k);
+            assert_eq!(got_d, want, "n={} k={k} at {q}", photons.len());
+            for p in &got.photons {
+                assert_eq!(Vec3::from(map.nodes[p.index as usize].position), p.position);
+            }
+        }
+    }
+
+    #[test]
+    fn tree_holds_exactly_its_input() {
+        for n in [0, 1, 2, 3, 7, 8, 9, 100, 1023, 1024, 1025] {
+            let photons = random_photons(n, 11);
+            let map = PhotonMap::build(photons.clone(), 1);
+            let key = |p: [f32; 3]| p.map(f32::to_bits);
+            let mut a: Vec<_> = map.nodes.iter().map(|n| key(n.position)).collect();
+            let mut b: Vec<_> = photons.iter().map(|p| key(p.position.to_array())).collect();
+            a.sort();
+            b.sort();
+            assert_eq!(a, b, "n={n}");
+        }
+    }
+
+    #[test]
+    fn knn_handles_small_maps_ties_and_duplicates() {
+        let queries = [Vec3::splat(0.5), Vec3::ZERO, Vec3::new(0.9, 0.1, 0.2)];
+        for n in [1, 2, 3, 5, 17] {
+            check_knn(&random_photons(n, 4), &queries, 4, 10.0);
+        }
+        // Every photon at the same place, and a regular grid full of equal distances.
+        let same: Vec<Photon> = random_photons(64, 5)
+            .into_iter()
+            .map(|p| Photon {
+                position: Vec3::splat(0.25),
+                ..p
+            })
+            .collect();
+        check_knn(&same, &queries, 10, 10.0);
+        let grid: Vec<Photon> = (0..512)
+            .map(|i| Photon {
+                position: Vec3::new((i % 8) as f32, ((i / 8) % 8) as f32, (i / 64) as f32) * 0.1,
+                ..random_photons(1, 6)[0]
+            })
+            .collect();
+        check_knn(&grid, &[Vec3::splat(0.35), Vec3::splat(0.3)], 27, 1.0);
+    }
+
     #[test]
     fn knn_equals_brute_force() {
         let photons = random_photons(2000, 2);
-        let map = PhotonMap::build(photons, 1);
         let mut rng = Rng::new(9, Domain::Eye, 0, 0);
-        let mut scratch = KnnScratch::default();
-        for _ in 0..200 {
-            let q = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.3);
-            for (k, radius) in [(1, 10.0), (16, 10.0), (50, 0.05)] {
-                let got = map.gather(q, k, radius, &mut scratch, &mut NoObserver);
-                let mut all: Vec<(f32, u32)> = map
-                    .nodes
-                    .iter()
-                    .enumerate()
-                    .map(|(i, n)| (Vec3::from(n.position).distance_squared(q), i as u32))
-                    .filter(|(d2, _)| *d2 < radius * radius)
-                    .collect();
-                all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                all.truncate(k);
-                let mut got_d: Vec<f32> = got.photons.iter().map(|p| p.distance2).collect();
-                got_d.sort_by(f32::total_cmp);
-                let want_d: Vec<f32> = all.iter().map(|a| a.0).collect();
-                assert_eq!(got_d, want_d, "k={k} r={radius} at {q}");
-            }
+        let queries: Vec<Vec3> = (0..50)
+            .map(|_| Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.3))
+            .collect();
+        for (k, radius) in [(1, 10.0), (16, 10.0), (50, 0.05)] {
+            check_knn(&photons, &queries, k, radius);
         }
     }
 

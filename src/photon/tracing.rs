@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 use super::kdtree::{FLAG_CAUSTIC, FLAG_DIRECT, Photon, PhotonMap};
 use crate::config::PhotonConfig;
-use crate::material::Bsdf;
+use crate::material::{Bsdf, sides_agree};
 use crate::math::{Color, Frame, cosine_hemisphere, uniform_triangle};
 use crate::memory::NoObserver;
 use crate::rng::{Domain, Rng};
@@ -87,6 +87,9 @@ fn trace_path(
                 }
                 power *= s.weight / survive;
             }
+            if !sides_agree(s.direction, ng, hit.shading_normal) {
+                break;
+            }
             specular_bounces += 1;
             let side = if s.direction.dot(ng) > 0.0 { ng } else { -ng };
             origin = hit.position + side * scene.ray_epsilon();
@@ -146,8 +149,8 @@ fn trace_path(
         } else {
             break;
         };
-        if new_dir.dot(n) <= 0.0 {
-            break;
+        if new_dir.dot(n) <= 0.0 || new_dir.dot(ng) * wo.dot(ng) <= 0.0 {
+            break; // below the shading or the geometric surface
         }
         power *= weight;
         diffuse_bounces += 1;

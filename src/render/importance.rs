@@ -31,7 +31,7 @@ impl EnergyTable {
             theta,
             phi,
             frame_normal: normal,
-            cells: vec![0.0; (theta * phi) as usize],
+            cells: vec![0.0; theta as usize * phi as usize],
         }
     }
 

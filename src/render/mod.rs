@@ -21,7 +21,7 @@ pub mod reorder;
 
 use glam::Vec3;
 
-use crate::material::Bsdf;
+use crate::material::{Bsdf, sides_agree};
 use crate::math::Color;
 use crate::memory::MemoryObserver;
 use crate::rng::Rng;
@@ -121,6 +121,9 @@ pub fn trace_through_specular<O: MemoryObserver>(
         else {
             break;
         };
+        if !sides_agree(s.direction, hit.geometric_normal, hit.shading_normal) {
+            break;
+        }
         path.throughput *= s.weight;
         origin = point.ray_origin(scene, s.direction);
         dir = s.direction;

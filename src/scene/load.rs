@@ -212,6 +212,12 @@ fn parse_numbers(
         .collect()
 }
 
+/// The rest of a line after its keyword, as tobj reads names and file names
+/// (spaces inside are kept).
+fn rest_of_line<'a>(line: &'a str, keyword: &str) -> &'a str {
+    line.trim_start()[keyword.len()..].trim()
+}
+
 fn scan_mtl(path: &Path, text: &str) -> Result<HashMap<String, usize>, Error> {
     let mut names = HashMap::new();
     for (i, line) in text.lines().enumerate() {
@@ -222,7 +228,7 @@ fn scan_mtl(path: &Path, text: &str) -> Result<HashMap<String, usize>, Error> {
         };
         match keyword {
             "newmtl" => {
-                let name = rest.join(" ");
+                let name = rest_of_line(line, keyword).to_string();
                 if name.is_empty() {
                     return Err(Error::scene(path, Some(line_no), "`newmtl` without a name"));
                 }
@@ -282,21 +288,20 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                 texcoords += 1;
             }
             "mtllib" => {
-                for name in rest {
-                    let path = folder.join(name);
-                    let text = source
-                        .read(&path)
-                        .map_err(|e| err(format!("cannot read MTL `{}`: {e}", path.display())))?;
-                    let material_lines = scan_mtl(&path, &text)?;
-                    libraries.push(Library {
-                        path,
-                        text,
-                        material_lines,
-                    });
-                }
+                // One file name, which may contain spaces (as tobj reads it).
+                let path = folder.join(rest_of_line(line, keyword));
+                let text = source
+                    .read(&path)
+                    .map_err(|e| err(format!("cannot read MTL `{}`: {e}", path.display())))?;
+                let material_lines = scan_mtl(&path, &text)?;
+                libraries.push(Library {
+                    path,
+                    text,
+                    material_lines,
+                });
             }
             "usemtl" => {
-                let name = rest.join(" ");
+                let name = rest_of_line(line, keyword).to_string();
                 if !libraries
                     .iter()
                     .any(|l| l.material_lines.contains_key(&name))
@@ -313,6 +318,15 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                 }
                 if current_material.is_none() {
                     return Err(err("face without a material (no `usemtl` before it)".into()));
+                }
+                let with_normal = rest
+                    .iter()
+                    .filter(|v| v.split('/').nth(2).is_some_and(|n| !n.is_empty()))
+                    .count();
+                if with_normal != 0 && with_normal != rest.len() {
+                    return Err(err(
+                        "a face must give a normal for all of its vertices or none".into(),
+                    ));
                 }
                 for vertex in rest {
                     let mut parts = vertex.split('/');
@@ -408,11 +422,12 @@ fn build_geometry(
         ignore_points: true,
         ignore_lines: true,
     };
+    let folder = obj_path.parent().unwrap_or(Path::new("."));
     let (models, materials) = tobj::load_obj_buf(&mut obj_text.as_bytes(), &options, |p| {
-        let wanted = p.file_name();
+        let wanted = folder.join(p);
         let lib = libraries
             .iter()
-            .find(|l| l.path.file_name() == wanted)
+            .find(|l| l.path == wanted)
             .ok_or(tobj::LoadError::OpenFileFailed)?;
         tobj::load_mtl_buf(&mut lib.text.as_bytes())
     })
@@ -421,10 +436,16 @@ fn build_geometry(
         materials.map_err(|e| Error::scene(obj_path, None, format!("MTL parse error: {e}")))?;
     let mut out_materials = Vec::with_capacity(tobj_materials.len());
     for m in &tobj_materials {
-        let library = libraries
+        let Some(library) = libraries
             .iter()
             .find(|l| l.material_lines.contains_key(&m.name))
-            .expect("scanned libraries define every tobj material");
+        else {
+            return Err(Error::scene(
+                obj_path,
+                None,
+                format!("material `{}` is not in the scanned MTL files", m.name),
+            ));
+        };
         out_materials.push(material_from(m, library)?);
     }
     let mut triangles = Vec::new();
@@ -467,7 +488,7 @@ fn build_geometry(
                     ),
                 ));
             }
-            let vertex_normals = if mesh.normals.is_empty() {
+            let vertex_normals = if mesh.normals.len() != mesh.positions.len() {
                 None
             } else {
                 let ns = [normal(face[0]), normal(face[1]), normal(face[2])];
@@ -493,10 +514,19 @@ fn build_geometry(
             "empty scene: every face is degenerate",
         ));
     }
-    let emits = triangles
+    // The same test as the light table's, so that a scene that passes has lights.
+    let power: f32 = triangles
         .iter()
-        .any(|t| out_materials[t.material as usize].emission.max_element() > 0.0);
-    if !emits {
+        .map(|t| crate::math::luminance(out_materials[t.material as usize].emission) * t.area)
+        .sum();
+    if !power.is_finite() {
+        return Err(Error::scene(
+            obj_path,
+            None,
+            "the emitters' total power overflows (Ke times area is not finite)",
+        ));
+    }
+    if power <= 0.0 {
         return Err(Error::scene(
             obj_path,
             None,
