@@ -11,11 +11,14 @@ The scene is translated material by material: Mitsuba's `obj` plugin ignores
   Ke            -> area emitter (one-sided, on the (v1-v0)x(v2-v0) side, as in pmsim)
   illum 3 + Ks  -> twosided(conductor, material none, specular_reflectance Ks)
   illum 7 + Ni  -> dielectric(int_ior Ni, ext_ior 1)
-  illum 2 (modified Phong) has no Mitsuba 3 counterpart: the script refuses it.
+  illum 2 + Ks  -> the modified Phong BRDF (Lafortune and Willems 1994), which
+                   Mitsuba 3 lacks, written below as a Python BSDF plugin
+                   (slow: a Python call per glossy interaction)
 The integrator is Mitsuba's unidirectional path tracer with unbounded depth
 (Russian roulette), a box pixel filter, and the scalar_rgb variant.
 """
 import argparse
+import math
 import os
 import sys
 import tempfile
@@ -106,8 +109,90 @@ def bsdf_of(name, m):
     if illum == 7:
         return {"type": "dielectric", "int_ior": float(m["Ni"][0]), "ext_ior": 1.0}
     if illum == 2 and max(m.get("Ks", [0, 0, 0])) > 0:
-        sys.exit(f"material {name}: modified Phong (illum 2) has no Mitsuba 3 counterpart")
+        kd, ks = m.get("Kd", [0, 0, 0]), m["Ks"]
+        props = {"type": "modified_phong", "ns": float(m.get("Ns", [1.0])[0])}
+        for prefix, values in (("kd", kd), ("ks", ks)):
+            for channel, v in zip("rgb", values):
+                props[f"{prefix}_{channel}"] = float(v)
+        return props
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": rgb(m.get("Kd", [0, 0, 0]))}}
+
+
+def register_modified_phong(mi):
+    """`Kd/pi + Ks (n+2)/(2 pi) cos^n(alpha)`, two-sided; sampled by lobe
+    (diffuse with probability lum(Kd) / (lum(Kd) + lum(Ks)), else the cosine
+    power lobe about the mirror direction)."""
+    inv_pi = 1.0 / math.pi
+
+    def lum(c):
+        return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+
+    class ModifiedPhong(mi.BSDF):
+        def __init__(self, props):
+            mi.BSDF.__init__(self, props)
+            self.kd = [props[f"kd_{c}"] for c in "rgb"]
+            self.ks = [props[f"ks_{c}"] for c in "rgb"]
+            self.n = props["ns"]
+            total = lum(self.kd) + lum(self.ks)
+            self.p_diffuse = lum(self.kd) / total if total > 0 else 1.0
+            flags = (mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.GlossyReflection
+                     | mi.BSDFFlags.FrontSide | mi.BSDFFlags.BackSide)
+            self.m_components = [flags]
+            self.m_flags = flags
+
+        def _local(self, si, wo):
+            wi = si.wi
+            if wi.z < 0:  # two-sided: mirror both directions to the front
+                return mi.Vector3f(wi.x, wi.y, -wi.z), mi.Vector3f(wo.x, wo.y, -wo.z)
+            return wi, wo
+
+        def _f_cos_pdf(self, wi, wo):
+            if wi.z <= 0 or wo.z <= 0:
+                return mi.Color3f(0.0), 0.0
+            cos_a = max(0.0, -wi.x * wo.x - wi.y * wo.y + wi.z * wo.z)
+            lobe = cos_a ** self.n
+            spec = (self.n + 2) / (2 * math.pi) * lobe
+            f = [self.kd[i] * inv_pi + self.ks[i] * spec for i in range(3)]
+            pdf = (self.p_diffuse * wo.z * inv_pi
+                   + (1 - self.p_diffuse) * (self.n + 1) / (2 * math.pi) * lobe)
+            return mi.Color3f(f[0] * wo.z, f[1] * wo.z, f[2] * wo.z), pdf
+
+        def eval(self, ctx, si, wo, active=True):
+            return self._f_cos_pdf(*self._local(si, wo))[0]
+
+        def pdf(self, ctx, si, wo, active=True):
+            return self._f_cos_pdf(*self._local(si, wo))[1]
+
+        def eval_pdf(self, ctx, si, wo, active=True):
+            return self._f_cos_pdf(*self._local(si, wo))
+
+        def sample(self, ctx, si, sample1, sample2, active=True):
+            flip = si.wi.z < 0
+            wi = mi.Vector3f(si.wi.x, si.wi.y, -si.wi.z) if flip else si.wi
+            bs = mi.BSDFSample3f()
+            if sample1 < self.p_diffuse:
+                wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            else:
+                cos_a = sample2[0] ** (1.0 / (self.n + 1))
+                sin_a = math.sqrt(max(0.0, 1 - cos_a * cos_a))
+                phi = 2 * math.pi * sample2[1]
+                r = mi.Vector3f(-wi.x, -wi.y, wi.z)
+                frame = mi.Frame3f(r)
+                wo = frame.to_world(mi.Vector3f(sin_a * math.cos(phi), sin_a * math.sin(phi), cos_a))
+            value, pdf = self._f_cos_pdf(wi, wo)
+            if pdf <= 0:
+                return bs, mi.Color3f(0.0)
+            bs.wo = mi.Vector3f(wo.x, wo.y, -wo.z) if flip else wo
+            bs.pdf = pdf
+            bs.eta = 1.0
+            bs.sampled_type = int(mi.BSDFFlags.GlossyReflection)
+            bs.sampled_component = 0
+            return bs, value / pdf
+
+        def to_string(self):
+            return "ModifiedPhong"
+
+    mi.register_bsdf("modified_phong", lambda props: ModifiedPhong(props))
 
 
 def main():
@@ -121,6 +206,7 @@ def main():
 
     import mitsuba as mi
     mi.set_variant("scalar_rgb")
+    register_modified_phong(mi)
 
     with open(args.scene, "rb") as f:
         desc = tomllib.load(f)

@@ -49,6 +49,11 @@ fn every_configuration_of_the_algorithm_matches_mitsuba() {
         let s = format!("sampling={sampling}");
         check_against_reference("cornell", &[&s]);
     }
+    // Glossy lobes are where the strategies differ most.
+    for sampling in ["brdf", "cis-product"] {
+        let s = format!("sampling={sampling}");
+        check_against_reference("glossy", &[&s, "final_gather.rays=64"]);
+    }
 }
 
 #[test]

@@ -63,3 +63,8 @@ fn large_matches_mitsuba() {
 fn indirect_matches_mitsuba() {
     check_against_reference("indirect", &[]);
 }
+
+#[test]
+fn glossy_matches_mitsuba() {
+    check_against_reference("glossy", &[]);
+}
