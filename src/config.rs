@@ -266,6 +266,9 @@ impl Default for ReorderConfig {
 /// Largest image side accepted (a 16k x 16k frame buffer is already 3 GiB of hit points).
 pub const MAX_IMAGE_SIDE: u32 = 16_384;
 
+/// Most final-gather rays one tile may hold (about 800 MB of rays).
+pub const MAX_TILE_FINAL_GATHER_RAYS: u64 = 1 << 24;
+
 /// Builds a [`Config`] layer by layer, checking every key against the defaults.
 pub struct ConfigBuilder {
     value: toml::Table,
@@ -457,6 +460,19 @@ impl Config {
             format!("must be at least 1 (got {})", self.gather.cone_filter_k),
         )?;
         in_range("final_gather.rays", self.final_gather.rays, 1, 65_536)?;
+        // A tile's final-gather rays are held at once (48 bytes each).
+        let per_tile = self.tile.size as u64
+            * self.tile.size as u64
+            * self.eye.samples_per_pixel as u64
+            * self.final_gather.rays as u64;
+        check(
+            per_tile <= MAX_TILE_FINAL_GATHER_RAYS,
+            "final_gather.rays",
+            format!(
+                "tile.size^2 x eye.samples_per_pixel x final_gather.rays must be at most \
+                 {MAX_TILE_FINAL_GATHER_RAYS} (got {per_tile}); lower one of them"
+            ),
+        )?;
         positive(
             "irradiance_cache.tolerance",
             self.irradiance_cache.tolerance,
@@ -556,5 +572,8 @@ mod tests {
         assert!(err("importance.table_theta=65536").contains("importance.table_theta"));
         assert!(err("photons.global=4000000000").contains("photons.global"));
         assert!(err("reorder.hash_queues=4000000000").contains("reorder.hash_queues"));
+        let mut b = ConfigBuilder::new();
+        b.set("eye.samples_per_pixel=4096").unwrap();
+        assert!(b.build().unwrap_err().to_string().contains("tile.size^2"));
     }
 }

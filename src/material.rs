@@ -50,6 +50,19 @@ pub fn sides_agree(direction: Vec3, geometric_normal: Vec3, shading_normal: Vec3
     (direction.dot(geometric_normal) > 0.0) == (direction.dot(shading_normal) > 0.0)
 }
 
+/// The normal to scatter a ray of travel direction `d` about at a delta
+/// surface: the shading normal, unless `d` arrives between the shading and
+/// the geometric surface (possible near silhouettes), where only the
+/// geometric normal tells the sides apart correctly.
+#[inline]
+pub fn scattering_normal(d: Vec3, geometric_normal: Vec3, shading_normal: Vec3) -> Vec3 {
+    if sides_agree(d, geometric_normal, shading_normal) {
+        shading_normal
+    } else {
+        geometric_normal
+    }
+}
+
 /// A sampled non-delta direction.
 #[derive(Clone, Copy, Debug)]
 pub struct BsdfSample {

@@ -151,3 +151,23 @@ fn an_emitter_too_faint_to_count_is_no_emitter() {
     );
     assert!(e.contains("no emitter"), "{e}");
 }
+
+#[test]
+fn an_object_mixing_smooth_and_flat_faces_names_the_line() {
+    let body = "vn 0 0 1\nusemtl light\nf 1//1 2//1 3//1\nf 1 2 3\n";
+    let e = load_error("mixed-faces", &obj(body), Some(MTL));
+    assert!(e.contains("scene.obj:8:") && e.contains("line 7"), "{e}");
+}
+
+#[test]
+fn indented_lines_and_tabs_load() {
+    let dir = temp_dir("indented");
+    let toml = write_scene(
+        &dir,
+        "  mtllib\tscene.mtl\nv 0 0 -1\nv 1 0 -1\nv 0 1 -1\n\tusemtl\tlight\n  f 1 2 3\n",
+        Some("  newmtl light\n\tKe 1 1 1\n"),
+    );
+    let scene = pmsim::scene::load(&toml).unwrap();
+    assert_eq!(scene.lights.len(), 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 use super::kdtree::{FLAG_CAUSTIC, FLAG_DIRECT, Photon, PhotonMap};
 use crate::config::PhotonConfig;
-use crate::material::{Bsdf, sides_agree};
+use crate::material::{Bsdf, scattering_normal, sides_agree};
 use crate::math::{Color, Frame, cosine_hemisphere, uniform_triangle};
 use crate::memory::NoObserver;
 use crate::rng::{Domain, Rng};
@@ -77,7 +77,8 @@ fn trace_path(
         let bsdf = scene.material_of(hit.triangle).bsdf;
         let ng = hit.geometric_normal;
         if bsdf.is_delta() {
-            let Some(s) = bsdf.scatter_delta(hit.shading_normal, dir, rng.next_f32()) else {
+            let n = scattering_normal(dir, ng, hit.shading_normal);
+            let Some(s) = bsdf.scatter_delta(n, dir, rng.next_f32()) else {
                 break;
             };
             if let Bsdf::Mirror { ks } = bsdf {

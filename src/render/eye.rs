@@ -9,6 +9,43 @@ use crate::scene::Scene;
 /// What an eye sample found: its hit point `x`, and the emission seen on the way.
 pub type EyeHit = SpecularPath;
 
+/// Element `i` of a pseudo-random permutation of `0..n` chosen by `key`,
+/// computed without storing the permutation (Kensler 2013, "Correlated
+/// Multi-Jittered Sampling": a hash that is a bijection on the next power of
+/// two, cycle-walked into `0..n`, then rotated by the key).
+pub fn permute(mut i: u32, n: u32, key: u32) -> u32 {
+    let mut w = n - 1;
+    w |= w >> 1;
+    w |= w >> 2;
+    w |= w >> 4;
+    w |= w >> 8;
+    w |= w >> 16;
+    loop {
+        i ^= key;
+        i = i.wrapping_mul(0xe170_893d);
+        i ^= key >> 16;
+        i ^= (i & w) >> 4;
+        i ^= key >> 8;
+        i = i.wrapping_mul(0x0929_eb3f);
+        i ^= key >> 23;
+        i ^= (i & w) >> 1;
+        i = i.wrapping_mul(1 | (key >> 27));
+        i = i.wrapping_mul(0x6935_fa69);
+        i ^= (i & w) >> 11;
+        i = i.wrapping_mul(0x74dc_b303);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0x9e50_1cc3);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0xc860_a3df);
+        i &= w;
+        i ^= i >> 5;
+        if i < n {
+            break;
+        }
+    }
+    ((i as u64 + key as u64) % n as u64) as u32
+}
+
 /// Film position of sample `sample` of `samples` in pixel `(px, py)`.
 ///
 /// One sample goes through the centre. A square count is a jittered
@@ -32,13 +69,8 @@ pub fn film_position(
     let (sx, sy, nx, ny) = if side * side == samples {
         (sample % side, sample / side, side, side)
     } else {
-        let mut stream = pixel_stream.clone();
-        let mut perm: Vec<u32> = (0..samples).collect();
-        for i in (1..samples as usize).rev() {
-            let j = (stream.next_u64() % (i as u64 + 1)) as usize;
-            perm.swap(i, j);
-        }
-        (perm[sample as usize], sample, samples, samples)
+        let key = pixel_stream.clone().next_u64() as u32;
+        (permute(sample, samples, key), sample, samples, samples)
     };
     (
         px as f32 + (sx as f32 + jx) / nx as f32,
@@ -79,6 +111,20 @@ pub fn trace_eye<O: MemoryObserver>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn permute_is_a_permutation() {
+        for n in [1u32, 2, 3, 5, 8, 100, 1000] {
+            for key in [0u32, 1, 0xdead_beef, u32::MAX] {
+                let mut seen = vec![false; n as usize];
+                for i in 0..n {
+                    let j = permute(i, n, key) as usize;
+                    assert!(!seen[j], "n={n} key={key}: {j} twice");
+                    seen[j] = true;
+                }
+            }
+        }
+    }
 
     /// Every sample count's strata cover the pixel: the mean position is its centre.
     #[test]

@@ -67,11 +67,15 @@ pub fn indirect_radiance<O: MemoryObserver>(
     sum / (PI * found.radius2)
 }
 
+/// Fewest indirect photons from which `Ravg` is taken (else all photons are used).
+pub const MIN_INDIRECT_PHOTONS: u32 = 4;
+
 /// Result of the special indirect gather at `x`.
 #[derive(Clone, Debug)]
 pub struct ImportanceGather {
     /// [scene units] Harmonic mean of the last-flight lengths of the gathered
-    /// indirect photons, clamped to the configured range: Ward's `R_i` without rays.
+    /// indirect photons (of all of them if fewer than [`MIN_INDIRECT_PHOTONS`]
+    /// are indirect), clamped to the configured range: Ward's `R_i` without rays.
     pub ravg: f32,
     /// Photon energy by incoming direction in `x`'s local frame.
     pub table: EnergyTable,
@@ -92,25 +96,33 @@ pub fn importance_gather<O: MemoryObserver>(
     observer: &mut O,
 ) -> ImportanceGather {
     let mut table = EnergyTable::new(table_size.0, table_size.1, point.normal);
-    let (mut inverse_sum, mut count) = (0.0f32, 0u32);
+    // Harmonic-mean sums over the indirect photons, and over all photons as
+    // the fallback where too few indirect ones are near (e.g. a scene lit
+    // only directly, or `photons.max_bounces = 1`).
+    let (mut indirect_sum, mut indirect_count) = (0.0f32, 0u32);
+    let (mut all_sum, mut all_count) = (0.0f32, 0u32);
     if !map.is_empty() {
         let found = map.gather(point.position, k, max_radius, scratch, observer);
         for p in &found.photons {
+            if p.incoming.dot(point.normal) <= 0.0 || p.flight <= 0.0 {
+                continue;
+            }
+            all_sum += 1.0 / p.flight;
+            all_count += 1;
             // Direct light and caustics at `x` come from shadow rays and the
             // caustic map: only light that has bounced diffusely is what the
             // final gathers integrate, and what guides them.
-            if p.flags != 0 || p.incoming.dot(point.normal) <= 0.0 {
-                continue;
-            }
-            table.add(p.incoming, luminance(p.power));
-            if p.flight > 0.0 {
-                inverse_sum += 1.0 / p.flight;
-                count += 1;
+            if p.flags == 0 {
+                table.add(p.incoming, luminance(p.power));
+                indirect_sum += 1.0 / p.flight;
+                indirect_count += 1;
             }
         }
     }
-    let ravg = if count > 0 && inverse_sum > 0.0 {
-        count as f32 / inverse_sum
+    let ravg = if indirect_count >= MIN_INDIRECT_PHOTONS {
+        indirect_count as f32 / indirect_sum
+    } else if all_count > 0 {
+        all_count as f32 / all_sum
     } else {
         ravg_range.0
     };

@@ -21,7 +21,7 @@ pub mod reorder;
 
 use glam::Vec3;
 
-use crate::material::{Bsdf, sides_agree};
+use crate::material::{Bsdf, scattering_normal, sides_agree};
 use crate::math::Color;
 use crate::memory::MemoryObserver;
 use crate::rng::Rng;
@@ -115,10 +115,11 @@ pub fn trace_through_specular<O: MemoryObserver>(
             path.point = Some(point);
             break;
         }
-        let Some(s) = point
-            .bsdf
-            .scatter_delta(hit.shading_normal, dir, rng.next_f32())
-        else {
+        let Some(s) = point.bsdf.scatter_delta(
+            scattering_normal(dir, hit.geometric_normal, hit.shading_normal),
+            dir,
+            rng.next_f32(),
+        ) else {
             break;
         };
         if !sides_agree(s.direction, hit.geometric_normal, hit.shading_normal) {

@@ -218,6 +218,27 @@ fn rest_of_line<'a>(line: &'a str, keyword: &str) -> &'a str {
     line.trim_start()[keyword.len()..].trim()
 }
 
+/// The text as tobj should see it: lines trimmed, and one space between a
+/// naming keyword and its name (tobj takes names after the first space of
+/// the raw line), so that tobj reads exactly what the scan checked. The
+/// number of lines is kept, so line numbers still match.
+fn normalize_for_tobj(text: &str) -> String {
+    let mut out = String::with_capacity(text.len() + 16);
+    for line in text.lines() {
+        let t = line.trim();
+        let keyword = t.split_whitespace().next().unwrap_or("");
+        if matches!(keyword, "usemtl" | "mtllib" | "newmtl" | "o" | "g") {
+            out.push_str(keyword);
+            out.push(' ');
+            out.push_str(rest_of_line(t, keyword));
+        } else {
+            out.push_str(t);
+        }
+        out.push('\n');
+    }
+    out
+}
+
 fn scan_mtl(path: &Path, text: &str) -> Result<HashMap<String, usize>, Error> {
     let mut names = HashMap::new();
     for (i, line) in text.lines().enumerate() {
@@ -267,6 +288,9 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
     let (mut positions, mut normals, mut texcoords) = (0usize, 0usize, 0usize);
     let mut current_material: Option<String> = None;
     let mut faces = 0usize;
+    // Whether the faces of the current tobj model give normals (tobj starts
+    // a model at `o`, `g` and a change of material); a model must be consistent.
+    let mut model_normals: Option<(bool, usize)> = None;
     for (i, line) in text.lines().enumerate() {
         let line_no = i + 1;
         let err = |message: String| Error::scene(obj_path, Some(line_no), message);
@@ -300,8 +324,12 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                     material_lines,
                 });
             }
+            "o" | "g" => model_normals = None,
             "usemtl" => {
                 let name = rest_of_line(line, keyword).to_string();
+                if current_material.as_ref() != Some(&name) {
+                    model_normals = None;
+                }
                 if !libraries
                     .iter()
                     .any(|l| l.material_lines.contains_key(&name))
@@ -327,6 +355,18 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                     return Err(err(
                         "a face must give a normal for all of its vertices or none".into(),
                     ));
+                }
+                let has_normals = with_normal != 0;
+                match model_normals {
+                    Some((had, first)) if had != has_normals => {
+                        return Err(err(format!(
+                            "faces of one object and material must all give normals or none \
+                             (the face on line {first} {} them)",
+                            if had { "gives" } else { "does not give" }
+                        )));
+                    }
+                    None => model_normals = Some((has_normals, line_no)),
+                    _ => {}
                 }
                 for vertex in rest {
                     let mut parts = vertex.split('/');
@@ -423,13 +463,14 @@ fn build_geometry(
         ignore_lines: true,
     };
     let folder = obj_path.parent().unwrap_or(Path::new("."));
+    let obj_text = normalize_for_tobj(obj_text);
     let (models, materials) = tobj::load_obj_buf(&mut obj_text.as_bytes(), &options, |p| {
         let wanted = folder.join(p);
         let lib = libraries
             .iter()
             .find(|l| l.path == wanted)
             .ok_or(tobj::LoadError::OpenFileFailed)?;
-        tobj::load_mtl_buf(&mut lib.text.as_bytes())
+        tobj::load_mtl_buf(&mut normalize_for_tobj(&lib.text).as_bytes())
     })
     .map_err(|e| Error::scene(obj_path, None, format!("OBJ parse error: {e}")))?;
     let tobj_materials =
@@ -474,9 +515,7 @@ fn build_geometry(
             let (v0, v1, v2) = (vertex(face[0]), vertex(face[1]), vertex(face[2]));
             let cross = (v1 - v0).cross(v2 - v0);
             let area = 0.5 * cross.length();
-            if area.is_nan() || area <= 0.0 {
-                continue; // degenerate: no surface to hit or emit from
-            }
+            // Finite vertices give a non-finite cross product only by overflow.
             if !area.is_finite() {
                 return Err(Error::scene(
                     obj_path,
@@ -487,6 +526,9 @@ fn build_geometry(
                         triangles.len()
                     ),
                 ));
+            }
+            if area <= 0.0 {
+                continue; // degenerate: no surface to hit or emit from
             }
             let vertex_normals = if mesh.normals.len() != mesh.positions.len() {
                 None
@@ -517,7 +559,10 @@ fn build_geometry(
     // The same test as the light table's, so that a scene that passes has lights.
     let power: f32 = triangles
         .iter()
-        .map(|t| crate::math::luminance(out_materials[t.material as usize].emission) * t.area)
+        .map(|t| {
+            let le = crate::math::luminance(out_materials[t.material as usize].emission);
+            le * std::f32::consts::PI * t.area
+        })
         .sum();
     if !power.is_finite() {
         return Err(Error::scene(
