@@ -176,11 +176,14 @@ fn run(
     } else {
         let bar = ProgressBar::new(0);
         bar.set_style(
-            ProgressStyle::with_template("{msg:>14} [{bar:40}] {pos}/{len} tiles ({eta})")
-                .expect("valid template")
-                .progress_chars("=> "),
+            ProgressStyle::with_template(
+                "{spinner} {msg:>12} [{bar:40}] {pos}/{len} tiles, {elapsed} (eta {eta})",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
         );
         bar.set_message("photon maps");
+        bar.enable_steady_tick(std::time::Duration::from_millis(200));
         bar
     };
     let progress = |done: u64, total: u64| {
