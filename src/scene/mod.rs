@@ -227,35 +227,8 @@ impl Scene {
         t_max: f32,
         observer: &mut O,
     ) -> Option<SurfaceHit> {
-        if self.bvh.nodes.is_empty() {
-            return None;
-        }
-        let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, t_max);
-        let mut traverse_ray = ray;
-        let mut state = self.bvh.new_traversal(ray.direction);
-        let mut node: &CwBvhNode;
-        let mut closest = u32::MAX;
-        traverse!(
-            self.bvh,
-            node,
-            state,
-            {
-                observer.touch(DataKind::BvhNode, self.node_index(node));
-                node.intersect_ray(&traverse_ray, state.oct_inv4)
-            },
-            {
-                observer.touch(DataKind::Triangle, state.primitive_id);
-                let t = self.bvh_triangles[state.primitive_id as usize].intersect(&traverse_ray);
-                if t < traverse_ray.tmax && t > 0.0 {
-                    closest = state.primitive_id;
-                    traverse_ray.tmax = t;
-                }
-            }
-        );
-        if closest == u32::MAX {
-            return None;
-        }
-        Some(self.surface_hit(origin, dir, traverse_ray.tmax, closest))
+        let (triangle, t) = self.traverse(origin, dir, t_max, false, observer)?;
+        Some(self.surface_hit(origin, dir, t, triangle))
     }
 
     /// True when nothing blocks `origin + t dir` for `t` in `(0, t_max)`.
@@ -266,13 +239,27 @@ impl Scene {
         t_max: f32,
         observer: &mut O,
     ) -> bool {
+        self.traverse(origin, dir, t_max, true, observer).is_none()
+    }
+
+    /// BVH traversal reporting every node and triangle read; returns the
+    /// closest hit `(triangle, t)`, or with `any_hit` the first one found.
+    fn traverse<O: MemoryObserver>(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        any_hit: bool,
+        observer: &mut O,
+    ) -> Option<(u32, f32)> {
         if self.bvh.nodes.is_empty() {
-            return true;
+            return None;
         }
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, t_max);
+        let mut traverse_ray = ray;
         let mut state = self.bvh.new_traversal(ray.direction);
         let mut node: &CwBvhNode;
-        let mut clear = true;
+        let mut closest = u32::MAX;
         'search: {
             traverse!(
                 self.bvh,
@@ -280,19 +267,23 @@ impl Scene {
                 state,
                 {
                     observer.touch(DataKind::BvhNode, self.node_index(node));
-                    node.intersect_ray(&ray, state.oct_inv4)
+                    node.intersect_ray(&traverse_ray, state.oct_inv4)
                 },
                 {
                     observer.touch(DataKind::Triangle, state.primitive_id);
-                    let t = self.bvh_triangles[state.primitive_id as usize].intersect(&ray);
-                    if t < ray.tmax && t > 0.0 {
-                        clear = false;
-                        break 'search;
+                    let t =
+                        self.bvh_triangles[state.primitive_id as usize].intersect(&traverse_ray);
+                    if t < traverse_ray.tmax && t > 0.0 {
+                        closest = state.primitive_id;
+                        traverse_ray.tmax = t;
+                        if any_hit {
+                            break 'search;
+                        }
                     }
                 }
             );
         }
-        clear
+        (closest != u32::MAX).then_some((closest, traverse_ray.tmax))
     }
 
     fn surface_hit(&self, origin: Vec3, dir: Vec3, t: f32, triangle: u32) -> SurfaceHit {
