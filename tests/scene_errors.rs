@@ -17,6 +17,15 @@ fn load_error(tag: &str, obj: &str, mtl: Option<&str>) -> String {
     err.to_string()
 }
 
+/// Load a scene that must load.
+fn load_ok(tag: &str, obj: &str, mtl: &str) -> pmsim::scene::Scene {
+    let dir = temp_dir(tag);
+    let toml = write_scene(&dir, obj, Some(mtl));
+    let scene = pmsim::scene::load(&toml).unwrap_or_else(|e| panic!("{tag}: {e}"));
+    std::fs::remove_dir_all(&dir).unwrap();
+    scene
+}
+
 fn obj(body: &str) -> String {
     format!("mtllib scene.mtl\n{TRIANGLES}{body}")
 }
@@ -103,16 +112,13 @@ fn bad_scene_toml_is_reported() {
 
 #[test]
 fn a_minimal_valid_scene_loads() {
-    let dir = temp_dir("valid");
-    let toml = write_scene(
-        &dir,
+    let scene = load_ok(
+        "valid",
         &obj("usemtl light\nf 1 2 3\nusemtl white\nf -1 -2 -3\n"),
-        Some(MTL),
+        MTL,
     );
-    let scene = pmsim::scene::load(&toml).unwrap();
     assert_eq!(scene.triangles.len(), 2);
     assert_eq!(scene.lights.len(), 1);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -124,15 +130,12 @@ fn overflowing_geometry_is_reported() {
 
 #[test]
 fn names_with_spaces_load_like_tobj_reads_them() {
-    let dir = temp_dir("spaces");
-    let toml = write_scene(
-        &dir,
+    let scene = load_ok(
+        "spaces",
         "mtllib scene.mtl\nv 0 0 -1\nv 1 0 -1\nv 0 1 -1\nusemtl warm  light\nf 1 2 3\n",
-        Some("newmtl warm  light\nKe 1 1 1\nnewmtl unused\tname\nKd 0.5 0.5 0.5\n"),
+        "newmtl warm  light\nKe 1 1 1\nnewmtl unused\tname\nKd 0.5 0.5 0.5\n",
     );
-    let scene = pmsim::scene::load(&toml).unwrap();
     assert_eq!(scene.lights.len(), 1);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -161,13 +164,10 @@ fn an_object_mixing_smooth_and_flat_faces_names_the_line() {
 
 #[test]
 fn indented_lines_and_tabs_load() {
-    let dir = temp_dir("indented");
-    let toml = write_scene(
-        &dir,
+    let scene = load_ok(
+        "indented",
         "  mtllib\tscene.mtl\nv 0 0 -1\nv 1 0 -1\nv 0 1 -1\n\tusemtl\tlight\n  f 1 2 3\n",
-        Some("  newmtl light\n\tKe 1 1 1\n"),
+        "  newmtl light\n\tKe 1 1 1\n",
     );
-    let scene = pmsim::scene::load(&toml).unwrap();
     assert_eq!(scene.lights.len(), 1);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
