@@ -6,6 +6,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::chip::config::{
+    ChipConfig, ControllerConfig, FifoConfig, GathererConfig, MemoryConfig, RayCasterConfig,
+    SimConfig,
+};
 use crate::error::Error;
 
 /// Strategy that turns the energy table and the BRDF into final-gather directions.
@@ -39,6 +43,15 @@ pub struct Config {
     pub irradiance_cache: IrradianceCacheConfig,
     pub importance: ImportanceConfig,
     pub reorder: ReorderConfig,
+    /// [chips] Chips fed by the host, each with its own memory (timing mode). Default 1.
+    pub chips: u32,
+    pub chip: ChipConfig,
+    pub controller: ControllerConfig,
+    pub ray_caster: RayCasterConfig,
+    pub gatherer: GathererConfig,
+    pub memory: MemoryConfig,
+    pub fifos: FifoConfig,
+    pub sim: SimConfig,
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -167,6 +180,14 @@ impl Default for Config {
             irradiance_cache: IrradianceCacheConfig::default(),
             importance: ImportanceConfig::default(),
             reorder: ReorderConfig::default(),
+            chips: 1,
+            chip: ChipConfig::default(),
+            controller: ControllerConfig::default(),
+            ray_caster: RayCasterConfig::default(),
+            gatherer: GathererConfig::default(),
+            memory: MemoryConfig::default(),
+            fifos: FifoConfig::default(),
+            sim: SimConfig::default(),
         }
     }
 }
@@ -300,6 +321,19 @@ impl ConfigBuilder {
         Ok(())
     }
 
+    /// Overlay one of the embedded chip presets ([`crate::chip::config::PRESETS`]).
+    pub fn preset(&mut self, name: &str) -> Result<(), Error> {
+        let known: Vec<&str> = crate::chip::config::PRESETS
+            .iter()
+            .map(|p| p.name)
+            .collect();
+        let preset = crate::chip::config::preset(name).ok_or_else(|| Error::Config {
+            key: "--preset".into(),
+            message: format!("unknown preset `{name}` (known: {})", known.join(", ")),
+        })?;
+        self.merge_toml(preset.toml, &format!("preset {name}"))
+    }
+
     /// Apply one `KEY=VALUE`; VALUE is a TOML value, or a bare string.
     pub fn set(&mut self, assignment: &str) -> Result<(), Error> {
         let Some((key, raw)) = assignment.split_once('=') else {
@@ -406,6 +440,14 @@ fn in_range(key: &str, value: u32, min: u32, max: u32) -> Result<(), Error> {
         (min..=max).contains(&value),
         key,
         format!("must be between {min} and {max} (got {value})"),
+    )
+}
+
+fn finite_in(key: &str, value: f64, min: f64, max: f64) -> Result<(), Error> {
+    check(
+        value.is_finite() && (min..=max).contains(&value),
+        key,
+        format!("must be a finite number from {min} to {max} (got {value})"),
     )
 }
 
@@ -523,6 +565,100 @@ impl Config {
         in_range("reorder.hash_queues", self.reorder.hash_queues, 1, 1 << 20)?;
         in_range("reorder.queue_depth", self.reorder.queue_depth, 1, 1 << 20)?;
         positive("reorder.hash_cell_rel", self.reorder.hash_cell_rel)?;
+        self.validate_chip()
+    }
+
+    /// The chip model's keys.
+    fn validate_chip(&self) -> Result<(), Error> {
+        in_range("chips", self.chips, 1, 1024)?;
+        finite_in("chip.clock_ghz", self.chip.clock_ghz, 0.001, 100.0)?;
+        let c = &self.controller;
+        in_range("controller.tiles_in_flight", c.tiles_in_flight, 1, 64)?;
+        in_range("controller.tile_memory_kib", c.tile_memory_kib, 1, 1 << 22)?;
+        in_range(
+            "controller.decide_cycles_per_point",
+            c.decide_cycles_per_point,
+            0,
+            1 << 16,
+        )?;
+        in_range(
+            "controller.pdf_cycles_per_record",
+            c.pdf_cycles_per_record,
+            0,
+            1 << 16,
+        )?;
+        in_range("controller.ray_cycles", c.ray_cycles, 1, 1 << 16)?;
+        in_range(
+            "controller.resolve_cycles_per_point",
+            c.resolve_cycles_per_point,
+            0,
+            1 << 16,
+        )?;
+        let r = &self.ray_caster;
+        in_range("ray_caster.pipelines", r.pipelines, 1, 1024)?;
+        in_range("ray_caster.rays_per_pipeline", r.rays_per_pipeline, 1, 1024)?;
+        in_range("ray_caster.node_cycles", r.node_cycles, 1, 1 << 16)?;
+        in_range("ray_caster.triangle_cycles", r.triangle_cycles, 1, 1 << 16)?;
+        in_range("ray_caster.shade_cycles", r.shade_cycles, 0, 1 << 16)?;
+        let g = &self.gatherer;
+        in_range("gatherer.engines", g.engines, 1, 1024)?;
+        in_range("gatherer.gathers_per_engine", g.gathers_per_engine, 1, 1024)?;
+        in_range("gatherer.node_cycles", g.node_cycles, 1, 1 << 16)?;
+        in_range("gatherer.photon_cycles", g.photon_cycles, 1, 1 << 16)?;
+        in_range("gatherer.setup_cycles", g.setup_cycles, 0, 1 << 16)?;
+        // Context ids share a 20-bit field of the memory request ids.
+        check(
+            r.pipelines * r.rays_per_pipeline <= 1 << 20,
+            "ray_caster.rays_per_pipeline",
+            "pipelines x rays_per_pipeline must be at most 1048576".into(),
+        )?;
+        check(
+            g.engines * g.gathers_per_engine <= 1 << 20,
+            "gatherer.gathers_per_engine",
+            "engines x gathers_per_engine must be at most 1048576".into(),
+        )?;
+        let m = &self.memory;
+        in_range("memory.ray_cache_kib", m.ray_cache_kib, 1, 1 << 20)?;
+        in_range("memory.photon_cache_kib", m.photon_cache_kib, 1, 1 << 20)?;
+        check(
+            m.line_bytes.is_power_of_two() && (16..=4096).contains(&m.line_bytes),
+            "memory.line_bytes",
+            format!(
+                "must be a power of two from 16 to 4096 (got {})",
+                m.line_bytes
+            ),
+        )?;
+        in_range("memory.ways", m.ways, 1, 64)?;
+        for (key, kib) in [
+            ("memory.ray_cache_kib", m.ray_cache_kib),
+            ("memory.photon_cache_kib", m.photon_cache_kib),
+        ] {
+            check(
+                kib as u64 * 1024 >= m.line_bytes as u64 * m.ways as u64,
+                key,
+                format!(
+                    "must hold at least one set of memory.ways lines ({} bytes)",
+                    m.line_bytes * m.ways
+                ),
+            )?;
+        }
+        in_range("memory.hit_cycles", m.hit_cycles, 1, 1 << 16)?;
+        in_range("memory.mshrs", m.mshrs, 1, 1 << 16)?;
+        in_range("memory.cache_ports", m.cache_ports, 1, 1024)?;
+        finite_in("memory.dram_gbps", m.dram_gbps, 0.001, 1.0e6)?;
+        finite_in("memory.dram_latency_ns", m.dram_latency_ns, 0.0, 1.0e6)?;
+        in_range("fifos.depth", self.fifos.depth, 1, 1 << 20)?;
+        in_range("fifos.tile_queue", self.fifos.tile_queue, 1, 1 << 20)?;
+        check(
+            self.sim.trace_interval_cycles >= 1,
+            "sim.trace_interval_cycles",
+            "must be at least 1".into(),
+        )?;
+        check(
+            self.sim.deadlock_cycles >= 1,
+            "sim.deadlock_cycles",
+            "must be at least 1".into(),
+        )?;
         Ok(())
     }
 

@@ -17,6 +17,9 @@ pub enum Error {
     /// Writing an output failed.
     #[error("{}: {message}", path.display())]
     Output { path: PathBuf, message: String },
+    /// The chip model stopped moving with work outstanding.
+    #[error("deadlock at cycle {cycle}: {message}")]
+    Deadlock { cycle: u64, message: String },
 }
 
 impl Error {
@@ -32,12 +35,13 @@ impl Error {
         }
     }
 
-    /// Process exit code: 2 configuration, 3 scene, 4 output.
+    /// Process exit code: 2 configuration, 3 scene, 4 output, 5 deadlock.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Config { .. } => 2,
             Error::Scene { .. } => 3,
             Error::Output { .. } => 4,
+            Error::Deadlock { .. } => 5,
         }
     }
 }

@@ -28,6 +28,7 @@
 //! stages, the [`photon`] maps, the [`scene`]) as plain functions that also
 //! report the memory they touch ([`memory`]).
 
+pub mod chip;
 pub mod compare;
 pub mod config;
 pub mod error;

@@ -7,9 +7,10 @@ use std::time::Instant;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use pmsim::chip::simulate;
 use pmsim::error::Error;
 use pmsim::photon::trace_photon_maps;
-use pmsim::render::functional::{render, render_with_maps};
+use pmsim::render::functional::render_with_maps;
 use pmsim::scene::{self, Scene};
 use pmsim::{Config, ConfigBuilder, compare, output};
 
@@ -24,18 +25,24 @@ struct Cli {
     command: Command,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Mode {
+    /// The cycle-level chip model (writes trace.csv and report.md too).
+    Timing,
     /// The untimed renderer: the chip's algorithm without its timing.
     Functional,
 }
 
 #[derive(Subcommand)]
 enum Command {
-    /// Render a scene; writes image.exr, image.png, report.json and config.toml.
+    /// Render a scene; writes image.exr, image.png, report.json, config.toml
+    /// and, in timing mode, trace.csv and report.md.
     Run {
-        #[arg(long, value_enum, default_value = "functional")]
+        #[arg(long, value_enum, default_value = "timing")]
         mode: Mode,
+        /// A chip preset (see `pmsim presets`), applied before --config and --set.
+        #[arg(long)]
+        preset: Option<String>,
         /// scene.toml of a scene folder (default: the embedded Cornell box).
         #[arg(long)]
         scene: Option<PathBuf>,
@@ -55,6 +62,8 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// List the embedded chip presets.
+    Presets,
     /// Time the functional renderer: photon tracing, rendering, rays and gathers per second.
     Bench {
         /// scene.toml of a scene folder (default: the embedded Cornell box).
@@ -83,14 +92,30 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run {
-            mode: Mode::Functional,
+            mode,
+            preset,
             scene,
             out,
             config,
             sets,
             threads,
             quiet,
-        } => run(scene, out, config, sets, threads, quiet),
+        } => run(RunArgs {
+            mode,
+            preset,
+            scene_path: scene,
+            out,
+            config_path: config,
+            sets,
+            threads,
+            quiet,
+        }),
+        Command::Presets => {
+            for p in pmsim::chip::config::PRESETS {
+                println!("{:<10} {}", p.name, p.summary);
+            }
+            Ok(())
+        }
         Command::Compare {
             image,
             reference,
@@ -119,13 +144,17 @@ fn load_scene(path: &Option<PathBuf>) -> Result<Scene, Error> {
     }
 }
 
-/// Defaults, then the scene's `[image]`, the config file, and the `--set`s.
+/// Defaults, then the preset, the scene's `[image]`, the config file, and the `--set`s.
 fn build_config(
     scene: &Scene,
+    preset: Option<&str>,
     config_path: Option<&PathBuf>,
     sets: &[String],
 ) -> Result<Config, Error> {
     let mut builder = ConfigBuilder::new();
+    if let Some(name) = preset {
+        builder.preset(name)?;
+    }
     if let Some((w, h)) = scene.image {
         builder.set(&format!("image.width={w}"))?;
         builder.set(&format!("image.height={h}"))?;
@@ -157,35 +186,51 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Error> {
         .map_err(|e| error(e.to_string()))
 }
 
-fn run(
+struct RunArgs {
+    mode: Mode,
+    preset: Option<String>,
     scene_path: Option<PathBuf>,
     out: PathBuf,
     config_path: Option<PathBuf>,
     sets: Vec<String>,
     threads: Option<usize>,
     quiet: bool,
-) -> Result<(), Error> {
-    let started = Instant::now();
-    let scene = load_scene(&scene_path)?;
-    let config = build_config(&scene, config_path.as_ref(), &sets)?;
-    let pool = thread_pool(threads)?;
-    output::create_dir(&out)?;
+}
 
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{spinner} {msg:>12} [{bar:40}] {pos}/{len} tiles, {elapsed} (eta {eta})",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
-        bar.set_message("photon maps");
-        bar.enable_steady_tick(std::time::Duration::from_millis(200));
-        bar
-    };
+fn progress_bar(quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg:>12} [{bar:40}] {pos}/{len} tiles, {elapsed} (eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_message("photon maps");
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    bar
+}
+
+fn run(args: RunArgs) -> Result<(), Error> {
+    let started = Instant::now();
+    let scene = load_scene(&args.scene_path)?;
+    let config = build_config(
+        &scene,
+        args.preset.as_deref(),
+        args.config_path.as_ref(),
+        &args.sets,
+    )?;
+    if args.mode == Mode::Timing {
+        pmsim::chip::check_config(&config)?;
+    }
+    let pool = thread_pool(args.threads)?;
+    output::create_dir(&args.out)?;
+    let out = &args.out;
+
+    let bar = progress_bar(args.quiet);
     let progress = |done: u64, total: u64| {
         if bar.length() != Some(total) {
             bar.set_length(total);
@@ -193,34 +238,69 @@ fn run(
         }
         bar.set_position(done);
     };
-    let rendered = pool.install(|| render(&scene, &config, &progress));
+    let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
+    let maps_s = started.elapsed().as_secs_f64();
+    let (width, height, pixels, work, timing) = match args.mode {
+        Mode::Functional => {
+            let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
+            (r.width, r.height, r.pixels, r.work, None)
+        }
+        Mode::Timing => {
+            bar.set_message("simulating");
+            let sim = simulate(&scene, &maps, &config, &progress)?;
+            (
+                sim.width,
+                sim.height,
+                sim.pixels,
+                sim.work,
+                Some((sim.report, sim.trace_csv)),
+            )
+        }
+    };
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
 
-    let digest = output::image_digest(&rendered.pixels);
-    let report = serde_json::json!({
-        "mode": "functional",
+    let digest = output::image_digest(&pixels);
+    let mut report = serde_json::json!({
+        "mode": if timing.is_some() { "timing" } else { "functional" },
         "scene": scene.name,
         "image": {
-            "width": rendered.width,
-            "height": rendered.height,
-            "mean_rgb": compare::mean_rgb(&rendered.pixels),
+            "width": width,
+            "height": height,
+            "mean_rgb": compare::mean_rgb(&pixels),
             "digest": digest,
         },
-        "work": rendered.work,
+        "work": work,
     });
+    if let Some((timing_report, _)) = &timing {
+        let extra = serde_json::to_value(timing_report).expect("report serialises");
+        let (serde_json::Value::Object(into), serde_json::Value::Object(from)) =
+            (&mut report, extra)
+        else {
+            unreachable!("both are objects");
+        };
+        into.extend(from);
+    }
     let report_text = serde_json::to_string_pretty(&report).expect("report serialises") + "\n";
-    output::write_images(&out, rendered.width, rendered.height, &rendered.pixels)?;
+    output::write_images(out, width, height, &pixels)?;
     output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
     output::write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
-    if !quiet {
-        let w = &rendered.work;
+    if let Some((timing_report, trace_csv)) = &timing {
+        output::write_atomic(&out.join("trace.csv"), trace_csv.as_bytes())?;
+        output::write_atomic(
+            &out.join("report.md"),
+            timing_report.to_markdown(&scene.name).as_bytes(),
+        )?;
+    }
+    if !args.quiet {
+        let w = &work;
         println!(
-            "{}: {}x{} in {:.2} s -> {}",
+            "{}: {}x{} in {:.2} s (photon maps {:.2} s) -> {}",
             scene.name,
-            rendered.width,
-            rendered.height,
+            width,
+            height,
             elapsed,
+            maps_s,
             out.display()
         );
         println!(
@@ -239,6 +319,18 @@ fn run(
             w.irradiance_records,
             w.interpolated_points
         );
+        if let Some((r, _)) = &timing {
+            println!(
+                "  chip: {} cycles at {} GHz = {:.3} ms per frame; DRAM {:.2} of {:.2} GB/s; simulated at {:.2} M cycles/s",
+                r.cycles,
+                r.clock_ghz,
+                r.frame_time_ms,
+                r.dram.achieved_gbps,
+                r.dram.peak_gbps,
+                r.cycles as f64 / (elapsed - maps_s) / 1e6
+            );
+            println!("  bottleneck: {}", r.bottleneck.summary);
+        }
     }
     Ok(())
 }
@@ -271,7 +363,7 @@ fn bench(
     let t = Instant::now();
     let scene = load_scene(&scene_path)?;
     let load_s = t.elapsed().as_secs_f64();
-    let config = build_config(&scene, None, &sets)?;
+    let config = build_config(&scene, None, None, &sets)?;
     let pool = thread_pool(threads)?;
     let repeat = repeat.max(1);
     let (mut photon_s, mut frame_s) = (Vec::new(), Vec::new());

@@ -17,9 +17,19 @@ pub enum DataKind {
     KdNode,
     /// One photon payload (power, direction, flight length).
     PhotonRecord,
+    /// One pixel of a finished tile's frame buffer (RGB, 32-bit floats).
+    TileData,
 }
 
 impl DataKind {
+    pub const ALL: [DataKind; 5] = [
+        DataKind::BvhNode,
+        DataKind::Triangle,
+        DataKind::KdNode,
+        DataKind::PhotonRecord,
+        DataKind::TileData,
+    ];
+
     /// [bytes] Size of one record of this kind in DRAM.
     pub const fn record_bytes(self) -> u32 {
         match self {
@@ -27,6 +37,7 @@ impl DataKind {
             DataKind::Triangle => TRIANGLE_RECORD_BYTES,
             DataKind::KdNode => crate::photon::kdtree::KD_NODE_BYTES,
             DataKind::PhotonRecord => crate::photon::kdtree::PHOTON_RECORD_BYTES,
+            DataKind::TileData => 12,
         }
     }
 
@@ -36,6 +47,7 @@ impl DataKind {
             DataKind::Triangle => "triangle",
             DataKind::KdNode => "kd_node",
             DataKind::PhotonRecord => "photon_record",
+            DataKind::TileData => "tile_data",
         }
     }
 }

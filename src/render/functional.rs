@@ -57,7 +57,7 @@ pub struct Work {
 }
 
 impl Work {
-    fn add(&mut self, o: &Work) {
+    pub fn add(&mut self, o: &Work) {
         self.eye_rays += o.eye_rays;
         self.eye_bounce_rays += o.eye_bounce_rays;
         self.shadow_rays += o.shadow_rays;

@@ -1,0 +1,221 @@
+//! Configuration of the chip model: unit widths, latencies, FIFO depths,
+//! caches and DRAM. The defaults are the `era2007` preset; every number and
+//! its source is in `docs/architecture.md`.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChipConfig {
+    /// [GHz] Clock of every unit of a chip. Default 0.5.
+    pub clock_ghz: f64,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// [tiles] Tiles worked on at once. Default 2 (the seed's "two tiles").
+    pub tiles_in_flight: u32,
+    /// [KiB] On-chip memory for the tile records of all tiles in flight;
+    /// a tile whose worst case does not fit is an error at start-up. Default 1280.
+    pub tile_memory_kib: u32,
+    /// [cycles/hit point] Irradiance-cache decision cost per hit point. Default 8.
+    pub decide_cycles_per_point: u32,
+    /// [cycles/record] Building the combined pdf/cdf of one record point. Default 32.
+    pub pdf_cycles_per_record: u32,
+    /// [cycles/ray] Drawing one final-gather direction from the cdf. Default 1.
+    pub ray_cycles: u32,
+    /// [cycles/hit point] Resolving one hit point of a finished tile. Default 4.
+    pub resolve_cycles_per_point: u32,
+    /// A naive controller that stops reading its inputs while one of its
+    /// sends is blocked. It deadlocks on any real tile; it exists to exercise
+    /// deadlock detection. Default false.
+    pub stall_inputs_when_blocked: bool,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RayCasterConfig {
+    /// [pipelines] Ray pipelines (each with one traversal/intersection datapath). Default 4.
+    pub pipelines: u32,
+    /// [rays] Rays in flight per pipeline, to hide memory latency. Default 16.
+    pub rays_per_pipeline: u32,
+    /// [cycles] Pipeline occupancy of one 8-wide BVH node test. Default 2.
+    pub node_cycles: u32,
+    /// [cycles] Pipeline occupancy of one ray-triangle test. Default 1.
+    pub triangle_cycles: u32,
+    /// [cycles] Setting up a ray, or partially evaluating the BRDF at a hit. Default 4.
+    pub shade_cycles: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct GathererConfig {
+    /// [engines] kNN engines. Default 4.
+    pub engines: u32,
+    /// [gathers] Gathers in flight per engine, to hide memory latency. Default 8.
+    pub gathers_per_engine: u32,
+    /// [cycles] Engine occupancy of one kd-tree node visit. Default 1.
+    pub node_cycles: u32,
+    /// [cycles] Engine occupancy of one photon record (decode and accumulate). Default 1.
+    pub photon_cycles: u32,
+    /// [cycles] Setting up a gather and finishing its estimate. Default 4.
+    pub setup_cycles: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MemoryConfig {
+    /// [KiB] Ray caster's cache (BVH nodes and triangles). Default 64.
+    pub ray_cache_kib: u32,
+    /// [KiB] Photon gatherer's cache (kd-tree nodes and photon records). Default 128.
+    pub photon_cache_kib: u32,
+    /// [bytes] Line size of both caches and the DRAM burst. Default 64.
+    pub line_bytes: u32,
+    /// [ways] Associativity of both caches. Default 4.
+    pub ways: u32,
+    /// [cycles] Tag check and data return of a hit. Default 2.
+    pub hit_cycles: u32,
+    /// [misses] Outstanding line fills per cache (MSHRs). Default 16.
+    pub mshrs: u32,
+    /// [requests/cycle] Requests each cache accepts per cycle (its banks). Default 4.
+    pub cache_ports: u32,
+    /// [GB/s] Peak DRAM bandwidth of one chip. Default 25.6.
+    pub dram_gbps: f64,
+    /// [ns] DRAM access latency (request to first data). Default 80.
+    pub dram_latency_ns: f64,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FifoConfig {
+    /// [messages] Depth of every link between units. Default 16.
+    pub depth: u32,
+    /// [tiles] Host's queue of tiles assigned to each chip. Default 2.
+    pub tile_queue: u32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// [cycles] Rows of `trace.csv` are written every this many cycles. Default 10000.
+    pub trace_interval_cycles: u64,
+    /// [cycles] A run in which nothing moves for this long with work
+    /// outstanding stops with a deadlock error. Default 100000.
+    pub deadlock_cycles: u64,
+}
+
+impl Default for ChipConfig {
+    fn default() -> Self {
+        ChipConfig { clock_ghz: 0.5 }
+    }
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            tiles_in_flight: 2,
+            tile_memory_kib: 1280,
+            decide_cycles_per_point: 8,
+            pdf_cycles_per_record: 32,
+            ray_cycles: 1,
+            resolve_cycles_per_point: 4,
+            stall_inputs_when_blocked: false,
+        }
+    }
+}
+
+impl Default for RayCasterConfig {
+    fn default() -> Self {
+        RayCasterConfig {
+            pipelines: 4,
+            rays_per_pipeline: 16,
+            node_cycles: 2,
+            triangle_cycles: 1,
+            shade_cycles: 4,
+        }
+    }
+}
+
+impl Default for GathererConfig {
+    fn default() -> Self {
+        GathererConfig {
+            engines: 4,
+            gathers_per_engine: 8,
+            node_cycles: 1,
+            photon_cycles: 1,
+            setup_cycles: 4,
+        }
+    }
+}
+
+impl Default for MemoryConfig {
+    fn default() -> Self {
+        MemoryConfig {
+            ray_cache_kib: 64,
+            photon_cache_kib: 128,
+            line_bytes: 64,
+            ways: 4,
+            hit_cycles: 2,
+            mshrs: 16,
+            cache_ports: 4,
+            dram_gbps: 25.6,
+            dram_latency_ns: 80.0,
+        }
+    }
+}
+
+impl Default for FifoConfig {
+    fn default() -> Self {
+        FifoConfig {
+            depth: 16,
+            tile_queue: 2,
+        }
+    }
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            trace_interval_cycles: 10_000,
+            deadlock_cycles: 100_000,
+        }
+    }
+}
+
+impl MemoryConfig {
+    /// [bytes/cycle] Peak DRAM bandwidth at the chip clock.
+    pub fn dram_bytes_per_cycle(&self, clock_ghz: f64) -> f64 {
+        self.dram_gbps / clock_ghz
+    }
+
+    /// [cycles] DRAM latency at the chip clock, rounded up.
+    pub fn dram_latency_cycles(&self, clock_ghz: f64) -> u64 {
+        (self.dram_latency_ns * clock_ghz).ceil() as u64
+    }
+}
+
+/// A named set of configuration keys, embedded in the binary.
+pub struct Preset {
+    pub name: &'static str,
+    pub summary: &'static str,
+    pub toml: &'static str,
+}
+
+/// The presets `--preset` accepts; the first is the defaults.
+pub const PRESETS: &[Preset] = &[
+    Preset {
+        name: "era2007",
+        summary: "the dissertation's era: 90 nm ASIC at 500 MHz, 25.6 GB/s GDDR3 (the defaults)",
+        toml: include_str!("presets/era2007.toml"),
+    },
+    Preset {
+        name: "modern",
+        summary: "a 2025-class accelerator tile: 1.5 GHz, wider units, 256 GB/s GDDR6",
+        toml: include_str!("presets/modern.toml"),
+    },
+];
+
+pub fn preset(name: &str) -> Option<&'static Preset> {
+    PRESETS.iter().find(|p| p.name == name)
+}

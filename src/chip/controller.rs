@@ -1,0 +1,600 @@
+//! The controller: tile records, the gathers at `x`, irradiance-cache
+//! decisions, combined importance sampling, direction-bin reordering of the
+//! final-gather rays, and the tile's frame buffer.
+//!
+//! Modelled, per cycle: accepting a tile into a free record
+//! (`tiles_in_flight` of them, sized at start-up against `tile_memory_kib`);
+//! sending one eye-ray request, one gather request and one final-gather ray;
+//! reading one message from each input; and one tile datapath that, in
+//! order of need, decides a tile's irradiance cache
+//! (`decide_cycles_per_point` per hit point), builds the pdf/cdf of each
+//! record (`pdf_cycles_per_record`), draws its rays (`ray_cycles` each, sent
+//! in direction-bin order as drawn), and resolves a finished tile
+//! (`resolve_cycles_per_point`). A resolved tile's frame buffer is written to
+//! DRAM (uncached, one line per request) before the tile goes to the host.
+//!
+//! Abstracted away: the record layout itself (its size is accounted in
+//! [`tile_record_bytes`]); the model keeps each record's samples apart only to
+//! sum them in the functional renderer's order (hardware would use an
+//! order-independent fixed-point accumulator of the same size).
+
+use std::collections::VecDeque;
+
+use crate::chip::World;
+use crate::chip::fifo::Fifo;
+use crate::chip::messages::{
+    EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, FinishedTile, GatherResult,
+    GatherValue, HitGather, HitGatherKind, IndirectResult, MemRequest, MemResponse, Slot,
+    TileAssignment,
+};
+use crate::chip::state::{StateCounts, UnitState};
+use crate::config::Config;
+use crate::memory::DataKind;
+use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
+use crate::render::final_gather::FinalGatherRay;
+use crate::render::functional::{Tile, Work, decide_tile, record_rays};
+use crate::render::importance::EnergyTable;
+use crate::render::irradiance_cache::CacheDecision;
+use crate::render::reorder::direction_bin_order;
+
+/// [bytes] One hit point's record: position, shading and geometric normals,
+/// view direction, BRDF parameters, throughput, emitted, direct and caustic
+/// radiance (32-bit floats).
+pub const HIT_RECORD_BYTES: u64 = 96;
+/// [bytes] `Ravg`, and the radiance and irradiance accumulators.
+pub const POINT_RESULT_BYTES: u64 = 4 + 2 * 12;
+/// [bytes] One energy-table cell.
+pub const TABLE_CELL_BYTES: u64 = 4;
+/// [bytes] One final-gather ray waiting in a direction bin: octahedral
+/// direction (4), weight (3 x 16-bit), irradiance weight (2), point (2),
+/// sample (2).
+pub const BINNED_RAY_BYTES: u64 = 16;
+
+/// [bytes] Worst-case tile record: every hit point a record, with all its rays binned.
+pub fn tile_record_bytes(config: &Config) -> u64 {
+    let points =
+        config.tile.size as u64 * config.tile.size as u64 * config.eye.samples_per_pixel as u64;
+    let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
+    points
+        * (HIT_RECORD_BYTES
+            + POINT_RESULT_BYTES
+            + cells * TABLE_CELL_BYTES
+            + config.final_gather.rays as u64 * BINNED_RAY_BYTES)
+}
+
+/// The FIFOs the controller reads and writes.
+pub struct ControllerPorts<'a> {
+    pub tiles: &'a mut Fifo<TileAssignment>,
+    pub finished: &'a mut Fifo<FinishedTile>,
+    pub eye_requests: &'a mut Fifo<EyeRayRequest>,
+    pub eye_hits: &'a mut Fifo<EyeHit>,
+    pub hit_gathers: &'a mut Fifo<HitGather>,
+    pub gather_results: &'a mut Fifo<GatherResult>,
+    pub final_gather_rays: &'a mut Fifo<FinalGatherRequest>,
+    pub final_gather_misses: &'a mut Fifo<FinalGatherMiss>,
+    pub indirect_results: &'a mut Fifo<IndirectResult>,
+    pub mem_requests: &'a mut Fifo<MemRequest>,
+    pub mem_responses: &'a mut Fifo<MemResponse>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    /// Eye rays and the gathers at `x` outstanding.
+    Tracing,
+    /// Waiting for the datapath to decide and draw rays.
+    ReadyToDecide,
+    /// On the datapath: deciding, then drawing rays.
+    Sampling,
+    /// All rays sent; results outstanding.
+    Gathering,
+    ReadyToResolve,
+    Resolving,
+    /// Writing the frame buffer to DRAM.
+    Writing,
+    /// Waiting for room in the host's FIFO.
+    Sending,
+}
+
+struct TileRecord {
+    id: u64,
+    tile: Tile,
+    phase: Phase,
+    points: Vec<HitPointState>,
+    eye_sent: u32,
+    eye_outstanding: u32,
+    gathers_outstanding: u32,
+    ravg: Vec<f32>,
+    tables: Vec<Option<EnergyTable>>,
+    /// Final-gather rays in direction-bin order, and how many were sent.
+    rays: Vec<FinalGatherRay>,
+    rays_sent: usize,
+    rays_outstanding: u32,
+    slots: Vec<RecordSlots>,
+    pixels: Vec<(u32, crate::math::Color)>,
+    write_bytes_left: u64,
+    write_address: u64,
+    writes_outstanding: u32,
+    work: Work,
+}
+
+/// What the tile datapath is doing.
+#[derive(Clone, Copy, Debug)]
+enum Datapath {
+    Free,
+    /// Deciding and building pdfs of `slot` until the cycle.
+    Deciding(Slot, u64),
+    /// Drawing and sending the rays of `slot`; the next may go at the cycle.
+    Drawing(Slot, u64),
+    Resolving(Slot, u64),
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ControllerStats {
+    pub states: StateCounts,
+    pub tiles: u64,
+    /// [cycles] Cycles the tile datapath worked.
+    pub datapath_busy_cycles: u64,
+}
+
+pub struct Controller {
+    records: Vec<Option<TileRecord>>,
+    datapath: Datapath,
+    pending_gathers: VecDeque<HitGather>,
+    next_id: u64,
+    line_bytes: u32,
+    frame_buffer_base: u64,
+    stall_inputs_when_blocked: bool,
+    spp: u32,
+    width: u32,
+    pub last_state: UnitState,
+    pub stats: ControllerStats,
+}
+
+impl Controller {
+    pub fn new(world: &World) -> Self {
+        let c = &world.config.controller;
+        Controller {
+            records: (0..c.tiles_in_flight).map(|_| None).collect(),
+            datapath: Datapath::Free,
+            pending_gathers: VecDeque::new(),
+            next_id: 0,
+            line_bytes: world.config.memory.line_bytes,
+            frame_buffer_base: world.layout.frame_buffer,
+            stall_inputs_when_blocked: c.stall_inputs_when_blocked,
+            spp: world.config.eye.samples_per_pixel,
+            width: world.config.image.width,
+            last_state: UnitState::Idle,
+            stats: ControllerStats::default(),
+        }
+    }
+
+    /// Tiles in the records.
+    pub fn tiles_in_flight(&self) -> usize {
+        self.records.iter().flatten().count()
+    }
+
+    fn id(&mut self) -> u64 {
+        self.next_id += 1;
+        self.next_id
+    }
+
+    /// The oldest record in `phase`.
+    fn oldest(&self, phase: Phase) -> Option<Slot> {
+        (0..self.records.len())
+            .filter_map(|s| self.records[s].as_ref().map(|r| (r.id, s)))
+            .filter(|&(_, s)| self.records[s].as_ref().expect("some").phase == phase)
+            .min()
+            .map(|(_, s)| s as Slot)
+    }
+
+    fn record(&mut self, slot: Slot) -> &mut TileRecord {
+        self.records[slot as usize]
+            .as_mut()
+            .expect("messages name live records")
+    }
+
+    pub fn tick(&mut self, now: u64, world: &World, mut ports: ControllerPorts) -> UnitState {
+        let mut busy = false;
+        let mut blocked = false;
+        let mut flag = |sent: bool| {
+            if sent {
+                busy = true;
+            } else {
+                blocked = true;
+            }
+        };
+        if let Some(sent) = self.send_finished(now, &mut ports) {
+            flag(sent);
+        }
+        if let Some(sent) = self.send_eye_request(now, &mut ports) {
+            flag(sent);
+        }
+        if let Some(&g) = self.pending_gathers.front() {
+            let sent = ports.hit_gathers.push(now, g).is_ok();
+            if sent {
+                self.pending_gathers.pop_front();
+            }
+            flag(sent);
+        }
+        if let Some(sent) = self.send_write(now, &mut ports) {
+            flag(sent);
+        }
+        if let Some(sent) = self.datapath_tick(now, world, &mut ports) {
+            flag(sent);
+        }
+        if !(self.stall_inputs_when_blocked && blocked) {
+            busy |= self.read_inputs(now, &mut ports);
+        }
+        self.advance_phases();
+
+        let state = if busy {
+            UnitState::Busy
+        } else if blocked {
+            UnitState::Blocked
+        } else if self.oldest(Phase::Writing).is_some() {
+            UnitState::MemWait
+        } else if self.tiles_in_flight() > 0 || !ports.tiles.is_empty() {
+            UnitState::Starved
+        } else {
+            UnitState::Idle
+        };
+        self.last_state = state;
+        self.stats.states.add(state, 1);
+        state
+    }
+
+    /// Each `send_*` returns `None` with nothing to send, else whether it went.
+    fn send_finished(&mut self, now: u64, ports: &mut ControllerPorts) -> Option<bool> {
+        let slot = self.oldest(Phase::Sending)?;
+        if ports.finished.is_full() {
+            return Some(false);
+        }
+        let r = self.records[slot as usize].take().expect("some");
+        let message = FinishedTile {
+            id: r.id,
+            tile: r.tile,
+            pixels: r.pixels,
+            work: r.work,
+        };
+        ports.finished.push(now, message).expect("checked not full");
+        self.stats.tiles += 1;
+        Some(true)
+    }
+
+    fn send_eye_request(&mut self, now: u64, ports: &mut ControllerPorts) -> Option<bool> {
+        let slot = (0..self.records.len())
+            .filter_map(|s| {
+                let r = self.records[s].as_ref()?;
+                (r.phase == Phase::Tracing && (r.eye_sent as usize) < r.points.len())
+                    .then_some((r.id, s))
+            })
+            .min()
+            .map(|(_, s)| s as Slot)?;
+        if ports.eye_requests.is_full() {
+            return Some(false);
+        }
+        let id = self.id();
+        let r = self.record(slot);
+        let point = r.eye_sent;
+        let request = EyeRayRequest {
+            id,
+            slot,
+            point,
+            pixel: r.points[point as usize].pixel,
+            sample: r.points[point as usize].sample,
+        };
+        ports.eye_requests.push(now, request).expect("checked");
+        r.eye_sent += 1;
+        r.eye_outstanding += 1;
+        Some(true)
+    }
+
+    fn send_write(&mut self, now: u64, ports: &mut ControllerPorts) -> Option<bool> {
+        let slot = self.oldest(Phase::Writing)?;
+        let line = self.line_bytes as u64;
+        if self.record(slot).write_bytes_left == 0 {
+            return None;
+        }
+        if ports.mem_requests.is_full() {
+            return Some(false);
+        }
+        let id = self.id();
+        let r = self.record(slot);
+        let bytes = r.write_bytes_left.min(line - r.write_address % line);
+        let request = MemRequest {
+            id,
+            address: r.write_address,
+            bytes: bytes as u32,
+            kind: DataKind::TileData,
+            write: true,
+        };
+        ports.mem_requests.push(now, request).expect("checked");
+        r.write_bytes_left -= bytes;
+        r.write_address += bytes;
+        r.writes_outstanding += 1;
+        Some(true)
+    }
+
+    /// The tile datapath; `Some(false)` when a ray could not be sent.
+    fn datapath_tick(
+        &mut self,
+        now: u64,
+        world: &World,
+        ports: &mut ControllerPorts,
+    ) -> Option<bool> {
+        let config = world.config;
+        let c = &config.controller;
+        if let Datapath::Free = self.datapath {
+            if let Some(slot) = self.oldest(Phase::ReadyToResolve) {
+                let points = self.record(slot).points.len() as u64;
+                self.record(slot).phase = Phase::Resolving;
+                self.datapath = Datapath::Resolving(
+                    slot,
+                    now + (points * c.resolve_cycles_per_point as u64).max(1),
+                );
+            } else if let Some(slot) = self.oldest(Phase::ReadyToDecide) {
+                let records = self.decide(slot, world);
+                let points = self.record(slot).points.len() as u64;
+                self.record(slot).phase = Phase::Sampling;
+                let cycles = points * c.decide_cycles_per_point as u64
+                    + records * c.pdf_cycles_per_record as u64;
+                self.datapath = Datapath::Deciding(slot, now + cycles.max(1));
+            } else {
+                return None;
+            }
+        }
+        self.stats.datapath_busy_cycles += 1;
+        match self.datapath {
+            Datapath::Free => unreachable!("started above"),
+            Datapath::Deciding(slot, until) => {
+                if until <= now + 1 {
+                    self.datapath = Datapath::Drawing(slot, now + 1);
+                }
+                Some(true)
+            }
+            Datapath::Resolving(slot, until) => {
+                if until <= now + 1 {
+                    self.resolve(slot, config);
+                    self.datapath = Datapath::Free;
+                }
+                Some(true)
+            }
+            Datapath::Drawing(slot, next) => {
+                if next > now {
+                    return Some(true);
+                }
+                let spp = config.eye.samples_per_pixel as u64;
+                let id = self.id();
+                let r = self.record(slot);
+                let Some(&ray) = r.rays.get(r.rays_sent) else {
+                    r.phase = Phase::Gathering;
+                    self.datapath = Datapath::Free;
+                    return Some(true);
+                };
+                let h = &r.points[ray.point as usize];
+                let request = FinalGatherRequest {
+                    id,
+                    slot,
+                    path_id: h.pixel as u64 * spp + h.sample as u64,
+                    ray,
+                };
+                if ports.final_gather_rays.push(now, request).is_err() {
+                    self.stats.datapath_busy_cycles -= 1;
+                    return Some(false);
+                }
+                r.rays_sent += 1;
+                r.rays_outstanding += 1;
+                if r.rays_sent == r.rays.len() {
+                    r.phase = Phase::Gathering;
+                    self.datapath = Datapath::Free;
+                } else {
+                    self.datapath = Datapath::Drawing(slot, now + c.ray_cycles as u64);
+                }
+                Some(true)
+            }
+        }
+    }
+
+    /// Irradiance-cache decisions and the rays of a tile, in direction-bin
+    /// order (the functional renderer's calls). Returns the record count.
+    fn decide(&mut self, slot: Slot, world: &World) -> u64 {
+        let config = world.config;
+        let r = self.record(slot);
+        decide_tile(&mut r.points, &r.ravg, config);
+        let mut rays = Vec::new();
+        let mut records = 0;
+        for (i, h) in r.points.iter().enumerate() {
+            if let (Some(_), CacheDecision::Record) = (&h.point, &h.decision) {
+                records += 1;
+                r.slots[i] = RecordSlots::new(config.final_gather.rays);
+                let table = r.tables[i].as_ref().expect("gathered");
+                rays.extend(record_rays(world.scene, config, i as u32, h, table));
+            }
+        }
+        for h in r.points.iter().filter(|h| h.point.is_some()) {
+            match h.decision {
+                CacheDecision::Record => r.work.irradiance_records += 1,
+                CacheDecision::Interpolate(_) => r.work.interpolated_points += 1,
+            }
+        }
+        let dirs: Vec<glam::Vec3> = rays.iter().map(|x| x.direction).collect();
+        let order = direction_bin_order(&dirs, config.reorder.direction_bins);
+        r.rays = order.iter().map(|&i| rays[i as usize]).collect();
+        // The energy tables are consumed by the pdfs.
+        r.tables.iter_mut().for_each(|t| *t = None);
+        records
+    }
+
+    fn resolve(&mut self, slot: Slot, config: &Config) {
+        let base = self.frame_buffer_base;
+        let width = config.image.width as u64;
+        let spp = config.eye.samples_per_pixel;
+        let r = self.record(slot);
+        let radiance = resolve_tile(&r.points, &r.slots);
+        let averages = pixel_averages(&radiance, spp);
+        r.pixels = r
+            .points
+            .chunks(spp as usize)
+            .zip(averages)
+            .map(|(c, color)| (c[0].pixel, color))
+            .collect();
+        r.slots = Vec::new();
+        r.phase = Phase::Writing;
+        // The tile's rows are contiguous in the frame buffer only per row;
+        // the model writes the tile as one block at its first pixel.
+        let first = r.tile.y0 as u64 * width + r.tile.x0 as u64;
+        r.write_address = base + first * DataKind::TileData.record_bytes() as u64;
+        r.write_bytes_left = r.pixels.len() as u64 * DataKind::TileData.record_bytes() as u64;
+    }
+
+    /// Read at most one message from each input (and every write ack).
+    fn read_inputs(&mut self, now: u64, ports: &mut ControllerPorts) -> bool {
+        let mut busy = false;
+        if self.records.iter().any(Option::is_none)
+            && let Some(a) = ports.tiles.pop(now)
+        {
+            self.accept(a);
+            busy = true;
+        }
+        if let Some(hit) = ports.eye_hits.pop(now) {
+            let id = self.id();
+            let id2 = self.id();
+            let r = self.record(hit.slot);
+            r.eye_outstanding -= 1;
+            r.work.eye_rays += 1;
+            r.work.eye_bounce_rays += hit.bounce_rays as u64;
+            r.work.shadow_rays += hit.shadow_rays as u64;
+            if let Some(at) = hit.state.point {
+                r.work.hit_points += 1;
+                r.gathers_outstanding += 2;
+                for (id, kind) in [
+                    (id, HitGatherKind::Caustic),
+                    (id2, HitGatherKind::Importance),
+                ] {
+                    self.pending_gathers.push_back(HitGather {
+                        id,
+                        slot: hit.slot,
+                        point: hit.point,
+                        kind,
+                        at,
+                    });
+                }
+            }
+            self.record(hit.slot).points[hit.point as usize] = hit.state;
+            busy = true;
+        }
+        if let Some(g) = ports.gather_results.pop(now) {
+            let r = self.record(g.slot);
+            r.gathers_outstanding -= 1;
+            match g.value {
+                GatherValue::Caustic(c) => {
+                    r.work.caustic_gathers += 1;
+                    r.points[g.point as usize].caustic = c;
+                }
+                GatherValue::Importance(imp) => {
+                    r.work.importance_gathers += 1;
+                    r.ravg[g.point as usize] = imp.ravg;
+                    r.tables[g.point as usize] = Some(imp.table);
+                }
+            }
+            busy = true;
+        }
+        if let Some(m) = ports.indirect_results.pop(now) {
+            let r = self.record(m.slot);
+            r.rays_outstanding -= 1;
+            r.work.final_gather_rays += 1;
+            r.work.final_gather_bounce_rays += m.bounce_rays as u64;
+            r.work.indirect_gathers += 1;
+            r.slots[m.point as usize].store(m.sample, m.radiance, m.irradiance);
+            busy = true;
+        }
+        if let Some(m) = ports.final_gather_misses.pop(now) {
+            let r = self.record(m.slot);
+            r.rays_outstanding -= 1;
+            r.work.final_gather_rays += 1;
+            r.work.final_gather_bounce_rays += m.bounce_rays as u64;
+            busy = true;
+        }
+        while ports.mem_responses.pop(now).is_some() {
+            let slot = self
+                .oldest(Phase::Writing)
+                .expect("write acks belong to the writing tile");
+            self.record(slot).writes_outstanding -= 1;
+            busy = true;
+        }
+        busy
+    }
+
+    fn accept(&mut self, a: TileAssignment) {
+        let slot = self
+            .records
+            .iter()
+            .position(Option::is_none)
+            .expect("checked a free record");
+        self.records[slot] = Some(TileRecord::new(a, self.spp, self.width));
+    }
+
+    /// Phase changes that need no datapath.
+    fn advance_phases(&mut self) {
+        for r in self.records.iter_mut().flatten() {
+            match r.phase {
+                Phase::Tracing
+                    if r.eye_sent as usize == r.points.len()
+                        && r.eye_outstanding == 0
+                        && r.gathers_outstanding == 0 =>
+                {
+                    r.phase = Phase::ReadyToDecide;
+                }
+                Phase::Gathering if r.rays_outstanding == 0 => r.phase = Phase::ReadyToResolve,
+                Phase::Writing if r.write_bytes_left == 0 && r.writes_outstanding == 0 => {
+                    r.phase = Phase::Sending;
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+impl TileRecord {
+    fn new(a: TileAssignment, spp: u32, width: u32) -> Self {
+        let t = a.tile;
+        let mut points = Vec::new();
+        for py in t.y0..t.y1 {
+            for px in t.x0..t.x1 {
+                for s in 0..spp {
+                    points.push(HitPointState {
+                        pixel: py * width + px,
+                        sample: s,
+                        emitted: crate::math::Color::ZERO,
+                        throughput: crate::math::Color::ZERO,
+                        point: None,
+                        direct: crate::math::Color::ZERO,
+                        caustic: crate::math::Color::ZERO,
+                        decision: CacheDecision::Record,
+                    });
+                }
+            }
+        }
+        let n = points.len();
+        TileRecord {
+            id: a.id,
+            tile: t,
+            phase: Phase::Tracing,
+            points,
+            eye_sent: 0,
+            eye_outstanding: 0,
+            gathers_outstanding: 0,
+            ravg: vec![0.0; n],
+            tables: vec![None; n],
+            rays: Vec::new(),
+            rays_sent: 0,
+            rays_outstanding: 0,
+            slots: vec![RecordSlots::default(); n],
+            pixels: Vec::new(),
+            write_bytes_left: 0,
+            write_address: 0,
+            writes_outstanding: 0,
+            work: Work::default(),
+        }
+    }
+}

@@ -1,0 +1,414 @@
+//! A multithreaded datapath: `pipelines` pipelines, each holding up to
+//! `contexts_per_pipeline` jobs (rays or gathers) in flight.
+//!
+//! A job is the list of records its functional algorithm read, in order
+//! ([`Step`]s), and a result. Each step is a dependent fetch followed by
+//! work: the context sends one request per cache line of the record, waits
+//! for all of them, then occupies its pipeline for the step's cycles (one
+//! context computes per pipeline per cycle, round-robin among those ready).
+//! Other contexts wait on memory meanwhile, which is how the pipeline hides
+//! latency. A job whose steps are done hands its result to the unit, which
+//! sends it on; until it can, the context stays taken.
+//!
+//! Abstracted away: prefetching, and any overlap between the fetch of one
+//! record and the test of the previous one within a job (the traversals are
+//! pointer chases).
+
+use std::collections::VecDeque;
+
+use crate::chip::fifo::Fifo;
+use crate::chip::memory::{Layout, MapRegion};
+use crate::chip::messages::{MemRequest, MemResponse};
+use crate::memory::{DataKind, MemoryObserver};
+
+/// One record read, then `cycles` of work on it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Step {
+    pub address: u64,
+    pub bytes: u32,
+    pub kind: DataKind,
+    pub cycles: u32,
+}
+
+/// Turns the records an algorithm touches into [`Step`]s.
+pub struct StepRecorder<'a> {
+    pub steps: &'a mut Vec<Step>,
+    pub layout: &'a Layout,
+    pub map: MapRegion,
+    /// [cycles] Work per record, indexed by `DataKind as usize`.
+    pub cycles: [u32; 5],
+}
+
+impl MemoryObserver for StepRecorder<'_> {
+    fn touch(&mut self, kind: DataKind, index: u32) {
+        self.steps.push(Step {
+            address: self.layout.address(kind, index, self.map),
+            bytes: kind.record_bytes(),
+            kind,
+            cycles: self.cycles[kind as usize],
+        });
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    Free,
+    /// Lines of the current step still to request.
+    Issuing,
+    /// Requests sent, `outstanding` responses to come.
+    Waiting,
+    /// Data in; queued for, or using, the pipeline.
+    Computing,
+    /// All steps done; the result waits to be sent.
+    Done,
+}
+
+struct Context<R> {
+    phase: Phase,
+    steps: Vec<Step>,
+    next: usize,
+    /// [cycles] Work after the last step (setup, shading, the estimate).
+    final_cycles: u32,
+    final_done: bool,
+    /// Next line address of the current step to request, and its end.
+    issue_at: u64,
+    issue_end: u64,
+    outstanding: u32,
+    result: Option<R>,
+}
+
+/// Counters of an engine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EngineStats {
+    pub jobs: u64,
+    pub steps: u64,
+    /// [pipeline x cycles] Cycles in which a pipeline computed.
+    pub pipeline_busy_cycles: u64,
+    pub memory_requests: u64,
+}
+
+/// What an engine did in one cycle.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Activity {
+    /// Some pipeline computed.
+    pub computed: bool,
+    /// A memory request or response moved.
+    pub moved: bool,
+    /// Some context waits for memory.
+    pub waiting_memory: bool,
+}
+
+pub struct Engine<R> {
+    contexts: Vec<Context<R>>,
+    per_pipeline: usize,
+    /// Free contexts, taken from the front (interleaved across pipelines).
+    free: VecDeque<u32>,
+    /// Contexts with lines to request, oldest first.
+    issuing: VecDeque<u32>,
+    /// Per pipeline: contexts ready to compute, and the one computing until a cycle.
+    ready: Vec<VecDeque<u32>>,
+    computing: Vec<Option<(u32, u64)>>,
+    /// Per output class: contexts whose result waits to be sent, oldest first.
+    done: Vec<VecDeque<u32>>,
+    /// Output class of each context's job.
+    class: Vec<u8>,
+    line_bytes: u64,
+    request_sequence: u64,
+    waiting: usize,
+    pub stats: EngineStats,
+}
+
+/// Bits of a memory request id that hold the context.
+const CONTEXT_BITS: u32 = 20;
+
+impl<R> Engine<R> {
+    /// An engine whose results go to `classes` different outputs.
+    pub fn new(
+        pipelines: u32,
+        contexts_per_pipeline: u32,
+        line_bytes: u32,
+        classes: usize,
+    ) -> Self {
+        let (p, c) = (pipelines as usize, contexts_per_pipeline as usize);
+        let contexts = (0..p * c)
+            .map(|_| Context {
+                phase: Phase::Free,
+                steps: Vec::new(),
+                next: 0,
+                final_cycles: 0,
+                final_done: false,
+                issue_at: 0,
+                issue_end: 0,
+                outstanding: 0,
+                result: None,
+            })
+            .collect();
+        // Context i of pipeline j is `j * c + i`; hand them out round-robin
+        // over pipelines so light load spreads.
+        let free = (0..c)
+            .flat_map(|i| (0..p).map(move |j| (j * c + i) as u32))
+            .collect();
+        Engine {
+            contexts,
+            per_pipeline: c,
+            free,
+            issuing: VecDeque::new(),
+            ready: vec![VecDeque::new(); p],
+            computing: vec![None; p],
+            done: vec![VecDeque::new(); classes],
+            class: vec![0; p * c],
+            line_bytes: line_bytes as u64,
+            request_sequence: 0,
+            waiting: 0,
+            stats: EngineStats::default(),
+        }
+    }
+
+    pub fn has_free_context(&self) -> bool {
+        !self.free.is_empty()
+    }
+
+    /// Jobs started and not yet taken back with [`Engine::take_done`].
+    pub fn busy_contexts(&self) -> usize {
+        self.contexts.len() - self.free.len()
+    }
+
+    /// A recycled step buffer for the next job (keeps allocations down).
+    pub fn step_buffer(&mut self) -> Vec<Step> {
+        let i = *self.free.front().expect("caller checked has_free_context");
+        let mut v = std::mem::take(&mut self.contexts[i as usize].steps);
+        v.clear();
+        v
+    }
+
+    /// Start a job on a free context; its result goes to output `class`.
+    pub fn start(&mut self, steps: Vec<Step>, final_cycles: u32, class: usize, result: R) {
+        let i = self
+            .free
+            .pop_front()
+            .expect("caller checked has_free_context");
+        self.stats.jobs += 1;
+        self.class[i as usize] = class as u8;
+        let c = &mut self.contexts[i as usize];
+        c.steps = steps;
+        c.next = 0;
+        c.final_cycles = final_cycles;
+        c.final_done = false;
+        c.result = Some(result);
+        self.advance(i);
+    }
+
+    /// Move context `i` on to its next step, its final work, or done.
+    fn advance(&mut self, i: u32) {
+        let pipeline = i as usize / self.per_pipeline;
+        let line = self.line_bytes;
+        let c = &mut self.contexts[i as usize];
+        if let Some(step) = c.steps.get(c.next) {
+            c.issue_at = step.address / line * line;
+            c.issue_end = step.address + step.bytes as u64;
+            c.outstanding = 0;
+            c.phase = Phase::Issuing;
+            self.issuing.push_back(i);
+        } else if !c.final_done && c.final_cycles > 0 {
+            c.phase = Phase::Computing;
+            self.ready[pipeline].push_back(i);
+        } else {
+            c.phase = Phase::Done;
+            self.done[self.class[i as usize] as usize].push_back(i);
+        }
+    }
+
+    /// The oldest finished result of output `class`; frees its context.
+    pub fn take_done(&mut self, class: usize) -> Option<R> {
+        let i = self.done[class].pop_front()?;
+        let c = &mut self.contexts[i as usize];
+        c.phase = Phase::Free;
+        self.free.push_back(i);
+        c.result.take()
+    }
+
+    /// Some context waits for memory or has requests to send.
+    pub fn waiting_memory(&self) -> bool {
+        self.waiting > 0 || !self.issuing.is_empty()
+    }
+
+    pub fn has_done(&self) -> bool {
+        self.done.iter().any(|d| !d.is_empty())
+    }
+
+    /// One cycle: take memory responses, compute (finish and start steps),
+    /// then send at most one memory request.
+    pub fn tick(
+        &mut self,
+        now: u64,
+        requests: &mut Fifo<MemRequest>,
+        responses: &mut Fifo<MemResponse>,
+    ) -> Activity {
+        let mut activity = Activity::default();
+        while let Some(r) = responses.pop(now) {
+            activity.moved = true;
+            let i = (r.id & ((1 << CONTEXT_BITS) - 1)) as u32;
+            let pipeline = i as usize / self.per_pipeline;
+            let c = &mut self.contexts[i as usize];
+            c.outstanding -= 1;
+            if c.outstanding == 0 && c.issue_at >= c.issue_end {
+                c.phase = Phase::Computing;
+                self.waiting -= 1;
+                self.ready[pipeline].push_back(i);
+            }
+        }
+        for p in 0..self.computing.len() {
+            if let Some((i, until)) = self.computing[p]
+                && until <= now
+            {
+                self.computing[p] = None;
+                let c = &mut self.contexts[i as usize];
+                if c.next < c.steps.len() {
+                    c.next += 1;
+                    self.stats.steps += 1;
+                } else {
+                    c.final_done = true;
+                }
+                self.advance(i);
+            }
+            if self.computing[p].is_none()
+                && let Some(i) = self.ready[p].pop_front()
+            {
+                let c = &self.contexts[i as usize];
+                let cycles = match c.steps.get(c.next) {
+                    Some(step) => step.cycles,
+                    None => c.final_cycles,
+                };
+                self.computing[p] = Some((i, now + cycles.max(1) as u64));
+            }
+            if self.computing[p].is_some() {
+                self.stats.pipeline_busy_cycles += 1;
+                activity.computed = true;
+            }
+        }
+        for _ in 0..self.computing.len() {
+            let Some(&i) = self.issuing.front() else {
+                break;
+            };
+            if requests.is_full() {
+                break;
+            }
+            self.request_sequence += 1;
+            let id = (self.request_sequence << CONTEXT_BITS) | i as u64;
+            let c = &mut self.contexts[i as usize];
+            let step = c.steps[c.next];
+            requests
+                .push(
+                    now,
+                    MemRequest {
+                        id,
+                        address: c.issue_at,
+                        bytes: self.line_bytes as u32,
+                        kind: step.kind,
+                        write: false,
+                    },
+                )
+                .expect("checked not full");
+            self.stats.memory_requests += 1;
+            activity.moved = true;
+            if c.outstanding == 0 {
+                self.waiting += 1;
+            }
+            c.outstanding += 1;
+            c.issue_at += self.line_bytes;
+            if c.issue_at >= c.issue_end {
+                c.phase = Phase::Waiting;
+                self.issuing.pop_front();
+            }
+        }
+        activity.waiting_memory = self.waiting > 0 || !self.issuing.is_empty();
+        activity
+    }
+
+    pub fn pipelines(&self) -> usize {
+        self.computing.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step(address: u64, bytes: u32, cycles: u32) -> Step {
+        Step {
+            address,
+            bytes,
+            kind: DataKind::KdNode,
+            cycles,
+        }
+    }
+
+    /// An engine wired to a mock memory that answers every request exactly
+    /// `latency` cycles after it could first be read.
+    fn run_engine(
+        engine: &mut Engine<u32>,
+        latency: u64,
+        until_done: usize,
+    ) -> (u64, Vec<(u64, u32)>) {
+        let mut req = Fifo::new("req", 4);
+        let mut resp = Fifo::new("resp", 64);
+        let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
+        let mut finished = Vec::new();
+        for now in 0..10_000 {
+            while let Some(&(at, id)) = pending.front() {
+                if at > now {
+                    break;
+                }
+                pending.pop_front();
+                resp.push(now, MemResponse { id }).unwrap();
+            }
+            engine.tick(now, &mut req, &mut resp);
+            while let Some(r) = engine.take_done(0) {
+                finished.push((now, r));
+            }
+            while let Some(r) = req.pop(now) {
+                pending.push_back((now + latency, r.id));
+            }
+            if finished.len() == until_done {
+                return (now, finished);
+            }
+        }
+        panic!("engine did not finish");
+    }
+
+    #[test]
+    fn one_job_has_exact_timing() {
+        let mut e: Engine<u32> = Engine::new(1, 1, 64, 1);
+        // Two steps: a 16-byte record (one line) and an 80-byte one at 48
+        // (two lines), 2 and 3 cycles of work; 5 cycles of final work.
+        e.start(vec![step(0, 16, 2), step(48, 80, 3)], 5, 0, 7);
+        let (_, finished) = run_engine(&mut e, 10, 1);
+        // Cycle 0: request line 0 (visible to memory at 1); memory answers at
+        // 11, seen at 12; compute 12..14. Cycle 14: request line 0, 15:
+        // line 64; answers seen at 26 and 27; compute 27..30; final 30..35.
+        assert_eq!(finished, vec![(35, 7)]);
+        assert_eq!(e.stats.steps, 2);
+        assert_eq!(e.stats.memory_requests, 3);
+        assert_eq!(e.stats.pipeline_busy_cycles, 2 + 3 + 5);
+    }
+
+    #[test]
+    fn contexts_hide_latency_on_one_pipeline() {
+        let job = || vec![step(0, 16, 4); 10];
+        let mut single: Engine<u32> = Engine::new(1, 1, 64, 1);
+        for k in 0..4 {
+            single.start(job(), 0, 0, k);
+            run_engine(&mut single, 20, 1);
+        }
+        let mut multi: Engine<u32> = Engine::new(1, 4, 64, 1);
+        for k in 0..4 {
+            multi.start(job(), 0, 0, k);
+        }
+        let (cycles, finished) = run_engine(&mut multi, 20, 4);
+        assert_eq!(finished.len(), 4);
+        // Alone, each step costs a round trip plus its work (about 26 cycles);
+        // four contexts overlap their waits.
+        assert!(cycles < 2 * 10 * 26, "{cycles}");
+        assert_eq!(multi.stats.pipeline_busy_cycles, 4 * 10 * 4);
+    }
+}

@@ -1,0 +1,341 @@
+//! The photon gatherer: caustic and importance gathers at `x`, and the
+//! indirect gathers at the secondary points `y_i`.
+//!
+//! Modelled: the seed's two input queues (the controller's gathers at `x`,
+//! the ray caster's secondary hits); the hashed-reordering queues in on-chip
+//! memory (`reorder.hash_queues` of `reorder.queue_depth` entries; a
+//! secondary hit whose queue is full waits in the input FIFO); `engines` kNN
+//! engines with `gathers_per_engine` gathers in flight each, whose every
+//! kd-tree node and photon record is fetched through the photon cache when
+//! the search reaches it. Queues are drained one at a time: a queue that
+//! fills is drained whole, in the order queues filled; when no queue is full
+//! and no secondary hit is waiting, the fullest queue is drained so the
+//! tail of a tile is not stranded. Gathers at `x` and indirect gathers are
+//! started round-robin when both are ready.
+//!
+//! Abstracted away: the kNN heap and stack (on-chip, free).
+
+use std::collections::VecDeque;
+
+use crate::chip::World;
+use crate::chip::engine::{Engine, EngineStats, StepRecorder};
+use crate::chip::fifo::Fifo;
+use crate::chip::memory::MapRegion;
+use crate::chip::messages::{
+    GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, MemRequest, MemResponse,
+    SecondaryHit,
+};
+use crate::chip::state::{StateCounts, UnitState};
+use crate::memory::DataKind;
+use crate::photon::KnnScratch;
+use crate::render::gathers::{caustic_radiance, importance_gather, indirect_radiance};
+use crate::render::reorder::hash_queue;
+
+/// The FIFOs the photon gatherer reads and writes.
+pub struct GathererPorts<'a> {
+    pub hit_gathers: &'a mut Fifo<HitGather>,
+    pub secondary_hits: &'a mut Fifo<SecondaryHit>,
+    pub gather_results: &'a mut Fifo<GatherResult>,
+    pub indirect_results: &'a mut Fifo<IndirectResult>,
+    pub mem_requests: &'a mut Fifo<MemRequest>,
+    pub mem_responses: &'a mut Fifo<MemResponse>,
+}
+
+const CLASS_HIT: usize = 0;
+const CLASS_INDIRECT: usize = 1;
+
+pub enum GatherOut {
+    Hit(Box<GatherResult>),
+    Indirect(IndirectResult),
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GathererStats {
+    pub states: StateCounts,
+    pub caustic_gathers: u64,
+    pub importance_gathers: u64,
+    pub indirect_gathers: u64,
+    /// Queues drained because they filled, and drained while partly full.
+    pub full_drains: u64,
+    pub partial_drains: u64,
+    /// [cycles] Cycles a secondary hit waited because its hash queue was full.
+    pub hash_full_cycles: u64,
+    /// [entries] Most entries held in all hash queues at once.
+    pub max_hash_entries: u64,
+}
+
+pub struct Gatherer {
+    engine: Engine<GatherOut>,
+    queues: Vec<VecDeque<SecondaryHit>>,
+    queue_depth: usize,
+    entries: usize,
+    /// Queues that filled, in the order they did (each listed once).
+    full: VecDeque<usize>,
+    draining: Option<usize>,
+    /// The hash queue of the secondary hit at the head of the input (by id),
+    /// kept while it waits for room.
+    head_queue: Option<(u64, usize)>,
+    prefer_indirect: bool,
+    step_cycles: [u32; 5],
+    setup_cycles: u32,
+    scratch: KnnScratch,
+    pub last_state: UnitState,
+    /// Whether a message or memory request moved in the last cycle.
+    pub moved: bool,
+    pub stats: GathererStats,
+}
+
+impl Gatherer {
+    pub fn new(world: &World) -> Self {
+        let c = &world.config.gatherer;
+        let mut step_cycles = [1; 5];
+        step_cycles[DataKind::KdNode as usize] = c.node_cycles;
+        step_cycles[DataKind::PhotonRecord as usize] = c.photon_cycles;
+        Gatherer {
+            engine: Engine::new(
+                c.engines,
+                c.gathers_per_engine,
+                world.config.memory.line_bytes,
+                2,
+            ),
+            queues: vec![VecDeque::new(); world.config.reorder.hash_queues as usize],
+            queue_depth: world.config.reorder.queue_depth as usize,
+            entries: 0,
+            full: VecDeque::new(),
+            draining: None,
+            head_queue: None,
+            prefer_indirect: false,
+            step_cycles,
+            setup_cycles: c.setup_cycles,
+            scratch: KnnScratch::default(),
+            last_state: UnitState::Idle,
+            moved: false,
+            stats: GathererStats::default(),
+        }
+    }
+
+    pub fn engine_stats(&self) -> EngineStats {
+        self.engine.stats
+    }
+
+    pub fn engines(&self) -> usize {
+        self.engine.pipelines()
+    }
+
+    /// Gathers queued in the hash queues or in flight.
+    pub fn outstanding(&self) -> usize {
+        self.entries + self.engine.busy_contexts()
+    }
+
+    pub fn tick(
+        &mut self,
+        now: u64,
+        world: &World,
+        ports: GathererPorts,
+        chip_active: bool,
+    ) -> UnitState {
+        let mut moved = false;
+        let activity = self
+            .engine
+            .tick(now, ports.mem_requests, ports.mem_responses);
+        moved |= activity.moved;
+        if !ports.gather_results.is_full()
+            && let Some(GatherOut::Hit(r)) = self.engine.take_done(CLASS_HIT)
+        {
+            ports
+                .gather_results
+                .push(now, *r)
+                .expect("checked not full");
+            moved = true;
+        }
+        if !ports.indirect_results.is_full()
+            && let Some(GatherOut::Indirect(r)) = self.engine.take_done(CLASS_INDIRECT)
+        {
+            ports
+                .indirect_results
+                .push(now, r)
+                .expect("checked not full");
+            moved = true;
+        }
+
+        // Hashed reordering: one secondary hit into its queue per cycle.
+        if let Some(hit) = ports.secondary_hits.peek(now) {
+            let q = match self.head_queue {
+                Some((id, q)) if id == hit.id => q,
+                _ => {
+                    let cell = world.resolved.hash_cell;
+                    let q = hash_queue(hit.y.point.position, cell, self.queues.len() as u32);
+                    self.head_queue = Some((hit.id, q as usize));
+                    q as usize
+                }
+            };
+            if self.queues[q].len() < self.queue_depth {
+                let hit = ports.secondary_hits.pop(now).expect("peeked");
+                self.queues[q].push_back(hit);
+                self.entries += 1;
+                self.stats.max_hash_entries = self.stats.max_hash_entries.max(self.entries as u64);
+                if self.queues[q].len() == self.queue_depth
+                    && self.draining != Some(q)
+                    && !self.full.contains(&q)
+                {
+                    self.full.push_back(q);
+                }
+                moved = true;
+            } else {
+                self.stats.hash_full_cycles += 1;
+            }
+        }
+
+        if self.engine.has_free_context() {
+            let hit_ready = ports.hit_gathers.peek(now).is_some();
+            let indirect_ready =
+                self.choose_queue(ports.secondary_hits.peek(now).is_none() && !hit_ready);
+            if indirect_ready && (self.prefer_indirect || !hit_ready) {
+                let q = self.draining.expect("chosen");
+                let hit = self.queues[q].pop_front().expect("non-empty");
+                self.entries -= 1;
+                if self.queues[q].is_empty() {
+                    self.draining = None;
+                }
+                self.start_indirect(world, hit);
+                self.prefer_indirect = false;
+                moved = true;
+            } else if hit_ready {
+                let g = ports.hit_gathers.pop(now).expect("peeked");
+                self.start_hit(world, g);
+                self.prefer_indirect = true;
+                moved = true;
+            }
+        }
+
+        self.moved = moved;
+        let state = if activity.computed {
+            UnitState::Busy
+        } else if self.engine.has_done() {
+            UnitState::Blocked
+        } else if self.engine.waiting_memory() {
+            UnitState::MemWait
+        } else if chip_active || self.outstanding() > 0 {
+            UnitState::Starved
+        } else {
+            UnitState::Idle
+        };
+        self.last_state = state;
+        self.stats.states.add(state, 1);
+        state
+    }
+
+    /// Make sure a queue is being drained if one should be; `quiet` says no
+    /// other work is waiting. Returns whether an indirect gather is ready.
+    fn choose_queue(&mut self, quiet: bool) -> bool {
+        if self.draining.is_some() {
+            return true;
+        }
+        if let Some(q) = self.full.pop_front() {
+            self.draining = Some(q);
+            self.stats.full_drains += 1;
+            return true;
+        }
+        if quiet && self.entries > 0 {
+            // The fullest queue; the lowest index on ties.
+            let q = (0..self.queues.len())
+                .max_by_key(|&q| (self.queues[q].len(), std::cmp::Reverse(q)))
+                .expect("at least one queue");
+            self.draining = Some(q);
+            self.stats.partial_drains += 1;
+            return true;
+        }
+        false
+    }
+
+    fn start_hit(&mut self, world: &World, g: HitGather) {
+        let (config, resolved) = (world.config, &world.resolved);
+        let mut steps = self.engine.step_buffer();
+        let (map, region) = match g.kind {
+            HitGatherKind::Caustic => (&world.maps.caustic, MapRegion::Caustic),
+            HitGatherKind::Importance => (&world.maps.global, MapRegion::Global),
+        };
+        let mut recorder = StepRecorder {
+            steps: &mut steps,
+            layout: &world.layout,
+            map: region,
+            cycles: self.step_cycles,
+        };
+        let value = match g.kind {
+            HitGatherKind::Caustic => {
+                self.stats.caustic_gathers += 1;
+                GatherValue::Caustic(caustic_radiance(
+                    map,
+                    &g.at,
+                    config.gather.caustic_k as usize,
+                    resolved.max_radius,
+                    config.gather.cone_filter_k,
+                    &mut self.scratch,
+                    &mut recorder,
+                ))
+            }
+            HitGatherKind::Importance => {
+                self.stats.importance_gathers += 1;
+                GatherValue::Importance(importance_gather(
+                    map,
+                    &g.at,
+                    config.gather.importance_k as usize,
+                    resolved.max_radius,
+                    resolved.ravg_range,
+                    (config.importance.table_theta, config.importance.table_phi),
+                    &mut self.scratch,
+                    &mut recorder,
+                ))
+            }
+        };
+        let result = GatherResult {
+            id: g.id,
+            slot: g.slot,
+            point: g.point,
+            value,
+        };
+        self.engine.start(
+            steps,
+            self.setup_cycles,
+            CLASS_HIT,
+            GatherOut::Hit(Box::new(result)),
+        );
+    }
+
+    fn start_indirect(&mut self, world: &World, hit: SecondaryHit) {
+        let (config, resolved) = (world.config, &world.resolved);
+        let mut steps = self.engine.step_buffer();
+        let mut recorder = StepRecorder {
+            steps: &mut steps,
+            layout: &world.layout,
+            map: MapRegion::Global,
+            cycles: self.step_cycles,
+        };
+        // The same arithmetic as the functional renderer, so the image matches.
+        let l = hit.y.throughput
+            * indirect_radiance(
+                &world.maps.global,
+                &hit.y.point,
+                config.gather.k as usize,
+                resolved.max_radius,
+                &mut self.scratch,
+                &mut recorder,
+            );
+        self.stats.indirect_gathers += 1;
+        let result = IndirectResult {
+            id: hit.id,
+            slot: hit.slot,
+            point: hit.point,
+            sample: hit.sample,
+            radiance: hit.weight * l,
+            irradiance: l * hit.irradiance_weight,
+            bounce_rays: hit.bounce_rays,
+        };
+        self.engine.start(
+            steps,
+            self.setup_cycles,
+            CLASS_INDIRECT,
+            GatherOut::Indirect(result),
+        );
+    }
+}

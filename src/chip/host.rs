@@ -1,0 +1,107 @@
+//! The host: splits the image into tiles, hands them to chips as their
+//! queues have room, and collects finished tiles into the image.
+//!
+//! Modelled: one tile assignment per cycle, to the chips in round-robin
+//! order starting after the chip served last; one finished tile received
+//! per chip per cycle. Abstracted away: the host's link bandwidth.
+
+use crate::chip::fifo::Fifo;
+use crate::chip::messages::{FinishedTile, TileAssignment};
+use crate::chip::state::{StateCounts, UnitState};
+use crate::math::Color;
+use crate::render::functional::{Tile, Work};
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HostStats {
+    pub states: StateCounts,
+    pub tiles_assigned: u64,
+    pub tiles_finished: u64,
+}
+
+pub struct Host {
+    tiles: Vec<Tile>,
+    next_tile: usize,
+    last_chip: usize,
+    pub pixels: Vec<Color>,
+    pub work: Work,
+    /// Tiles finished per chip.
+    pub tiles_by_chip: Vec<u64>,
+    pub stats: HostStats,
+}
+
+impl Host {
+    pub fn new(tiles: Vec<Tile>, pixels: usize, chips: usize) -> Self {
+        Host {
+            tiles,
+            next_tile: 0,
+            last_chip: chips - 1,
+            pixels: vec![Color::ZERO; pixels],
+            work: Work::default(),
+            tiles_by_chip: vec![0; chips],
+            stats: HostStats::default(),
+        }
+    }
+
+    pub fn done(&self) -> bool {
+        self.stats.tiles_finished as usize == self.tiles.len()
+    }
+
+    pub fn tiles_total(&self) -> usize {
+        self.tiles.len()
+    }
+
+    /// Tiles not yet handed to any chip.
+    pub fn tiles_left(&self) -> usize {
+        self.tiles.len() - self.next_tile
+    }
+
+    pub fn tick(
+        &mut self,
+        now: u64,
+        assign: &mut [Fifo<TileAssignment>],
+        finished: &mut [Fifo<FinishedTile>],
+    ) -> UnitState {
+        let mut busy = false;
+        let chips = assign.len();
+        if self.next_tile < self.tiles.len()
+            && let Some(chip) = (1..=chips)
+                .map(|k| (self.last_chip + k) % chips)
+                .find(|&c| !assign[c].is_full())
+        {
+            let tile = self.tiles[self.next_tile];
+            assign[chip]
+                .push(
+                    now,
+                    TileAssignment {
+                        id: tile.index as u64,
+                        tile,
+                    },
+                )
+                .expect("checked not full");
+            self.next_tile += 1;
+            self.last_chip = chip;
+            self.stats.tiles_assigned += 1;
+            busy = true;
+        }
+        for (chip, fifo) in finished.iter_mut().enumerate() {
+            if let Some(t) = fifo.pop(now) {
+                for (p, c) in t.pixels {
+                    self.pixels[p as usize] = c;
+                }
+                self.work.add(&t.work);
+                self.tiles_by_chip[chip] += 1;
+                self.stats.tiles_finished += 1;
+                busy = true;
+            }
+        }
+        if busy {
+            UnitState::Busy
+        } else if self.done() {
+            UnitState::Idle
+        } else if self.next_tile < self.tiles.len() {
+            UnitState::Blocked
+        } else {
+            UnitState::Starved
+        }
+    }
+}

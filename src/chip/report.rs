@@ -1,0 +1,433 @@
+//! The utilization report: counters turned into fractions and rates, once,
+//! at the end of a run; and the bottleneck named.
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+use serde::Serialize;
+
+use crate::chip::state::{StateCounts, UnitState};
+use crate::chip::system::{PORT_NAMES, System};
+use crate::chip::trace::probes;
+use crate::memory::DataKind;
+use crate::render::functional::Work;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct UnitReport {
+    /// `None` for the host.
+    pub chip: Option<u32>,
+    pub name: &'static str,
+    /// Fractions of all cycles; the five sum to 1.
+    pub busy: f64,
+    pub starved: f64,
+    pub blocked: f64,
+    pub mem_wait: f64,
+    pub idle: f64,
+    /// Fraction of pipeline-cycles (or engine-cycles) that computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pipeline_utilization: Option<f64>,
+    /// Records (BVH nodes, triangles, kd nodes, photons) the unit read.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub records_read: Option<u64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct FifoReport {
+    pub chip: u32,
+    pub name: &'static str,
+    pub capacity: u64,
+    pub pushes: u64,
+    pub mean_occupancy: f64,
+    pub max_occupancy: u64,
+    pub full_fraction: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CacheReport {
+    pub chip: u32,
+    pub name: &'static str,
+    pub size_kib: u64,
+    pub hits: u64,
+    /// Misses that started a line fill, plus those merged into one in flight.
+    pub misses: u64,
+    pub merged_misses: u64,
+    pub hit_rate: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct DramReport {
+    pub bytes_read: u64,
+    pub bytes_written: u64,
+    /// Peak of all chips together.
+    pub peak_gbps: f64,
+    pub achieved_gbps: f64,
+    /// Fraction of chip-cycles in which a DRAM bus carried data.
+    pub bus_utilization: f64,
+    pub bytes_by_kind: BTreeMap<&'static str, u64>,
+    /// By requesting unit (the cache or port that asked).
+    pub bytes_by_unit: BTreeMap<&'static str, u64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ReorderReport {
+    /// Hash queues drained because they filled, and drained partly full.
+    pub full_drains: u64,
+    pub partial_drains: u64,
+    /// [entries] Most gathers held in one chip's hash queues at once.
+    pub max_hash_entries: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Bottleneck {
+    pub chip: Option<u32>,
+    pub unit: &'static str,
+    /// The state that dominates the unit's non-idle time.
+    pub state: &'static str,
+    pub fraction: f64,
+    pub summary: String,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub chips: u32,
+    pub cycles: u64,
+    pub clock_ghz: f64,
+    pub frame_time_ms: f64,
+    pub units: Vec<UnitReport>,
+    pub fifos: Vec<FifoReport>,
+    pub caches: Vec<CacheReport>,
+    pub dram: DramReport,
+    pub reorder: ReorderReport,
+    pub work: Work,
+    pub bottleneck: Bottleneck,
+}
+
+fn ratio(a: u64, b: u64) -> f64 {
+    if b == 0 { 0.0 } else { a as f64 / b as f64 }
+}
+
+fn unit_report(
+    chip: Option<u32>,
+    name: &'static str,
+    s: &StateCounts,
+    pipeline: Option<(u64, u64)>,
+) -> UnitReport {
+    let t = s.total();
+    UnitReport {
+        chip,
+        name,
+        busy: ratio(s.busy, t),
+        starved: ratio(s.starved, t),
+        blocked: ratio(s.blocked, t),
+        mem_wait: ratio(s.mem_wait, t),
+        idle: ratio(s.idle, t),
+        pipeline_utilization: pipeline.map(|(busy, pipes)| ratio(busy, t * pipes)),
+        records_read: None,
+    }
+}
+
+impl Report {
+    pub fn new(system: &System, work: &Work) -> Self {
+        let config = system.world.config;
+        let cycles = system.cycle;
+        let clock = config.chip.clock_ghz;
+        let mut units = vec![unit_report(None, "host", &system.host.stats.states, None)];
+        let mut caches = Vec::new();
+        let mut bytes_by_kind: BTreeMap<&'static str, u64> = BTreeMap::new();
+        let mut bytes_by_unit: BTreeMap<&'static str, u64> = BTreeMap::new();
+        let (mut read, mut written, mut bus_busy) = (0, 0, 0);
+        let mut reorder = ReorderReport {
+            full_drains: 0,
+            partial_drains: 0,
+            max_hash_entries: 0,
+        };
+        for chip in &system.chips {
+            let i = Some(chip.index);
+            units.push(unit_report(
+                i,
+                "controller",
+                &chip.controller.stats.states,
+                Some((chip.controller.stats.datapath_busy_cycles, 1)),
+            ));
+            let mut ray_caster = unit_report(
+                i,
+                "ray_caster",
+                &chip.ray_caster.stats.states,
+                Some((
+                    chip.ray_caster.engine_stats().pipeline_busy_cycles,
+                    chip.ray_caster.pipelines() as u64,
+                )),
+            );
+            ray_caster.records_read = Some(chip.ray_caster.engine_stats().steps);
+            units.push(ray_caster);
+            let mut gatherer = unit_report(
+                i,
+                "photon_gatherer",
+                &chip.gatherer.stats.states,
+                Some((
+                    chip.gatherer.engine_stats().pipeline_busy_cycles,
+                    chip.gatherer.engines() as u64,
+                )),
+            );
+            gatherer.records_read = Some(chip.gatherer.engine_stats().steps);
+            units.push(gatherer);
+            units.push(unit_report(i, "dram", &chip.dram_states, None));
+            for cache in [&chip.ray_cache, &chip.photon_cache] {
+                let s = cache.stats;
+                let misses = s.misses + s.merged_misses;
+                caches.push(CacheReport {
+                    chip: chip.index,
+                    name: cache.name,
+                    size_kib: cache.params().size_bytes / 1024,
+                    hits: s.hits,
+                    misses,
+                    merged_misses: s.merged_misses,
+                    hit_rate: ratio(s.hits, s.hits + misses),
+                });
+            }
+            let d = &chip.dram.stats;
+            read += d.bytes_read;
+            written += d.bytes_written;
+            bus_busy += d.busy_cycles;
+            for (port, kinds) in d.bytes_by_port_kind.iter().enumerate() {
+                for kind in DataKind::ALL {
+                    let b = kinds[kind as usize];
+                    *bytes_by_kind.entry(kind.name()).or_default() += b;
+                    *bytes_by_unit.entry(PORT_NAMES[port]).or_default() += b;
+                }
+            }
+            let g = &chip.gatherer.stats;
+            reorder.full_drains += g.full_drains;
+            reorder.partial_drains += g.partial_drains;
+            reorder.max_hash_entries = reorder.max_hash_entries.max(g.max_hash_entries);
+        }
+        let fifos = probes(system)
+            .into_iter()
+            .filter(|p| p.kind == "fifo")
+            .map(|p| {
+                let chip = &system.chips[p.chip.expect("FIFOs belong to chips") as usize];
+                let stats = chip
+                    .fifos
+                    .views()
+                    .into_iter()
+                    .chain([
+                        &system.assign[chip.index as usize] as &dyn crate::chip::system::FifoView,
+                        &system.finished[chip.index as usize],
+                    ])
+                    .find(|f| f.name() == p.component)
+                    .expect("probe names a FIFO")
+                    .fifo_stats(cycles);
+                FifoReport {
+                    chip: chip.index,
+                    name: p.component,
+                    capacity: p.occupancy.expect("FIFO").1,
+                    pushes: stats.pushes,
+                    mean_occupancy: ratio(stats.occupancy_sum, cycles),
+                    max_occupancy: stats.max_occupancy,
+                    full_fraction: ratio(stats.full_cycles, cycles),
+                }
+            })
+            .collect();
+        let seconds = cycles as f64 / (clock * 1e9);
+        let dram = DramReport {
+            bytes_read: read,
+            bytes_written: written,
+            peak_gbps: config.memory.dram_gbps * config.chips as f64,
+            achieved_gbps: if seconds > 0.0 {
+                (read + written) as f64 / seconds / 1e9
+            } else {
+                0.0
+            },
+            bus_utilization: ratio(bus_busy, cycles * config.chips as u64),
+            bytes_by_kind,
+            bytes_by_unit,
+        };
+        let bottleneck = bottleneck(&units, &dram);
+        Report {
+            chips: config.chips,
+            cycles,
+            clock_ghz: clock,
+            frame_time_ms: seconds * 1e3,
+            units,
+            fifos,
+            caches,
+            dram,
+            reorder,
+            work: work.clone(),
+            bottleneck,
+        }
+    }
+
+    /// The report as tables a person reads.
+    pub fn to_markdown(&self, scene: &str) -> String {
+        let mut s = String::new();
+        let pct = |x: f64| format!("{:.1}%", 100.0 * x);
+        let chip = |c: Option<u32>| c.map(|c| c.to_string()).unwrap_or_else(|| "-".into());
+        let _ = writeln!(s, "# pmsim timing report: {scene}\n");
+        let _ = writeln!(
+            s,
+            "{} cycles at {} GHz = **{:.3} ms** per frame on {} chip(s).\n",
+            self.cycles, self.clock_ghz, self.frame_time_ms, self.chips
+        );
+        let _ = writeln!(s, "**Bottleneck:** {}\n", self.bottleneck.summary);
+        let _ = writeln!(s, "## Units (fractions of all cycles)\n");
+        let _ = writeln!(
+            s,
+            "| chip | unit | busy | starved | blocked | mem_wait | idle | pipelines used |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        for u in &self.units {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                chip(u.chip),
+                u.name,
+                pct(u.busy),
+                pct(u.starved),
+                pct(u.blocked),
+                pct(u.mem_wait),
+                pct(u.idle),
+                u.pipeline_utilization
+                    .map(pct)
+                    .unwrap_or_else(|| "-".into())
+            );
+        }
+        let _ = writeln!(s, "\n## Memory\n");
+        let _ = writeln!(
+            s,
+            "DRAM: {} bytes read, {} written; {:.2} GB/s achieved of {:.2} GB/s peak; bus busy {}.\n",
+            self.dram.bytes_read,
+            self.dram.bytes_written,
+            self.dram.achieved_gbps,
+            self.dram.peak_gbps,
+            pct(self.dram.bus_utilization)
+        );
+        let _ = writeln!(s, "| kind of data | bytes |\n|---|---|");
+        for (k, b) in &self.dram.bytes_by_kind {
+            let _ = writeln!(s, "| {k} | {b} |");
+        }
+        let _ = writeln!(s, "\n| requester | bytes |\n|---|---|");
+        for (k, b) in &self.dram.bytes_by_unit {
+            let _ = writeln!(s, "| {k} | {b} |");
+        }
+        let _ = writeln!(
+            s,
+            "\n| chip | cache | KiB | hits | misses | hit rate |\n|---|---|---|---|---|---|"
+        );
+        for c in &self.caches {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} |",
+                c.chip,
+                c.name,
+                c.size_kib,
+                c.hits,
+                c.misses,
+                pct(c.hit_rate)
+            );
+        }
+        let _ = writeln!(s, "\n## FIFOs\n");
+        let _ = writeln!(
+            s,
+            "| chip | FIFO | capacity | pushes | mean occupancy | max | full |\n|---|---|---|---|---|---|---|"
+        );
+        for f in &self.fifos {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {:.2} | {} | {} |",
+                f.chip,
+                f.name,
+                f.capacity,
+                f.pushes,
+                f.mean_occupancy,
+                f.max_occupancy,
+                pct(f.full_fraction)
+            );
+        }
+        let w = &self.work;
+        let _ = writeln!(s, "\n## Work\n");
+        let _ = writeln!(
+            s,
+            "| eye rays | shadow rays | final-gather rays | caustic gathers | importance gathers | indirect gathers | records | interpolated |\n|---|---|---|---|---|---|---|---|"
+        );
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            w.eye_rays,
+            w.shadow_rays,
+            w.final_gather_rays,
+            w.caustic_gathers,
+            w.importance_gathers,
+            w.indirect_gathers,
+            w.irradiance_records,
+            w.interpolated_points
+        );
+        let _ = writeln!(
+            s,
+            "\nHashed reordering: {} full-queue drains, {} partial drains, at most {} gathers queued.",
+            self.reorder.full_drains, self.reorder.partial_drains, self.reorder.max_hash_entries
+        );
+        s
+    }
+}
+
+/// The chip unit that is least often starved or idle, and why it waits
+/// when it is not computing.
+fn bottleneck(units: &[UnitReport], dram: &DramReport) -> Bottleneck {
+    let worked = |u: &UnitReport| u.busy + u.blocked + u.mem_wait;
+    let u = units
+        .iter()
+        .filter(|u| u.chip.is_some() && u.name != "dram")
+        .max_by(|a, b| worked(a).total_cmp(&worked(b)))
+        .expect("at least one chip");
+    let (state, fraction) = [
+        (UnitState::Busy, u.busy),
+        (UnitState::MemWait, u.mem_wait),
+        (UnitState::Blocked, u.blocked),
+    ]
+    .into_iter()
+    .max_by(|a, b| a.1.total_cmp(&b.1))
+    .expect("three states");
+    let pct = |x: f64| format!("{:.0}%", 100.0 * x);
+    let why = match state {
+        UnitState::MemWait if dram.bus_utilization >= 0.6 => format!(
+            "waiting on memory, with the DRAM bus busy {} of the time: bound by DRAM bandwidth",
+            pct(dram.bus_utilization)
+        ),
+        UnitState::MemWait => format!(
+            "waiting on memory with the DRAM bus busy only {}: bound by memory latency (more contexts or a larger cache would help)",
+            pct(dram.bus_utilization)
+        ),
+        UnitState::Blocked => {
+            "blocked by a full output FIFO: the unit downstream is the limit".into()
+        }
+        _ => match u.pipeline_utilization {
+            Some(p) if p < 0.6 => format!(
+                "computing, but its pipelines are only {} utilised: between memory responses it lacks ready work (latency-bound: more work in flight or a larger cache would help)",
+                pct(p)
+            ),
+            Some(p) => format!(
+                "computing, with its pipelines {} utilised: bound by its compute",
+                pct(p)
+            ),
+            None => "computing".into(),
+        },
+    };
+    Bottleneck {
+        chip: u.chip,
+        unit: u.name,
+        state: state.name(),
+        fraction,
+        summary: format!(
+            "chip {} {} is {} {} of the cycles ({} busy, {} mem_wait, {} blocked); it is {}.",
+            u.chip.unwrap_or(0),
+            u.name,
+            state.name(),
+            pct(fraction),
+            pct(u.busy),
+            pct(u.mem_wait),
+            pct(u.blocked),
+            why
+        ),
+    }
+}
