@@ -1,6 +1,7 @@
 //! pmsim's integration tests: one binary, one module per concern.
 
 mod analytic;
+mod chip;
 mod cli;
 mod common;
 mod determinism;

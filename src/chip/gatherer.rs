@@ -339,3 +339,135 @@ impl Gatherer {
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ConfigBuilder;
+    use crate::memory::TouchLog;
+    use crate::photon::trace_photon_maps;
+    use crate::render::eye::trace_eye;
+    use crate::scene::load_embedded_cornell;
+
+    const LATENCY: u64 = 7;
+
+    /// One importance gather through a gatherer with one engine and one
+    /// context, wired to mock FIFOs and a memory that answers every request
+    /// `LATENCY` cycles after it sees it: the state counts are exact.
+    #[test]
+    fn one_gather_has_exact_state_counts() {
+        let scene = load_embedded_cornell().unwrap();
+        let mut b = ConfigBuilder::new();
+        for s in [
+            "photons.global=500",
+            "photons.caustic=0",
+            "gather.importance_k=16",
+            "gatherer.engines=1",
+            "gatherer.gathers_per_engine=1",
+            "gatherer.node_cycles=1",
+            "gatherer.photon_cycles=2",
+            "gatherer.setup_cycles=3",
+        ] {
+            b.set(s).unwrap();
+        }
+        let config = b.build().unwrap();
+        let maps = trace_photon_maps(&scene, &config.photons, config.seed);
+        let world = World::new(&scene, &maps, &config);
+        let at = trace_eye(
+            &scene,
+            8,
+            8,
+            4,
+            4,
+            0,
+            1,
+            8,
+            1,
+            &mut crate::memory::NoObserver,
+        )
+        .point
+        .expect("the centre of the Cornell box hits the back wall");
+
+        // What the gather reads, and so the exact timeline (see engine.rs):
+        // a step of `l` lines waits `l + LATENCY + 1` cycles, then computes.
+        let mut log = TouchLog::default();
+        let r = &world.resolved;
+        importance_gather(
+            &maps.global,
+            &at,
+            16,
+            r.max_radius,
+            r.ravg_range,
+            (4, 8),
+            &mut KnnScratch::default(),
+            &mut log,
+        );
+        let line = config.memory.line_bytes as u64;
+        let (mut wait, mut work) = (1u64, 3u64); // the cycle it starts; the setup
+        for &(kind, index) in &log.touches {
+            let a = world.layout.address(kind, index, MapRegion::Global);
+            let lines = (a + kind.record_bytes() as u64 - 1) / line - a / line + 1;
+            wait += lines + LATENCY + 1;
+            work += if kind == DataKind::KdNode { 1 } else { 2 };
+        }
+
+        let mut g = Gatherer::new(&world);
+        let mut hit_gathers = Fifo::new("hit_gathers", 4);
+        let mut secondary_hits = Fifo::new("secondary_hits", 4);
+        let mut gather_results = Fifo::new("gather_results", 4);
+        let mut indirect_results = Fifo::new("indirect_results", 4);
+        let mut mem_requests = Fifo::new("mem_requests", 4);
+        let mut mem_responses = Fifo::new("mem_responses", 4);
+        let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
+        hit_gathers
+            .push(
+                0,
+                HitGather {
+                    id: 1,
+                    slot: 0,
+                    point: 0,
+                    kind: HitGatherKind::Importance,
+                    at,
+                },
+            )
+            .unwrap();
+        let mut sent_at = None;
+        for now in 1..100_000 {
+            while pending.front().is_some_and(|p| p.0 <= now) {
+                let (_, id) = pending.pop_front().unwrap();
+                mem_responses.push(now, MemResponse { id }).unwrap();
+            }
+            g.tick(
+                now,
+                &world,
+                GathererPorts {
+                    hit_gathers: &mut hit_gathers,
+                    secondary_hits: &mut secondary_hits,
+                    gather_results: &mut gather_results,
+                    indirect_results: &mut indirect_results,
+                    mem_requests: &mut mem_requests,
+                    mem_responses: &mut mem_responses,
+                },
+                true,
+            );
+            while let Some(r) = mem_requests.pop(now) {
+                pending.push_back((now + LATENCY, r.id));
+            }
+            if gather_results.pop(now).is_some() {
+                sent_at = Some(now);
+                break;
+            }
+        }
+        let sent_at = sent_at.expect("the gather finished");
+        let s = g.stats.states;
+        assert_eq!(s.mem_wait, wait);
+        assert_eq!(s.busy, work);
+        // Starved: the cycle it sent the result, and the next one (in which
+        // the mock reads it, after the gatherer ticked). Never blocked or idle.
+        assert_eq!(s.starved, 2);
+        assert_eq!((s.blocked, s.idle), (0, 0));
+        assert_eq!(s.total(), sent_at, "ticked in cycles 1..=sent_at");
+        assert_eq!(g.stats.importance_gathers, 1);
+        assert_eq!(g.engine_stats().steps, log.touches.len() as u64);
+    }
+}

@@ -371,10 +371,11 @@ impl Report {
     }
 }
 
-/// The chip unit that is least often starved or idle, and why it waits
-/// when it is not computing.
+/// The chip unit that most often computes or waits on memory (a blocked
+/// unit waits for the one downstream of it, a starved one for the one
+/// upstream), and which of the two dominates.
 fn bottleneck(units: &[UnitReport], dram: &DramReport) -> Bottleneck {
-    let worked = |u: &UnitReport| u.busy + u.blocked + u.mem_wait;
+    let worked = |u: &UnitReport| u.busy + u.mem_wait;
     let u = units
         .iter()
         .filter(|u| u.chip.is_some() && u.name != "dram")

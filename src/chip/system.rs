@@ -237,7 +237,8 @@ impl<'w> System<'w> {
                     waiting.push(format!("chip{c}.{name} ({})", state.name()));
                 }
             }
-            for f in chip.fifos.views() {
+            let links = [&self.assign[c] as &dyn FifoView, &self.finished[c]];
+            for f in chip.fifos.views().into_iter().chain(links) {
                 if f.occupancy() >= f.capacity_messages() {
                     full.push(format!(
                         "chip{c}.{} ({}/{})",
@@ -245,11 +246,6 @@ impl<'w> System<'w> {
                         f.occupancy(),
                         f.capacity_messages()
                     ));
-                }
-            }
-            for f in [&self.assign[c] as &dyn FifoView, &self.finished[c]] {
-                if f.occupancy() >= f.capacity_messages() {
-                    full.push(format!("chip{c}.{} (full)", f.name()));
                 }
             }
         }

@@ -1,0 +1,271 @@
+//! The chip model: image identity with the functional renderer, deadlock
+//! detection, conservation of requests, and the physics of the timing.
+
+use pmsim::chip::{Simulation, simulate};
+use pmsim::output::image_digest;
+use pmsim::photon::trace_photon_maps;
+use pmsim::scene::{self, Scene};
+use pmsim::{Config, Error};
+
+use crate::common::{committed_scene, config, render_quiet};
+
+/// A small workload: 16x16 pixels, few photons and final-gather rays.
+pub const SMALL: &[&str] = &[
+    "image.width=16",
+    "image.height=16",
+    "tile.size=8",
+    "photons.global=4000",
+    "photons.caustic=2000",
+    "direct.shadow_rays=4",
+    "gather.k=16",
+    "gather.importance_k=32",
+    "gather.caustic_k=16",
+    "final_gather.rays=16",
+    "reorder.hash_queues=16",
+    "reorder.queue_depth=8",
+];
+
+pub fn small(extra: &[&str]) -> Config {
+    let sets: Vec<&str> = SMALL.iter().chain(extra).copied().collect();
+    config(&sets)
+}
+
+pub fn simulate_quiet(scene: &Scene, config: &Config) -> Result<Simulation, Error> {
+    let maps = trace_photon_maps(scene, &config.photons, config.seed);
+    simulate(scene, &maps, config, &|_, _| {})
+}
+
+fn cornell() -> Scene {
+    scene::load_embedded_cornell().unwrap()
+}
+
+#[test]
+fn image_is_the_functional_image_under_any_timing() {
+    let cornell = cornell();
+    let caustics = committed_scene("caustics");
+    let cases: &[(&Scene, &[&str])] = &[
+        (&cornell, &[]),
+        (&cornell, &["fifos.depth=1", "fifos.tile_queue=1"]),
+        (
+            &cornell,
+            &[
+                "memory.photon_cache_kib=1",
+                "memory.ray_cache_kib=1",
+                "memory.mshrs=1",
+            ],
+        ),
+        (&cornell, &["chips=3", "controller.tiles_in_flight=1"]),
+        (
+            &cornell,
+            &["reorder.direction_bins=1", "reorder.hash_queues=1"],
+        ),
+        (
+            &cornell,
+            &["reorder.hash_queues=256", "reorder.queue_depth=1"],
+        ),
+        (
+            &cornell,
+            &[
+                "ray_caster.pipelines=1",
+                "ray_caster.rays_per_pipeline=1",
+                "gatherer.engines=1",
+                "gatherer.gathers_per_engine=1",
+            ],
+        ),
+        (
+            &cornell,
+            &["eye.samples_per_pixel=2", "sampling=cis-product"],
+        ),
+        (
+            &cornell,
+            &["irradiance_cache.enabled=false", "memory.dram_gbps=1"],
+        ),
+        (&caustics, &["chips=2"]),
+    ];
+    for (scene, extra) in cases {
+        let c = small(extra);
+        let functional = render_quiet(scene, &c);
+        let timed = simulate_quiet(scene, &c).unwrap();
+        assert_eq!(
+            image_digest(&timed.pixels),
+            image_digest(&functional.pixels),
+            "{} {extra:?}",
+            scene.name
+        );
+        assert_eq!(timed.work, functional.work, "{} {extra:?}", scene.name);
+    }
+}
+
+#[test]
+fn modern_preset_gives_the_same_image() {
+    let scene = cornell();
+    let mut b = pmsim::ConfigBuilder::new();
+    b.preset("modern").unwrap();
+    for s in SMALL {
+        b.set(s).unwrap();
+    }
+    let c = b.build().unwrap();
+    assert_eq!(c.chip.clock_ghz, 1.5);
+    let functional = render_quiet(&scene, &c);
+    let timed = simulate_quiet(&scene, &c).unwrap();
+    assert_eq!(
+        image_digest(&timed.pixels),
+        image_digest(&functional.pixels)
+    );
+}
+
+#[test]
+fn a_controller_that_stops_reading_when_blocked_deadlocks_and_is_named() {
+    let scene = cornell();
+    let c = small(&[
+        "controller.stall_inputs_when_blocked=true",
+        "fifos.depth=1",
+        "reorder.hash_queues=1",
+        "reorder.queue_depth=1",
+        "sim.deadlock_cycles=2000",
+    ]);
+    let t = std::time::Instant::now();
+    let err = match simulate_quiet(&scene, &c) {
+        Err(e) => e,
+        Ok(_) => panic!("must deadlock"),
+    };
+    assert!(t.elapsed().as_secs() < 30, "reported quickly");
+    let msg = err.to_string();
+    assert!(matches!(err, Error::Deadlock { .. }), "{msg}");
+    assert_eq!(err.exit_code(), 5);
+    assert!(msg.contains("nothing moved for 2000 cycles"), "{msg}");
+    assert!(msg.contains("chip0.controller (blocked)"), "{msg}");
+    assert!(msg.contains("full FIFOs: chip0."), "{msg}");
+    // The same chip with a controller that keeps reading finishes.
+    let ok = small(&[
+        "fifos.depth=1",
+        "reorder.hash_queues=1",
+        "reorder.queue_depth=1",
+    ]);
+    assert!(simulate_quiet(&scene, &ok).is_ok());
+}
+
+fn fifo_pushes(sim: &Simulation, chip: u32, name: &str) -> u64 {
+    sim.report
+        .fifos
+        .iter()
+        .find(|f| f.chip == chip && f.name == name)
+        .unwrap_or_else(|| panic!("no FIFO {name}"))
+        .pushes
+}
+
+#[test]
+fn every_request_is_answered_exactly_once() {
+    for extra in [&[][..], &["chips=2", "fifos.depth=2"][..]] {
+        let c = small(extra);
+        let sim = simulate_quiet(&cornell(), &c).unwrap();
+        let w = &sim.work;
+        for chip in 0..c.chips {
+            let p = |name: &str| fifo_pushes(&sim, chip, name);
+            assert_eq!(p("eye_requests"), p("eye_hits"));
+            assert_eq!(p("hit_gathers"), p("gather_results"));
+            assert_eq!(
+                p("final_gather_rays"),
+                p("secondary_hits") + p("final_gather_misses")
+            );
+            assert_eq!(p("secondary_hits"), p("indirect_results"));
+            assert_eq!(p("ray_mem_requests"), p("ray_mem_responses"));
+            assert_eq!(p("photon_mem_requests"), p("photon_mem_responses"));
+            assert_eq!(p("tile_mem_requests"), p("tile_mem_responses"));
+            assert_eq!(p("tile_assignments"), p("finished_tiles"));
+        }
+        let total = |name: &str| {
+            (0..c.chips)
+                .map(|chip| fifo_pushes(&sim, chip, name))
+                .sum::<u64>()
+        };
+        assert_eq!(total("eye_requests"), w.eye_rays);
+        assert_eq!(
+            total("hit_gathers"),
+            w.caustic_gathers + w.importance_gathers
+        );
+        assert_eq!(total("final_gather_rays"), w.final_gather_rays);
+        assert_eq!(total("indirect_results"), w.indirect_gathers);
+        assert_eq!(total("finished_tiles"), 4);
+        for u in &sim.report.units {
+            let sum = u.busy + u.starved + u.blocked + u.mem_wait + u.idle;
+            assert!((sum - 1.0).abs() < 1e-9, "{} sums to {sum}", u.name);
+        }
+        // Every frame-buffer byte is written once.
+        assert_eq!(sim.report.dram.bytes_written, 16 * 16 * 12);
+    }
+}
+
+fn cycles(extra: &[&str]) -> u64 {
+    simulate_quiet(&cornell(), &small(extra)).unwrap().cycles
+}
+
+#[test]
+fn halving_dram_bandwidth_slows_a_memory_bound_run() {
+    let bound = ["memory.photon_cache_kib=1", "memory.dram_gbps=2"];
+    let sim = simulate_quiet(&cornell(), &small(&bound)).unwrap();
+    assert!(
+        sim.report.dram.bus_utilization > 0.8,
+        "the configuration is memory-bound: {}",
+        sim.report.bottleneck.summary
+    );
+    let half = cycles(&["memory.photon_cache_kib=1", "memory.dram_gbps=1"]);
+    assert!(
+        half as f64 > 1.5 * sim.cycles as f64,
+        "{} -> {half}",
+        sim.cycles
+    );
+}
+
+#[test]
+fn a_larger_photon_cache_never_reads_more_photon_data() {
+    let mut last = u64::MAX;
+    for kib in [1, 4, 16, 64, 256] {
+        let key = format!("memory.photon_cache_kib={kib}");
+        let sim = simulate_quiet(&cornell(), &small(&[&key])).unwrap();
+        let b = &sim.report.dram.bytes_by_kind;
+        let photon_bytes = b["kd_node"] + b["photon_record"];
+        assert!(photon_bytes <= last, "{kib} KiB: {photon_bytes} > {last}");
+        last = photon_bytes;
+    }
+}
+
+#[test]
+fn more_ray_pipelines_never_slow_a_ray_bound_run() {
+    let slow_rays = [
+        "ray_caster.node_cycles=64",
+        "ray_caster.triangle_cycles=32",
+        "ray_caster.rays_per_pipeline=2",
+    ];
+    let mut last = u64::MAX;
+    for pipelines in [1, 2, 4, 8] {
+        let key = format!("ray_caster.pipelines={pipelines}");
+        let mut sets: Vec<&str> = slow_rays.to_vec();
+        sets.push(&key);
+        let sim = simulate_quiet(&cornell(), &small(&sets)).unwrap();
+        if pipelines == 1 {
+            assert_eq!(
+                sim.report.bottleneck.unit, "ray_caster",
+                "{}",
+                sim.report.bottleneck.summary
+            );
+        }
+        assert!(
+            sim.cycles <= last,
+            "{pipelines} pipelines: {} > {last}",
+            sim.cycles
+        );
+        last = sim.cycles;
+    }
+}
+
+#[test]
+fn a_tile_that_does_not_fit_is_refused_before_the_first_cycle() {
+    let c = small(&["controller.tile_memory_kib=16"]);
+    let err = match simulate_quiet(&cornell(), &c) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("must not fit"),
+    };
+    assert!(err.contains("controller.tile_memory_kib"), "{err}");
+    assert!(err.contains("need"), "{err}");
+}
