@@ -26,7 +26,8 @@
 //!
 //! This crate holds the functional algorithm of that chip (the [`render`]
 //! stages, the [`photon`] maps, the [`scene`]) as plain functions that also
-//! report the memory they touch ([`memory`]).
+//! report the memory they touch ([`memory`]), and the cycle-level model of
+//! the chip ([`chip`]), whose units call those functions and charge the time.
 
 pub mod chip;
 pub mod compare;

@@ -78,6 +78,12 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Also simulate the chip once and report simulated cycles per second.
+        #[arg(long)]
+        timing: bool,
+        /// A chip preset for --timing.
+        #[arg(long)]
+        preset: Option<String>,
     },
     /// Compare an EXR image with a reference EXR (mean per channel, 8x8-block luminance).
     Compare {
@@ -126,7 +132,9 @@ fn main() -> ExitCode {
             sets,
             repeat,
             threads,
-        } => bench(scene, sets, repeat, threads),
+            timing,
+            preset,
+        } => bench(scene, sets, repeat, threads, timing.then_some(preset)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -359,11 +367,13 @@ fn bench(
     sets: Vec<String>,
     repeat: u32,
     threads: Option<usize>,
+    timing: Option<Option<String>>,
 ) -> Result<(), Error> {
     let t = Instant::now();
     let scene = load_scene(&scene_path)?;
     let load_s = t.elapsed().as_secs_f64();
-    let config = build_config(&scene, None, None, &sets)?;
+    let preset = timing.clone().flatten();
+    let config = build_config(&scene, preset.as_deref(), None, &sets)?;
     let pool = thread_pool(threads)?;
     let repeat = repeat.max(1);
     let (mut photon_s, mut frame_s) = (Vec::new(), Vec::new());
@@ -410,5 +420,20 @@ fn bench(
         gathers,
         gathers as f64 / frame
     );
+    if timing.is_some() {
+        let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
+        let t = Instant::now();
+        let sim = simulate(&scene, &maps, &config, &|_, _| {})?;
+        let s = t.elapsed().as_secs_f64();
+        let reads: u64 = sim.report.units.iter().filter_map(|u| u.records_read).sum();
+        println!(
+            "  chip simulation       {:>10.3} s  {:>12.0} cycles/s, {:.0} memory reads/s ({} cycles, {:.3} ms simulated)",
+            s,
+            sim.cycles as f64 / s,
+            reads as f64 / s,
+            sim.cycles,
+            sim.report.frame_time_ms
+        );
+    }
     Ok(())
 }

@@ -4,6 +4,16 @@ use std::process::Command;
 
 use crate::common::{temp_dir, write_scene};
 
+/// The files a timing run writes.
+const TIMING_OUTPUTS: [&str; 6] = [
+    "image.exr",
+    "image.png",
+    "report.json",
+    "report.md",
+    "trace.csv",
+    "config.toml",
+];
+
 fn pmsim(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_pmsim"))
         .args(args)
@@ -111,25 +121,22 @@ fn outputs_are_byte_identical_whatever_the_thread_count() {
         .iter()
         .map(|threads| {
             let out = temp_dir(&format!("cli-threads-{threads}"));
-            let r = pmsim(&[
-                "run",
-                "--out",
-                out.to_str().unwrap(),
-                "--quiet",
+            let mut args = vec!["run", "--out", out.to_str().unwrap(), "--quiet"];
+            args.extend([
                 "--threads",
                 threads,
                 "--set",
-                "image.width=32",
-                "--set",
-                "image.height=32",
-                "--set",
-                "photons.global=10000",
+                "sim.trace_interval_cycles=500",
             ]);
+            for s in crate::chip::SMALL {
+                args.extend(["--set", s]);
+            }
+            let r = pmsim(&args);
             assert!(r.status.success());
             out
         })
         .collect();
-    for f in ["image.exr", "image.png", "report.json", "config.toml"] {
+    for f in TIMING_OUTPUTS {
         let a = std::fs::read(runs[0].join(f)).unwrap();
         let b = std::fs::read(runs[1].join(f)).unwrap();
         assert!(a == b, "{f} differs between 1 and 2 threads");
@@ -157,4 +164,114 @@ fn the_embedded_scene_needs_no_files() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(dir.join("out/image.exr").is_file());
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn timing_run_is_the_default_and_writes_trace_and_reports() {
+    let out = temp_dir("cli-timing");
+    let o = out.to_str().unwrap();
+    let mut args = vec!["run", "--out", o, "--quiet", "--preset", "modern"];
+    for s in crate::chip::SMALL {
+        args.extend(["--set", s]);
+    }
+    args.extend([
+        "--set",
+        "sim.trace_interval_cycles=1000",
+        "--set",
+        "chips=2",
+    ]);
+    let r = pmsim(&args);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    for f in TIMING_OUTPUTS {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["mode"], "timing");
+    assert_eq!(report["clock_ghz"], 1.5);
+    assert_eq!(report["chips"], 2);
+    let cycles = report["cycles"].as_u64().unwrap();
+    let ms = report["frame_time_ms"].as_f64().unwrap();
+    assert!((ms - cycles as f64 / 1.5e6).abs() < 1e-9);
+    for key in ["units", "fifos", "caches"] {
+        assert!(!report[key].as_array().unwrap().is_empty(), "{key}");
+    }
+    for key in [
+        "bytes_read",
+        "bytes_written",
+        "peak_gbps",
+        "achieved_gbps",
+        "bytes_by_kind",
+    ] {
+        assert!(!report["dram"][key].is_null(), "dram.{key}");
+    }
+    assert_eq!(report["dram"]["peak_gbps"], 512.0);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("**Bottleneck:** chip "), "{md}");
+    // Every interval has one row per component; the cycle column ends at the run's end.
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let mut lines = trace.lines();
+    assert_eq!(lines.next().unwrap(), pmsim::chip::trace::COLUMNS.join(","));
+    let last = lines.last().unwrap();
+    assert!(last.starts_with(&format!("{cycles},1,")), "{last}");
+    let config: pmsim::Config =
+        toml::from_str(&std::fs::read_to_string(out.join("config.toml")).unwrap()).unwrap();
+    assert_eq!(config.chips, 2);
+    assert_eq!(config.memory.dram_gbps, 256.0);
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn presets_are_listed_and_unknown_ones_refused() {
+    let r = pmsim(&["presets"]);
+    let listed = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        listed.contains("era2007") && listed.contains("modern"),
+        "{listed}"
+    );
+    let out = temp_dir("cli-preset");
+    let r = pmsim(&["run", "--out", out.to_str().unwrap(), "--preset", "future"]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("unknown preset `future`"));
+    for (set, key) in [
+        ("memory.dram_gbps=0", "memory.dram_gbps"),
+        ("memory.dram_gbps=nan", "memory.dram_gbps"),
+        ("fifos.depth=0", "fifos.depth"),
+        ("chips=0", "chips"),
+        ("memory.line_bytes=48", "memory.line_bytes"),
+        ("controller.tile_memory_kib=1", "controller.tile_memory_kib"),
+    ] {
+        let r = pmsim(&["run", "--out", out.to_str().unwrap(), "--set", set]);
+        assert_eq!(r.status.code(), Some(2), "{set}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains(key), "{set}: {err}");
+        assert!(
+            std::fs::read_dir(&out).unwrap().next().is_none(),
+            "{set}: wrote output"
+        );
+    }
+}
+
+#[test]
+fn a_deadlock_exits_5_and_writes_nothing() {
+    let out = temp_dir("cli-deadlock");
+    let mut args = vec!["run", "--out", out.to_str().unwrap(), "--quiet"];
+    for s in crate::chip::SMALL {
+        args.extend(["--set", s]);
+    }
+    for s in [
+        "controller.stall_inputs_when_blocked=true",
+        "fifos.depth=1",
+        "sim.deadlock_cycles=1000",
+    ] {
+        args.extend(["--set", s]);
+    }
+    let r = pmsim(&args);
+    assert_eq!(r.status.code(), Some(5));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("deadlock at cycle") && err.contains("full FIFOs"),
+        "{err}"
+    );
+    assert!(std::fs::read_dir(&out).unwrap().next().is_none());
 }
