@@ -268,4 +268,10 @@ fn a_tile_that_does_not_fit_is_refused_before_the_first_cycle() {
     };
     assert!(err.contains("controller.tile_memory_kib"), "{err}");
     assert!(err.contains("need"), "{err}");
+    let c = small(&["memory.dram_latency_ns=100000"]);
+    let err = simulate_quiet(&cornell(), &c)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("sim.deadlock_cycles"), "{err}");
 }

@@ -88,6 +88,20 @@ pub struct Simulation {
 
 /// Checks that need the whole configuration, made before the first cycle.
 pub fn check_config(config: &Config) -> Result<(), Error> {
+    // Nothing moves while a request waits out the fixed latencies, so a
+    // shorter deadlock window would report a healthy chip as stuck.
+    let m = &config.memory;
+    let wait = m.dram_latency_cycles(config.chip.clock_ghz) + m.hit_cycles as u64;
+    if config.sim.deadlock_cycles <= 2 * wait {
+        return Err(Error::Config {
+            key: "sim.deadlock_cycles".into(),
+            message: format!(
+                "must exceed twice the DRAM latency plus the cache hit time ({} cycles at this clock); got {}",
+                2 * wait,
+                config.sim.deadlock_cycles
+            ),
+        });
+    }
     let per_tile = controller::tile_record_bytes(config);
     let need = per_tile * config.controller.tiles_in_flight as u64;
     let have = config.controller.tile_memory_kib as u64 * 1024;
