@@ -81,6 +81,19 @@ fn image_is_the_functional_image_under_any_timing() {
             &["irradiance_cache.enabled=false", "memory.dram_gbps=1"],
         ),
         (&caustics, &["chips=2"]),
+        // Tiles resolve at once and write slowly: several write at the same time.
+        (
+            &cornell,
+            &[
+                "controller.tiles_in_flight=4",
+                "controller.tile_memory_kib=4096",
+                "controller.resolve_cycles_per_point=0",
+                "controller.decide_cycles_per_point=0",
+                "memory.dram_latency_ns=2000",
+                "sim.deadlock_cycles=100000",
+                "tile.size=4",
+            ],
+        ),
     ];
     for (scene, extra) in cases {
         let c = small(extra);

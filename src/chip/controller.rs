@@ -62,6 +62,10 @@ pub fn tile_record_bytes(config: &Config) -> u64 {
             + config.final_gather.rays as u64 * BINNED_RAY_BYTES)
 }
 
+/// Bits of a frame-buffer write's id that name its tile record
+/// (`controller.tiles_in_flight` is at most 64).
+const SLOT_BITS: u32 = 6;
+
 /// The FIFOs the controller reads and writes.
 pub struct ControllerPorts<'a> {
     pub tiles: &'a mut Fifo<TileAssignment>,
@@ -290,15 +294,21 @@ impl Controller {
     }
 
     fn send_write(&mut self, now: u64, ports: &mut ControllerPorts) -> Option<bool> {
-        let slot = self.oldest(Phase::Writing)?;
+        // The oldest writing tile with bytes left to request.
+        let slot = (0..self.records.len())
+            .filter_map(|s| {
+                let r = self.records[s].as_ref()?;
+                (r.phase == Phase::Writing && r.write_bytes_left > 0).then_some((r.id, s))
+            })
+            .min()
+            .map(|(_, s)| s as Slot)?;
         let line = self.line_bytes as u64;
-        if self.record(slot).write_bytes_left == 0 {
-            return None;
-        }
         if ports.mem_requests.is_full() {
             return Some(false);
         }
-        let id = self.id();
+        // The slot rides in the low bits of the id, so each acknowledgement
+        // finds its tile even when two tiles write at once.
+        let id = self.id() << SLOT_BITS | slot as u64;
         let r = self.record(slot);
         let bytes = r.write_bytes_left.min(line - r.write_address % line);
         let request = MemRequest {
@@ -515,10 +525,8 @@ impl Controller {
             r.work.final_gather_bounce_rays += m.bounce_rays as u64;
             busy = true;
         }
-        while ports.mem_responses.pop(now).is_some() {
-            let slot = self
-                .oldest(Phase::Writing)
-                .expect("write acks belong to the writing tile");
+        while let Some(ack) = ports.mem_responses.pop(now) {
+            let slot = (ack.id & ((1 << SLOT_BITS) - 1)) as Slot;
             self.record(slot).writes_outstanding -= 1;
             busy = true;
         }
