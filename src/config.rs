@@ -647,6 +647,17 @@ impl Config {
         in_range("memory.cache_ports", m.cache_ports, 1, 1024)?;
         finite_in("memory.dram_gbps", m.dram_gbps, 0.001, 1.0e6)?;
         finite_in("memory.dram_latency_ns", m.dram_latency_ns, 0.0, 1.0e6)?;
+        // The bus keeps time per byte in 1/65536 cycles; above 4096 bytes
+        // per cycle that rounding would distort the rate by more than 1%.
+        let bytes_per_cycle = m.dram_gbps / self.chip.clock_ghz;
+        check(
+            bytes_per_cycle <= 4096.0,
+            "memory.dram_gbps",
+            format!(
+                "is {bytes_per_cycle:.0} bytes per cycle at chip.clock_ghz = {}; at most 4096 are modelled",
+                self.chip.clock_ghz
+            ),
+        )?;
         in_range("fifos.depth", self.fifos.depth, 1, 1 << 20)?;
         in_range("fifos.tile_queue", self.fifos.tile_queue, 1, 1 << 20)?;
         check(

@@ -197,7 +197,14 @@ impl Controller {
             .expect("messages name live records")
     }
 
-    pub fn tick(&mut self, now: u64, world: &World, mut ports: ControllerPorts) -> UnitState {
+    /// One cycle; `tiles_coming` says whether the host still has tiles to hand out.
+    pub fn tick(
+        &mut self,
+        now: u64,
+        world: &World,
+        mut ports: ControllerPorts,
+        tiles_coming: bool,
+    ) -> UnitState {
         let mut busy = false;
         let mut blocked = false;
         let mut flag = |sent: bool| {
@@ -237,7 +244,7 @@ impl Controller {
             UnitState::Blocked
         } else if self.oldest(Phase::Writing).is_some() {
             UnitState::MemWait
-        } else if self.tiles_in_flight() > 0 || !ports.tiles.is_empty() {
+        } else if self.tiles_in_flight() > 0 || !ports.tiles.is_empty() || tiles_coming {
             UnitState::Starved
         } else {
             UnitState::Idle

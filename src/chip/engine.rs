@@ -236,6 +236,11 @@ impl<R> Engine<R> {
         self.done.iter().any(|d| !d.is_empty())
     }
 
+    /// Some result of output `class` waits to be sent.
+    pub fn has_done_in(&self, class: usize) -> bool {
+        !self.done[class].is_empty()
+    }
+
     /// One cycle: take memory responses, compute (finish and start steps),
     /// then send at most one memory request.
     pub fn tick(

@@ -209,9 +209,13 @@ impl Gatherer {
         }
 
         self.moved = moved;
-        let state = if activity.computed {
+        // A result whose FIFO has room waits only for the one-per-cycle send
+        // port: the unit is still working. Blocked means the FIFO is full.
+        let blocked = (self.engine.has_done_in(CLASS_HIT) && ports.gather_results.is_full())
+            || (self.engine.has_done_in(CLASS_INDIRECT) && ports.indirect_results.is_full());
+        let state = if activity.computed || (self.engine.has_done() && !blocked) {
             UnitState::Busy
-        } else if self.engine.has_done() {
+        } else if blocked {
             UnitState::Blocked
         } else if self.engine.waiting_memory() {
             UnitState::MemWait

@@ -381,14 +381,10 @@ fn bottleneck(units: &[UnitReport], dram: &DramReport) -> Bottleneck {
         .filter(|u| u.chip.is_some() && u.name != "dram")
         .max_by(|a, b| worked(a).total_cmp(&worked(b)))
         .expect("at least one chip");
-    let (state, fraction) = [
-        (UnitState::Busy, u.busy),
-        (UnitState::MemWait, u.mem_wait),
-        (UnitState::Blocked, u.blocked),
-    ]
-    .into_iter()
-    .max_by(|a, b| a.1.total_cmp(&b.1))
-    .expect("three states");
+    let (state, fraction) = [(UnitState::Busy, u.busy), (UnitState::MemWait, u.mem_wait)]
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("three states");
     let pct = |x: f64| format!("{:.0}%", 100.0 * x);
     let why = match state {
         UnitState::MemWait if dram.bus_utilization >= 0.6 => format!(

@@ -222,8 +222,15 @@ impl<'w> System<'w> {
         let host_state = self.host.tick(now, &mut self.assign, &mut self.finished);
         self.host.stats.states.add(host_state, 1);
         let mut progress = host_state == UnitState::Busy;
+        let tiles_coming = self.host.tiles_left() > 0;
         for (c, chip) in self.chips.iter_mut().enumerate() {
-            progress |= chip.tick(now, world, &mut self.assign[c], &mut self.finished[c]);
+            progress |= chip.tick(
+                now,
+                world,
+                &mut self.assign[c],
+                &mut self.finished[c],
+                tiles_coming,
+            );
         }
         progress
     }
@@ -287,6 +294,7 @@ impl Chip {
         world: &World,
         tiles: &mut Fifo<TileAssignment>,
         finished: &mut Fifo<FinishedTile>,
+        tiles_coming: bool,
     ) -> bool {
         let mut progress = false;
         while let Some((port, tag)) = self.dram.pop_done(now) {
@@ -314,9 +322,10 @@ impl Chip {
                 mem_requests: &mut f.tile_mem_requests,
                 mem_responses: &mut f.tile_mem_responses,
             },
+            tiles_coming,
         );
         progress |= state == UnitState::Busy;
-        let active = self.controller.tiles_in_flight() > 0 || !tiles.is_empty();
+        let active = self.controller.tiles_in_flight() > 0 || !tiles.is_empty() || tiles_coming;
         let state = self.ray_caster.tick(
             now,
             world,
