@@ -27,7 +27,7 @@ use crate::chip::messages::{
     GatherValue, HitGather, HitGatherKind, IndirectResult, MemRequest, MemResponse, Slot,
     TileAssignment,
 };
-use crate::chip::state::{StateCounts, UnitState};
+use crate::chip::state::{StateRecord, UnitState};
 use crate::config::Config;
 use crate::memory::DataKind;
 use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
@@ -134,7 +134,7 @@ enum Datapath {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ControllerStats {
-    pub states: StateCounts,
+    pub states: StateRecord,
     pub tiles: u64,
     /// [cycles] Cycles the tile datapath worked.
     pub datapath_busy_cycles: u64,
@@ -150,7 +150,6 @@ pub struct Controller {
     stall_inputs_when_blocked: bool,
     spp: u32,
     width: u32,
-    pub last_state: UnitState,
     pub stats: ControllerStats,
 }
 
@@ -167,7 +166,6 @@ impl Controller {
             stall_inputs_when_blocked: c.stall_inputs_when_blocked,
             spp: world.config.eye.samples_per_pixel,
             width: world.config.image.width,
-            last_state: UnitState::Idle,
             stats: ControllerStats::default(),
         }
     }
@@ -182,13 +180,20 @@ impl Controller {
         self.next_id
     }
 
-    /// The oldest record in `phase`.
-    fn oldest(&self, phase: Phase) -> Option<Slot> {
+    /// The oldest record (lowest tile id) that `wanted` accepts.
+    fn oldest_where(&self, wanted: impl Fn(&TileRecord) -> bool) -> Option<Slot> {
         (0..self.records.len())
-            .filter_map(|s| self.records[s].as_ref().map(|r| (r.id, s)))
-            .filter(|&(_, s)| self.records[s].as_ref().expect("some").phase == phase)
+            .filter_map(|s| {
+                let r = self.records[s].as_ref()?;
+                wanted(r).then_some((r.id, s))
+            })
             .min()
             .map(|(_, s)| s as Slot)
+    }
+
+    /// The oldest record in `phase`.
+    fn oldest(&self, phase: Phase) -> Option<Slot> {
+        self.oldest_where(|r| r.phase == phase)
     }
 
     fn record(&mut self, slot: Slot) -> &mut TileRecord {
@@ -249,9 +254,7 @@ impl Controller {
         } else {
             UnitState::Idle
         };
-        self.last_state = state;
-        self.stats.states.add(state, 1);
-        state
+        self.stats.states.record(state)
     }
 
     /// Each `send_*` returns `None` with nothing to send, else whether it went.
@@ -273,14 +276,9 @@ impl Controller {
     }
 
     fn send_eye_request(&mut self, now: u64, ports: &mut ControllerPorts) -> Option<bool> {
-        let slot = (0..self.records.len())
-            .filter_map(|s| {
-                let r = self.records[s].as_ref()?;
-                (r.phase == Phase::Tracing && (r.eye_sent as usize) < r.points.len())
-                    .then_some((r.id, s))
-            })
-            .min()
-            .map(|(_, s)| s as Slot)?;
+        let slot = self.oldest_where(|r| {
+            r.phase == Phase::Tracing && (r.eye_sent as usize) < r.points.len()
+        })?;
         if ports.eye_requests.is_full() {
             return Some(false);
         }
@@ -301,14 +299,7 @@ impl Controller {
     }
 
     fn send_write(&mut self, now: u64, ports: &mut ControllerPorts) -> Option<bool> {
-        // The oldest writing tile with bytes left to request.
-        let slot = (0..self.records.len())
-            .filter_map(|s| {
-                let r = self.records[s].as_ref()?;
-                (r.phase == Phase::Writing && r.write_bytes_left > 0).then_some((r.id, s))
-            })
-            .min()
-            .map(|(_, s)| s as Slot)?;
+        let slot = self.oldest_where(|r| r.phase == Phase::Writing && r.write_bytes_left > 0)?;
         let line = self.line_bytes as u64;
         if ports.mem_requests.is_full() {
             return Some(false);

@@ -19,6 +19,7 @@ use std::collections::VecDeque;
 use crate::chip::fifo::Fifo;
 use crate::chip::memory::{Layout, MapRegion};
 use crate::chip::messages::{MemRequest, MemResponse};
+use crate::chip::state::UnitState;
 use crate::memory::{DataKind, MemoryObserver};
 
 /// One record read, then `cycles` of work on it.
@@ -37,6 +38,22 @@ pub struct StepRecorder<'a> {
     pub map: MapRegion,
     /// [cycles] Work per record, indexed by `DataKind as usize`.
     pub cycles: [u32; 5],
+}
+
+impl<'a> StepRecorder<'a> {
+    pub fn new(
+        steps: &'a mut Vec<Step>,
+        layout: &'a Layout,
+        map: MapRegion,
+        cycles: [u32; 5],
+    ) -> Self {
+        StepRecorder {
+            steps,
+            layout,
+            map,
+            cycles,
+        }
+    }
 }
 
 impl MemoryObserver for StepRecorder<'_> {
@@ -94,8 +111,6 @@ pub struct Activity {
     pub computed: bool,
     /// A memory request or response moved.
     pub moved: bool,
-    /// Some context waits for memory.
-    pub waiting_memory: bool,
 }
 
 pub struct Engine<R> {
@@ -227,6 +242,50 @@ impl<R> Engine<R> {
         c.result.take()
     }
 
+    /// Send the oldest finished result of `class` into `out`, if it has room
+    /// (one per output per cycle). `message` unwraps the result, which is of
+    /// the class's kind. Returns whether one went.
+    pub fn send_done<M>(
+        &mut self,
+        now: u64,
+        class: usize,
+        out: &mut Fifo<M>,
+        message: impl FnOnce(R) -> M,
+    ) -> bool {
+        if out.is_full() {
+            return false;
+        }
+        let Some(result) = self.take_done(class) else {
+            return false;
+        };
+        let sent = out.push(now, message(result)).is_ok();
+        debug_assert!(sent, "checked not full");
+        sent
+    }
+
+    /// The state of the unit this engine is, after a cycle that did
+    /// `activity`. `output_full[class]` says whether that class's FIFO is
+    /// full; `more_work` whether work may still arrive.
+    pub fn state(&self, activity: Activity, output_full: &[bool], more_work: bool) -> UnitState {
+        let blocked = output_full
+            .iter()
+            .enumerate()
+            .any(|(class, &full)| full && self.has_done_in(class));
+        // A result whose FIFO has room waits only for the one-per-cycle send
+        // port: the unit is still working. Blocked means the FIFO is full.
+        if activity.computed || (self.has_done() && !blocked) {
+            UnitState::Busy
+        } else if blocked {
+            UnitState::Blocked
+        } else if self.waiting_memory() {
+            UnitState::MemWait
+        } else if more_work || self.busy_contexts() > 0 {
+            UnitState::Starved
+        } else {
+            UnitState::Idle
+        }
+    }
+
     /// Some context waits for memory or has requests to send.
     pub fn waiting_memory(&self) -> bool {
         self.waiting > 0 || !self.issuing.is_empty()
@@ -326,7 +385,6 @@ impl<R> Engine<R> {
                 self.issuing.pop_front();
             }
         }
-        activity.waiting_memory = self.waiting > 0 || !self.issuing.is_empty();
         activity
     }
 

@@ -25,7 +25,7 @@ use crate::chip::messages::{
     GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, MemRequest, MemResponse,
     SecondaryHit,
 };
-use crate::chip::state::{StateCounts, UnitState};
+use crate::chip::state::{StateRecord, UnitState};
 use crate::memory::DataKind;
 use crate::photon::KnnScratch;
 use crate::render::gathers::{caustic_radiance, importance_gather, indirect_radiance};
@@ -51,7 +51,7 @@ pub enum GatherOut {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GathererStats {
-    pub states: StateCounts,
+    pub states: StateRecord,
     pub caustic_gathers: u64,
     pub importance_gathers: u64,
     pub indirect_gathers: u64,
@@ -79,7 +79,6 @@ pub struct Gatherer {
     step_cycles: [u32; 5],
     setup_cycles: u32,
     scratch: KnnScratch,
-    pub last_state: UnitState,
     /// Whether a message or memory request moved in the last cycle.
     pub moved: bool,
     pub stats: GathererStats,
@@ -108,7 +107,6 @@ impl Gatherer {
             step_cycles,
             setup_cycles: c.setup_cycles,
             scratch: KnnScratch::default(),
-            last_state: UnitState::Idle,
             moved: false,
             stats: GathererStats::default(),
         }
@@ -139,24 +137,18 @@ impl Gatherer {
             .engine
             .tick(now, ports.mem_requests, ports.mem_responses);
         moved |= activity.moved;
-        if !ports.gather_results.is_full()
-            && let Some(GatherOut::Hit(r)) = self.engine.take_done(CLASS_HIT)
-        {
-            ports
-                .gather_results
-                .push(now, *r)
-                .expect("checked not full");
-            moved = true;
-        }
-        if !ports.indirect_results.is_full()
-            && let Some(GatherOut::Indirect(r)) = self.engine.take_done(CLASS_INDIRECT)
-        {
-            ports
-                .indirect_results
-                .push(now, r)
-                .expect("checked not full");
-            moved = true;
-        }
+        moved |= self
+            .engine
+            .send_done(now, CLASS_HIT, ports.gather_results, |o| match o {
+                GatherOut::Hit(r) => *r,
+                GatherOut::Indirect(_) => unreachable!("class of gather results"),
+            });
+        moved |= self
+            .engine
+            .send_done(now, CLASS_INDIRECT, ports.indirect_results, |o| match o {
+                GatherOut::Indirect(r) => r,
+                GatherOut::Hit(_) => unreachable!("class of indirect results"),
+            });
 
         // Hashed reordering: one secondary hit into its queue per cycle.
         if let Some(hit) = ports.secondary_hits.peek(now) {
@@ -209,24 +201,14 @@ impl Gatherer {
         }
 
         self.moved = moved;
-        // A result whose FIFO has room waits only for the one-per-cycle send
-        // port: the unit is still working. Blocked means the FIFO is full.
-        let blocked = (self.engine.has_done_in(CLASS_HIT) && ports.gather_results.is_full())
-            || (self.engine.has_done_in(CLASS_INDIRECT) && ports.indirect_results.is_full());
-        let state = if activity.computed || (self.engine.has_done() && !blocked) {
-            UnitState::Busy
-        } else if blocked {
-            UnitState::Blocked
-        } else if self.engine.waiting_memory() {
-            UnitState::MemWait
-        } else if chip_active || self.outstanding() > 0 {
-            UnitState::Starved
-        } else {
-            UnitState::Idle
-        };
-        self.last_state = state;
-        self.stats.states.add(state, 1);
-        state
+        let full = [
+            ports.gather_results.is_full(),
+            ports.indirect_results.is_full(),
+        ];
+        let state = self
+            .engine
+            .state(activity, &full, chip_active || self.entries > 0);
+        self.stats.states.record(state)
     }
 
     /// Make sure a queue is being drained if one should be; `quiet` says no
@@ -259,12 +241,7 @@ impl Gatherer {
             HitGatherKind::Caustic => (&world.maps.caustic, MapRegion::Caustic),
             HitGatherKind::Importance => (&world.maps.global, MapRegion::Global),
         };
-        let mut recorder = StepRecorder {
-            steps: &mut steps,
-            layout: &world.layout,
-            map: region,
-            cycles: self.step_cycles,
-        };
+        let mut recorder = StepRecorder::new(&mut steps, &world.layout, region, self.step_cycles);
         let value = match g.kind {
             HitGatherKind::Caustic => {
                 self.stats.caustic_gathers += 1;
@@ -309,12 +286,12 @@ impl Gatherer {
     fn start_indirect(&mut self, world: &World, hit: SecondaryHit) {
         let (config, resolved) = (world.config, &world.resolved);
         let mut steps = self.engine.step_buffer();
-        let mut recorder = StepRecorder {
-            steps: &mut steps,
-            layout: &world.layout,
-            map: MapRegion::Global,
-            cycles: self.step_cycles,
-        };
+        let mut recorder = StepRecorder::new(
+            &mut steps,
+            &world.layout,
+            MapRegion::Global,
+            self.step_cycles,
+        );
         // The same arithmetic as the functional renderer, so the image matches.
         let l = hit.y.throughput
             * indirect_radiance(
@@ -463,7 +440,7 @@ mod tests {
             }
         }
         let sent_at = sent_at.expect("the gather finished");
-        let s = g.stats.states;
+        let s = g.stats.states.counts;
         assert_eq!(s.mem_wait, wait);
         assert_eq!(s.busy, work);
         // Starved: the cycle it sent the result, and the next one (in which

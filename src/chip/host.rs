@@ -7,13 +7,13 @@
 
 use crate::chip::fifo::Fifo;
 use crate::chip::messages::{FinishedTile, TileAssignment};
-use crate::chip::state::{StateCounts, UnitState};
+use crate::chip::state::{StateRecord, UnitState};
 use crate::math::Color;
 use crate::render::functional::{Tile, Work};
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct HostStats {
-    pub states: StateCounts,
+    pub states: StateRecord,
     pub tiles_assigned: u64,
     pub tiles_finished: u64,
 }

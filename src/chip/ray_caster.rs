@@ -19,15 +19,10 @@ use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, MemRequest, MemResponse,
     SecondaryHit,
 };
-use crate::chip::state::{StateCounts, UnitState};
-use crate::math::Color;
+use crate::chip::state::{StateRecord, UnitState};
 use crate::memory::DataKind;
-use crate::render::accumulate::HitPointState;
-use crate::render::direct::direct_lighting;
-use crate::render::eye::trace_eye;
 use crate::render::final_gather::trace_final_gather;
-use crate::render::irradiance_cache::CacheDecision;
-use crate::rng::{Domain, Rng};
+use crate::render::functional::eye_sample;
 
 /// The FIFOs the ray caster reads and writes.
 pub struct RayCasterPorts<'a> {
@@ -53,7 +48,7 @@ pub enum RayResult {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RayCasterStats {
-    pub states: StateCounts,
+    pub states: StateRecord,
     pub eye_rays: u64,
     pub final_gather_rays: u64,
     pub shadow_rays: u64,
@@ -66,7 +61,6 @@ pub struct RayCaster {
     prefer_final_gather: bool,
     step_cycles: [u32; 5],
     shade_cycles: u32,
-    pub last_state: UnitState,
     /// Whether a message or memory request moved in the last cycle.
     pub moved: bool,
     pub stats: RayCasterStats,
@@ -88,7 +82,6 @@ impl RayCaster {
             prefer_final_gather: false,
             step_cycles,
             shade_cycles: c.shade_cycles,
-            last_state: UnitState::Idle,
             moved: false,
             stats: RayCasterStats::default(),
         }
@@ -121,30 +114,24 @@ impl RayCaster {
             .tick(now, ports.mem_requests, ports.mem_responses);
         moved |= activity.moved;
         // Send finished rays, at most one per output FIFO per cycle.
-        if !ports.eye_hits.is_full()
-            && let Some(RayResult::Eye(hit)) = self.engine.take_done(CLASS_EYE)
-        {
-            ports.eye_hits.push(now, *hit).expect("checked not full");
-            moved = true;
-        }
-        if !ports.secondary_hits.is_full()
-            && let Some(RayResult::Secondary(hit)) = self.engine.take_done(CLASS_SECONDARY)
-        {
-            ports
-                .secondary_hits
-                .push(now, hit)
-                .expect("checked not full");
-            moved = true;
-        }
-        if !ports.final_gather_misses.is_full()
-            && let Some(RayResult::Miss(miss)) = self.engine.take_done(CLASS_MISS)
-        {
-            ports
-                .final_gather_misses
-                .push(now, miss)
-                .expect("checked not full");
-            moved = true;
-        }
+        moved |= self
+            .engine
+            .send_done(now, CLASS_EYE, ports.eye_hits, |r| match r {
+                RayResult::Eye(hit) => *hit,
+                _ => unreachable!("class of eye hits"),
+            });
+        moved |= self
+            .engine
+            .send_done(now, CLASS_SECONDARY, ports.secondary_hits, |r| match r {
+                RayResult::Secondary(hit) => hit,
+                _ => unreachable!("class of secondary hits"),
+            });
+        moved |= self
+            .engine
+            .send_done(now, CLASS_MISS, ports.final_gather_misses, |r| match r {
+                RayResult::Miss(miss) => miss,
+                _ => unreachable!("class of misses"),
+            });
 
         if self.engine.has_free_context() {
             let fg_ready = ports.final_gather_rays.peek(now).is_some();
@@ -163,84 +150,37 @@ impl RayCaster {
         }
 
         self.moved = moved;
-        // A result whose FIFO has room waits only for the one-per-cycle send
-        // port: the unit is still working. Blocked means the FIFO is full.
-        let blocked = (self.engine.has_done_in(CLASS_EYE) && ports.eye_hits.is_full())
-            || (self.engine.has_done_in(CLASS_SECONDARY) && ports.secondary_hits.is_full())
-            || (self.engine.has_done_in(CLASS_MISS) && ports.final_gather_misses.is_full());
-        let state = if activity.computed || (self.engine.has_done() && !blocked) {
-            UnitState::Busy
-        } else if blocked {
-            UnitState::Blocked
-        } else if self.engine.waiting_memory() {
-            UnitState::MemWait
-        } else if chip_active || self.engine.busy_contexts() > 0 {
-            UnitState::Starved
-        } else {
-            UnitState::Idle
-        };
-        self.last_state = state;
-        self.stats.states.add(state, 1);
-        state
+        let full = [
+            ports.eye_hits.is_full(),
+            ports.secondary_hits.is_full(),
+            ports.final_gather_misses.is_full(),
+        ];
+        let state = self.engine.state(activity, &full, chip_active);
+        self.stats.states.record(state)
     }
 
     fn start_eye(&mut self, world: &World, r: EyeRayRequest) {
         let config = world.config;
-        let (width, height) = (config.image.width, config.image.height);
         let mut steps = self.engine.step_buffer();
-        let mut recorder = StepRecorder {
-            steps: &mut steps,
-            layout: &world.layout,
-            map: MapRegion::Global,
-            cycles: self.step_cycles,
-        };
-        let eye = trace_eye(
-            world.scene,
-            width,
-            height,
-            r.pixel % width,
-            r.pixel / width,
-            r.sample,
-            config.eye.samples_per_pixel,
-            config.eye.max_specular_depth,
-            config.seed,
-            &mut recorder,
+        let mut recorder = StepRecorder::new(
+            &mut steps,
+            &world.layout,
+            MapRegion::Global,
+            self.step_cycles,
         );
-        let mut direct = Color::ZERO;
-        let mut shadow_rays = 0;
-        if let Some(p) = &eye.point {
-            let mut rng = Rng::new(config.seed, Domain::Direct, r.pixel as u64, r.sample as u64);
-            let (d, traced) = direct_lighting(
-                world.scene,
-                p,
-                config.direct.shadow_rays,
-                &mut rng,
-                &mut recorder,
-            );
-            direct = d;
-            shadow_rays = traced;
-        }
+        let e = eye_sample(world.scene, config, r.pixel, r.sample, &mut recorder);
         self.stats.eye_rays += 1;
-        self.stats.shadow_rays += shadow_rays as u64;
-        self.stats.bounce_rays += eye.segments as u64 - 1;
+        self.stats.shadow_rays += e.shadow_rays as u64;
+        self.stats.bounce_rays += e.bounce_rays as u64;
+        let rays = 1 + e.bounce_rays + e.shadow_rays;
         let hit = EyeHit {
             id: r.id,
             slot: r.slot,
             point: r.point,
-            state: HitPointState {
-                pixel: r.pixel,
-                sample: r.sample,
-                emitted: eye.emitted,
-                throughput: eye.throughput,
-                point: eye.point,
-                direct,
-                caustic: Color::ZERO,
-                decision: CacheDecision::Record,
-            },
-            bounce_rays: eye.segments - 1,
-            shadow_rays,
+            state: e.state,
+            bounce_rays: e.bounce_rays,
+            shadow_rays: e.shadow_rays,
         };
-        let rays = eye.segments + shadow_rays;
         self.engine.start(
             steps,
             self.shade_cycles * rays,
@@ -252,12 +192,12 @@ impl RayCaster {
     fn start_final_gather(&mut self, world: &World, r: FinalGatherRequest) {
         let config = world.config;
         let mut steps = self.engine.step_buffer();
-        let mut recorder = StepRecorder {
-            steps: &mut steps,
-            layout: &world.layout,
-            map: MapRegion::Global,
-            cycles: self.step_cycles,
-        };
+        let mut recorder = StepRecorder::new(
+            &mut steps,
+            &world.layout,
+            MapRegion::Global,
+            self.step_cycles,
+        );
         let (y, segments) = trace_final_gather(
             world.scene,
             &r.ray,

@@ -8,7 +8,6 @@ use serde::Serialize;
 
 use crate::chip::state::{StateCounts, UnitState};
 use crate::chip::system::{PORT_NAMES, System};
-use crate::chip::trace::probes;
 use crate::memory::DataKind;
 use crate::render::functional::Work;
 
@@ -131,7 +130,12 @@ impl Report {
         let config = system.world.config;
         let cycles = system.cycle;
         let clock = config.chip.clock_ghz;
-        let mut units = vec![unit_report(None, "host", &system.host.stats.states, None)];
+        let mut units = vec![unit_report(
+            None,
+            "host",
+            &system.host.stats.states.counts,
+            None,
+        )];
         let mut caches = Vec::new();
         let mut bytes_by_kind: BTreeMap<&'static str, u64> = BTreeMap::new();
         let mut bytes_by_unit: BTreeMap<&'static str, u64> = BTreeMap::new();
@@ -146,13 +150,13 @@ impl Report {
             units.push(unit_report(
                 i,
                 "controller",
-                &chip.controller.stats.states,
+                &chip.controller.stats.states.counts,
                 Some((chip.controller.stats.datapath_busy_cycles, 1)),
             ));
             let mut ray_caster = unit_report(
                 i,
                 "ray_caster",
-                &chip.ray_caster.stats.states,
+                &chip.ray_caster.stats.states.counts,
                 Some((
                     chip.ray_caster.engine_stats().pipeline_busy_cycles,
                     chip.ray_caster.pipelines() as u64,
@@ -163,7 +167,7 @@ impl Report {
             let mut gatherer = unit_report(
                 i,
                 "photon_gatherer",
-                &chip.gatherer.stats.states,
+                &chip.gatherer.stats.states.counts,
                 Some((
                     chip.gatherer.engine_stats().pipeline_busy_cycles,
                     chip.gatherer.engines() as u64,
@@ -201,33 +205,21 @@ impl Report {
             reorder.partial_drains += g.partial_drains;
             reorder.max_hash_entries = reorder.max_hash_entries.max(g.max_hash_entries);
         }
-        let fifos = probes(system)
-            .into_iter()
-            .filter(|p| p.kind == "fifo")
-            .map(|p| {
-                let chip = &system.chips[p.chip.expect("FIFOs belong to chips") as usize];
-                let stats = chip
-                    .fifos
-                    .views()
-                    .into_iter()
-                    .chain([
-                        &system.assign[chip.index as usize] as &dyn crate::chip::system::FifoView,
-                        &system.finished[chip.index as usize],
-                    ])
-                    .find(|f| f.name() == p.component)
-                    .expect("probe names a FIFO")
-                    .fifo_stats(cycles);
-                FifoReport {
+        let mut fifos = Vec::new();
+        for chip in &system.chips {
+            for f in system.fifo_views(chip.index as usize) {
+                let stats = f.fifo_stats(cycles);
+                fifos.push(FifoReport {
                     chip: chip.index,
-                    name: p.component,
-                    capacity: p.occupancy.expect("FIFO").1,
+                    name: f.name(),
+                    capacity: f.capacity_messages() as u64,
                     pushes: stats.pushes,
                     mean_occupancy: ratio(stats.occupancy_sum, cycles),
                     max_occupancy: stats.max_occupancy,
                     full_fraction: ratio(stats.full_cycles, cycles),
-                }
-            })
-            .collect();
+                });
+            }
+        }
         let seconds = cycles as f64 / (clock * 1e9);
         let dram = DramReport {
             bytes_read: read,

@@ -1,7 +1,7 @@
 //! What a unit did in a cycle, and the counts of those states.
 
 /// Every cycle of every unit is exactly one of these.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum UnitState {
     /// It made progress (computed, accepted or sent a message).
     Busy,
@@ -12,6 +12,7 @@ pub enum UnitState {
     /// It waits for memory responses (or for room in its memory-request FIFO).
     MemWait,
     /// Its chip has no tile in flight and none is coming.
+    #[default]
     Idle,
 }
 
@@ -83,5 +84,22 @@ impl StateCounts {
             mem_wait: self.mem_wait - earlier.mem_wait,
             idle: self.idle - earlier.idle,
         }
+    }
+}
+
+/// A unit's states so far: the counts, and the state of the last cycle
+/// (which a deadlock report names).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StateRecord {
+    pub counts: StateCounts,
+    pub last: UnitState,
+}
+
+impl StateRecord {
+    /// Count one cycle in `state`; returns it.
+    pub fn record(&mut self, state: UnitState) -> UnitState {
+        self.counts.add(state, 1);
+        self.last = state;
+        state
     }
 }

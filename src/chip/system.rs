@@ -220,7 +220,7 @@ impl<'w> System<'w> {
         let now = self.cycle;
         let world = self.world;
         let host_state = self.host.tick(now, &mut self.assign, &mut self.finished);
-        self.host.stats.states.add(host_state, 1);
+        self.host.stats.states.record(host_state);
         let mut progress = host_state == UnitState::Busy;
         let tiles_coming = self.host.tiles_left() > 0;
         for (c, chip) in self.chips.iter_mut().enumerate() {
@@ -235,6 +235,14 @@ impl<'w> System<'w> {
         progress
     }
 
+    /// Every FIFO of chip `c`, in the trace's order: its two host links,
+    /// then its own.
+    pub fn fifo_views(&self, c: usize) -> impl Iterator<Item = &dyn FifoView> {
+        [&self.assign[c] as &dyn FifoView, &self.finished[c]]
+            .into_iter()
+            .chain(self.chips[c].fifos.views())
+    }
+
     fn deadlock(&self) -> Error {
         let mut waiting = Vec::new();
         let mut full = Vec::new();
@@ -244,8 +252,7 @@ impl<'w> System<'w> {
                     waiting.push(format!("chip{c}.{name} ({})", state.name()));
                 }
             }
-            let links = [&self.assign[c] as &dyn FifoView, &self.finished[c]];
-            for f in chip.fifos.views().into_iter().chain(links) {
+            for f in self.fifo_views(c) {
                 if f.occupancy() >= f.capacity_messages() {
                     full.push(format!(
                         "chip{c}.{} ({}/{})",
@@ -282,9 +289,9 @@ impl Chip {
     /// The state of each unit in the last cycle.
     pub fn last_states(&self) -> [(&'static str, UnitState); 3] {
         [
-            ("controller", self.controller.last_state),
-            ("ray_caster", self.ray_caster.last_state),
-            ("photon_gatherer", self.gatherer.last_state),
+            ("controller", self.controller.stats.states.last),
+            ("ray_caster", self.ray_caster.stats.states.last),
+            ("photon_gatherer", self.gatherer.stats.states.last),
         ]
     }
 

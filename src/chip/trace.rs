@@ -49,12 +49,16 @@ fn fifo(chip: u32, f: &dyn FifoView, end: u64) -> Probe {
 
 /// Every component of `system`, in a fixed order.
 pub fn probes(system: &System) -> Vec<Probe> {
-    let mut out = vec![unit(None, "host", system.host.stats.states)];
+    let mut out = vec![unit(None, "host", system.host.stats.states.counts)];
     for (c, chip) in system.chips.iter().enumerate() {
         let i = Some(c as u32);
-        out.push(unit(i, "controller", chip.controller.stats.states));
-        out.push(unit(i, "ray_caster", chip.ray_caster.stats.states));
-        out.push(unit(i, "photon_gatherer", chip.gatherer.stats.states));
+        out.push(unit(i, "controller", chip.controller.stats.states.counts));
+        out.push(unit(i, "ray_caster", chip.ray_caster.stats.states.counts));
+        out.push(unit(
+            i,
+            "photon_gatherer",
+            chip.gatherer.stats.states.counts,
+        ));
         for cache in [&chip.ray_cache, &chip.photon_cache] {
             out.push(Probe {
                 chip: i,
@@ -74,9 +78,7 @@ pub fn probes(system: &System) -> Vec<Probe> {
             dram_write_bytes: Some(chip.dram.stats.bytes_written),
             ..Probe::default()
         });
-        out.push(fifo(c as u32, &system.assign[c], system.cycle));
-        out.push(fifo(c as u32, &system.finished[c], system.cycle));
-        for f in chip.fifos.views() {
+        for f in system.fifo_views(c) {
             out.push(fifo(c as u32, f, system.cycle));
         }
     }

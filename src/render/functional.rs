@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::math::Color;
-use crate::memory::NoObserver;
+use crate::memory::{MemoryObserver, NoObserver};
 use crate::photon::{KnnScratch, PhotonMaps, trace_photon_maps};
 use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
 use crate::render::direct::direct_lighting;
@@ -174,6 +174,60 @@ pub fn decide_tile(points: &mut [HitPointState], ravg: &[f32], config: &Config) 
     }
 }
 
+/// What one eye sample gave: the hit point (with its direct light) and
+/// the rays beyond the primary one it took.
+pub struct EyeSample {
+    pub state: HitPointState,
+    /// Ray segments after the first (mirror and glass bounces).
+    pub bounce_rays: u32,
+    pub shadow_rays: u32,
+}
+
+/// The ray caster's stage for sample `sample` of pixel `pixel`: the eye
+/// ray through mirrors and glass, then the shadow rays at its hit point.
+pub fn eye_sample<O: MemoryObserver>(
+    scene: &Scene,
+    config: &Config,
+    pixel: u32,
+    sample: u32,
+    observer: &mut O,
+) -> EyeSample {
+    let (width, height) = (config.image.width, config.image.height);
+    let eye = trace_eye(
+        scene,
+        width,
+        height,
+        pixel % width,
+        pixel / width,
+        sample,
+        config.eye.samples_per_pixel,
+        config.eye.max_specular_depth,
+        config.seed,
+        observer,
+    );
+    let mut direct = Color::ZERO;
+    let mut shadow_rays = 0;
+    if let Some(p) = &eye.point {
+        let mut rng = Rng::new(config.seed, Domain::Direct, pixel as u64, sample as u64);
+        (direct, shadow_rays) =
+            direct_lighting(scene, p, config.direct.shadow_rays, &mut rng, observer);
+    }
+    EyeSample {
+        state: HitPointState {
+            pixel,
+            sample,
+            emitted: eye.emitted,
+            throughput: eye.throughput,
+            point: eye.point,
+            direct,
+            caustic: Color::ZERO,
+            decision: CacheDecision::Record,
+        },
+        bounce_rays: eye.segments - 1,
+        shadow_rays,
+    }
+}
+
 /// The final-gather rays of record hit point `index` (`h`), drawn from the
 /// combined pdf of its energy table and BRDF, in sample order.
 pub fn record_rays(
@@ -215,7 +269,7 @@ pub fn render_tile(
     config: &Config,
     tile: &Tile,
 ) -> (Vec<(u32, Color)>, Work) {
-    let (width, height) = (config.image.width, config.image.height);
+    let width = config.image.width;
     let spp = config.eye.samples_per_pixel;
     let resolved = Resolved::new(scene, config);
     let mut work = Work::default();
@@ -226,41 +280,13 @@ pub fn render_tile(
     let mut points: Vec<HitPointState> = Vec::new();
     for py in tile.y0..tile.y1 {
         for px in tile.x0..tile.x1 {
-            let pixel = py * width + px;
             for s in 0..spp {
-                let eye = trace_eye(
-                    scene,
-                    width,
-                    height,
-                    px,
-                    py,
-                    s,
-                    spp,
-                    config.eye.max_specular_depth,
-                    config.seed,
-                    &mut obs,
-                );
+                let e = eye_sample(scene, config, py * width + px, s, &mut obs);
                 work.eye_rays += 1;
-                work.eye_bounce_rays += eye.segments as u64 - 1;
-                let mut direct = Color::ZERO;
-                if let Some(p) = &eye.point {
-                    let mut rng = Rng::new(config.seed, Domain::Direct, pixel as u64, s as u64);
-                    let (d, traced) =
-                        direct_lighting(scene, p, config.direct.shadow_rays, &mut rng, &mut obs);
-                    direct = d;
-                    work.shadow_rays += traced as u64;
-                    work.hit_points += 1;
-                }
-                points.push(HitPointState {
-                    pixel,
-                    sample: s,
-                    emitted: eye.emitted,
-                    throughput: eye.throughput,
-                    point: eye.point,
-                    direct,
-                    caustic: Color::ZERO,
-                    decision: CacheDecision::Record,
-                });
+                work.eye_bounce_rays += e.bounce_rays as u64;
+                work.shadow_rays += e.shadow_rays as u64;
+                work.hit_points += e.state.point.is_some() as u64;
+                points.push(e.state);
             }
         }
     }
