@@ -629,10 +629,17 @@ impl Config {
             ),
         )?;
         in_range("memory.ways", m.ways, 1, 64)?;
+        in_range("memory.l2_kib", m.l2_kib, 0, 1 << 22)?;
+        in_range("memory.l2_hit_cycles", m.l2_hit_cycles, 1, 1 << 16)?;
+        in_range("memory.dram_queue", m.dram_queue, 1, 1 << 20)?;
+        let l2 = (m.l2_kib > 0).then_some(("memory.l2_kib", m.l2_kib));
         for (key, kib) in [
             ("memory.ray_cache_kib", m.ray_cache_kib),
             ("memory.photon_cache_kib", m.photon_cache_kib),
-        ] {
+        ]
+        .into_iter()
+        .chain(l2)
+        {
             check(
                 kib as u64 * 1024 >= m.line_bytes as u64 * m.ways as u64,
                 key,
@@ -670,6 +677,7 @@ impl Config {
             "sim.deadlock_cycles",
             "must be at least 1".into(),
         )?;
+        in_range("sim.max_trace_mib", self.sim.max_trace_mib, 1, 1 << 20)?;
         Ok(())
     }
 

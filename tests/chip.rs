@@ -147,7 +147,7 @@ fn a_controller_that_stops_reading_when_blocked_deadlocks_and_is_named() {
     assert!(matches!(err, Error::Deadlock { .. }), "{msg}");
     assert_eq!(err.exit_code(), 5);
     assert!(msg.contains("nothing moved for 2000 cycles"), "{msg}");
-    assert!(msg.contains("chip0.controller (blocked)"), "{msg}");
+    assert!(msg.contains("chip0.controller (blocked,"), "{msg}");
     assert!(msg.contains("full FIFOs: chip0."), "{msg}");
     // The same chip with a controller that keeps reading finishes.
     let ok = small(&[

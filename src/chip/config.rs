@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::chip::arbiter::Policy;
+
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ChipConfig {
@@ -84,6 +86,18 @@ pub struct MemoryConfig {
     pub dram_gbps: f64,
     /// [ns] DRAM access latency (request to first data). Default 80.
     pub dram_latency_ns: f64,
+    /// [requests] DRAM request queue, all requesters together; a full queue
+    /// refuses requests, which wait in their channels. Default 64.
+    pub dram_queue: u32,
+    /// Arbitration among the requesters of the DRAM and of the L2:
+    /// `round-robin` or `priority` (ray cache, then photon cache, then the
+    /// controller's writes). Default `round-robin`.
+    pub arbitration: Policy,
+    /// [KiB] A second-level cache shared by the chip's caches, in front of
+    /// the DRAM; 0 = none. Default 0.
+    pub l2_kib: u32,
+    /// [cycles] Tag check and data return of an L2 hit. Default 8.
+    pub l2_hit_cycles: u32,
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -103,6 +117,12 @@ pub struct SimConfig {
     /// [cycles] A run in which nothing moves for this long with work
     /// outstanding stops with a deadlock error. Default 100000.
     pub deadlock_cycles: u64,
+    /// Account runs of cycles in which nothing moves at once instead of
+    /// ticking each (the outputs are the same either way). Default true.
+    pub skip_idle_cycles: bool,
+    /// [MiB] Largest `trace.csv` a run may write; a run whose trace would be
+    /// larger is refused before it starts. Default 256.
+    pub max_trace_mib: u32,
 }
 
 impl Default for ChipConfig {
@@ -161,6 +181,10 @@ impl Default for MemoryConfig {
             cache_ports: 4,
             dram_gbps: 25.6,
             dram_latency_ns: 80.0,
+            dram_queue: 64,
+            arbitration: Policy::RoundRobin,
+            l2_kib: 0,
+            l2_hit_cycles: 8,
         }
     }
 }
@@ -179,6 +203,8 @@ impl Default for SimConfig {
         SimConfig {
             trace_interval_cycles: 10_000,
             deadlock_cycles: 100_000,
+            skip_idle_cycles: true,
+            max_trace_mib: 256,
         }
     }
 }

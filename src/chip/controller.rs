@@ -28,14 +28,16 @@ use crate::chip::messages::{
     TileAssignment,
 };
 use crate::chip::state::{StateRecord, UnitState};
+use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
 use crate::config::Config;
 use crate::memory::DataKind;
-use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
+use crate::render::accumulate::{HitPointState, RecordSlots};
 use crate::render::final_gather::FinalGatherRay;
-use crate::render::functional::{Tile, Work, decide_tile, record_rays};
+use crate::render::functional::{
+    FinalGatherPlan, Tile, Work, path_id, plan_final_gathers, tile_pixels,
+};
 use crate::render::importance::EnergyTable;
 use crate::render::irradiance_cache::CacheDecision;
-use crate::render::reorder::direction_bin_order;
 
 /// [bytes] One hit point's record: position, shading and geometric normals,
 /// view direction, BRDF parameters, throughput, emitted, direct and caustic
@@ -66,8 +68,8 @@ pub fn tile_record_bytes(config: &Config) -> u64 {
 /// (`controller.tiles_in_flight` is at most 64).
 const SLOT_BITS: u32 = 6;
 
-/// The FIFOs the controller reads and writes.
-pub struct ControllerPorts<'a> {
+/// The FIFOs the controller reads and writes, borrowed from [`Links`] for one tick.
+struct ControllerPorts<'a> {
     pub tiles: &'a mut Fifo<TileAssignment>,
     pub finished: &'a mut Fifo<FinishedTile>,
     pub eye_requests: &'a mut Fifo<EyeRayRequest>,
@@ -140,7 +142,22 @@ pub struct ControllerStats {
     pub datapath_busy_cycles: u64,
 }
 
+/// What the tile datapath did in a cycle.
+enum DatapathStep {
+    /// Nothing to do.
+    Nothing,
+    /// Working through a multi-cycle step; nothing changed.
+    Working,
+    /// It changed something (started, finished, sent a ray).
+    Moved,
+    /// A final-gather ray could not be sent.
+    Blocked,
+}
+
 pub struct Controller {
+    chip: usize,
+    /// The memory channel for frame-buffer writes.
+    memory: Channel,
     records: Vec<Option<TileRecord>>,
     datapath: Datapath,
     pending_gathers: VecDeque<HitGather>,
@@ -150,13 +167,17 @@ pub struct Controller {
     stall_inputs_when_blocked: bool,
     spp: u32,
     width: u32,
+    /// Whether the datapath counted a busy cycle in the last tick.
+    last_datapath_busy: bool,
     pub stats: ControllerStats,
 }
 
 impl Controller {
-    pub fn new(world: &World) -> Self {
+    pub fn new(world: &World, chip: usize, memory: Channel) -> Self {
         let c = &world.config.controller;
         Controller {
+            chip,
+            memory,
             records: (0..c.tiles_in_flight).map(|_| None).collect(),
             datapath: Datapath::Free,
             pending_gathers: VecDeque::new(),
@@ -166,6 +187,7 @@ impl Controller {
             stall_inputs_when_blocked: c.stall_inputs_when_blocked,
             spp: world.config.eye.samples_per_pixel,
             width: world.config.image.width,
+            last_datapath_busy: false,
             stats: ControllerStats::default(),
         }
     }
@@ -202,14 +224,15 @@ impl Controller {
             .expect("messages name live records")
     }
 
-    /// One cycle; `tiles_coming` says whether the host still has tiles to hand out.
-    pub fn tick(
+    /// One cycle: the sends (a finished tile, an eye ray, a gather, a
+    /// frame-buffer write), the datapath, then one message from each input.
+    fn step(
         &mut self,
         now: u64,
         world: &World,
         mut ports: ControllerPorts,
         tiles_coming: bool,
-    ) -> UnitState {
+    ) -> Tick {
         let mut busy = false;
         let mut blocked = false;
         let mut flag = |sent: bool| {
@@ -235,11 +258,21 @@ impl Controller {
         if let Some(sent) = self.send_write(now, &mut ports) {
             flag(sent);
         }
-        if let Some(sent) = self.datapath_tick(now, world, &mut ports) {
-            flag(sent);
+        let mut moved = busy;
+        let datapath_busy_before = self.stats.datapath_busy_cycles;
+        match self.datapath_tick(now, world, &mut ports) {
+            DatapathStep::Nothing => {}
+            DatapathStep::Working => busy = true,
+            DatapathStep::Moved => {
+                busy = true;
+                moved = true;
+            }
+            DatapathStep::Blocked => blocked = true,
         }
-        if !(self.stall_inputs_when_blocked && blocked) {
-            busy |= self.read_inputs(now, &mut ports);
+        self.last_datapath_busy = self.stats.datapath_busy_cycles > datapath_busy_before;
+        if !(self.stall_inputs_when_blocked && blocked) && self.read_inputs(now, &mut ports) {
+            busy = true;
+            moved = true;
         }
         self.advance_phases();
 
@@ -254,7 +287,7 @@ impl Controller {
         } else {
             UnitState::Idle
         };
-        self.stats.states.record(state)
+        record(&mut self.stats.states, state, moved)
     }
 
     /// Each `send_*` returns `None` with nothing to send, else whether it went.
@@ -323,15 +356,16 @@ impl Controller {
         Some(true)
     }
 
-    /// The tile datapath; `Some(false)` when a ray could not be sent.
+    /// The tile datapath.
     fn datapath_tick(
         &mut self,
         now: u64,
         world: &World,
         ports: &mut ControllerPorts,
-    ) -> Option<bool> {
+    ) -> DatapathStep {
         let config = world.config;
         let c = &config.controller;
+        let mut started = false;
         if let Datapath::Free = self.datapath {
             if let Some(slot) = self.oldest(Phase::ReadyToResolve) {
                 let points = self.record(slot).points.len() as u64;
@@ -348,47 +382,54 @@ impl Controller {
                     + records * c.pdf_cycles_per_record as u64;
                 self.datapath = Datapath::Deciding(slot, now + cycles.max(1));
             } else {
-                return None;
+                return DatapathStep::Nothing;
             }
+            started = true;
         }
         self.stats.datapath_busy_cycles += 1;
+        let waiting = if started {
+            DatapathStep::Moved
+        } else {
+            DatapathStep::Working
+        };
         match self.datapath {
             Datapath::Free => unreachable!("started above"),
             Datapath::Deciding(slot, until) => {
-                if until <= now + 1 {
-                    self.datapath = Datapath::Drawing(slot, now + 1);
+                if until > now + 1 {
+                    return waiting;
                 }
-                Some(true)
+                self.datapath = Datapath::Drawing(slot, now + 1);
+                DatapathStep::Moved
             }
             Datapath::Resolving(slot, until) => {
-                if until <= now + 1 {
-                    self.resolve(slot, config);
-                    self.datapath = Datapath::Free;
+                if until > now + 1 {
+                    return waiting;
                 }
-                Some(true)
+                self.resolve(slot, config);
+                self.datapath = Datapath::Free;
+                DatapathStep::Moved
             }
             Datapath::Drawing(slot, next) => {
                 if next > now {
-                    return Some(true);
+                    return waiting;
                 }
-                let spp = config.eye.samples_per_pixel as u64;
+                let spp = config.eye.samples_per_pixel;
                 let id = self.id();
                 let r = self.record(slot);
                 let Some(&ray) = r.rays.get(r.rays_sent) else {
                     r.phase = Phase::Gathering;
                     self.datapath = Datapath::Free;
-                    return Some(true);
+                    return DatapathStep::Moved;
                 };
-                let h = &r.points[ray.point as usize];
                 let request = FinalGatherRequest {
                     id,
                     slot,
-                    path_id: h.pixel as u64 * spp + h.sample as u64,
+                    path_id: path_id(&r.points[ray.point as usize], spp),
                     ray,
                 };
                 if ports.final_gather_rays.push(now, request).is_err() {
                     self.stats.datapath_busy_cycles -= 1;
-                    return Some(false);
+                    return DatapathStep::Blocked;
                 }
                 r.rays_sent += 1;
                 r.rays_outstanding += 1;
@@ -398,38 +439,31 @@ impl Controller {
                 } else {
                     self.datapath = Datapath::Drawing(slot, now + c.ray_cycles as u64);
                 }
-                Some(true)
+                DatapathStep::Moved
             }
         }
     }
 
     /// Irradiance-cache decisions and the rays of a tile, in direction-bin
-    /// order (the functional renderer's calls). Returns the record count.
+    /// order (the functional renderer's glue). Returns the record count.
     fn decide(&mut self, slot: Slot, world: &World) -> u64 {
-        let config = world.config;
         let r = self.record(slot);
-        decide_tile(&mut r.points, &r.ravg, config);
-        let mut rays = Vec::new();
-        let mut records = 0;
-        for (i, h) in r.points.iter().enumerate() {
-            if let (Some(_), CacheDecision::Record) = (&h.point, &h.decision) {
-                records += 1;
-                r.slots[i] = RecordSlots::new(config.final_gather.rays);
-                let table = r.tables[i].as_ref().expect("gathered");
-                rays.extend(record_rays(world.scene, config, i as u32, h, table));
-            }
-        }
-        for h in r.points.iter().filter(|h| h.point.is_some()) {
-            match h.decision {
-                CacheDecision::Record => r.work.irradiance_records += 1,
-                CacheDecision::Interpolate(_) => r.work.interpolated_points += 1,
-            }
-        }
-        let dirs: Vec<glam::Vec3> = rays.iter().map(|x| x.direction).collect();
-        let order = direction_bin_order(&dirs, config.reorder.direction_bins);
-        r.rays = order.iter().map(|&i| rays[i as usize]).collect();
+        let FinalGatherPlan {
+            rays,
+            slots,
+            records,
+        } = plan_final_gathers(
+            world.scene,
+            world.config,
+            &mut r.points,
+            &r.ravg,
+            &r.tables,
+            &mut r.work,
+        );
+        r.rays = rays;
+        r.slots = slots;
         // The energy tables are consumed by the pdfs.
-        r.tables.iter_mut().for_each(|t| *t = None);
+        r.tables = Vec::new();
         records
     }
 
@@ -438,14 +472,7 @@ impl Controller {
         let width = config.image.width as u64;
         let spp = config.eye.samples_per_pixel;
         let r = self.record(slot);
-        let radiance = resolve_tile(&r.points, &r.slots);
-        let averages = pixel_averages(&radiance, spp);
-        r.pixels = r
-            .points
-            .chunks(spp as usize)
-            .zip(averages)
-            .map(|(c, color)| (c[0].pixel, color))
-            .collect();
+        r.pixels = tile_pixels(&r.points, &r.slots, spp);
         r.slots = Vec::new();
         r.phase = Phase::Writing;
         // The tile's rows are contiguous in the frame buffer only per row;
@@ -595,12 +622,83 @@ impl TileRecord {
             rays: Vec::new(),
             rays_sent: 0,
             rays_outstanding: 0,
-            slots: vec![RecordSlots::default(); n],
+            slots: Vec::new(),
             pixels: Vec::new(),
             write_bytes_left: 0,
             write_address: 0,
             writes_outstanding: 0,
             work: Work::default(),
         }
+    }
+}
+
+impl Unit for Controller {
+    fn name(&self) -> &'static str {
+        "controller"
+    }
+
+    fn role(&self) -> Role {
+        Role::Compute
+    }
+
+    fn tick(&mut self, now: u64, links: &mut Links, world: &World) -> Tick {
+        let c = self.chip;
+        let Links {
+            assign,
+            finished,
+            chips,
+            tiles_coming,
+        } = links;
+        let ch = &mut chips[c];
+        let ports = ControllerPorts {
+            tiles: &mut assign[c],
+            finished: &mut finished[c],
+            eye_requests: &mut ch.eye_requests,
+            eye_hits: &mut ch.eye_hits,
+            hit_gathers: &mut ch.hit_gathers,
+            gather_results: &mut ch.gather_results,
+            final_gather_rays: &mut ch.final_gather_rays,
+            final_gather_misses: &mut ch.final_gather_misses,
+            indirect_results: &mut ch.indirect_results,
+            mem_requests: &mut ch.mem_requests[self.memory],
+            mem_responses: &mut ch.mem_responses[self.memory],
+        };
+        let tick = self.step(now, world, ports, *tiles_coming);
+        ch.tiles_in_flight = self.tiles_in_flight();
+        tick
+    }
+
+    fn repeat_last(&mut self, cycles: u64) {
+        self.stats.states.counts.add(self.stats.states.last, cycles);
+        self.stats.datapath_busy_cycles += self.last_datapath_busy as u64 * cycles;
+    }
+
+    fn next_event(&self, now: u64) -> Option<u64> {
+        let at = match self.datapath {
+            Datapath::Free => return None,
+            Datapath::Deciding(_, until) | Datapath::Resolving(_, until) => until - 1,
+            Datapath::Drawing(_, next) => next,
+        };
+        (at > now).then_some(at)
+    }
+
+    fn states(&self) -> &StateRecord {
+        &self.stats.states
+    }
+
+    fn probe(&self) -> Probe {
+        Probe {
+            states: self.stats.states.counts,
+            pipeline: Some((self.stats.datapath_busy_cycles, 1)),
+            ..Probe::default()
+        }
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "controller ({}, {} tiles in flight)",
+            self.stats.states.last.name(),
+            self.tiles_in_flight()
+        )
     }
 }

@@ -109,7 +109,8 @@ pub struct EngineStats {
 pub struct Activity {
     /// Some pipeline computed.
     pub computed: bool,
-    /// A memory request or response moved.
+    /// A memory request or response moved, or a pipeline finished or
+    /// started a step.
     pub moved: bool,
 }
 
@@ -130,6 +131,8 @@ pub struct Engine<R> {
     line_bytes: u64,
     request_sequence: u64,
     waiting: usize,
+    /// Pipelines that computed in the last tick (repeated when skipping).
+    last_busy_pipelines: u64,
     pub stats: EngineStats,
 }
 
@@ -175,6 +178,7 @@ impl<R> Engine<R> {
             line_bytes: line_bytes as u64,
             request_sequence: 0,
             waiting: 0,
+            last_busy_pipelines: 0,
             stats: EngineStats::default(),
         }
     }
@@ -264,16 +268,23 @@ impl<R> Engine<R> {
     }
 
     /// The state of the unit this engine is, after a cycle that did
-    /// `activity`. `output_full[class]` says whether that class's FIFO is
-    /// full; `more_work` whether work may still arrive.
-    pub fn state(&self, activity: Activity, output_full: &[bool], more_work: bool) -> UnitState {
+    /// `activity` and in which the unit `moved_messages` (accepted a job or
+    /// sent a result). `output_full[class]` says whether that class's FIFO
+    /// is full; `more_work` whether work may still arrive.
+    pub fn state(
+        &self,
+        activity: Activity,
+        moved_messages: bool,
+        output_full: &[bool],
+        more_work: bool,
+    ) -> UnitState {
         let blocked = output_full
             .iter()
             .enumerate()
             .any(|(class, &full)| full && self.has_done_in(class));
         // A result whose FIFO has room waits only for the one-per-cycle send
         // port: the unit is still working. Blocked means the FIFO is full.
-        if activity.computed || (self.has_done() && !blocked) {
+        if activity.computed || moved_messages || (self.has_done() && !blocked) {
             UnitState::Busy
         } else if blocked {
             UnitState::Blocked
@@ -284,6 +295,21 @@ impl<R> Engine<R> {
         } else {
             UnitState::Idle
         }
+    }
+
+    /// Account `cycles` more cycles like the last tick, in which nothing moved.
+    pub fn repeat_last(&mut self, cycles: u64) {
+        self.stats.pipeline_busy_cycles += self.last_busy_pipelines * cycles;
+    }
+
+    /// The first cycle after `now` in which a computing pipeline finishes.
+    pub fn next_event(&self, now: u64) -> Option<u64> {
+        self.computing
+            .iter()
+            .flatten()
+            .map(|&(_, until)| until)
+            .filter(|&c| c > now)
+            .min()
     }
 
     /// Some context waits for memory or has requests to send.
@@ -309,6 +335,7 @@ impl<R> Engine<R> {
         responses: &mut Fifo<MemResponse>,
     ) -> Activity {
         let mut activity = Activity::default();
+        let mut busy_pipelines = 0;
         while let Some(r) = responses.pop(now) {
             activity.moved = true;
             let i = (r.id & ((1 << CONTEXT_BITS) - 1)) as u32;
@@ -326,6 +353,7 @@ impl<R> Engine<R> {
                 && until <= now
             {
                 self.computing[p] = None;
+                activity.moved = true;
                 let c = &mut self.contexts[i as usize];
                 if c.next < c.steps.len() {
                     c.next += 1;
@@ -344,12 +372,15 @@ impl<R> Engine<R> {
                     None => c.final_cycles,
                 };
                 self.computing[p] = Some((i, now + cycles.max(1) as u64));
+                activity.moved = true;
             }
             if self.computing[p].is_some() {
-                self.stats.pipeline_busy_cycles += 1;
+                busy_pipelines += 1;
                 activity.computed = true;
             }
         }
+        self.stats.pipeline_busy_cycles += busy_pipelines;
+        self.last_busy_pipelines = busy_pipelines;
         for _ in 0..self.computing.len() {
             let Some(&i) = self.issuing.front() else {
                 break;

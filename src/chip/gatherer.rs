@@ -15,34 +15,27 @@
 //!
 //! Abstracted away: the kNN heap and stack (on-chip, free).
 
-use std::collections::VecDeque;
-
 use crate::chip::World;
+use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::engine::{Engine, EngineStats, StepRecorder};
-use crate::chip::fifo::Fifo;
 use crate::chip::memory::MapRegion;
 use crate::chip::messages::{
-    GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, MemRequest, MemResponse,
-    SecondaryHit,
+    GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, SecondaryHit,
 };
-use crate::chip::state::{StateRecord, UnitState};
+use crate::chip::state::StateRecord;
+use crate::chip::unit::{Channel, Links, Probe, ReorderStats, Role, Tick, Unit, record};
 use crate::memory::DataKind;
 use crate::photon::KnnScratch;
-use crate::render::gathers::{caustic_radiance, importance_gather, indirect_radiance};
-use crate::render::reorder::hash_queue;
-
-/// The FIFOs the photon gatherer reads and writes.
-pub struct GathererPorts<'a> {
-    pub hit_gathers: &'a mut Fifo<HitGather>,
-    pub secondary_hits: &'a mut Fifo<SecondaryHit>,
-    pub gather_results: &'a mut Fifo<GatherResult>,
-    pub indirect_results: &'a mut Fifo<IndirectResult>,
-    pub mem_requests: &'a mut Fifo<MemRequest>,
-    pub mem_responses: &'a mut Fifo<MemResponse>,
-}
+use crate::render::functional::indirect_contribution;
+use crate::render::gathers::{caustic_radiance, importance_gather};
+use crate::render::reorder::{HashQueues, hash_queue};
 
 const CLASS_HIT: usize = 0;
 const CLASS_INDIRECT: usize = 1;
+
+/// The two kinds of work an engine may start, in arbitration order.
+const INPUT_HIT: usize = 0;
+const INPUT_INDIRECT: usize = 1;
 
 pub enum GatherOut {
     Hit(Box<GatherResult>),
@@ -55,59 +48,52 @@ pub struct GathererStats {
     pub caustic_gathers: u64,
     pub importance_gathers: u64,
     pub indirect_gathers: u64,
-    /// Queues drained because they filled, and drained while partly full.
-    pub full_drains: u64,
-    pub partial_drains: u64,
     /// [cycles] Cycles a secondary hit waited because its hash queue was full.
     pub hash_full_cycles: u64,
-    /// [entries] Most entries held in all hash queues at once.
-    pub max_hash_entries: u64,
 }
 
 pub struct Gatherer {
+    chip: usize,
+    /// The memory channel to the photon cache.
+    memory: Channel,
     engine: Engine<GatherOut>,
-    queues: Vec<VecDeque<SecondaryHit>>,
-    queue_depth: usize,
-    entries: usize,
-    /// Queues that filled, in the order they did (each listed once).
-    full: VecDeque<usize>,
-    draining: Option<usize>,
+    hash: HashQueues<SecondaryHit>,
     /// The hash queue of the secondary hit at the head of the input (by id),
     /// kept while it waits for room.
     head_queue: Option<(u64, usize)>,
-    prefer_indirect: bool,
+    /// Between gathers at `x` and indirect gathers when both wait (round-robin).
+    inputs: Arbiter,
+    /// Whether the last tick's head secondary hit waited for room.
+    last_hash_full: bool,
     step_cycles: [u32; 5],
     setup_cycles: u32,
     scratch: KnnScratch,
-    /// Whether a message or memory request moved in the last cycle.
-    pub moved: bool,
     pub stats: GathererStats,
 }
 
 impl Gatherer {
-    pub fn new(world: &World) -> Self {
+    pub fn new(world: &World, chip: usize, memory: Channel) -> Self {
         let c = &world.config.gatherer;
         let mut step_cycles = [1; 5];
         step_cycles[DataKind::KdNode as usize] = c.node_cycles;
         step_cycles[DataKind::PhotonRecord as usize] = c.photon_cycles;
+        let r = &world.config.reorder;
         Gatherer {
+            chip,
+            memory,
             engine: Engine::new(
                 c.engines,
                 c.gathers_per_engine,
                 world.config.memory.line_bytes,
                 2,
             ),
-            queues: vec![VecDeque::new(); world.config.reorder.hash_queues as usize],
-            queue_depth: world.config.reorder.queue_depth as usize,
-            entries: 0,
-            full: VecDeque::new(),
-            draining: None,
+            hash: HashQueues::new(r.hash_queues, r.queue_depth),
             head_queue: None,
-            prefer_indirect: false,
+            inputs: Arbiter::new(Policy::RoundRobin, 2),
+            last_hash_full: false,
             step_cycles,
             setup_cycles: c.setup_cycles,
             scratch: KnnScratch::default(),
-            moved: false,
             stats: GathererStats::default(),
         }
     }
@@ -116,122 +102,9 @@ impl Gatherer {
         self.engine.stats
     }
 
-    pub fn engines(&self) -> usize {
-        self.engine.pipelines()
-    }
-
     /// Gathers queued in the hash queues or in flight.
     pub fn outstanding(&self) -> usize {
-        self.entries + self.engine.busy_contexts()
-    }
-
-    pub fn tick(
-        &mut self,
-        now: u64,
-        world: &World,
-        ports: GathererPorts,
-        chip_active: bool,
-    ) -> UnitState {
-        let mut moved = false;
-        let activity = self
-            .engine
-            .tick(now, ports.mem_requests, ports.mem_responses);
-        moved |= activity.moved;
-        moved |= self
-            .engine
-            .send_done(now, CLASS_HIT, ports.gather_results, |o| match o {
-                GatherOut::Hit(r) => *r,
-                GatherOut::Indirect(_) => unreachable!("class of gather results"),
-            });
-        moved |= self
-            .engine
-            .send_done(now, CLASS_INDIRECT, ports.indirect_results, |o| match o {
-                GatherOut::Indirect(r) => r,
-                GatherOut::Hit(_) => unreachable!("class of indirect results"),
-            });
-
-        // Hashed reordering: one secondary hit into its queue per cycle.
-        if let Some(hit) = ports.secondary_hits.peek(now) {
-            let q = match self.head_queue {
-                Some((id, q)) if id == hit.id => q,
-                _ => {
-                    let cell = world.resolved.hash_cell;
-                    let q = hash_queue(hit.y.point.position, cell, self.queues.len() as u32);
-                    self.head_queue = Some((hit.id, q as usize));
-                    q as usize
-                }
-            };
-            if self.queues[q].len() < self.queue_depth {
-                let hit = ports.secondary_hits.pop(now).expect("peeked");
-                self.queues[q].push_back(hit);
-                self.entries += 1;
-                self.stats.max_hash_entries = self.stats.max_hash_entries.max(self.entries as u64);
-                if self.queues[q].len() == self.queue_depth
-                    && self.draining != Some(q)
-                    && !self.full.contains(&q)
-                {
-                    self.full.push_back(q);
-                }
-                moved = true;
-            } else {
-                self.stats.hash_full_cycles += 1;
-            }
-        }
-
-        if self.engine.has_free_context() {
-            let hit_ready = ports.hit_gathers.peek(now).is_some();
-            let indirect_ready =
-                self.choose_queue(ports.secondary_hits.peek(now).is_none() && !hit_ready);
-            if indirect_ready && (self.prefer_indirect || !hit_ready) {
-                let q = self.draining.expect("chosen");
-                let hit = self.queues[q].pop_front().expect("non-empty");
-                self.entries -= 1;
-                if self.queues[q].is_empty() {
-                    self.draining = None;
-                }
-                self.start_indirect(world, hit);
-                self.prefer_indirect = false;
-                moved = true;
-            } else if hit_ready {
-                let g = ports.hit_gathers.pop(now).expect("peeked");
-                self.start_hit(world, g);
-                self.prefer_indirect = true;
-                moved = true;
-            }
-        }
-
-        self.moved = moved;
-        let full = [
-            ports.gather_results.is_full(),
-            ports.indirect_results.is_full(),
-        ];
-        let state = self
-            .engine
-            .state(activity, &full, chip_active || self.entries > 0);
-        self.stats.states.record(state)
-    }
-
-    /// Make sure a queue is being drained if one should be; `quiet` says no
-    /// other work is waiting. Returns whether an indirect gather is ready.
-    fn choose_queue(&mut self, quiet: bool) -> bool {
-        if self.draining.is_some() {
-            return true;
-        }
-        if let Some(q) = self.full.pop_front() {
-            self.draining = Some(q);
-            self.stats.full_drains += 1;
-            return true;
-        }
-        if quiet && self.entries > 0 {
-            // The fullest queue; the lowest index on ties.
-            let q = (0..self.queues.len())
-                .max_by_key(|&q| (self.queues[q].len(), std::cmp::Reverse(q)))
-                .expect("at least one queue");
-            self.draining = Some(q);
-            self.stats.partial_drains += 1;
-            return true;
-        }
-        false
+        self.hash.len() + self.engine.busy_contexts()
     }
 
     fn start_hit(&mut self, world: &World, g: HitGather) {
@@ -292,24 +165,24 @@ impl Gatherer {
             MapRegion::Global,
             self.step_cycles,
         );
-        // The same arithmetic as the functional renderer, so the image matches.
-        let l = hit.y.throughput
-            * indirect_radiance(
-                &world.maps.global,
-                &hit.y.point,
-                config.gather.k as usize,
-                resolved.max_radius,
-                &mut self.scratch,
-                &mut recorder,
-            );
+        let (radiance, irradiance) = indirect_contribution(
+            &world.maps.global,
+            &hit.y,
+            hit.weight,
+            hit.irradiance_weight,
+            config.gather.k as usize,
+            resolved.max_radius,
+            &mut self.scratch,
+            &mut recorder,
+        );
         self.stats.indirect_gathers += 1;
         let result = IndirectResult {
             id: hit.id,
             slot: hit.slot,
             point: hit.point,
             sample: hit.sample,
-            radiance: hit.weight * l,
-            irradiance: l * hit.irradiance_weight,
+            radiance,
+            irradiance,
             bounce_rays: hit.bounce_rays,
         };
         self.engine.start(
@@ -321,9 +194,135 @@ impl Gatherer {
     }
 }
 
+impl Unit for Gatherer {
+    fn name(&self) -> &'static str {
+        "photon_gatherer"
+    }
+
+    fn role(&self) -> Role {
+        Role::Compute
+    }
+
+    /// Memory responses and the engines; at most one result out per output
+    /// FIFO; one secondary hit into its hash queue; then at most one gather
+    /// started.
+    fn tick(&mut self, now: u64, links: &mut Links, world: &World) -> Tick {
+        let active = links.chip_active(self.chip);
+        let ch = &mut links.chips[self.chip];
+        let activity = self.engine.tick(
+            now,
+            &mut ch.mem_requests[self.memory],
+            &mut ch.mem_responses[self.memory],
+        );
+        let mut moved =
+            self.engine
+                .send_done(now, CLASS_HIT, &mut ch.gather_results, |o| match o {
+                    GatherOut::Hit(r) => *r,
+                    GatherOut::Indirect(_) => unreachable!("class of gather results"),
+                });
+        moved |=
+            self.engine
+                .send_done(now, CLASS_INDIRECT, &mut ch.indirect_results, |o| match o {
+                    GatherOut::Indirect(r) => r,
+                    GatherOut::Hit(_) => unreachable!("class of indirect results"),
+                });
+
+        // Hashed reordering: one secondary hit into its queue per cycle.
+        let mut hash_full = false;
+        if let Some(hit) = ch.secondary_hits.peek(now) {
+            let q = match self.head_queue {
+                Some((id, q)) if id == hit.id => q,
+                _ => {
+                    let cell = world.resolved.hash_cell;
+                    let q = hash_queue(hit.y.point.position, cell, self.hash.queue_count());
+                    self.head_queue = Some((hit.id, q as usize));
+                    q as usize
+                }
+            };
+            if self.hash.has_room(q) {
+                let hit = ch.secondary_hits.pop(now).expect("peeked");
+                self.hash.push(q, hit);
+                moved = true;
+            } else {
+                hash_full = true;
+            }
+        }
+        self.stats.hash_full_cycles += hash_full as u64;
+        self.last_hash_full = hash_full;
+
+        if self.engine.has_free_context() {
+            let hit_ready = ch.hit_gathers.peek(now).is_some();
+            let quiet = ch.secondary_hits.peek(now).is_none() && !hit_ready;
+            let indirect_ready = self.hash.select(quiet);
+            let ready = [hit_ready, indirect_ready];
+            match self.inputs.grant(|i| ready[i]) {
+                Some(INPUT_INDIRECT) => {
+                    let hit = self.hash.pop();
+                    self.start_indirect(world, hit);
+                    moved = true;
+                }
+                Some(INPUT_HIT) => {
+                    let g = ch.hit_gathers.pop(now).expect("peeked");
+                    self.start_hit(world, g);
+                    moved = true;
+                }
+                _ => {}
+            }
+        }
+
+        let full = [ch.gather_results.is_full(), ch.indirect_results.is_full()];
+        let state = self
+            .engine
+            .state(activity, moved, &full, active || !self.hash.is_empty());
+        record(&mut self.stats.states, state, moved || activity.moved)
+    }
+
+    fn repeat_last(&mut self, cycles: u64) {
+        self.stats.states.counts.add(self.stats.states.last, cycles);
+        self.stats.hash_full_cycles += self.last_hash_full as u64 * cycles;
+        self.engine.repeat_last(cycles);
+    }
+
+    fn next_event(&self, now: u64) -> Option<u64> {
+        self.engine.next_event(now)
+    }
+
+    fn states(&self) -> &StateRecord {
+        &self.stats.states
+    }
+
+    fn probe(&self) -> Probe {
+        let e = self.engine.stats;
+        Probe {
+            states: self.stats.states.counts,
+            pipeline: Some((e.pipeline_busy_cycles, self.engine.pipelines() as u64)),
+            records_read: Some(e.steps),
+            reorder: Some(ReorderStats {
+                full_drains: self.hash.full_drains,
+                partial_drains: self.hash.partial_drains,
+                hash_full_cycles: self.stats.hash_full_cycles,
+                max_hash_entries: self.hash.max_entries,
+            }),
+            ..Probe::default()
+        }
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "photon_gatherer ({}, {} gathers in flight, {} in hash queues)",
+            self.stats.states.last.name(),
+            self.engine.busy_contexts(),
+            self.hash.len()
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use std::collections::VecDeque;
+
     use super::*;
+    use crate::chip::messages::MemResponse;
     use crate::config::ConfigBuilder;
     use crate::memory::TouchLog;
     use crate::photon::trace_photon_maps;
@@ -392,15 +391,11 @@ mod tests {
             work += if kind == DataKind::KdNode { 1 } else { 2 };
         }
 
-        let mut g = Gatherer::new(&world);
-        let mut hit_gathers = Fifo::new("hit_gathers", 4);
-        let mut secondary_hits = Fifo::new("secondary_hits", 4);
-        let mut gather_results = Fifo::new("gather_results", 4);
-        let mut indirect_results = Fifo::new("indirect_results", 4);
-        let mut mem_requests = Fifo::new("mem_requests", 4);
-        let mut mem_responses = Fifo::new("mem_responses", 4);
+        let mut g = Gatherer::new(&world, 0, 0);
+        let mut links = Links::single_chip(4, 1);
         let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
-        hit_gathers
+        links.chips[0]
+            .hit_gathers
             .push(
                 0,
                 HitGather {
@@ -414,38 +409,30 @@ mod tests {
             .unwrap();
         let mut sent_at = None;
         for now in 1..100_000 {
+            let ch = &mut links.chips[0];
             while pending.front().is_some_and(|p| p.0 <= now) {
                 let (_, id) = pending.pop_front().unwrap();
-                mem_responses.push(now, MemResponse { id }).unwrap();
+                ch.mem_responses[0].push(now, MemResponse { id }).unwrap();
             }
-            g.tick(
-                now,
-                &world,
-                GathererPorts {
-                    hit_gathers: &mut hit_gathers,
-                    secondary_hits: &mut secondary_hits,
-                    gather_results: &mut gather_results,
-                    indirect_results: &mut indirect_results,
-                    mem_requests: &mut mem_requests,
-                    mem_responses: &mut mem_responses,
-                },
-                true,
-            );
-            while let Some(r) = mem_requests.pop(now) {
+            g.tick(now, &mut links, &world);
+            let ch = &mut links.chips[0];
+            while let Some(r) = ch.mem_requests[0].pop(now) {
                 pending.push_back((now + LATENCY, r.id));
             }
-            if gather_results.pop(now).is_some() {
+            if ch.gather_results.pop(now).is_some() {
                 sent_at = Some(now);
                 break;
             }
         }
         let sent_at = sent_at.expect("the gather finished");
         let s = g.stats.states.counts;
-        assert_eq!(s.mem_wait, wait);
-        assert_eq!(s.busy, work);
-        // Starved: the cycle it sent the result, and the next one (in which
-        // the mock reads it, after the gatherer ticked). Never blocked or idle.
-        assert_eq!(s.starved, 2);
+        // Busy: the work, the cycle it accepted the gather (cycle 1, which
+        // would otherwise wait on its first request) and the cycle it sent
+        // the result. Starved: the next one, in which the mock reads it
+        // after the gatherer ticked. Never blocked or idle.
+        assert_eq!(s.mem_wait, wait - 1);
+        assert_eq!(s.busy, work + 2);
+        assert_eq!(s.starved, 1);
         assert_eq!((s.blocked, s.idle), (0, 0));
         assert_eq!(s.total(), sent_at, "ticked in cycles 1..=sent_at");
         assert_eq!(g.stats.importance_gathers, 1);

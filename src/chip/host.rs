@@ -5,9 +5,11 @@
 //! order starting after the chip served last; one finished tile received
 //! per chip per cycle. Abstracted away: the host's link bandwidth.
 
-use crate::chip::fifo::Fifo;
-use crate::chip::messages::{FinishedTile, TileAssignment};
+use crate::chip::World;
+use crate::chip::arbiter::{Arbiter, Policy};
+use crate::chip::messages::TileAssignment;
 use crate::chip::state::{StateRecord, UnitState};
+use crate::chip::unit::{Links, Probe, Role, Tick, Unit, record};
 use crate::math::Color;
 use crate::render::functional::{Tile, Work};
 
@@ -21,7 +23,8 @@ pub struct HostStats {
 pub struct Host {
     tiles: Vec<Tile>,
     next_tile: usize,
-    last_chip: usize,
+    /// Among the chips whose tile queue has room.
+    chips: Arbiter,
     pub pixels: Vec<Color>,
     pub work: Work,
     /// Tiles finished per chip.
@@ -34,7 +37,7 @@ impl Host {
         Host {
             tiles,
             next_tile: 0,
-            last_chip: chips - 1,
+            chips: Arbiter::new(Policy::RoundRobin, chips),
             pixels: vec![Color::ZERO; pixels],
             work: Work::default(),
             tiles_by_chip: vec![0; chips],
@@ -54,19 +57,23 @@ impl Host {
     pub fn tiles_left(&self) -> usize {
         self.tiles.len() - self.next_tile
     }
+}
 
-    pub fn tick(
-        &mut self,
-        now: u64,
-        assign: &mut [Fifo<TileAssignment>],
-        finished: &mut [Fifo<FinishedTile>],
-    ) -> UnitState {
+impl Unit for Host {
+    fn name(&self) -> &'static str {
+        "host"
+    }
+
+    fn role(&self) -> Role {
+        Role::Host
+    }
+
+    /// Hand out at most one tile; take at most one finished tile per chip.
+    fn tick(&mut self, now: u64, links: &mut Links, _world: &World) -> Tick {
         let mut busy = false;
-        let chips = assign.len();
+        let assign = &mut links.assign;
         if self.next_tile < self.tiles.len()
-            && let Some(chip) = (1..=chips)
-                .map(|k| (self.last_chip + k) % chips)
-                .find(|&c| !assign[c].is_full())
+            && let Some(chip) = self.chips.grant(|c| !assign[c].is_full())
         {
             let tile = self.tiles[self.next_tile];
             assign[chip]
@@ -79,11 +86,10 @@ impl Host {
                 )
                 .expect("checked not full");
             self.next_tile += 1;
-            self.last_chip = chip;
             self.stats.tiles_assigned += 1;
             busy = true;
         }
-        for (chip, fifo) in finished.iter_mut().enumerate() {
+        for (chip, fifo) in links.finished.iter_mut().enumerate() {
             if let Some(t) = fifo.pop(now) {
                 for (p, c) in t.pixels {
                     self.pixels[p as usize] = c;
@@ -94,7 +100,8 @@ impl Host {
                 busy = true;
             }
         }
-        if busy {
+        links.tiles_coming = self.tiles_left() > 0;
+        let state = if busy {
             UnitState::Busy
         } else if self.done() {
             UnitState::Idle
@@ -102,6 +109,35 @@ impl Host {
             UnitState::Blocked
         } else {
             UnitState::Starved
+        };
+        record(&mut self.stats.states, state, busy)
+    }
+
+    fn repeat_last(&mut self, cycles: u64) {
+        self.stats.states.counts.add(self.stats.states.last, cycles);
+    }
+
+    fn next_event(&self, _now: u64) -> Option<u64> {
+        None
+    }
+
+    fn states(&self) -> &StateRecord {
+        &self.stats.states
+    }
+
+    fn probe(&self) -> Probe {
+        Probe {
+            states: self.stats.states.counts,
+            ..Probe::default()
         }
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "host ({}, {} of {} tiles finished)",
+            self.stats.states.last.name(),
+            self.stats.tiles_finished,
+            self.tiles.len()
+        )
     }
 }

@@ -1,26 +1,33 @@
-//! A chip's memory: set-associative caches in front of a DRAM with peak
-//! bandwidth and latency, shared by the units of the chip.
+//! A chip's memory: set-associative caches and a DRAM with peak bandwidth,
+//! latency and a bounded request queue, joined to the units and to each
+//! other by bounded memory channels (a request FIFO and a response FIFO).
 //!
 //! Modelled: tags, LRU replacement, a limit on outstanding line fills
 //! (MSHRs, with merging of requests to a line already being filled), the
-//! DRAM data bus as a serial resource of `bytes_per_cycle`, and round-robin
-//! arbitration between the DRAM's ports. Abstracted away: banks, rows and
-//! refresh (folded into one fixed latency), and write-back traffic (the
-//! caches hold read-only scene and photon data).
+//! DRAM data bus as a serial resource of `bytes_per_cycle`, a DRAM request
+//! queue of `dram_queue` entries that refuses requests when full, and an
+//! [`Arbiter`] between the ports of the DRAM and of a shared cache.
+//! Abstracted away: banks, rows and refresh (folded into one fixed
+//! latency), and write-back traffic (the caches hold read-only scene and
+//! photon data; the controller's frame-buffer writes bypass them).
 //!
-//! Timing contract (tested exactly):
-//! * a hit accepted in cycle `t` responds in cycle `t + hit_cycles`;
-//! * a miss accepted in cycle `t` whose fill gets the bus at once responds in
-//!   cycle `t + ceil(line / bytes_per_cycle) + dram_latency + hit_cycles`;
-//! * the bus moves at most `bytes_per_cycle` on average: `N` fills take at
-//!   least `N * line / bytes_per_cycle` cycles;
-//! * when several ports wait, grants go round-robin, one request per grant,
-//!   starting after the port granted last.
+//! Timing contract (tested exactly), with every channel one cycle long:
+//! * a hit accepted in cycle `t` is answered in cycle `t + hit_cycles`;
+//! * a miss accepted in cycle `t` reaches the DRAM at `t + 1`; if the bus is
+//!   free its data is in at `t + 1 + ceil(line / bytes_per_cycle) +
+//!   dram_latency`, the fill reaches the cache one cycle later, and the
+//!   answer leaves `hit_cycles` after that;
+//! * the bus moves at most `bytes_per_cycle` on average;
+//! * the DRAM queue holds at most `dram_queue` requests; a full queue leaves
+//!   requests in their channels, so backpressure reaches the caches.
 
 use std::collections::VecDeque;
 
-use crate::chip::fifo::Fifo;
+use crate::chip::World;
+use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::messages::{MemRequest, MemResponse};
+use crate::chip::state::{StateRecord, UnitState};
+use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
 use crate::memory::DataKind;
 
 /// Sub-cycle resolution of the DRAM bus clock (so fractional bytes per
@@ -44,52 +51,94 @@ pub struct CacheStats {
     pub hits: u64,
     /// Misses that started a line fill.
     pub misses: u64,
-    /// Misses to a line already being filled (no extra DRAM traffic).
+    /// Misses to a line already being filled (no extra traffic below).
     pub merged_misses: u64,
     /// [cycles] Cycles a request waited because every MSHR was taken.
     pub mshr_full_cycles: u64,
+    /// [cycles] Cycles a miss waited for room in the channel below.
+    pub below_full_cycles: u64,
+    /// Fills received from below.
+    pub fills: u64,
+}
+
+/// A requester above a cache: where its requests come from and its answers go.
+#[derive(Clone, Copy, Debug)]
+pub struct CachePort {
+    pub channel: Channel,
 }
 
 /// A line fill the cache is waiting for, and the requests waiting on it.
 struct Mshr {
     line: u64,
-    waiters: Vec<u64>,
+    /// `(port, request id)`.
+    waiters: Vec<(u8, u64)>,
+}
+
+/// Why a request could not be taken this cycle.
+enum Refusal {
+    NoMshr,
+    BelowFull,
 }
 
 pub struct Cache {
-    pub name: &'static str,
+    name: &'static str,
+    chip: usize,
     params: CacheParams,
     sets: u64,
     /// `sets - 1` when `sets` is a power of two (the set index is then a mask).
     set_mask: Option<u64>,
+    line_shift: u32,
     /// `tags[set * ways + way]`: line address + 1 (0 = empty).
     tags: Vec<u64>,
     /// Last-use stamps, parallel to `tags`.
     used: Vec<u64>,
     stamp: u64,
     mshrs: Vec<Mshr>,
-    /// `(cycle, request id)` of responses not yet delivered. Every response
+    /// `(cycle, port, request id)` of answers not yet delivered. Every answer
     /// is due `hit_cycles` after the cycle it was decided in, so the queue
     /// is in time order.
-    responses: VecDeque<(u64, u64)>,
+    responses: VecDeque<(u64, u8, u64)>,
+    up: Vec<CachePort>,
+    down: Channel,
+    arbiter: Arbiter,
+    /// Per-cycle counters of the last tick, repeated by [`Unit::repeat_last`].
+    last_waits: (bool, bool),
+    states: StateRecord,
     pub stats: CacheStats,
 }
 
 impl Cache {
-    pub fn new(name: &'static str, params: CacheParams) -> Self {
+    /// A cache of chip `chip` serving the channels `up`, missing into `down`.
+    pub fn new(
+        name: &'static str,
+        chip: usize,
+        params: CacheParams,
+        up: Vec<CachePort>,
+        down: Channel,
+        policy: Policy,
+    ) -> Self {
+        assert!(params.line_bytes.is_power_of_two(), "validated line size");
         let lines = (params.size_bytes / params.line_bytes as u64).max(1);
         let sets = (lines / params.ways as u64).max(1);
         let n = (sets * params.ways as u64) as usize;
+        let arbiter = Arbiter::new(policy, up.len());
         Cache {
             name,
+            chip,
             params,
             sets,
             set_mask: sets.is_power_of_two().then_some(sets - 1),
+            line_shift: params.line_bytes.trailing_zeros(),
             tags: vec![0; n],
             used: vec![0; n],
             stamp: 0,
             mshrs: Vec::new(),
             responses: VecDeque::new(),
+            up,
+            down,
+            arbiter,
+            last_waits: (false, false),
+            states: StateRecord::default(),
             stats: CacheStats::default(),
         }
     }
@@ -130,14 +179,9 @@ impl Cache {
         self.used[victim] = self.stamp;
     }
 
-    fn respond(&mut self, cycle: u64, id: u64) {
+    fn respond(&mut self, cycle: u64, port: u8, id: u64) {
         debug_assert!(self.responses.back().is_none_or(|b| b.0 <= cycle));
-        self.responses.push_back((cycle, id));
-    }
-
-    /// Line fills in flight.
-    pub fn outstanding_fills(&self) -> usize {
-        self.mshrs.len()
+        self.responses.push_back((cycle, port, id));
     }
 
     /// Requests accepted and not yet answered.
@@ -145,75 +189,45 @@ impl Cache {
         self.responses.len() + self.mshrs.iter().map(|m| m.waiters.len()).sum::<usize>()
     }
 
-    /// One cycle: deliver due responses into `responses`, accept up to
-    /// `ports` requests from `requests` (misses go to `dram` through `port`).
-    /// Returns whether anything moved.
-    pub fn tick(
+    /// Look `request` (from `port`) up, sending a miss below.
+    fn accept(
         &mut self,
         now: u64,
-        requests: &mut Fifo<MemRequest>,
-        responses: &mut Fifo<MemResponse>,
-        dram: &mut Dram,
-        port: usize,
-    ) -> bool {
-        let mut moved = false;
-        while let Some(&(cycle, id)) = self.responses.front() {
-            if cycle > now || responses.is_full() {
-                break;
-            }
-            self.responses.pop_front();
-            responses
-                .push(now, MemResponse { id })
-                .expect("checked not full");
-            moved = true;
-        }
-        for _ in 0..self.params.ports {
-            let Some(&request) = requests.peek(now) else {
-                break;
-            };
-            if !self.accept(now, request, dram, port) {
-                self.stats.mshr_full_cycles += 1;
-                break;
-            }
-            requests.pop(now);
-            moved = true;
-        }
-        moved
-    }
-
-    /// Look `request` up; false if it must wait for a free MSHR.
-    fn accept(&mut self, now: u64, request: MemRequest, dram: &mut Dram, port: usize) -> bool {
-        let line = request.address >> self.params.line_bytes.trailing_zeros();
+        port: u8,
+        request: MemRequest,
+        below: &mut crate::chip::fifo::Fifo<MemRequest>,
+    ) -> Result<(), Refusal> {
+        let line = request.address >> self.line_shift;
         if self.lookup(line) {
             self.stats.hits += 1;
-            self.respond(now + self.params.hit_cycles as u64, request.id);
+            self.respond(now + self.params.hit_cycles as u64, port, request.id);
         } else if let Some(m) = self.mshrs.iter_mut().find(|m| m.line == line) {
             self.stats.merged_misses += 1;
-            m.waiters.push(request.id);
-        } else if self.mshrs.len() < self.params.mshrs as usize {
+            m.waiters.push((port, request.id));
+        } else if self.mshrs.len() >= self.params.mshrs as usize {
+            return Err(Refusal::NoMshr);
+        } else if below.is_full() {
+            return Err(Refusal::BelowFull);
+        } else {
             self.stats.misses += 1;
             self.mshrs.push(Mshr {
                 line,
-                waiters: vec![request.id],
+                waiters: vec![(port, request.id)],
             });
-            dram.enqueue(
-                port,
-                DramRequest {
-                    tag: line,
-                    address: line * self.params.line_bytes as u64,
-                    bytes: self.params.line_bytes,
-                    kind: request.kind,
-                    write: false,
-                },
-            );
-        } else {
-            return false;
+            let miss = MemRequest {
+                id: line,
+                address: line << self.line_shift,
+                bytes: self.params.line_bytes,
+                kind: request.kind,
+                write: false,
+            };
+            below.push(now, miss).expect("checked not full");
         }
-        true
+        Ok(())
     }
 
     /// The fill of `line` arrived in cycle `now`.
-    pub fn fill(&mut self, now: u64, line: u64) {
+    fn fill(&mut self, now: u64, line: u64) {
         let at = self
             .mshrs
             .iter()
@@ -221,21 +235,144 @@ impl Cache {
             .expect("a fill answers an MSHR");
         let m = self.mshrs.swap_remove(at);
         self.install(line);
-        for id in m.waiters {
-            self.respond(now + self.params.hit_cycles as u64, id);
+        self.stats.fills += 1;
+        for (port, id) in m.waiters {
+            self.respond(now + self.params.hit_cycles as u64, port, id);
         }
+    }
+}
+
+impl Unit for Cache {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    fn role(&self) -> Role {
+        Role::Cache
+    }
+
+    /// Take fills, deliver due answers, then accept up to `ports` requests
+    /// from the channels above (arbitrated).
+    fn tick(&mut self, now: u64, links: &mut Links, _world: &World) -> Tick {
+        let active = links.chip_active(self.chip);
+        let ch = &mut links.chips[self.chip];
+        let mut moved = false;
+        while let Some(fill) = ch.mem_responses[self.down].pop(now) {
+            self.fill(now, fill.id);
+            moved = true;
+        }
+        let mut blocked = false;
+        while let Some(&(cycle, port, id)) = self.responses.front() {
+            if cycle > now {
+                break;
+            }
+            let out = &mut ch.mem_responses[self.up[port as usize].channel];
+            if out.push(now, MemResponse { id }).is_err() {
+                blocked = true;
+                break;
+            }
+            self.responses.pop_front();
+            moved = true;
+        }
+        let (mut no_mshr, mut below_full) = (false, false);
+        for _ in 0..self.params.ports {
+            let up = &self.up;
+            let requests = &ch.mem_requests;
+            let Some(port) = self
+                .arbiter
+                .choose(|p| requests[up[p].channel].peek(now).is_some())
+            else {
+                break;
+            };
+            let channel = self.up[port].channel;
+            let request = *ch.mem_requests[channel].peek(now).expect("chosen");
+            let (upper, below) = pick_two(&mut ch.mem_requests, channel, self.down);
+            match self.accept(now, port as u8, request, below) {
+                Ok(()) => {
+                    upper.pop(now);
+                    self.arbiter.served(port);
+                    moved = true;
+                }
+                Err(Refusal::NoMshr) => {
+                    no_mshr = true;
+                    break;
+                }
+                Err(Refusal::BelowFull) => {
+                    below_full = true;
+                    break;
+                }
+            }
+        }
+        self.stats.mshr_full_cycles += no_mshr as u64;
+        self.stats.below_full_cycles += below_full as u64;
+        self.last_waits = (no_mshr, below_full);
+        let state = if moved {
+            UnitState::Busy
+        } else if blocked || below_full {
+            UnitState::Blocked
+        } else if !self.mshrs.is_empty() || no_mshr {
+            UnitState::MemWait
+        } else if active {
+            UnitState::Starved
+        } else {
+            UnitState::Idle
+        };
+        record(&mut self.states, state, moved)
+    }
+
+    fn repeat_last(&mut self, cycles: u64) {
+        self.states.counts.add(self.states.last, cycles);
+        self.stats.mshr_full_cycles += self.last_waits.0 as u64 * cycles;
+        self.stats.below_full_cycles += self.last_waits.1 as u64 * cycles;
+    }
+
+    fn next_event(&self, now: u64) -> Option<u64> {
+        self.responses.front().map(|r| r.0).filter(|&c| c > now)
+    }
+
+    fn states(&self) -> &StateRecord {
+        &self.states
+    }
+
+    fn probe(&self) -> Probe {
+        Probe {
+            states: self.states.counts,
+            cache: Some((self.stats, self.params.size_bytes)),
+            ..Probe::default()
+        }
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "{} ({}, {} fills outstanding, {} answers queued)",
+            self.name,
+            self.states.last.name(),
+            self.mshrs.len(),
+            self.responses.len()
+        )
+    }
+}
+
+/// Mutable references to two different elements of `v`.
+fn pick_two<T>(v: &mut [T], a: usize, b: usize) -> (&mut T, &mut T) {
+    assert_ne!(a, b, "a cache's channels are distinct");
+    if a < b {
+        let (x, y) = v.split_at_mut(b);
+        (&mut x[a], &mut y[0])
+    } else {
+        let (x, y) = v.split_at_mut(a);
+        (&mut y[0], &mut x[b])
     }
 }
 
 /// A request waiting for, or using, the DRAM bus.
 #[derive(Clone, Copy, Debug)]
-pub struct DramRequest {
+struct DramRequest {
     /// Returned with the completion (a cache's line number, a write's id).
-    pub tag: u64,
-    pub address: u64,
-    pub bytes: u32,
-    pub kind: DataKind,
-    pub write: bool,
+    tag: u64,
+    bytes: u32,
+    kind: DataKind,
+    write: bool,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -247,102 +384,226 @@ pub struct DramStats {
     /// [cycles] Cycles in which the bus carried data.
     pub busy_cycles: u64,
     pub requests: u64,
+    /// [cycles] Cycles in which a request waited in a channel because the
+    /// DRAM queue was full.
+    pub queue_full_cycles: u64,
+    /// [requests] Most requests in the DRAM queue at once.
+    pub max_queued: u64,
+}
+
+/// A requester of the DRAM: the channel its requests arrive on and its
+/// answers (fills, write acknowledgements) leave by.
+#[derive(Clone, Copy, Debug)]
+pub struct DramPort {
+    pub name: &'static str,
+    pub channel: Channel,
+}
+
+/// Bus rate, latency and queue of a DRAM.
+#[derive(Clone, Copy, Debug)]
+pub struct DramParams {
+    pub bytes_per_cycle: f64,
+    pub latency_cycles: u64,
+    /// [requests] Requests the DRAM queue holds, all ports together.
+    pub queue: u32,
 }
 
 pub struct Dram {
+    chip: usize,
     /// [1/BUS_FRACTION cycles] Bus time per byte.
     time_per_byte: u64,
     latency_cycles: u64,
+    queue_capacity: usize,
     /// [1/BUS_FRACTION cycles] When the bus is next free.
     bus_free: u64,
+    ports: Vec<DramPort>,
+    /// The queue, kept per port (the arbiter grants among their heads).
     queues: Vec<VecDeque<DramRequest>>,
-    /// The port granted last.
-    last_port: usize,
-    /// `(done cycle, port, tag)`; the bus is serial and the latency fixed,
-    /// so completions are in grant order.
-    in_flight: VecDeque<(u64, usize, u64)>,
+    queued: usize,
+    admission: Arbiter,
+    grants: Arbiter,
+    /// Per port, `(done cycle, tag)` in grant order: the bus is serial and
+    /// the latency fixed, so each port's completions are in time order.
+    in_flight: Vec<VecDeque<(u64, u64)>>,
+    last_queue_full: bool,
+    last_bus_busy: bool,
+    states: StateRecord,
     pub stats: DramStats,
 }
 
 impl Dram {
-    /// A DRAM of `bytes_per_cycle` peak and `latency_cycles`, with `ports` requesters.
-    pub fn new(bytes_per_cycle: f64, latency_cycles: u64, ports: usize) -> Self {
-        let time_per_byte = ((BUS_FRACTION as f64 / bytes_per_cycle).round() as u64).max(1);
+    pub fn new(chip: usize, params: DramParams, ports: Vec<DramPort>, policy: Policy) -> Self {
+        let time_per_byte = ((BUS_FRACTION as f64 / params.bytes_per_cycle).round() as u64).max(1);
+        let n = ports.len();
         Dram {
+            chip,
             time_per_byte,
-            latency_cycles,
+            latency_cycles: params.latency_cycles,
+            queue_capacity: params.queue.max(1) as usize,
             bus_free: 0,
-            queues: vec![VecDeque::new(); ports],
-            last_port: ports - 1,
-            in_flight: VecDeque::new(),
+            queues: vec![VecDeque::new(); n],
+            queued: 0,
+            admission: Arbiter::new(policy, n),
+            grants: Arbiter::new(policy, n),
+            in_flight: vec![VecDeque::new(); n],
+            last_queue_full: false,
+            last_bus_busy: false,
+            states: StateRecord::default(),
             stats: DramStats {
-                bytes_by_port_kind: vec![[0; 5]; ports],
+                bytes_by_port_kind: vec![[0; 5]; n],
                 ..DramStats::default()
             },
+            ports,
         }
-    }
-
-    pub fn enqueue(&mut self, port: usize, request: DramRequest) {
-        self.queues[port].push_back(request);
     }
 
     /// Requests queued or in flight.
     pub fn pending(&self) -> usize {
-        self.in_flight.len() + self.queues.iter().map(VecDeque::len).sum::<usize>()
+        self.queued + self.in_flight.iter().map(VecDeque::len).sum::<usize>()
     }
 
-    pub fn queued(&self, port: usize) -> usize {
-        self.queues[port].len()
+    pub fn port_names(&self) -> Vec<&'static str> {
+        self.ports.iter().map(|p| p.name).collect()
+    }
+}
+
+impl Unit for Dram {
+    fn name(&self) -> &'static str {
+        "dram"
     }
 
-    /// Grant the bus for cycle `now`: as many requests as can start in it.
-    /// Returns whether the bus carries data in this cycle.
-    pub fn tick(&mut self, now: u64) -> bool {
-        let cycle_start = now * BUS_FRACTION;
-        let cycle_end = cycle_start + BUS_FRACTION;
-        let ports = self.queues.len();
-        while self.bus_free < cycle_end {
-            let Some(port) = (1..=ports)
-                .map(|k| (self.last_port + k) % ports)
-                .find(|&p| !self.queues[p].is_empty())
+    fn role(&self) -> Role {
+        Role::Dram
+    }
+
+    /// Deliver finished requests, admit new ones into the queue while it has
+    /// room, then grant the bus for cycle `now`: as many requests as can
+    /// start in it.
+    fn tick(&mut self, now: u64, links: &mut Links, _world: &World) -> Tick {
+        let active = links.chip_active(self.chip);
+        let ch = &mut links.chips[self.chip];
+        let mut moved = false;
+        let mut blocked = false;
+        for (p, port) in self.ports.iter().enumerate() {
+            let out = &mut ch.mem_responses[port.channel];
+            while let Some(&(done, tag)) = self.in_flight[p].front() {
+                if done > now {
+                    break;
+                }
+                if out.push(now, MemResponse { id: tag }).is_err() {
+                    blocked = true;
+                    break;
+                }
+                self.in_flight[p].pop_front();
+                moved = true;
+            }
+        }
+        let mut queue_full = false;
+        loop {
+            let ports = &self.ports;
+            let Some(p) = self
+                .admission
+                .choose(|p| ch.mem_requests[ports[p].channel].peek(now).is_some())
             else {
                 break;
             };
-            let r = self.queues[port].pop_front().expect("non-empty");
-            self.last_port = port;
+            if self.queued >= self.queue_capacity {
+                queue_full = true;
+                break;
+            }
+            let r = ch.mem_requests[self.ports[p].channel]
+                .pop(now)
+                .expect("chosen");
+            self.admission.served(p);
+            self.queues[p].push_back(DramRequest {
+                tag: r.id,
+                bytes: r.bytes,
+                kind: r.kind,
+                write: r.write,
+            });
+            self.queued += 1;
+            self.stats.max_queued = self.stats.max_queued.max(self.queued as u64);
+            moved = true;
+        }
+        let cycle_start = now * BUS_FRACTION;
+        let cycle_end = cycle_start + BUS_FRACTION;
+        while self.bus_free < cycle_end {
+            let queues = &self.queues;
+            let Some(p) = self.grants.grant(|p| !queues[p].is_empty()) else {
+                break;
+            };
+            let r = self.queues[p].pop_front().expect("non-empty");
+            self.queued -= 1;
             let start = self.bus_free.max(cycle_start);
             self.bus_free = start + r.bytes as u64 * self.time_per_byte;
             let done = self.bus_free.div_ceil(BUS_FRACTION) + self.latency_cycles;
-            self.in_flight.push_back((done, port, r.tag));
+            self.in_flight[p].push_back((done, r.tag));
             if r.write {
                 self.stats.bytes_written += r.bytes as u64;
             } else {
                 self.stats.bytes_read += r.bytes as u64;
             }
-            self.stats.bytes_by_port_kind[port][r.kind as usize] += r.bytes as u64;
+            self.stats.bytes_by_port_kind[p][r.kind as usize] += r.bytes as u64;
             self.stats.requests += 1;
+            moved = true;
         }
-        let busy = self.bus_free > cycle_start;
-        if busy {
-            self.stats.busy_cycles += 1;
-        }
-        busy
+        let bus_busy = self.bus_free > cycle_start;
+        self.stats.busy_cycles += bus_busy as u64;
+        self.stats.queue_full_cycles += queue_full as u64;
+        self.last_bus_busy = bus_busy;
+        self.last_queue_full = queue_full;
+        let state = if bus_busy || moved {
+            UnitState::Busy
+        } else if blocked {
+            UnitState::Blocked
+        } else if self.pending() > 0 {
+            UnitState::MemWait
+        } else if active {
+            UnitState::Starved
+        } else {
+            UnitState::Idle
+        };
+        record(&mut self.states, state, moved)
     }
 
-    /// A request finished by cycle `now`: `(port, tag)`.
-    pub fn pop_done(&mut self, now: u64) -> Option<(usize, u64)> {
-        match self.in_flight.front() {
-            Some(&(done, port, tag)) if done <= now => {
-                self.in_flight.pop_front();
-                Some((port, tag))
-            }
-            _ => None,
+    fn repeat_last(&mut self, cycles: u64) {
+        self.states.counts.add(self.states.last, cycles);
+        self.stats.busy_cycles += self.last_bus_busy as u64 * cycles;
+        self.stats.queue_full_cycles += self.last_queue_full as u64 * cycles;
+    }
+
+    /// The next completion, and, while the bus is taken, the cycle in which
+    /// it can take the next request and the first cycle it is free.
+    fn next_event(&self, now: u64) -> Option<u64> {
+        let done = self.in_flight.iter().filter_map(|q| q.front().map(|f| f.0));
+        let grant = (self.queued > 0).then_some(self.bus_free / BUS_FRACTION);
+        let bus_free_from = self.bus_free.div_ceil(BUS_FRACTION);
+        done.chain(grant)
+            .chain([bus_free_from])
+            .filter(|&c| c > now)
+            .min()
+    }
+
+    fn states(&self) -> &StateRecord {
+        &self.states
+    }
+
+    fn probe(&self) -> Probe {
+        Probe {
+            states: self.states.counts,
+            dram: Some((self.stats.clone(), self.port_names())),
+            ..Probe::default()
         }
     }
 
-    /// The earliest cycle at which something in flight completes.
-    pub fn next_done(&self) -> Option<u64> {
-        self.in_flight.front().map(|f| f.0)
+    fn describe(&self) -> String {
+        format!(
+            "dram ({}, {} queued of {}, {} in flight)",
+            self.states.last.name(),
+            self.queued,
+            self.queue_capacity,
+            self.pending() - self.queued
+        )
     }
 }
 
@@ -423,6 +684,7 @@ pub struct LayoutCounts {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::chip::testing::Bench;
 
     const LINE: u32 = 64;
 
@@ -447,63 +709,107 @@ mod tests {
         }
     }
 
-    /// Run a cache and its DRAM until `want` responses came back; returns
-    /// `(cycle, id)` of each response in the cycle it became visible.
+    fn dram(bytes_per_cycle: f64, latency: u64, queue: u32, ports: usize, policy: Policy) -> Dram {
+        let ports = (0..ports)
+            .map(|p| DramPort {
+                name: ["a", "b", "c"][p],
+                channel: p,
+            })
+            .collect();
+        Dram::new(
+            0,
+            DramParams {
+                bytes_per_cycle,
+                latency_cycles: latency,
+                queue,
+            },
+            ports,
+            policy,
+        )
+    }
+
+    /// A cache on channel 0 above and channel 1 below, over a DRAM on
+    /// channel 1. Requests `inject` (cycle, request) go into channel 0; runs
+    /// until `want` answers came back and returns `(cycle, id)` of each in
+    /// the cycle the requester could first read it.
     fn run(
         cache: &mut Cache,
         dram: &mut Dram,
-        requests: &mut Fifo<MemRequest>,
+        links: &mut Links,
         inject: &[(u64, MemRequest)],
         want: usize,
+        start: u64,
     ) -> Vec<(u64, u64)> {
-        let mut responses = Fifo::new("resp", 64);
+        let bench = Bench::new(&[]);
+        let world = bench.world();
         let mut got = Vec::new();
         let mut next = 0;
-        for now in 0..10_000 {
-            while next < inject.len() && inject[next].0 == now {
-                requests.push(now, inject[next].1).unwrap();
-                next += 1;
-            }
-            while let Some((_, line)) = dram.pop_done(now) {
-                cache.fill(now, line);
-            }
-            cache.tick(now, requests, &mut responses, dram, 0);
-            dram.tick(now);
-            while let Some(r) = responses.pop(now) {
+        for now in start..10_000 {
+            while let Some(r) = links.chips[0].mem_responses[0].pop(now) {
                 got.push((now, r.id));
             }
             if got.len() == want {
                 return got;
             }
+            while next < inject.len() && inject[next].0 == now {
+                links.chips[0].mem_requests[0]
+                    .push(now, inject[next].1)
+                    .unwrap();
+                next += 1;
+            }
+            cache.tick(now, links, &world);
+            dram.tick(now, links, &world);
         }
         panic!("only {} of {want} responses", got.len());
+    }
+
+    fn cache_over_dram(dram_rate: f64, latency: u64) -> (Cache, Dram, Links) {
+        let cache = Cache::new(
+            "c",
+            0,
+            params(),
+            vec![CachePort { channel: 0 }],
+            1,
+            Policy::RoundRobin,
+        );
+        let mut d = dram(dram_rate, latency, 64, 2, Policy::RoundRobin);
+        // Only channel 1 (the cache's misses) is a DRAM port here.
+        d.ports.remove(0);
+        d.ports[0].channel = 1;
+        d.queues.truncate(1);
+        d.in_flight.truncate(1);
+        d.stats.bytes_by_port_kind.truncate(1);
+        d.admission = Arbiter::new(Policy::RoundRobin, 1);
+        d.grants = Arbiter::new(Policy::RoundRobin, 1);
+        (cache, d, Links::single_chip(8, 2))
     }
 
     #[test]
     fn hit_and_miss_latencies_are_exact() {
         // 16 bytes per cycle: a 64-byte line takes 4 bus cycles; latency 20.
-        let mut dram = Dram::new(16.0, 20, 1);
-        let mut cache = Cache::new("c", params());
-        let mut requests = Fifo::new("req", 4);
+        let (mut cache, mut dram, mut links) = cache_over_dram(16.0, 20);
         // Pushed in cycle 0, accepted in cycle 1 (one cycle of link latency).
         let got = run(
             &mut cache,
             &mut dram,
-            &mut requests,
+            &mut links,
             &[(0, request(1, 0))],
             1,
+            0,
         );
-        // Miss accepted at 1: bus 1..5, data at 5 + 20 = 25, fill + hit 3 = 28,
-        // visible to the requester one cycle later.
-        assert_eq!(got, vec![(29, 1)]);
+        // Miss accepted at 1, at the DRAM at 2: bus 2..6, data at 6 + 20 =
+        // 26; the fill reaches the cache at 27, the answer leaves at 27 + 3
+        // = 30 and the requester reads it at 31.
+        assert_eq!(got, vec![(31, 1)]);
         assert_eq!(cache.stats.misses, 1);
         // The same line again: a hit, accepted at 101, answered at 104, seen at 105.
         let got = run(
             &mut cache,
             &mut dram,
-            &mut requests,
+            &mut links,
             &[(100, request(2, 8))],
             1,
+            100,
         );
         assert_eq!(got, vec![(105, 2)]);
         assert_eq!(cache.stats.hits, 1);
@@ -511,15 +817,13 @@ mod tests {
 
     #[test]
     fn misses_to_one_line_merge_and_mshrs_limit_fills() {
-        let mut dram = Dram::new(64.0, 10, 1);
-        let mut cache = Cache::new("c", params());
-        let mut requests = Fifo::new("req", 8);
+        let (mut cache, mut dram, mut links) = cache_over_dram(64.0, 10);
         let inject: Vec<(u64, MemRequest)> = [0u64, 4, 128, 256]
             .iter()
             .enumerate()
             .map(|(i, &a)| (0, request(i as u64, a)))
             .collect();
-        let got = run(&mut cache, &mut dram, &mut requests, &inject, 4);
+        let got = run(&mut cache, &mut dram, &mut links, &inject, 4, 0);
         assert_eq!(cache.stats.misses, 3);
         assert_eq!(cache.stats.merged_misses, 1);
         // Two MSHRs: the fourth request (a third line) waits for a free one.
@@ -530,90 +834,92 @@ mod tests {
         assert_eq!(got[0].0, got[1].0);
     }
 
-    #[test]
-    fn n_fills_take_at_least_n_lines_over_bandwidth() {
-        // 12.8 bytes per cycle (25.6 GB/s at 2 GHz): 5 cycles per line.
-        let mut dram = Dram::new(12.8, 0, 1);
-        let n = 100u64;
-        for i in 0..n {
-            dram.enqueue(
-                0,
-                DramRequest {
-                    tag: i,
-                    address: i * 64,
-                    bytes: 64,
-                    kind: DataKind::BvhNode,
-                    write: false,
-                },
-            );
-        }
-        let mut done = 0;
-        let mut last = 0;
-        for now in 0..10_000 {
-            dram.tick(now);
-            while dram.pop_done(now).is_some() {
-                done += 1;
-                last = now;
+    /// Tick `dram` alone on `links`; `inject` is `(cycle, port, request)`.
+    /// Returns the ports of the completions in order, and the last cycle.
+    fn run_dram(
+        dram: &mut Dram,
+        links: &mut Links,
+        inject: &[(u64, usize, MemRequest)],
+    ) -> (Vec<usize>, u64) {
+        let bench = Bench::new(&[]);
+        let world = bench.world();
+        let (mut order, mut last) = (Vec::new(), 0);
+        for now in 0..20_000 {
+            for &(at, port, r) in inject {
+                if at == now {
+                    links.chips[0].mem_requests[port].push(now, r).unwrap();
+                }
             }
-            if done == n {
-                break;
+            dram.tick(now, links, &world);
+            for (p, responses) in links.chips[0].mem_responses.iter_mut().enumerate() {
+                while responses.pop(now).is_some() {
+                    order.push(p);
+                    last = now;
+                }
             }
         }
-        assert_eq!(done, n);
-        assert!(last >= n * 64 * 10 / 128, "{last} cycles");
-        assert_eq!(last, 500, "the bus is busy back to back");
-        assert_eq!(dram.stats.busy_cycles, 500);
+        (order, last)
     }
 
     #[test]
-    fn arbitration_is_round_robin_per_request() {
-        let mut dram = Dram::new(8.0, 0, 3);
-        for port in 0..2 {
-            for i in 0..50 {
-                dram.enqueue(
-                    port,
-                    DramRequest {
-                        tag: i,
-                        address: 0,
-                        bytes: 64,
-                        kind: DataKind::KdNode,
-                        write: false,
-                    },
-                );
-            }
-        }
-        // Port 2 asks for one write later; it is granted next in turn.
-        let mut order = Vec::new();
-        for now in 0..2_000 {
-            if now == 80 {
-                dram.enqueue(
-                    2,
-                    DramRequest {
-                        tag: 99,
-                        address: 0,
-                        bytes: 64,
-                        kind: DataKind::TileData,
-                        write: true,
-                    },
-                );
-            }
-            dram.tick(now);
-            while let Some((port, _)) = dram.pop_done(now) {
-                order.push(port);
-            }
-        }
+    fn a_full_dram_queue_refuses_and_the_bus_stays_busy() {
+        // 12.8 bytes per cycle (25.6 GB/s at 2 GHz): 5 cycles per line; a
+        // queue of 64 for 100 requests.
+        let mut d = dram(12.8, 0, 64, 1, Policy::RoundRobin);
+        let mut links = Links::single_chip(128, 1);
+        let inject: Vec<_> = (0..100).map(|i| (0, 0, request(i, i * 64))).collect();
+        let (order, last) = run_dram(&mut d, &mut links, &inject);
+        assert_eq!(order.len(), 100);
+        // Admitted and granted from cycle 1; the bus is busy back to back
+        // until 501, and the last answer is read the cycle after.
+        assert_eq!(last, 502);
+        assert_eq!(d.stats.busy_cycles, 500);
+        // 64 admitted at cycle 1; each grant (cycles 1, 6, 11, ...) frees a
+        // slot that the next cycle's admission takes, so the 100th request
+        // enters at cycle 177: requests waited in cycles 1..=176.
+        assert_eq!(d.stats.max_queued, 64);
+        assert_eq!(d.stats.queue_full_cycles, 176);
+    }
+
+    fn arbitration_order(policy: Policy) -> Vec<usize> {
+        let mut d = dram(8.0, 0, 128, 3, policy);
+        let mut links = Links::single_chip(64, 3);
+        let mut inject: Vec<_> = (0..2)
+            .flat_map(|port| (0..50).map(move |i| (0, port, request(i, 0))))
+            .collect();
+        // Port 2 asks for one write later.
+        inject.push((
+            80,
+            2,
+            MemRequest {
+                id: 99,
+                address: 0,
+                bytes: 64,
+                kind: DataKind::TileData,
+                write: true,
+            },
+        ));
+        let (order, _) = run_dram(&mut d, &mut links, &inject);
         assert_eq!(order.len(), 101);
-        // 8 cycles per line: by cycle 80, ten grants alternated 0,1,0,1...
+        assert_eq!(d.stats.bytes_written, 64);
+        order
+    }
+
+    #[test]
+    fn round_robin_grants_alternate_and_a_new_port_is_next() {
+        let order = arbitration_order(Policy::RoundRobin);
+        // 8 cycles per line from cycle 1: by cycle 81, ten grants alternated
+        // 0,1,0,1...; the write, visible at 81, is next after port 1.
         assert_eq!(&order[..10], &[0, 1, 0, 1, 0, 1, 0, 1, 0, 1]);
-        assert_eq!(
-            order[10], 2,
-            "a newly waiting port is next after the last granted"
-        );
-        let (p0, p1) = (
-            dram.stats.bytes_by_port_kind[0][DataKind::KdNode as usize],
-            dram.stats.bytes_by_port_kind[1][DataKind::KdNode as usize],
-        );
-        assert_eq!((p0, p1), (50 * 64, 50 * 64));
-        assert_eq!(dram.stats.bytes_written, 64);
+        assert_eq!(order[10], 2);
+    }
+
+    #[test]
+    fn priority_grants_the_lowest_port_first() {
+        let order = arbitration_order(Policy::Priority);
+        let mut want = vec![0; 50];
+        want.extend([1; 50]);
+        want.push(2);
+        assert_eq!(order, want);
     }
 }

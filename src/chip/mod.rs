@@ -23,6 +23,7 @@
 //! replay the reads through [`memory`] at the simulated time, so the image
 //! is the functional renderer's, byte for byte.
 
+pub mod arbiter;
 pub mod config;
 pub mod controller;
 pub mod engine;
@@ -36,6 +37,7 @@ pub mod report;
 pub mod state;
 pub mod system;
 pub mod trace;
+pub mod unit;
 
 use crate::config::Config;
 use crate::error::Error;
@@ -82,8 +84,44 @@ pub struct Simulation {
     pub work: Work,
     pub cycles: u64,
     pub report: report::Report,
-    /// `trace.csv`.
+    /// `trace.csv` (empty when it was streamed to a writer).
     pub trace_csv: String,
+}
+
+/// `(cycles, bytes)`: a generous estimate of a timing run's length and of
+/// its `trace.csv`, made before the run. The cycles are the larger of two
+/// bounds that assume every hit point is an irradiance record: the photon
+/// gatherer's engine work (about 4.5 records read per photon gathered, one
+/// cycle each, at 60% engine use) and the DRAM time of every record read
+/// missing the cache.
+pub fn trace_estimate(config: &Config) -> (u64, u64) {
+    let points = config.image.width as u64
+        * config.image.height as u64
+        * config.eye.samples_per_pixel as u64;
+    let g = &config.gather;
+    let photons = points
+        * (g.caustic_k as u64
+            + g.importance_k as u64
+            + config.final_gather.rays as u64 * g.k as u64);
+    let records = photons * 9 / 2;
+    let engines = (config.gatherer.engines as u64 * config.chips as u64).max(1);
+    let compute = records * 10 / (engines * 6);
+    let record_bytes = (crate::photon::kdtree::KD_NODE_BYTES
+        + crate::photon::kdtree::PHOTON_RECORD_BYTES) as f64
+        / 2.0;
+    let memory = (records as f64 * record_bytes
+        / (config.memory.dram_bytes_per_cycle(config.chip.clock_ghz) * config.chips as f64))
+        as u64;
+    let cycles = compute.max(memory);
+    // Units and FIFOs per chip: the most the wiring builds (with an L2).
+    let rows = trace::rows_per_interval(config.chips as u64, 7, 22);
+    let intervals = cycles.div_ceil(config.sim.trace_interval_cycles) + 1;
+    (
+        cycles,
+        intervals
+            .saturating_mul(rows)
+            .saturating_mul(trace::ROW_BYTES_ESTIMATE),
+    )
 }
 
 /// Checks that need the whole configuration, made before the first cycle.
@@ -99,6 +137,25 @@ pub fn check_config(config: &Config) -> Result<(), Error> {
                 "must exceed twice the DRAM latency plus the cache hit time ({} cycles at this clock); got {}",
                 2 * wait,
                 config.sim.deadlock_cycles
+            ),
+        });
+    }
+    let (cycles, bytes) = trace_estimate(config);
+    let limit = config.sim.max_trace_mib as u64 * 1024 * 1024;
+    if bytes > limit {
+        let interval =
+            (config.sim.trace_interval_cycles as u128 * bytes as u128).div_ceil(limit as u128);
+        return Err(Error::Config {
+            key: "sim.trace_interval_cycles".into(),
+            message: format!(
+                "a trace row every {} cycles of a run estimated at up to {} cycles would make \
+                 trace.csv about {} MiB, more than sim.max_trace_mib = {}; set \
+                 sim.trace_interval_cycles to at least {} or raise sim.max_trace_mib",
+                config.sim.trace_interval_cycles,
+                cycles,
+                bytes.div_ceil(1024 * 1024),
+                config.sim.max_trace_mib,
+                interval
             ),
         });
     }
@@ -125,29 +182,48 @@ pub fn check_config(config: &Config) -> Result<(), Error> {
     Ok(())
 }
 
-/// Simulate the chips rendering the image. `progress` is called with
-/// `(tiles done, tiles total)` whenever a tile reaches the host.
+/// Simulate the chips rendering the image, with the trace in memory.
+/// `progress` is called with `(tiles done, tiles total)` whenever a tile
+/// reaches the host.
 pub fn simulate(
     scene: &Scene,
     maps: &PhotonMaps,
     config: &Config,
     progress: &dyn Fn(u64, u64),
 ) -> Result<Simulation, Error> {
+    let mut trace = Vec::new();
+    let mut sim = simulate_to(scene, maps, config, progress, &mut trace)?;
+    sim.trace_csv = String::from_utf8(trace).expect("the trace is ASCII");
+    Ok(sim)
+}
+
+/// Simulate the chips rendering the image, streaming `trace.csv` to `trace`.
+pub fn simulate_to(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    progress: &dyn Fn(u64, u64),
+    trace: &mut dyn std::io::Write,
+) -> Result<Simulation, Error> {
     check_config(config)?;
     let world = World::new(scene, maps, config);
     let mut system = system::System::new(&world);
-    let mut trace = trace::TraceRecorder::new(config.sim.trace_interval_cycles);
+    let interval = config.sim.trace_interval_cycles;
+    let mut recorder = trace::TraceRecorder::new(interval, std::io::BufWriter::new(trace));
     let total = system.host.tiles_total() as u64;
     let mut reported = 0;
-    system.run(|s| {
-        trace.observe(s);
+    system.run(interval, |s| {
+        recorder.observe(s);
         let done = s.host.stats.tiles_finished;
         if done != reported {
             reported = done;
             progress(done, total);
         }
     })?;
-    trace.finish(&system);
+    recorder.finish(&system).map_err(|e| Error::Output {
+        path: "trace.csv".into(),
+        message: e.to_string(),
+    })?;
     let mut work = system.host.work.clone();
     work.add_photons(maps);
     let report = report::Report::new(&system, &work);
@@ -158,6 +234,45 @@ pub fn simulate(
         work,
         cycles: system.cycle,
         report,
-        trace_csv: trace.into_csv(),
+        trace_csv: String::new(),
     })
+}
+
+/// What unit tests need to wire one unit to mock neighbours: a scene, its
+/// photon maps and a configuration, owned, from which a [`World`] borrows.
+#[cfg(test)]
+pub(crate) mod testing {
+    use super::*;
+    use crate::config::ConfigBuilder;
+
+    pub struct Bench {
+        pub scene: Scene,
+        pub maps: PhotonMaps,
+        pub config: Config,
+    }
+
+    impl Bench {
+        /// The embedded Cornell box with few photons, and `sets` applied.
+        pub fn new(sets: &[&str]) -> Self {
+            let scene = crate::scene::load_embedded_cornell().expect("embedded scene");
+            let mut b = ConfigBuilder::new();
+            for s in ["photons.global=500", "photons.caustic=0"]
+                .iter()
+                .chain(sets)
+            {
+                b.set(s).expect("valid test key");
+            }
+            let config = b.build().expect("valid test configuration");
+            let maps = crate::photon::trace_photon_maps(&scene, &config.photons, config.seed);
+            Bench {
+                scene,
+                maps,
+                config,
+            }
+        }
+
+        pub fn world(&self) -> World<'_> {
+            World::new(&self.scene, &self.maps, &self.config)
+        }
+    }
 }

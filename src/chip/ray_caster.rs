@@ -12,28 +12,17 @@
 //! ray packets, and texture fetches (scenes have none).
 
 use crate::chip::World;
+use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::engine::{Engine, EngineStats, StepRecorder};
-use crate::chip::fifo::Fifo;
 use crate::chip::memory::MapRegion;
 use crate::chip::messages::{
-    EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, MemRequest, MemResponse,
-    SecondaryHit,
+    EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, SecondaryHit,
 };
-use crate::chip::state::{StateRecord, UnitState};
+use crate::chip::state::StateRecord;
+use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
 use crate::memory::DataKind;
 use crate::render::final_gather::trace_final_gather;
 use crate::render::functional::eye_sample;
-
-/// The FIFOs the ray caster reads and writes.
-pub struct RayCasterPorts<'a> {
-    pub eye_requests: &'a mut Fifo<EyeRayRequest>,
-    pub final_gather_rays: &'a mut Fifo<FinalGatherRequest>,
-    pub eye_hits: &'a mut Fifo<EyeHit>,
-    pub secondary_hits: &'a mut Fifo<SecondaryHit>,
-    pub final_gather_misses: &'a mut Fifo<FinalGatherMiss>,
-    pub mem_requests: &'a mut Fifo<MemRequest>,
-    pub mem_responses: &'a mut Fifo<MemResponse>,
-}
 
 const CLASS_EYE: usize = 0;
 const CLASS_SECONDARY: usize = 1;
@@ -55,34 +44,40 @@ pub struct RayCasterStats {
     pub bounce_rays: u64,
 }
 
+/// The two inputs, in arbitration order.
+const INPUT_EYE: usize = 0;
+const INPUT_FINAL_GATHER: usize = 1;
+
 pub struct RayCaster {
+    chip: usize,
+    /// The memory channel to the ray cache.
+    memory: Channel,
     engine: Engine<RayResult>,
-    /// Serve final-gather rays first on the next tie (alternates).
-    prefer_final_gather: bool,
+    /// Between eye and final-gather rays when both wait (round-robin).
+    inputs: Arbiter,
     step_cycles: [u32; 5],
     shade_cycles: u32,
-    /// Whether a message or memory request moved in the last cycle.
-    pub moved: bool,
     pub stats: RayCasterStats,
 }
 
 impl RayCaster {
-    pub fn new(world: &World) -> Self {
+    pub fn new(world: &World, chip: usize, memory: Channel) -> Self {
         let c = &world.config.ray_caster;
         let mut step_cycles = [1; 5];
         step_cycles[DataKind::BvhNode as usize] = c.node_cycles;
         step_cycles[DataKind::Triangle as usize] = c.triangle_cycles;
         RayCaster {
+            chip,
+            memory,
             engine: Engine::new(
                 c.pipelines,
                 c.rays_per_pipeline,
                 world.config.memory.line_bytes,
                 3,
             ),
-            prefer_final_gather: false,
+            inputs: Arbiter::new(Policy::RoundRobin, 2),
             step_cycles,
             shade_cycles: c.shade_cycles,
-            moved: false,
             stats: RayCasterStats::default(),
         }
     }
@@ -98,65 +93,6 @@ impl RayCaster {
     /// Rays in flight (started and not yet sent on).
     pub fn rays_in_flight(&self) -> usize {
         self.engine.busy_contexts()
-    }
-
-    /// One cycle; `chip_active` says whether the chip has tiles in flight.
-    pub fn tick(
-        &mut self,
-        now: u64,
-        world: &World,
-        ports: RayCasterPorts,
-        chip_active: bool,
-    ) -> UnitState {
-        let mut moved = false;
-        let activity = self
-            .engine
-            .tick(now, ports.mem_requests, ports.mem_responses);
-        moved |= activity.moved;
-        // Send finished rays, at most one per output FIFO per cycle.
-        moved |= self
-            .engine
-            .send_done(now, CLASS_EYE, ports.eye_hits, |r| match r {
-                RayResult::Eye(hit) => *hit,
-                _ => unreachable!("class of eye hits"),
-            });
-        moved |= self
-            .engine
-            .send_done(now, CLASS_SECONDARY, ports.secondary_hits, |r| match r {
-                RayResult::Secondary(hit) => hit,
-                _ => unreachable!("class of secondary hits"),
-            });
-        moved |= self
-            .engine
-            .send_done(now, CLASS_MISS, ports.final_gather_misses, |r| match r {
-                RayResult::Miss(miss) => miss,
-                _ => unreachable!("class of misses"),
-            });
-
-        if self.engine.has_free_context() {
-            let fg_ready = ports.final_gather_rays.peek(now).is_some();
-            let eye_ready = ports.eye_requests.peek(now).is_some();
-            if fg_ready && (self.prefer_final_gather || !eye_ready) {
-                let r = ports.final_gather_rays.pop(now).expect("peeked");
-                self.start_final_gather(world, r);
-                self.prefer_final_gather = false;
-                moved = true;
-            } else if eye_ready {
-                let r = ports.eye_requests.pop(now).expect("peeked");
-                self.start_eye(world, r);
-                self.prefer_final_gather = true;
-                moved = true;
-            }
-        }
-
-        self.moved = moved;
-        let full = [
-            ports.eye_hits.is_full(),
-            ports.secondary_hits.is_full(),
-            ports.final_gather_misses.is_full(),
-        ];
-        let state = self.engine.state(activity, &full, chip_active);
-        self.stats.states.record(state)
     }
 
     fn start_eye(&mut self, world: &World, r: EyeRayRequest) {
@@ -234,5 +170,107 @@ impl RayCaster {
         };
         self.engine
             .start(steps, self.shade_cycles * segments, class, result);
+    }
+}
+
+impl Unit for RayCaster {
+    fn name(&self) -> &'static str {
+        "ray_caster"
+    }
+
+    fn role(&self) -> Role {
+        Role::Compute
+    }
+
+    /// Memory responses and the pipelines, then at most one finished ray
+    /// out per output FIFO, then at most one new ray in.
+    fn tick(&mut self, now: u64, links: &mut Links, world: &World) -> Tick {
+        let active = links.chip_active(self.chip);
+        let ch = &mut links.chips[self.chip];
+        let activity = self.engine.tick(
+            now,
+            &mut ch.mem_requests[self.memory],
+            &mut ch.mem_responses[self.memory],
+        );
+        let mut sent = self
+            .engine
+            .send_done(now, CLASS_EYE, &mut ch.eye_hits, |r| match r {
+                RayResult::Eye(hit) => *hit,
+                _ => unreachable!("class of eye hits"),
+            });
+        sent |= self
+            .engine
+            .send_done(now, CLASS_SECONDARY, &mut ch.secondary_hits, |r| match r {
+                RayResult::Secondary(hit) => hit,
+                _ => unreachable!("class of secondary hits"),
+            });
+        sent |= self
+            .engine
+            .send_done(now, CLASS_MISS, &mut ch.final_gather_misses, |r| match r {
+                RayResult::Miss(miss) => miss,
+                _ => unreachable!("class of misses"),
+            });
+        let mut accepted = false;
+        if self.engine.has_free_context() {
+            let ready = [
+                ch.eye_requests.peek(now).is_some(),
+                ch.final_gather_rays.peek(now).is_some(),
+            ];
+            match self.inputs.grant(|i| ready[i]) {
+                Some(INPUT_EYE) => {
+                    let r = ch.eye_requests.pop(now).expect("peeked");
+                    self.start_eye(world, r);
+                    accepted = true;
+                }
+                Some(INPUT_FINAL_GATHER) => {
+                    let r = ch.final_gather_rays.pop(now).expect("peeked");
+                    self.start_final_gather(world, r);
+                    accepted = true;
+                }
+                _ => {}
+            }
+        }
+        let full = [
+            ch.eye_hits.is_full(),
+            ch.secondary_hits.is_full(),
+            ch.final_gather_misses.is_full(),
+        ];
+        let state = self.engine.state(activity, sent || accepted, &full, active);
+        record(
+            &mut self.stats.states,
+            state,
+            activity.moved || sent || accepted,
+        )
+    }
+
+    fn repeat_last(&mut self, cycles: u64) {
+        self.stats.states.counts.add(self.stats.states.last, cycles);
+        self.engine.repeat_last(cycles);
+    }
+
+    fn next_event(&self, now: u64) -> Option<u64> {
+        self.engine.next_event(now)
+    }
+
+    fn states(&self) -> &StateRecord {
+        &self.stats.states
+    }
+
+    fn probe(&self) -> Probe {
+        let e = self.engine.stats;
+        Probe {
+            states: self.stats.states.counts,
+            pipeline: Some((e.pipeline_busy_cycles, self.engine.pipelines() as u64)),
+            records_read: Some(e.steps),
+            ..Probe::default()
+        }
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "ray_caster ({}, {} rays in flight)",
+            self.stats.states.last.name(),
+            self.engine.busy_contexts()
+        )
     }
 }

@@ -7,7 +7,8 @@ use std::fmt::Write;
 use serde::Serialize;
 
 use crate::chip::state::{StateCounts, UnitState};
-use crate::chip::system::{PORT_NAMES, System};
+use crate::chip::system::System;
+use crate::chip::unit::Role;
 use crate::memory::DataKind;
 use crate::render::functional::Work;
 
@@ -16,6 +17,8 @@ pub struct UnitReport {
     /// `None` for the host.
     pub chip: Option<u32>,
     pub name: &'static str,
+    /// `unit`, `cache` or `dram`.
+    pub kind: &'static str,
     /// Fractions of all cycles; the five sum to 1.
     pub busy: f64,
     pub starved: f64,
@@ -51,6 +54,8 @@ pub struct CacheReport {
     pub misses: u64,
     pub merged_misses: u64,
     pub hit_rate: f64,
+    /// [bytes] Bytes asked of the level below (fills times the line).
+    pub bytes_below: u64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -65,6 +70,10 @@ pub struct DramReport {
     pub bytes_by_kind: BTreeMap<&'static str, u64>,
     /// By requesting unit (the cache or port that asked).
     pub bytes_by_unit: BTreeMap<&'static str, u64>,
+    /// [cycles] Chip-cycles in which a request waited for room in a full DRAM queue.
+    pub queue_full_cycles: u64,
+    /// [requests] Most requests in one chip's DRAM queue at once.
+    pub max_queued: u64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -74,6 +83,8 @@ pub struct ReorderReport {
     pub partial_drains: u64,
     /// [entries] Most gathers held in one chip's hash queues at once.
     pub max_hash_entries: u64,
+    /// [cycles] Cycles secondary hits waited for room in a full hash queue.
+    pub hash_full_cycles: u64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -108,6 +119,7 @@ fn ratio(a: u64, b: u64) -> f64 {
 fn unit_report(
     chip: Option<u32>,
     name: &'static str,
+    kind: &'static str,
     s: &StateCounts,
     pipeline: Option<(u64, u64)>,
 ) -> UnitReport {
@@ -115,6 +127,7 @@ fn unit_report(
     UnitReport {
         chip,
         name,
+        kind,
         busy: ratio(s.busy, t),
         starved: ratio(s.starved, t),
         blocked: ratio(s.blocked, t),
@@ -130,80 +143,60 @@ impl Report {
         let config = system.world.config;
         let cycles = system.cycle;
         let clock = config.chip.clock_ghz;
-        let mut units = vec![unit_report(
-            None,
-            "host",
-            &system.host.stats.states.counts,
-            None,
-        )];
+        let mut units = Vec::new();
+        let mut compute = Vec::new();
         let mut caches = Vec::new();
         let mut bytes_by_kind: BTreeMap<&'static str, u64> = BTreeMap::new();
         let mut bytes_by_unit: BTreeMap<&'static str, u64> = BTreeMap::new();
         let (mut read, mut written, mut bus_busy) = (0, 0, 0);
+        let (mut queue_full_cycles, mut max_queued) = (0, 0);
         let mut reorder = ReorderReport {
             full_drains: 0,
             partial_drains: 0,
             max_hash_entries: 0,
+            hash_full_cycles: 0,
         };
-        for chip in &system.chips {
-            let i = Some(chip.index);
-            units.push(unit_report(
-                i,
-                "controller",
-                &chip.controller.stats.states.counts,
-                Some((chip.controller.stats.datapath_busy_cycles, 1)),
-            ));
-            let mut ray_caster = unit_report(
-                i,
-                "ray_caster",
-                &chip.ray_caster.stats.states.counts,
-                Some((
-                    chip.ray_caster.engine_stats().pipeline_busy_cycles,
-                    chip.ray_caster.pipelines() as u64,
-                )),
-            );
-            ray_caster.records_read = Some(chip.ray_caster.engine_stats().steps);
-            units.push(ray_caster);
-            let mut gatherer = unit_report(
-                i,
-                "photon_gatherer",
-                &chip.gatherer.stats.states.counts,
-                Some((
-                    chip.gatherer.engine_stats().pipeline_busy_cycles,
-                    chip.gatherer.engines() as u64,
-                )),
-            );
-            gatherer.records_read = Some(chip.gatherer.engine_stats().steps);
-            units.push(gatherer);
-            units.push(unit_report(i, "dram", &chip.dram_states, None));
-            for cache in [&chip.ray_cache, &chip.photon_cache] {
-                let s = cache.stats;
+        for (chip, u) in system.units() {
+            let p = u.probe();
+            let mut report = unit_report(chip, u.name(), u.role().name(), &p.states, p.pipeline);
+            report.records_read = p.records_read;
+            if u.role() == Role::Compute {
+                compute.push(units.len());
+            }
+            units.push(report);
+            if let Some((s, size_bytes)) = p.cache {
                 let misses = s.misses + s.merged_misses;
                 caches.push(CacheReport {
-                    chip: chip.index,
-                    name: cache.name,
-                    size_kib: cache.params().size_bytes / 1024,
+                    chip: chip.unwrap_or(0),
+                    name: u.name(),
+                    size_kib: size_bytes / 1024,
                     hits: s.hits,
                     misses,
                     merged_misses: s.merged_misses,
                     hit_rate: ratio(s.hits, s.hits + misses),
+                    bytes_below: s.misses * config.memory.line_bytes as u64,
                 });
             }
-            let d = &chip.dram.stats;
-            read += d.bytes_read;
-            written += d.bytes_written;
-            bus_busy += d.busy_cycles;
-            for (port, kinds) in d.bytes_by_port_kind.iter().enumerate() {
-                for kind in DataKind::ALL {
-                    let b = kinds[kind as usize];
-                    *bytes_by_kind.entry(kind.name()).or_default() += b;
-                    *bytes_by_unit.entry(PORT_NAMES[port]).or_default() += b;
+            if let Some((d, ports)) = &p.dram {
+                read += d.bytes_read;
+                written += d.bytes_written;
+                bus_busy += d.busy_cycles;
+                queue_full_cycles += d.queue_full_cycles;
+                max_queued = max_queued.max(d.max_queued);
+                for (port, kinds) in d.bytes_by_port_kind.iter().enumerate() {
+                    for kind in DataKind::ALL {
+                        let b = kinds[kind as usize];
+                        *bytes_by_kind.entry(kind.name()).or_default() += b;
+                        *bytes_by_unit.entry(ports[port]).or_default() += b;
+                    }
                 }
             }
-            let g = &chip.gatherer.stats;
-            reorder.full_drains += g.full_drains;
-            reorder.partial_drains += g.partial_drains;
-            reorder.max_hash_entries = reorder.max_hash_entries.max(g.max_hash_entries);
+            if let Some(r) = p.reorder {
+                reorder.full_drains += r.full_drains;
+                reorder.partial_drains += r.partial_drains;
+                reorder.max_hash_entries = reorder.max_hash_entries.max(r.max_hash_entries);
+                reorder.hash_full_cycles += r.hash_full_cycles;
+            }
         }
         let mut fifos = Vec::new();
         for chip in &system.chips {
@@ -233,8 +226,11 @@ impl Report {
             bus_utilization: ratio(bus_busy, cycles * config.chips as u64),
             bytes_by_kind,
             bytes_by_unit,
+            queue_full_cycles,
+            max_queued,
         };
-        let bottleneck = bottleneck(&units, &dram);
+        let candidates: Vec<&UnitReport> = compute.iter().map(|&i| &units[i]).collect();
+        let bottleneck = bottleneck(&candidates, &dram);
         Report {
             chips: config.chips,
             cycles,
@@ -366,11 +362,10 @@ impl Report {
 /// The chip unit that most often computes or waits on memory (a blocked
 /// unit waits for the one downstream of it, a starved one for the one
 /// upstream), and which of the two dominates.
-fn bottleneck(units: &[UnitReport], dram: &DramReport) -> Bottleneck {
+fn bottleneck(units: &[&UnitReport], dram: &DramReport) -> Bottleneck {
     let worked = |u: &UnitReport| u.busy + u.mem_wait;
-    let u = units
+    let u = *units
         .iter()
-        .filter(|u| u.chip.is_some() && u.name != "dram")
         .max_by(|a, b| worked(a).total_cmp(&worked(b)))
         .expect("at least one chip");
     let (state, fraction) = [(UnitState::Busy, u.busy), (UnitState::MemWait, u.mem_wait)]

@@ -1,145 +1,65 @@
 //! Wiring: builds the host and the chips from the configuration, connects
 //! their FIFOs, and runs the clock.
 //!
-//! Tick order within a cycle (fixed; every FIFO has one cycle of latency,
-//! so the order only decides who sees a slot freed in the same cycle):
-//! 1. the host;
-//! 2. per chip, in index order: DRAM completions (line fills into the
-//!    caches, write acknowledgements), the controller, the ray caster, the
-//!    photon gatherer, the ray cache, the photon cache, the uncached tile
-//!    port, and the DRAM's bus grants.
+//! Each chip is a list of [`Unit`]s ticked in the order listed: the
+//! controller, the ray caster, the photon gatherer, the ray cache, the
+//! photon cache, the L2 (when `memory.l2_kib > 0`), then the DRAM. The host
+//! ticks first. Every FIFO has one cycle of latency, so the order only
+//! decides who sees a slot freed in the same cycle.
+//!
+//! Memory channels (request and response FIFOs), by [`Channel`] index:
+//! the ray caster to the ray cache, the photon gatherer to the photon
+//! cache, the controller's frame-buffer writes to the DRAM, each cache to
+//! the level below it, and the L2 to the DRAM.
 //!
 //! FIFOs account their occupancy lazily, at each push and pop.
 
-use std::collections::VecDeque;
-
 use crate::chip::World;
-use crate::chip::controller::{Controller, ControllerPorts};
-use crate::chip::fifo::{Fifo, FifoStats};
-use crate::chip::gatherer::{Gatherer, GathererPorts};
+use crate::chip::controller::Controller;
+use crate::chip::fifo::Fifo;
+use crate::chip::gatherer::Gatherer;
 use crate::chip::host::Host;
-use crate::chip::memory::{Cache, CacheParams, Dram, DramRequest};
-use crate::chip::messages::*;
-use crate::chip::ray_caster::{RayCaster, RayCasterPorts};
-use crate::chip::state::{StateCounts, UnitState};
+use crate::chip::memory::{Cache, CacheParams, CachePort, Dram, DramParams, DramPort};
+use crate::chip::ray_caster::RayCaster;
+use crate::chip::state::UnitState;
+use crate::chip::unit::{Channel, ChipLinks, FifoView, Links, Unit};
 use crate::error::Error;
 use crate::render::functional::tiles;
 
-/// DRAM ports, in arbitration order.
-pub const PORT_RAY_CACHE: usize = 0;
-pub const PORT_PHOTON_CACHE: usize = 1;
-pub const PORT_TILE_WRITES: usize = 2;
-pub const PORT_NAMES: [&str; 3] = ["ray_cache", "photon_cache", "controller"];
-
-/// A FIFO seen without its message type.
-pub trait FifoView {
-    fn name(&self) -> &'static str;
-    fn occupancy(&self) -> usize;
-    fn capacity_messages(&self) -> usize;
-    /// Counters over cycles `0..end`.
-    fn fifo_stats(&self, end: u64) -> FifoStats;
-}
-
-impl<T> FifoView for Fifo<T> {
-    fn name(&self) -> &'static str {
-        self.name
-    }
-    fn occupancy(&self) -> usize {
-        self.len()
-    }
-    fn capacity_messages(&self) -> usize {
-        self.capacity()
-    }
-    fn fifo_stats(&self, end: u64) -> FifoStats {
-        self.stats_until(end)
-    }
-}
-
-/// The links of one chip.
-pub struct ChipFifos {
-    pub eye_requests: Fifo<EyeRayRequest>,
-    pub eye_hits: Fifo<EyeHit>,
-    pub hit_gathers: Fifo<HitGather>,
-    pub gather_results: Fifo<GatherResult>,
-    pub final_gather_rays: Fifo<FinalGatherRequest>,
-    pub secondary_hits: Fifo<SecondaryHit>,
-    pub final_gather_misses: Fifo<FinalGatherMiss>,
-    pub indirect_results: Fifo<IndirectResult>,
-    pub ray_mem_requests: Fifo<MemRequest>,
-    pub ray_mem_responses: Fifo<MemResponse>,
-    pub photon_mem_requests: Fifo<MemRequest>,
-    pub photon_mem_responses: Fifo<MemResponse>,
-    pub tile_mem_requests: Fifo<MemRequest>,
-    pub tile_mem_responses: Fifo<MemResponse>,
-}
-
-impl ChipFifos {
-    fn new(depth: u32, ray_contexts: u32, gather_contexts: u32) -> Self {
-        // Response FIFOs hold at least one response per context, so a
-        // memory answer never waits on the unit's own backlog forever.
-        ChipFifos {
-            eye_requests: Fifo::new("eye_requests", depth),
-            eye_hits: Fifo::new("eye_hits", depth),
-            hit_gathers: Fifo::new("hit_gathers", depth),
-            gather_results: Fifo::new("gather_results", depth),
-            final_gather_rays: Fifo::new("final_gather_rays", depth),
-            secondary_hits: Fifo::new("secondary_hits", depth),
-            final_gather_misses: Fifo::new("final_gather_misses", depth),
-            indirect_results: Fifo::new("indirect_results", depth),
-            ray_mem_requests: Fifo::new("ray_mem_requests", depth),
-            ray_mem_responses: Fifo::new("ray_mem_responses", depth.max(ray_contexts)),
-            photon_mem_requests: Fifo::new("photon_mem_requests", depth),
-            photon_mem_responses: Fifo::new("photon_mem_responses", depth.max(gather_contexts)),
-            tile_mem_requests: Fifo::new("tile_mem_requests", depth),
-            tile_mem_responses: Fifo::new("tile_mem_responses", depth),
-        }
-    }
-
-    pub fn views(&self) -> [&dyn FifoView; 14] {
-        [
-            &self.eye_requests,
-            &self.eye_hits,
-            &self.hit_gathers,
-            &self.gather_results,
-            &self.final_gather_rays,
-            &self.secondary_hits,
-            &self.final_gather_misses,
-            &self.indirect_results,
-            &self.ray_mem_requests,
-            &self.ray_mem_responses,
-            &self.photon_mem_requests,
-            &self.photon_mem_responses,
-            &self.tile_mem_requests,
-            &self.tile_mem_responses,
-        ]
-    }
-}
-
-/// One chip: its units, its memory and its links.
+/// One chip: its units, in tick order.
 pub struct Chip {
     pub index: u32,
-    pub controller: Controller,
-    pub ray_caster: RayCaster,
-    pub gatherer: Gatherer,
-    pub ray_cache: Cache,
-    pub photon_cache: Cache,
-    pub dram: Dram,
-    /// Write acknowledgements waiting for room in `tile_mem_responses`.
-    write_acks: VecDeque<u64>,
-    pub dram_states: StateCounts,
-    pub fifos: ChipFifos,
+    pub units: Vec<Box<dyn Unit + Send>>,
 }
 
 /// The host and its chips.
 pub struct System<'w> {
     pub world: &'w World<'w>,
     pub host: Host,
-    /// Host -> chip and chip -> host links, one per chip.
-    pub assign: Vec<Fifo<TileAssignment>>,
-    pub finished: Vec<Fifo<FinishedTile>>,
+    pub links: Links,
     pub chips: Vec<Chip>,
     pub cycle: u64,
     stalled_cycles: u64,
+}
+
+/// The memory channels of a chip, as the wiring numbers them.
+struct ChannelPlan {
+    requests: Vec<Fifo<crate::chip::messages::MemRequest>>,
+    responses: Vec<Fifo<crate::chip::messages::MemResponse>>,
+}
+
+impl ChannelPlan {
+    fn add(
+        &mut self,
+        requests: &'static str,
+        responses: &'static str,
+        depth: u32,
+        answers: u32,
+    ) -> Channel {
+        self.requests.push(Fifo::new(requests, depth));
+        self.responses.push(Fifo::new(responses, answers));
+        self.requests.len() - 1
+    }
 }
 
 impl<'w> System<'w> {
@@ -148,66 +68,108 @@ impl<'w> System<'w> {
         let n = config.chips as usize;
         let all = tiles(config.image.width, config.image.height, config.tile.size);
         let pixels = (config.image.width * config.image.height) as usize;
-        let m = &config.memory;
-        let cache = |kib: u32| CacheParams {
-            size_bytes: kib as u64 * 1024,
-            line_bytes: m.line_bytes,
-            ways: m.ways,
-            hit_cycles: m.hit_cycles,
-            mshrs: m.mshrs,
-            ports: m.cache_ports,
-        };
-        let rc = &config.ray_caster;
-        let g = &config.gatherer;
-        let chips = (0..n as u32)
-            .map(|index| Chip {
-                index,
-                controller: Controller::new(world),
-                ray_caster: RayCaster::new(world),
-                gatherer: Gatherer::new(world),
-                ray_cache: Cache::new("ray_cache", cache(m.ray_cache_kib)),
-                photon_cache: Cache::new("photon_cache", cache(m.photon_cache_kib)),
-                dram: Dram::new(
-                    m.dram_bytes_per_cycle(config.chip.clock_ghz),
-                    m.dram_latency_cycles(config.chip.clock_ghz),
-                    PORT_NAMES.len(),
-                ),
-                write_acks: VecDeque::new(),
-                dram_states: StateCounts::default(),
-                fifos: ChipFifos::new(
-                    config.fifos.depth,
-                    rc.pipelines * rc.rays_per_pipeline,
-                    g.engines * g.gathers_per_engine,
-                ),
-            })
-            .collect();
+        let depth = config.fifos.depth;
+        let mut chip_links = Vec::with_capacity(n);
+        let mut chips = Vec::with_capacity(n);
+        for c in 0..n {
+            let (links, units) = wire_chip(world, c, depth);
+            chip_links.push(links);
+            chips.push(Chip {
+                index: c as u32,
+                units,
+            });
+        }
         System {
             world,
             host: Host::new(all, pixels, n),
-            assign: (0..n)
-                .map(|_| Fifo::new("tile_assignments", config.fifos.tile_queue))
-                .collect(),
-            finished: (0..n)
-                .map(|_| Fifo::new("finished_tiles", config.fifos.depth))
-                .collect(),
+            links: Links {
+                assign: (0..n)
+                    .map(|_| Fifo::new("tile_assignments", config.fifos.tile_queue))
+                    .collect(),
+                finished: (0..n).map(|_| Fifo::new("finished_tiles", depth)).collect(),
+                chips: chip_links,
+                tiles_coming: true,
+            },
             chips,
             cycle: 0,
             stalled_cycles: 0,
         }
     }
 
-    /// Run until the host has every tile; `observe` is called after every
-    /// cycle (the trace recorder and the progress bar hang on it).
-    pub fn run(&mut self, mut observe: impl FnMut(&System)) -> Result<(), Error> {
+    /// Every unit with its chip (`None` for the host), in tick order.
+    pub fn units(&self) -> impl Iterator<Item = (Option<u32>, &dyn Unit)> {
+        std::iter::once((None, &self.host as &dyn Unit)).chain(self.chips.iter().flat_map(|c| {
+            c.units
+                .iter()
+                .map(move |u| (Some(c.index), u.as_ref() as &dyn Unit))
+        }))
+    }
+
+    /// Every FIFO of chip `c`: its two host links, then its own.
+    pub fn fifo_views(&self, c: usize) -> impl Iterator<Item = &dyn FifoView> {
+        [
+            &self.links.assign[c] as &dyn FifoView,
+            &self.links.finished[c],
+        ]
+        .into_iter()
+        .chain(self.links.chips[c].views())
+    }
+
+    /// Run until the host has every tile. `observe` is called after every
+    /// cycle that ends a multiple of `interval` cycles, and after every
+    /// cycle in which something moved (the trace and the progress bar hang
+    /// on it). With `sim.skip_idle_cycles`, runs of cycles in which nothing
+    /// moves are accounted at once.
+    pub fn run(&mut self, interval: u64, mut observe: impl FnMut(&System)) -> Result<(), Error> {
+        let window = self.world.config.sim.deadlock_cycles;
+        let skip = self.world.config.sim.skip_idle_cycles;
         while !self.host.done() {
-            let progress = self.tick();
+            let now = self.cycle;
+            let (progress, moved) = self.tick();
             self.cycle += 1;
-            observe(self);
+            if moved || self.cycle.is_multiple_of(interval) {
+                observe(self);
+            }
             if progress {
                 self.stalled_cycles = 0;
             } else {
                 self.stalled_cycles += 1;
-                if self.stalled_cycles >= self.world.config.sim.deadlock_cycles {
+                if self.stalled_cycles >= window {
+                    return Err(self.deadlock());
+                }
+            }
+            if moved || !skip {
+                continue;
+            }
+            // Cycles `now + 1 ..` repeat cycle `now` until the next event,
+            // the next trace row, or the end of the deadlock window.
+            let event = self
+                .units()
+                .filter_map(|(_, u)| u.next_event(now))
+                .min()
+                .unwrap_or(u64::MAX);
+            let boundary = (self.cycle / interval + 1) * interval;
+            let mut until = event.min(boundary);
+            if !progress {
+                until = until.min(self.cycle + (window - self.stalled_cycles));
+            }
+            if until <= self.cycle {
+                continue;
+            }
+            let cycles = until - self.cycle;
+            self.host.repeat_last(cycles);
+            for chip in &mut self.chips {
+                for u in &mut chip.units {
+                    u.repeat_last(cycles);
+                }
+            }
+            self.cycle = until;
+            if self.cycle.is_multiple_of(interval) {
+                observe(self);
+            }
+            if !progress {
+                self.stalled_cycles += cycles;
+                if self.stalled_cycles >= window {
                     return Err(self.deadlock());
                 }
             }
@@ -215,43 +177,34 @@ impl<'w> System<'w> {
         Ok(())
     }
 
-    /// One cycle; returns whether anything moved.
-    pub fn tick(&mut self) -> bool {
+    /// One cycle; returns `(progress, moved)`: whether some unit was busy or
+    /// moved (the deadlock detector's progress), and whether anything moved.
+    pub fn tick(&mut self) -> (bool, bool) {
         let now = self.cycle;
         let world = self.world;
-        let host_state = self.host.tick(now, &mut self.assign, &mut self.finished);
-        self.host.stats.states.record(host_state);
-        let mut progress = host_state == UnitState::Busy;
-        let tiles_coming = self.host.tiles_left() > 0;
-        for (c, chip) in self.chips.iter_mut().enumerate() {
-            progress |= chip.tick(
-                now,
-                world,
-                &mut self.assign[c],
-                &mut self.finished[c],
-                tiles_coming,
-            );
+        let t = self.host.tick(now, &mut self.links, world);
+        let (mut progress, mut moved) = (t.state == UnitState::Busy || t.moved, t.moved);
+        for chip in &mut self.chips {
+            for u in &mut chip.units {
+                let t = u.tick(now, &mut self.links, world);
+                progress |= t.state == UnitState::Busy || t.moved;
+                moved |= t.moved;
+            }
         }
-        progress
-    }
-
-    /// Every FIFO of chip `c`, in the trace's order: its two host links,
-    /// then its own.
-    pub fn fifo_views(&self, c: usize) -> impl Iterator<Item = &dyn FifoView> {
-        [&self.assign[c] as &dyn FifoView, &self.finished[c]]
-            .into_iter()
-            .chain(self.chips[c].fifos.views())
+        (progress, moved)
     }
 
     fn deadlock(&self) -> Error {
         let mut waiting = Vec::new();
         let mut full = Vec::new();
-        for (c, chip) in self.chips.iter().enumerate() {
-            for (name, state) in chip.last_states() {
-                if state != UnitState::Idle {
-                    waiting.push(format!("chip{c}.{name} ({})", state.name()));
-                }
+        for (chip, u) in self.units() {
+            if let Some(c) = chip
+                && u.states().last != UnitState::Idle
+            {
+                waiting.push(format!("chip{c}.{}", u.describe()));
             }
+        }
+        for c in 0..self.chips.len() {
             for f in self.fifo_views(c) {
                 if f.occupancy() >= f.capacity_messages() {
                     full.push(format!(
@@ -263,6 +216,13 @@ impl<'w> System<'w> {
                 }
             }
         }
+        let list = |v: Vec<String>| {
+            if v.is_empty() {
+                "none".to_string()
+            } else {
+                v.join(", ")
+            }
+        };
         Error::Deadlock {
             cycle: self.cycle,
             message: format!(
@@ -270,142 +230,131 @@ impl<'w> System<'w> {
                 self.stalled_cycles,
                 self.host.tiles_total() - self.host.stats.tiles_finished as usize,
                 self.host.tiles_total(),
-                if waiting.is_empty() {
-                    "none".into()
-                } else {
-                    waiting.join(", ")
-                },
-                if full.is_empty() {
-                    "none".into()
-                } else {
-                    full.join(", ")
-                },
+                list(waiting),
+                list(full),
             ),
         }
     }
 }
 
-impl Chip {
-    /// The state of each unit in the last cycle.
-    pub fn last_states(&self) -> [(&'static str, UnitState); 3] {
-        [
-            ("controller", self.controller.stats.states.last),
-            ("ray_caster", self.ray_caster.stats.states.last),
-            ("photon_gatherer", self.gatherer.stats.states.last),
+/// The links and units of chip `c`.
+fn wire_chip(world: &World, c: usize, depth: u32) -> (ChipLinks, Vec<Box<dyn Unit + Send>>) {
+    let config = world.config;
+    let m = &config.memory;
+    let rc = &config.ray_caster;
+    let g = &config.gatherer;
+    // Response FIFOs of the units hold at least one response per context,
+    // so a memory answer never waits on the unit's own backlog forever.
+    let ray_contexts = rc.pipelines * rc.rays_per_pipeline;
+    let gather_contexts = g.engines * g.gathers_per_engine;
+    let mut ch = ChannelPlan {
+        requests: Vec::new(),
+        responses: Vec::new(),
+    };
+    let ray_mem = ch.add(
+        "ray_mem_requests",
+        "ray_mem_responses",
+        depth,
+        depth.max(ray_contexts),
+    );
+    let photon_mem = ch.add(
+        "photon_mem_requests",
+        "photon_mem_responses",
+        depth,
+        depth.max(gather_contexts),
+    );
+    let tile_mem = ch.add("tile_mem_requests", "tile_mem_responses", depth, depth);
+    let ray_below = ch.add("ray_cache_misses", "ray_cache_fills", depth, depth);
+    let photon_below = ch.add("photon_cache_misses", "photon_cache_fills", depth, depth);
+    let cache = |kib: u32, hit_cycles: u32, mshrs: u32| CacheParams {
+        size_bytes: kib as u64 * 1024,
+        line_bytes: m.line_bytes,
+        ways: m.ways,
+        hit_cycles,
+        mshrs,
+        ports: m.cache_ports,
+    };
+    let policy = m.arbitration;
+    let mut units: Vec<Box<dyn Unit + Send>> = vec![
+        Box::new(Controller::new(world, c, tile_mem)),
+        Box::new(RayCaster::new(world, c, ray_mem)),
+        Box::new(Gatherer::new(world, c, photon_mem)),
+        Box::new(Cache::new(
+            "ray_cache",
+            c,
+            cache(m.ray_cache_kib, m.hit_cycles, m.mshrs),
+            vec![CachePort { channel: ray_mem }],
+            ray_below,
+            policy,
+        )),
+        Box::new(Cache::new(
+            "photon_cache",
+            c,
+            cache(m.photon_cache_kib, m.hit_cycles, m.mshrs),
+            vec![CachePort {
+                channel: photon_mem,
+            }],
+            photon_below,
+            policy,
+        )),
+    ];
+    let tile_port = DramPort {
+        name: "controller",
+        channel: tile_mem,
+    };
+    let dram_ports = if m.l2_kib > 0 {
+        let l2_below = ch.add("l2_misses", "l2_fills", depth, depth);
+        let above = [ray_below, photon_below];
+        units.push(Box::new(Cache::new(
+            "l2",
+            c,
+            cache(m.l2_kib, m.l2_hit_cycles, m.mshrs * above.len() as u32),
+            above.iter().map(|&channel| CachePort { channel }).collect(),
+            l2_below,
+            policy,
+        )));
+        vec![
+            DramPort {
+                name: "l2",
+                channel: l2_below,
+            },
+            tile_port,
         ]
-    }
-
-    fn tick(
-        &mut self,
-        now: u64,
-        world: &World,
-        tiles: &mut Fifo<TileAssignment>,
-        finished: &mut Fifo<FinishedTile>,
-        tiles_coming: bool,
-    ) -> bool {
-        let mut progress = false;
-        while let Some((port, tag)) = self.dram.pop_done(now) {
-            progress = true;
-            match port {
-                PORT_RAY_CACHE => self.ray_cache.fill(now, tag),
-                PORT_PHOTON_CACHE => self.photon_cache.fill(now, tag),
-                _ => self.write_acks.push_back(tag),
-            }
-        }
-        let f = &mut self.fifos;
-        let state = self.controller.tick(
-            now,
-            world,
-            ControllerPorts {
-                tiles,
-                finished,
-                eye_requests: &mut f.eye_requests,
-                eye_hits: &mut f.eye_hits,
-                hit_gathers: &mut f.hit_gathers,
-                gather_results: &mut f.gather_results,
-                final_gather_rays: &mut f.final_gather_rays,
-                final_gather_misses: &mut f.final_gather_misses,
-                indirect_results: &mut f.indirect_results,
-                mem_requests: &mut f.tile_mem_requests,
-                mem_responses: &mut f.tile_mem_responses,
+    } else {
+        vec![
+            DramPort {
+                name: "ray_cache",
+                channel: ray_below,
             },
-            tiles_coming,
-        );
-        progress |= state == UnitState::Busy;
-        let active = self.controller.tiles_in_flight() > 0 || !tiles.is_empty() || tiles_coming;
-        let state = self.ray_caster.tick(
-            now,
-            world,
-            RayCasterPorts {
-                eye_requests: &mut f.eye_requests,
-                final_gather_rays: &mut f.final_gather_rays,
-                eye_hits: &mut f.eye_hits,
-                secondary_hits: &mut f.secondary_hits,
-                final_gather_misses: &mut f.final_gather_misses,
-                mem_requests: &mut f.ray_mem_requests,
-                mem_responses: &mut f.ray_mem_responses,
+            DramPort {
+                name: "photon_cache",
+                channel: photon_below,
             },
-            active,
-        );
-        progress |= state == UnitState::Busy || self.ray_caster.moved;
-        let state = self.gatherer.tick(
-            now,
-            world,
-            GathererPorts {
-                hit_gathers: &mut f.hit_gathers,
-                secondary_hits: &mut f.secondary_hits,
-                gather_results: &mut f.gather_results,
-                indirect_results: &mut f.indirect_results,
-                mem_requests: &mut f.photon_mem_requests,
-                mem_responses: &mut f.photon_mem_responses,
-            },
-            active,
-        );
-        progress |= state == UnitState::Busy || self.gatherer.moved;
-        progress |= self.ray_cache.tick(
-            now,
-            &mut f.ray_mem_requests,
-            &mut f.ray_mem_responses,
-            &mut self.dram,
-            PORT_RAY_CACHE,
-        );
-        progress |= self.photon_cache.tick(
-            now,
-            &mut f.photon_mem_requests,
-            &mut f.photon_mem_responses,
-            &mut self.dram,
-            PORT_PHOTON_CACHE,
-        );
-        while let Some(&id) = self.write_acks.front() {
-            if f.tile_mem_responses.push(now, MemResponse { id }).is_err() {
-                break;
-            }
-            self.write_acks.pop_front();
-            progress = true;
-        }
-        if let Some(w) = f.tile_mem_requests.pop(now) {
-            self.dram.enqueue(
-                PORT_TILE_WRITES,
-                DramRequest {
-                    tag: w.id,
-                    address: w.address,
-                    bytes: w.bytes,
-                    kind: w.kind,
-                    write: true,
-                },
-            );
-            progress = true;
-        }
-        let bus_busy = self.dram.tick(now);
-        progress |= bus_busy;
-        let dram_state = if bus_busy {
-            UnitState::Busy
-        } else if active {
-            UnitState::Starved
-        } else {
-            UnitState::Idle
-        };
-        self.dram_states.add(dram_state, 1);
-        progress
-    }
+            tile_port,
+        ]
+    };
+    units.push(Box::new(Dram::new(
+        c,
+        DramParams {
+            bytes_per_cycle: m.dram_bytes_per_cycle(config.chip.clock_ghz),
+            latency_cycles: m.dram_latency_cycles(config.chip.clock_ghz),
+            queue: m.dram_queue,
+        },
+        dram_ports,
+        policy,
+    )));
+    let links = ChipLinks {
+        eye_requests: Fifo::new("eye_requests", depth),
+        eye_hits: Fifo::new("eye_hits", depth),
+        hit_gathers: Fifo::new("hit_gathers", depth),
+        gather_results: Fifo::new("gather_results", depth),
+        final_gather_rays: Fifo::new("final_gather_rays", depth),
+        secondary_hits: Fifo::new("secondary_hits", depth),
+        final_gather_misses: Fifo::new("final_gather_misses", depth),
+        indirect_results: Fifo::new("indirect_results", depth),
+        mem_requests: ch.requests,
+        mem_responses: ch.responses,
+        tiles_in_flight: 0,
+    };
+    (links, units)
 }

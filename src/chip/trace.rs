@@ -1,85 +1,81 @@
 //! The cycle trace: an observer of the system that, every
 //! `sim.trace_interval_cycles`, writes one row per unit, cache, DRAM and
-//! FIFO with what happened in the interval. Columns: `docs/trace-format.md`.
+//! FIFO with what happened in the interval, straight to its writer (so a
+//! long trace costs disk, not memory). Columns: `docs/trace-format.md`.
+
+use std::io::Write;
 
 use crate::chip::state::StateCounts;
-use crate::chip::system::{FifoView, System};
+use crate::chip::system::System;
+use crate::chip::unit::{FifoView, Probe};
 
 /// One component's cumulative counters at a cycle.
 #[derive(Clone, Debug, Default)]
-pub struct Probe {
+struct Row {
     /// `None` for the host.
-    pub chip: Option<u32>,
-    pub component: &'static str,
+    chip: Option<u32>,
+    component: &'static str,
     /// `unit`, `fifo`, `cache` or `dram`.
-    pub kind: &'static str,
-    pub states: Option<StateCounts>,
+    kind: &'static str,
+    states: Option<StateCounts>,
     /// `(occupancy now, capacity)`.
-    pub occupancy: Option<(u64, u64)>,
-    pub pushes: Option<u64>,
-    pub full_cycles: Option<u64>,
-    pub hits: Option<u64>,
-    pub misses: Option<u64>,
-    pub dram_read_bytes: Option<u64>,
-    pub dram_write_bytes: Option<u64>,
+    occupancy: Option<(u64, u64)>,
+    pushes: Option<u64>,
+    full_cycles: Option<u64>,
+    hits: Option<u64>,
+    misses: Option<u64>,
+    dram_read_bytes: Option<u64>,
+    dram_write_bytes: Option<u64>,
 }
 
-fn unit(chip: Option<u32>, component: &'static str, states: StateCounts) -> Probe {
-    Probe {
+fn unit_row(chip: Option<u32>, component: &'static str, kind: &'static str, p: &Probe) -> Row {
+    let cache = p.cache.map(|(s, _)| s);
+    let dram = p.dram.as_ref().map(|(s, _)| s);
+    Row {
         chip,
         component,
-        kind: "unit",
-        states: Some(states),
-        ..Probe::default()
+        kind,
+        states: Some(p.states),
+        hits: cache.map(|s| s.hits),
+        misses: cache.map(|s| s.misses + s.merged_misses),
+        dram_read_bytes: dram.map(|d| d.bytes_read),
+        dram_write_bytes: dram.map(|d| d.bytes_written),
+        ..Row::default()
     }
 }
 
-fn fifo(chip: u32, f: &dyn FifoView, end: u64) -> Probe {
+fn fifo_row(chip: u32, f: &dyn FifoView, end: u64) -> Row {
     let s = f.fifo_stats(end);
-    Probe {
+    Row {
         chip: Some(chip),
         component: f.name(),
         kind: "fifo",
         occupancy: Some((f.occupancy() as u64, f.capacity_messages() as u64)),
         pushes: Some(s.pushes),
         full_cycles: Some(s.full_cycles),
-        ..Probe::default()
+        ..Row::default()
     }
 }
 
-/// Every component of `system`, in a fixed order.
-pub fn probes(system: &System) -> Vec<Probe> {
-    let mut out = vec![unit(None, "host", system.host.stats.states.counts)];
-    for (c, chip) in system.chips.iter().enumerate() {
-        let i = Some(c as u32);
-        out.push(unit(i, "controller", chip.controller.stats.states.counts));
-        out.push(unit(i, "ray_caster", chip.ray_caster.stats.states.counts));
-        out.push(unit(
-            i,
-            "photon_gatherer",
-            chip.gatherer.stats.states.counts,
-        ));
-        for cache in [&chip.ray_cache, &chip.photon_cache] {
-            out.push(Probe {
-                chip: i,
-                component: cache.name,
-                kind: "cache",
-                hits: Some(cache.stats.hits),
-                misses: Some(cache.stats.misses + cache.stats.merged_misses),
-                ..Probe::default()
-            });
+/// Every component of `system`, in the wiring's order: the host, then per
+/// chip its units and its FIFOs.
+fn rows(system: &System) -> Vec<Row> {
+    let mut out: Vec<Row> = Vec::new();
+    let mut units = system.units().peekable();
+    if let Some((chip, u)) = units.next_if(|(c, _)| c.is_none()) {
+        out.push(unit_row(chip, u.name(), u.role().name(), &u.probe()));
+    }
+    for chip in &system.chips {
+        for u in &chip.units {
+            out.push(unit_row(
+                Some(chip.index),
+                u.name(),
+                u.role().name(),
+                &u.probe(),
+            ));
         }
-        out.push(Probe {
-            chip: i,
-            component: "dram",
-            kind: "dram",
-            states: Some(chip.dram_states),
-            dram_read_bytes: Some(chip.dram.stats.bytes_read),
-            dram_write_bytes: Some(chip.dram.stats.bytes_written),
-            ..Probe::default()
-        });
-        for f in system.fifo_views(c) {
-            out.push(fifo(c as u32, f, system.cycle));
+        for f in system.fifo_views(chip.index as usize) {
+            out.push(fifo_row(chip.index, f, system.cycle));
         }
     }
     out
@@ -105,50 +101,66 @@ pub const COLUMNS: [&str; 17] = [
     "dram_write_bytes",
 ];
 
-pub struct TraceRecorder {
-    interval: u64,
-    last: Option<Vec<Probe>>,
-    last_cycle: u64,
-    csv: csv::Writer<Vec<u8>>,
+/// [bytes] A generous size of one trace row, for the size estimate.
+pub const ROW_BYTES_ESTIMATE: u64 = 96;
+
+/// Rows per trace interval of a system of `chips` chips with `units` units
+/// and `fifos` FIFOs each.
+pub fn rows_per_interval(chips: u64, units_per_chip: u64, fifos_per_chip: u64) -> u64 {
+    1 + chips * (units_per_chip + fifos_per_chip)
 }
 
-impl TraceRecorder {
-    pub fn new(interval: u64) -> Self {
-        let mut csv = csv::Writer::from_writer(Vec::new());
-        csv.write_record(COLUMNS).expect("writes to memory");
+pub struct TraceRecorder<W: Write> {
+    interval: u64,
+    last: Option<Vec<Row>>,
+    last_cycle: u64,
+    csv: csv::Writer<W>,
+    error: Option<std::io::Error>,
+}
+
+impl<W: Write> TraceRecorder<W> {
+    pub fn new(interval: u64, out: W) -> Self {
+        let mut csv = csv::Writer::from_writer(out);
+        let error = csv.write_record(COLUMNS).err().map(std::io::Error::other);
         TraceRecorder {
             interval,
             last: None,
             last_cycle: 0,
             csv,
+            error,
         }
     }
 
-    /// Called after every cycle; writes rows at the end of each interval.
+    /// Called after cycles; writes rows at the end of each interval.
     pub fn observe(&mut self, system: &System) {
-        if system.cycle.is_multiple_of(self.interval) {
+        if system.cycle.is_multiple_of(self.interval) && system.cycle != self.last_cycle {
             self.write(system);
         }
     }
 
-    /// The last, partial interval.
-    pub fn finish(&mut self, system: &System) {
+    /// The last, partial interval; then the writer, or the first write error.
+    pub fn finish(mut self, system: &System) -> Result<W, std::io::Error> {
         if system.cycle != self.last_cycle {
             self.write(system);
         }
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        self.csv.flush()?;
+        self.csv.into_inner().map_err(|e| e.into_error())
     }
 
     fn write(&mut self, system: &System) {
-        let now = probes(system);
+        let now = rows(system);
         let empty = || {
             now.iter()
-                .map(|p| Probe {
+                .map(|p| Row {
                     chip: p.chip,
-                    ..Probe::default()
+                    ..Row::default()
                 })
                 .collect()
         };
-        let last: Vec<Probe> = self.last.take().unwrap_or_else(empty);
+        let last: Vec<Row> = self.last.take().unwrap_or_else(empty);
         for (p, q) in now.iter().zip(&last) {
             let delta = |a: Option<u64>, b: Option<u64>| {
                 a.map(|a| (a - b.unwrap_or(0)).to_string())
@@ -176,13 +188,13 @@ impl TraceRecorder {
                 delta(p.dram_read_bytes, q.dram_read_bytes),
                 delta(p.dram_write_bytes, q.dram_write_bytes),
             ];
-            self.csv.write_record(&row).expect("writes to memory");
+            if self.error.is_none()
+                && let Err(e) = self.csv.write_record(&row)
+            {
+                self.error = Some(std::io::Error::other(e));
+            }
         }
         self.last = Some(now);
         self.last_cycle = system.cycle;
-    }
-
-    pub fn into_csv(self) -> String {
-        String::from_utf8(self.csv.into_inner().expect("flushes to memory")).expect("ASCII")
     }
 }

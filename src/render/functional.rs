@@ -16,11 +16,11 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::math::Color;
 use crate::memory::{MemoryObserver, NoObserver};
-use crate::photon::{KnnScratch, PhotonMaps, trace_photon_maps};
+use crate::photon::{KnnScratch, PhotonMap, PhotonMaps, trace_photon_maps};
 use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
 use crate::render::direct::direct_lighting;
 use crate::render::eye::trace_eye;
-use crate::render::final_gather::{FinalGatherRay, trace_final_gather};
+use crate::render::final_gather::{FinalGatherRay, SecondaryPoint, trace_final_gather};
 use crate::render::gathers::{caustic_radiance, importance_gather, indirect_radiance};
 use crate::render::importance::{DirectionSampler, EnergyTable};
 use crate::render::irradiance_cache::{CacheCandidate, CacheDecision, plan_tile};
@@ -262,6 +262,96 @@ pub fn record_rays(
         .collect()
 }
 
+/// The final-gather work of a tile, decided: its rays in emission
+/// (direction-bin) order, and an empty result slot per record.
+pub struct FinalGatherPlan {
+    pub rays: Vec<FinalGatherRay>,
+    pub slots: Vec<RecordSlots>,
+    /// Hit points that are irradiance records.
+    pub records: u64,
+}
+
+/// The controller's glue between the gathers at `x` and the final gathers:
+/// irradiance-cache decisions over the tile (in place), then the rays of
+/// every record by combined importance sampling, ordered by direction bins.
+/// `ravg[i]` and `tables[i]` are hit point `i`'s importance gather (`None`
+/// without a hit). Counts records and interpolated points into `work`.
+pub fn plan_final_gathers(
+    scene: &Scene,
+    config: &Config,
+    points: &mut [HitPointState],
+    ravg: &[f32],
+    tables: &[Option<EnergyTable>],
+    work: &mut Work,
+) -> FinalGatherPlan {
+    decide_tile(points, ravg, config);
+    let mut rays: Vec<FinalGatherRay> = Vec::new();
+    let mut slots: Vec<RecordSlots> = vec![RecordSlots::default(); points.len()];
+    let mut records = 0;
+    for (i, h) in points.iter().enumerate() {
+        if h.point.is_none() {
+            continue;
+        }
+        match h.decision {
+            CacheDecision::Record => {
+                work.irradiance_records += 1;
+                records += 1;
+                slots[i] = RecordSlots::new(config.final_gather.rays);
+                let table = tables[i].as_ref().expect("a hit point has its gather");
+                rays.extend(record_rays(scene, config, i as u32, h, table));
+            }
+            CacheDecision::Interpolate(_) => work.interpolated_points += 1,
+        }
+    }
+    let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
+    let order = direction_bin_order(&dirs, config.reorder.direction_bins);
+    FinalGatherPlan {
+        rays: order.iter().map(|&i| rays[i as usize]).collect(),
+        slots,
+        records,
+    }
+}
+
+/// The key of the random stream of glass choices along the final-gather
+/// rays of hit point `h`.
+pub fn path_id(h: &HitPointState, samples_per_pixel: u32) -> u64 {
+    h.pixel as u64 * samples_per_pixel as u64 + h.sample as u64
+}
+
+/// The indirect gather at the secondary point `y` of a final-gather ray of
+/// BRDF weight `weight`: `(contribution to the pixel, contribution to the
+/// record's irradiance)`.
+#[allow(clippy::too_many_arguments)]
+pub fn indirect_contribution<O: MemoryObserver>(
+    map: &PhotonMap,
+    y: &SecondaryPoint,
+    weight: Color,
+    irradiance_weight: f32,
+    k: usize,
+    max_radius: f32,
+    scratch: &mut KnnScratch,
+    observer: &mut O,
+) -> (Color, Color) {
+    let l = y.throughput * indirect_radiance(map, &y.point, k, max_radius, scratch, observer);
+    (weight * l, l * irradiance_weight)
+}
+
+/// A resolved tile's pixels: `(pixel index, radiance)` in scanline order,
+/// from its hit points and the final-gather results in `slots`.
+pub fn tile_pixels(
+    points: &[HitPointState],
+    slots: &[RecordSlots],
+    samples_per_pixel: u32,
+) -> Vec<(u32, Color)> {
+    let radiance = resolve_tile(points, slots);
+    let averages = pixel_averages(&radiance, samples_per_pixel);
+    points
+        .chunks(samples_per_pixel as usize)
+        .zip(averages)
+        .map(|(c, color)| (c[0].pixel, color))
+        .collect()
+}
+
 /// Render one tile; returns `(pixel index, radiance)` in scanline order.
 pub fn render_tile(
     scene: &Scene,
@@ -321,42 +411,25 @@ pub fn render_tile(
         work.importance_gathers += 1;
     }
 
-    // Controller: irradiance-cache decisions over the tile's hit points.
-    let ravg: Vec<f32> = importance
-        .iter()
-        .map(|g| g.as_ref().map_or(0.0, |g| g.ravg))
-        .collect();
-    decide_tile(&mut points, &ravg, config);
-    for h in points.iter().filter(|h| h.point.is_some()) {
-        match h.decision {
-            CacheDecision::Record => work.irradiance_records += 1,
-            CacheDecision::Interpolate(_) => work.interpolated_points += 1,
-        }
-    }
+    // Controller: irradiance-cache decisions, then the final-gather
+    // directions of the records (combined importance sampling), in
+    // direction-bin order.
+    let (ravg, tables): (Vec<f32>, Vec<Option<EnergyTable>>) = importance
+        .into_iter()
+        .map(|g| g.map_or((0.0, None), |g| (g.ravg, Some(g.table))))
+        .unzip();
+    let FinalGatherPlan {
+        rays, mut slots, ..
+    } = plan_final_gathers(scene, config, &mut points, &ravg, &tables, &mut work);
 
-    // Controller: final-gather directions for the records (combined importance sampling).
-    let mut rays: Vec<FinalGatherRay> = Vec::new();
-    let mut slots: Vec<RecordSlots> = vec![RecordSlots::default(); points.len()];
-    for (i, h) in points.iter().enumerate() {
-        if let (Some(_), CacheDecision::Record) = (&h.point, &h.decision) {
-            slots[i] = RecordSlots::new(config.final_gather.rays);
-            let table = &importance[i].as_ref().expect("gathered").table;
-            rays.extend(record_rays(scene, config, i as u32, h, table));
-        }
-    }
-
-    // Direction-bin reordering, then the ray caster traces the final-gather rays.
-    let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
-    let ray_order = direction_bin_order(&dirs, config.reorder.direction_bins);
+    // Ray caster: the final-gather rays.
     let mut secondary = Vec::new(); // (ray index, point)
-    for &r in &ray_order {
-        let ray = &rays[r as usize];
+    for (r, ray) in rays.iter().enumerate() {
         let h = &points[ray.point as usize];
-        let path_id = h.pixel as u64 * spp as u64 + h.sample as u64;
         let (y, segments) = trace_final_gather(
             scene,
             ray,
-            path_id,
+            path_id(h, spp),
             config.eye.max_specular_depth,
             config.seed,
             &mut obs,
@@ -378,29 +451,23 @@ pub fn render_tile(
     );
     for &g in &gather_order {
         let (r, y) = &secondary[g as usize];
-        let ray = &rays[*r as usize];
-        let l = y.throughput
-            * indirect_radiance(
-                &maps.global,
-                &y.point,
-                config.gather.k as usize,
-                resolved.max_radius,
-                &mut scratch,
-                &mut obs,
-            );
+        let ray = &rays[*r];
+        let (radiance, irradiance) = indirect_contribution(
+            &maps.global,
+            y,
+            ray.weight,
+            ray.irradiance_weight,
+            config.gather.k as usize,
+            resolved.max_radius,
+            &mut scratch,
+            &mut obs,
+        );
         work.indirect_gathers += 1;
-        slots[ray.point as usize].store(ray.sample, ray.weight * l, l * ray.irradiance_weight);
+        slots[ray.point as usize].store(ray.sample, radiance, irradiance);
     }
 
     // Controller: accumulate into the tile's frame buffer.
-    let radiance = resolve_tile(&points, &slots);
-    let pixels = pixel_averages(&radiance, spp);
-    let out = points
-        .chunks(spp as usize)
-        .zip(pixels)
-        .map(|(c, color)| (c[0].pixel, color))
-        .collect();
-    (out, work)
+    (tile_pixels(&points, &slots, spp), work)
 }
 
 /// Render the whole image: photon maps, then every tile.

@@ -10,12 +10,14 @@
 //!   quantised to a grid of cell side `cell`, and the cell hashed (Teschner
 //!   et al. 2003: `(x 73856093) ^ (y 19349663) ^ (z 83492791)`) to one of
 //!   `queues` queues of `depth` entries. A queue that fills up is drained
-//!   whole, one queue at a time; at the end of a tile the others are drained
-//!   in queue order. Gathers drained together are near each other in space,
+//!   whole, one queue at a time; at the end of a tile the others are drained,
+//!   fullest first ([`HashQueues`] holds the rule both renderers use). Gathers drained together are near each other in space,
 //!   so they share kd-tree nodes and photons in the photon cache.
 //!
 //! With one bin or one queue the order is unchanged. Either way the image
 //! is not: each result is accumulated by its sample index, not by order.
+
+use std::collections::VecDeque;
 
 use glam::Vec3;
 
@@ -52,19 +54,123 @@ pub fn hash_queue(p: Vec3, cell: f32, queues: u32) -> u32 {
     h % queues
 }
 
-/// Processing order of gathers arriving in order at `positions`.
-pub fn hashed_order(positions: &[Vec3], cell: f32, queues: u32, depth: u32) -> Vec<u32> {
-    let mut pending: Vec<Vec<u32>> = vec![Vec::new(); queues as usize];
-    let mut order = Vec::with_capacity(positions.len());
-    for (i, &p) in positions.iter().enumerate() {
-        let q = hash_queue(p, cell, queues) as usize;
-        pending[q].push(i as u32);
-        if pending[q].len() >= depth as usize {
-            order.append(&mut pending[q]);
+/// The hashed-reordering queues and their drain rule, shared by the chip's
+/// photon gatherer and the functional renderer.
+///
+/// The rule: a queue being drained is drained until it is empty; otherwise
+/// the queues that filled are drained whole, in the order they filled;
+/// otherwise, when nothing else waits (`quiet`), the fullest queue (the
+/// lowest index on ties) is drained, so the tail of a tile is not stranded.
+pub struct HashQueues<T> {
+    queues: Vec<VecDeque<T>>,
+    depth: usize,
+    entries: usize,
+    /// Queues that filled, in the order they did (each listed once).
+    full: VecDeque<usize>,
+    draining: Option<usize>,
+    pub full_drains: u64,
+    pub partial_drains: u64,
+    /// [entries] Most entries held at once.
+    pub max_entries: u64,
+}
+
+impl<T> HashQueues<T> {
+    /// `queues` queues (at least 1) of `depth` entries (at least 1).
+    pub fn new(queues: u32, depth: u32) -> Self {
+        HashQueues {
+            queues: (0..queues.max(1)).map(|_| VecDeque::new()).collect(),
+            depth: depth.max(1) as usize,
+            entries: 0,
+            full: VecDeque::new(),
+            draining: None,
+            full_drains: 0,
+            partial_drains: 0,
+            max_entries: 0,
         }
     }
-    for queue in &mut pending {
-        order.append(queue);
+
+    pub fn queue_count(&self) -> u32 {
+        self.queues.len() as u32
+    }
+
+    /// Entries in all queues.
+    pub fn len(&self) -> usize {
+        self.entries
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries == 0
+    }
+
+    pub fn has_room(&self, queue: usize) -> bool {
+        self.queues[queue].len() < self.depth
+    }
+
+    /// Add `item` to `queue`, which must have room.
+    pub fn push(&mut self, queue: usize, item: T) {
+        debug_assert!(self.has_room(queue));
+        self.queues[queue].push_back(item);
+        self.entries += 1;
+        self.max_entries = self.max_entries.max(self.entries as u64);
+        if self.queues[queue].len() == self.depth
+            && self.draining != Some(queue)
+            && !self.full.contains(&queue)
+        {
+            self.full.push_back(queue);
+        }
+    }
+
+    /// Choose the queue to drain if none is being drained (the rule above);
+    /// returns whether an entry is ready for [`HashQueues::pop`].
+    pub fn select(&mut self, quiet: bool) -> bool {
+        if self.draining.is_some() {
+            return true;
+        }
+        if let Some(q) = self.full.pop_front() {
+            self.draining = Some(q);
+            self.full_drains += 1;
+            return true;
+        }
+        if quiet && self.entries > 0 {
+            let q = (0..self.queues.len())
+                .max_by_key(|&q| (self.queues[q].len(), std::cmp::Reverse(q)))
+                .expect("at least one queue");
+            self.draining = Some(q);
+            self.partial_drains += 1;
+            return true;
+        }
+        false
+    }
+
+    /// The next entry of the queue being drained; call after [`HashQueues::select`] said so.
+    pub fn pop(&mut self) -> T {
+        let q = self.draining.expect("select chose a queue");
+        let item = self.queues[q]
+            .pop_front()
+            .expect("a drained queue is not empty");
+        self.entries -= 1;
+        if self.queues[q].is_empty() {
+            self.draining = None;
+        }
+        item
+    }
+}
+
+/// Processing order of gathers arriving in order at `positions`, under the
+/// drain rule of [`HashQueues`]: arrivals never wait, so a queue is drained
+/// as soon as it fills, and the rest when all have arrived.
+pub fn hashed_order(positions: &[Vec3], cell: f32, queues: u32, depth: u32) -> Vec<u32> {
+    let mut hash = HashQueues::new(queues, depth);
+    let mut order = Vec::with_capacity(positions.len());
+    for (i, &p) in positions.iter().enumerate() {
+        let q = hash_queue(p, cell, hash.queue_count()) as usize;
+        hash.push(q, i as u32);
+        while hash.select(false) {
+            order.push(hash.pop());
+        }
+    }
+    while hash.select(true) {
+        order.push(hash.pop());
     }
     order
 }

@@ -1,0 +1,240 @@
+//! The one interface every clocked component of the chip implements.
+//!
+//! A [`Unit`] owns its state and its counters. The system calls
+//! [`Unit::tick`] once per cycle, in the fixed order the wiring listed the
+//! units; the tick reads and writes only the bounded FIFOs of [`Links`]
+//! (never another unit) and reports the cycle's [`UnitState`] and whether
+//! anything moved. The trace, the report, the deadlock message and the
+//! bottleneck iterate the wiring's list of units through [`Unit::probe`] and
+//! [`Unit::describe`], so a new unit or cache appears in all of them.
+//!
+//! **The five states, one definition for every unit.** In each cycle a unit
+//! is exactly one of:
+//! * `busy`: it did its own work: its datapath computed (a pipeline stage, a
+//!   cache lookup, the DRAM bus carrying data), or it accepted or sent a
+//!   message;
+//! * `blocked`: it has a message to send and the FIFO it goes to is full;
+//! * `mem_wait`: it waits for the memory below it (responses, fills, DRAM
+//!   latency), or for room in the memory's queue;
+//! * `starved`: its chip has work in flight or coming, but nothing for this
+//!   unit;
+//! * `idle`: its chip has no tile in flight and none is coming.
+//!
+//! The first that applies wins, in that order.
+//!
+//! **Skipping.** A cycle in which no unit moved leaves every FIFO and every
+//! unit as it was; the next cycles repeat it until some unit's own timer
+//! fires ([`Unit::next_event`]). The system then jumps there and lets each
+//! unit account the skipped cycles ([`Unit::repeat_last`]) exactly as if it
+//! had ticked them.
+
+use crate::chip::World;
+use crate::chip::fifo::Fifo;
+use crate::chip::memory::{CacheStats, DramStats};
+use crate::chip::messages::*;
+use crate::chip::state::{StateCounts, StateRecord, UnitState};
+
+/// What a unit did in one cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tick {
+    pub state: UnitState,
+    /// A message, a memory request or a response moved, or the unit's
+    /// internal state changed: the next cycle may differ from this one.
+    pub moved: bool,
+}
+
+/// What kind of component a unit is (the trace's `kind` column).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The host, outside the chips.
+    Host,
+    /// A unit with a datapath of its own (controller, ray caster, photon
+    /// gatherer): the candidates for the bottleneck.
+    Compute,
+    Cache,
+    Dram,
+}
+
+impl Role {
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Host | Role::Compute => "unit",
+            Role::Cache => "cache",
+            Role::Dram => "dram",
+        }
+    }
+}
+
+/// A unit's counters at one moment, for the trace and the report.
+#[derive(Clone, Debug, Default)]
+pub struct Probe {
+    pub states: StateCounts,
+    /// `[pipeline x cycles, pipelines]`: pipeline-cycles that computed, and
+    /// how many pipelines (engines, datapaths) the unit has.
+    pub pipeline: Option<(u64, u64)>,
+    /// Records (BVH nodes, triangles, kd nodes, photons) the unit read.
+    pub records_read: Option<u64>,
+    /// `(counters, size in bytes)` of a cache.
+    pub cache: Option<(CacheStats, u64)>,
+    /// A DRAM's counters, with the name of the unit on each of its ports.
+    pub dram: Option<(DramStats, Vec<&'static str>)>,
+    /// The photon gatherer's hashed-reordering counters.
+    pub reorder: Option<ReorderStats>,
+}
+
+/// Counters of the hashed reordering.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ReorderStats {
+    /// Queues drained because they filled, and drained while partly full.
+    pub full_drains: u64,
+    pub partial_drains: u64,
+    /// [cycles] Cycles a secondary hit waited because its hash queue was full.
+    pub hash_full_cycles: u64,
+    /// [entries] Most entries held in all hash queues at once.
+    pub max_hash_entries: u64,
+}
+
+pub trait Unit {
+    /// The unit's name in the trace, the report and errors.
+    fn name(&self) -> &'static str;
+
+    fn role(&self) -> Role;
+
+    /// Advance by one cycle, `now`.
+    fn tick(&mut self, now: u64, links: &mut Links, world: &World) -> Tick;
+
+    /// Account `cycles` more cycles like the last one, in which nothing
+    /// moved anywhere: the same state, the same per-cycle counters.
+    fn repeat_last(&mut self, cycles: u64);
+
+    /// The earliest cycle after `now` at which the unit may change anything
+    /// on its own (a timer), if any; messages from others are not events.
+    fn next_event(&self, now: u64) -> Option<u64>;
+
+    fn states(&self) -> &StateRecord;
+
+    fn probe(&self) -> Probe;
+
+    /// One line for the deadlock message: the unit, its state, and what it holds.
+    fn describe(&self) -> String {
+        format!("{} ({})", self.name(), self.states().last.name())
+    }
+}
+
+/// Records a tick's state and returns the [`Tick`].
+pub fn record(states: &mut StateRecord, state: UnitState, moved: bool) -> Tick {
+    states.record(state);
+    Tick { state, moved }
+}
+
+/// An index into a chip's memory channels ([`ChipLinks::mem_requests`] and
+/// [`ChipLinks::mem_responses`]).
+pub type Channel = usize;
+
+/// Every FIFO of the system: the host's links to each chip and each chip's
+/// own. Units name the FIFOs they use by field or by [`Channel`].
+pub struct Links {
+    /// Host -> chip and chip -> host, one per chip.
+    pub assign: Vec<Fifo<TileAssignment>>,
+    pub finished: Vec<Fifo<FinishedTile>>,
+    pub chips: Vec<ChipLinks>,
+    /// Set by the host each cycle: tiles remain to be handed out.
+    pub tiles_coming: bool,
+}
+
+impl Links {
+    /// One chip's links of `depth` messages each, with `channels` memory
+    /// channels; the host link holds `depth` tiles. For tests that wire one
+    /// unit to mock neighbours.
+    pub fn single_chip(depth: u32, channels: usize) -> Links {
+        let names = ["mem_requests", "mem_responses"];
+        Links {
+            assign: vec![Fifo::new("tile_assignments", depth)],
+            finished: vec![Fifo::new("finished_tiles", depth)],
+            chips: vec![ChipLinks {
+                eye_requests: Fifo::new("eye_requests", depth),
+                eye_hits: Fifo::new("eye_hits", depth),
+                hit_gathers: Fifo::new("hit_gathers", depth),
+                gather_results: Fifo::new("gather_results", depth),
+                final_gather_rays: Fifo::new("final_gather_rays", depth),
+                secondary_hits: Fifo::new("secondary_hits", depth),
+                final_gather_misses: Fifo::new("final_gather_misses", depth),
+                indirect_results: Fifo::new("indirect_results", depth),
+                mem_requests: (0..channels).map(|_| Fifo::new(names[0], depth)).collect(),
+                mem_responses: (0..channels).map(|_| Fifo::new(names[1], depth)).collect(),
+                tiles_in_flight: 0,
+            }],
+            tiles_coming: true,
+        }
+    }
+
+    /// Chip `c` has work in flight or coming (the line between starved and idle).
+    pub fn chip_active(&self, c: usize) -> bool {
+        self.chips[c].tiles_in_flight > 0 || !self.assign[c].is_empty() || self.tiles_coming
+    }
+}
+
+/// The links of one chip.
+pub struct ChipLinks {
+    pub eye_requests: Fifo<EyeRayRequest>,
+    pub eye_hits: Fifo<EyeHit>,
+    pub hit_gathers: Fifo<HitGather>,
+    pub gather_results: Fifo<GatherResult>,
+    pub final_gather_rays: Fifo<FinalGatherRequest>,
+    pub secondary_hits: Fifo<SecondaryHit>,
+    pub final_gather_misses: Fifo<FinalGatherMiss>,
+    pub indirect_results: Fifo<IndirectResult>,
+    /// Memory channels, a request FIFO and a response FIFO each, indexed by
+    /// [`Channel`]; the wiring decides who sits at either end.
+    pub mem_requests: Vec<Fifo<MemRequest>>,
+    pub mem_responses: Vec<Fifo<MemResponse>>,
+    /// Set by the controller each cycle: tiles in its records.
+    pub tiles_in_flight: usize,
+}
+
+/// A FIFO seen without its message type.
+pub trait FifoView {
+    fn name(&self) -> &'static str;
+    fn occupancy(&self) -> usize;
+    fn capacity_messages(&self) -> usize;
+    /// Counters over cycles `0..end`.
+    fn fifo_stats(&self, end: u64) -> crate::chip::fifo::FifoStats;
+}
+
+impl<T> FifoView for Fifo<T> {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+    fn occupancy(&self) -> usize {
+        self.len()
+    }
+    fn capacity_messages(&self) -> usize {
+        self.capacity()
+    }
+    fn fifo_stats(&self, end: u64) -> crate::chip::fifo::FifoStats {
+        self.stats_until(end)
+    }
+}
+
+impl ChipLinks {
+    /// Every FIFO of the chip: the unit links, then each memory channel's
+    /// requests and responses in channel order.
+    pub fn views(&self) -> impl Iterator<Item = &dyn FifoView> {
+        let links: [&dyn FifoView; 8] = [
+            &self.eye_requests,
+            &self.eye_hits,
+            &self.hit_gathers,
+            &self.gather_results,
+            &self.final_gather_rays,
+            &self.secondary_hits,
+            &self.final_gather_misses,
+            &self.indirect_results,
+        ];
+        let memory = self
+            .mem_requests
+            .iter()
+            .zip(&self.mem_responses)
+            .flat_map(|(q, r)| [q as &dyn FifoView, r as &dyn FifoView]);
+        links.into_iter().chain(memory)
+    }
+}
