@@ -7,7 +7,7 @@ use std::time::Instant;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use pmsim::chip::simulate;
+use pmsim::chip::{simulate, simulate_to};
 use pmsim::error::Error;
 use pmsim::photon::trace_photon_maps;
 use pmsim::render::functional::render_with_maps;
@@ -248,6 +248,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
     };
     let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
     let maps_s = started.elapsed().as_secs_f64();
+    let mut trace = None;
     let (width, height, pixels, work, timing) = match args.mode {
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
@@ -255,14 +256,10 @@ fn run(args: RunArgs) -> Result<(), Error> {
         }
         Mode::Timing => {
             bar.set_message("simulating");
-            let sim = simulate(&scene, &maps, &config, &progress)?;
-            (
-                sim.width,
-                sim.height,
-                sim.pixels,
-                sim.work,
-                Some((sim.report, sim.trace_csv)),
-            )
+            // Streamed as it runs; renamed into place only if the run succeeds.
+            let file = trace.insert(output::AtomicFile::create(&out.join("trace.csv"))?);
+            let sim = simulate_to(&scene, &maps, &config, &progress, file.file())?;
+            (sim.width, sim.height, sim.pixels, sim.work, Some(sim.report))
         }
     };
     bar.finish_and_clear();
@@ -280,7 +277,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         },
         "work": work,
     });
-    if let Some((timing_report, _)) = &timing {
+    if let Some(timing_report) = &timing {
         let extra = serde_json::to_value(timing_report).expect("report serialises");
         let (serde_json::Value::Object(into), serde_json::Value::Object(from)) =
             (&mut report, extra)
@@ -293,8 +290,10 @@ fn run(args: RunArgs) -> Result<(), Error> {
     output::write_images(out, width, height, &pixels)?;
     output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
     output::write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
-    if let Some((timing_report, trace_csv)) = &timing {
-        output::write_atomic(&out.join("trace.csv"), trace_csv.as_bytes())?;
+    if let Some(trace) = trace {
+        trace.commit()?;
+    }
+    if let Some(timing_report) = &timing {
         output::write_atomic(
             &out.join("report.md"),
             timing_report.to_markdown(&scene.name).as_bytes(),
@@ -327,7 +326,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
             w.irradiance_records,
             w.interpolated_points
         );
-        if let Some((r, _)) = &timing {
+        if let Some(r) = &timing {
             println!(
                 "  chip: {} cycles at {} GHz = {:.3} ms per frame; DRAM {:.2} of {:.2} GB/s; simulated at {:.2} M cycles/s",
                 r.cycles,

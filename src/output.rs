@@ -37,6 +37,49 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     result.map_err(|e| output_error(path, e))
 }
 
+/// A file written in pieces under a temporary name in its folder, and
+/// renamed into place by [`AtomicFile::commit`]; dropped uncommitted, it is
+/// removed, so a failed run leaves nothing under the final name.
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: Option<fs::File>,
+}
+
+impl AtomicFile {
+    pub fn create(path: &Path) -> Result<Self, Error> {
+        let tmp = temporary(path);
+        let file = fs::File::create(&tmp).map_err(|e| output_error(path, e))?;
+        Ok(AtomicFile {
+            path: path.to_path_buf(),
+            tmp,
+            file: Some(file),
+        })
+    }
+
+    pub fn file(&mut self) -> &mut fs::File {
+        self.file.as_mut().expect("open until committed")
+    }
+
+    /// Flush, sync and rename into place.
+    pub fn commit(mut self) -> Result<(), Error> {
+        let file = self.file.take().expect("open until committed");
+        let result = file.sync_all().and_then(|_| fs::rename(&self.tmp, &self.path));
+        if result.is_err() {
+            let _ = fs::remove_file(&self.tmp);
+        }
+        result.map_err(|e| output_error(&self.path, e))
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = fs::remove_file(&self.tmp);
+        }
+    }
+}
+
 /// Encode a linear RGB image as a 32-bit float EXR.
 pub fn encode_exr(width: u32, height: u32, pixels: &[Color]) -> Result<Vec<u8>, String> {
     use exr::prelude::*;

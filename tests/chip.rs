@@ -81,6 +81,15 @@ fn image_is_the_functional_image_under_any_timing() {
             &["irradiance_cache.enabled=false", "memory.dram_gbps=1"],
         ),
         (&caustics, &["chips=2"]),
+        (
+            &cornell,
+            &[
+                "memory.l2_kib=16",
+                "memory.arbitration=priority",
+                "memory.dram_queue=1",
+            ],
+        ),
+        (&caustics, &["chips=2", "memory.l2_kib=64", "memory.dram_queue=2"]),
         // Tiles resolve at once and write slowly: several write at the same time.
         (
             &cornell,
@@ -185,6 +194,8 @@ fn every_request_is_answered_exactly_once() {
             assert_eq!(p("ray_mem_requests"), p("ray_mem_responses"));
             assert_eq!(p("photon_mem_requests"), p("photon_mem_responses"));
             assert_eq!(p("tile_mem_requests"), p("tile_mem_responses"));
+            assert_eq!(p("ray_cache_misses"), p("ray_cache_fills"));
+            assert_eq!(p("photon_cache_misses"), p("photon_cache_fills"));
             assert_eq!(p("tile_assignments"), p("finished_tiles"));
         }
         let total = |name: &str| {
@@ -287,4 +298,89 @@ fn a_tile_that_does_not_fit_is_refused_before_the_first_cycle() {
         .expect("refused")
         .to_string();
     assert!(err.contains("sim.deadlock_cycles"), "{err}");
+}
+
+/// The report and the trace of a small run, as bytes.
+fn outputs(scene: &Scene, extra: &[&str]) -> (String, String) {
+    let sim = simulate_quiet(scene, &small(extra)).unwrap();
+    (
+        serde_json::to_string(&sim.report).unwrap(),
+        sim.trace_csv,
+    )
+}
+
+#[test]
+fn skipping_idle_cycles_gives_the_trace_and_report_of_ticking_every_cycle() {
+    let cornell = cornell();
+    let cases: &[&[&str]] = &[
+        &[],
+        // Memory-bound: long waits on a slow, distant DRAM.
+        &[
+            "memory.photon_cache_kib=1",
+            "memory.dram_gbps=0.5",
+            "memory.dram_latency_ns=400",
+        ],
+        // Multi-cycle pipeline steps and datapath phases.
+        &[
+            "ray_caster.node_cycles=7",
+            "gatherer.photon_cycles=5",
+            "controller.ray_cycles=3",
+            "controller.pdf_cycles_per_record=300",
+        ],
+        &["memory.l2_kib=8", "chips=2", "sim.trace_interval_cycles=777"],
+    ];
+    for extra in cases {
+        let mut ticked: Vec<&str> = extra.to_vec();
+        ticked.push("sim.skip_idle_cycles=false");
+        let (report, trace) = outputs(&cornell, extra);
+        let (report_ticked, trace_ticked) = outputs(&cornell, &ticked);
+        assert_eq!(report, report_ticked, "{extra:?}");
+        assert_eq!(trace, trace_ticked, "{extra:?}");
+    }
+}
+
+#[test]
+fn an_l2_appears_in_the_report_and_trace_and_its_bytes_balance() {
+    // L1s too small for the working set, so the L2 both hits and misses.
+    let sets = [
+        "memory.l2_kib=32",
+        "memory.photon_cache_kib=2",
+        "memory.ray_cache_kib=2",
+    ];
+    let sim = simulate_quiet(&cornell(), &small(&sets)).unwrap();
+    let r = &sim.report;
+    let cache = |name: &str| {
+        r.caches
+            .iter()
+            .find(|c| c.name == name)
+            .unwrap_or_else(|| panic!("no cache {name}"))
+    };
+    let l2 = cache("l2");
+    assert_eq!(l2.size_kib, 32);
+    assert!(l2.hits > 0 && l2.misses > 0, "{l2:?}");
+    assert!(r.units.iter().any(|u| u.name == "l2" && u.kind == "cache"));
+    assert!(sim.trace_csv.lines().any(|l| l.contains(",l2,cache,")));
+    // Everything the L1 caches fetch is asked of the L2, one line per fill;
+    // everything the L2 fetches is what the DRAM reads.
+    let line = 64;
+    let below_l1 = cache("ray_cache").bytes_below + cache("photon_cache").bytes_below;
+    assert_eq!(below_l1, (l2.hits + l2.misses) * line);
+    assert_eq!(l2.bytes_below, r.dram.bytes_read);
+    assert_eq!(r.dram.bytes_by_unit["l2"], r.dram.bytes_read);
+    assert_eq!(r.dram.bytes_by_unit["controller"], r.dram.bytes_written);
+    // Without an L2 there is no such cache, and the L1s read the DRAM.
+    let plain = simulate_quiet(&cornell(), &small(&[])).unwrap();
+    assert!(plain.report.caches.iter().all(|c| c.name != "l2"));
+    assert!(plain.report.dram.bytes_by_unit.contains_key("photon_cache"));
+}
+
+#[test]
+fn a_trace_that_would_be_too_large_is_refused_before_the_run() {
+    let c = config(&["sim.trace_interval_cycles=1"]);
+    let err = pmsim::chip::check_config(&c).err().expect("refused").to_string();
+    assert!(err.contains("sim.trace_interval_cycles"), "{err}");
+    assert!(err.contains("MiB"), "{err}");
+    assert!(err.contains("sim.max_trace_mib"), "{err}");
+    // The default interval fits the default limit.
+    assert!(pmsim::chip::check_config(&config(&[])).is_ok());
 }
