@@ -55,6 +55,7 @@ impl Arbiter {
 
     /// The requester to serve among those for which `ready` holds, recorded
     /// as served; `None` if none is ready.
+    #[inline]
     pub fn grant(&mut self, ready: impl Fn(usize) -> bool) -> Option<usize> {
         let chosen = self.choose(ready)?;
         self.served(chosen);
@@ -63,10 +64,17 @@ impl Arbiter {
 
     /// The requester [`Arbiter::grant`] would pick, without recording it
     /// (for a grant that may still be refused downstream).
+    #[inline]
     pub fn choose(&self, ready: impl Fn(usize) -> bool) -> Option<usize> {
         let n = self.requesters;
+        if n == 1 {
+            return ready(0).then_some(0);
+        }
         match self.policy {
-            Policy::RoundRobin => (1..=n).map(|k| (self.last + k) % n).find(|&i| ready(i)),
+            Policy::RoundRobin => {
+                let start = self.last + 1;
+                (start..n).chain(0..start).find(|&i| ready(i))
+            }
             Policy::Priority => (0..n).find(|&i| ready(i)),
         }
     }

@@ -28,7 +28,7 @@ use crate::chip::messages::{
     TileAssignment,
 };
 use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
+use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, Watch, record};
 use crate::config::Config;
 use crate::memory::DataKind;
 use crate::render::accumulate::{HitPointState, RecordSlots};
@@ -159,6 +159,8 @@ pub struct Controller {
     /// The memory channel for frame-buffer writes.
     memory: Channel,
     records: Vec<Option<TileRecord>>,
+    /// Records in use.
+    tiles_in_flight: usize,
     datapath: Datapath,
     pending_gathers: VecDeque<HitGather>,
     next_id: u64,
@@ -179,6 +181,7 @@ impl Controller {
             chip,
             memory,
             records: (0..c.tiles_in_flight).map(|_| None).collect(),
+            tiles_in_flight: 0,
             datapath: Datapath::Free,
             pending_gathers: VecDeque::new(),
             next_id: 0,
@@ -194,7 +197,7 @@ impl Controller {
 
     /// Tiles in the records.
     pub fn tiles_in_flight(&self) -> usize {
-        self.records.iter().flatten().count()
+        self.tiles_in_flight
     }
 
     fn id(&mut self) -> u64 {
@@ -297,6 +300,7 @@ impl Controller {
             return Some(false);
         }
         let r = self.records[slot as usize].take().expect("some");
+        self.tiles_in_flight -= 1;
         let message = FinishedTile {
             id: r.id,
             tile: r.tile,
@@ -414,23 +418,28 @@ impl Controller {
                     return waiting;
                 }
                 let spp = config.eye.samples_per_pixel;
-                let id = self.id();
                 let r = self.record(slot);
                 let Some(&ray) = r.rays.get(r.rays_sent) else {
                     r.phase = Phase::Gathering;
                     self.datapath = Datapath::Free;
                     return DatapathStep::Moved;
                 };
+                if ports.final_gather_rays.is_full() {
+                    self.stats.datapath_busy_cycles -= 1;
+                    return DatapathStep::Blocked;
+                }
+                let id = self.id();
+                let r = self.record(slot);
                 let request = FinalGatherRequest {
                     id,
                     slot,
                     path_id: path_id(&r.points[ray.point as usize], spp),
                     ray,
                 };
-                if ports.final_gather_rays.push(now, request).is_err() {
-                    self.stats.datapath_busy_cycles -= 1;
-                    return DatapathStep::Blocked;
-                }
+                ports
+                    .final_gather_rays
+                    .push(now, request)
+                    .expect("checked not full");
                 r.rays_sent += 1;
                 r.rays_outstanding += 1;
                 if r.rays_sent == r.rays.len() {
@@ -565,6 +574,7 @@ impl Controller {
             .position(Option::is_none)
             .expect("checked a free record");
         self.records[slot] = Some(TileRecord::new(a, self.spp, self.width));
+        self.tiles_in_flight += 1;
     }
 
     /// Phase changes that need no datapath.
@@ -684,6 +694,26 @@ impl Unit for Controller {
 
     fn states(&self) -> &StateRecord {
         &self.stats.states
+    }
+
+    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
+        let c = self.chip;
+        let ch = &links.chips[c];
+        let active = self.tiles_in_flight() > 0 || !links.assign[c].is_empty() || links.tiles_coming;
+        Some(
+            Watch::new(active)
+                .fifo(&links.assign[c], now)
+                .fifo(&links.finished[c], now)
+                .fifo(&ch.eye_requests, now)
+                .fifo(&ch.eye_hits, now)
+                .fifo(&ch.hit_gathers, now)
+                .fifo(&ch.gather_results, now)
+                .fifo(&ch.final_gather_rays, now)
+                .fifo(&ch.final_gather_misses, now)
+                .fifo(&ch.indirect_results, now)
+                .fifo(&ch.mem_requests[self.memory], now)
+                .fifo(&ch.mem_responses[self.memory], now),
+        )
     }
 
     fn probe(&self) -> Probe {

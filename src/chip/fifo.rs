@@ -104,6 +104,18 @@ impl<T> Fifo<T> {
         }
     }
 
+    /// [operations] Pushes plus pops so far: it grows by one with every
+    /// change of the FIFO, so equal counts mean an unchanged FIFO.
+    pub fn ops(&self) -> u64 {
+        2 * self.stats.pushes - self.items.len() as u64
+    }
+
+    /// The newest message cannot be popped yet in cycle `now` (it was
+    /// pushed in `now`): the FIFO will look different next cycle.
+    pub fn has_unready(&self, now: u64) -> bool {
+        self.items.back().is_some_and(|(ready, _)| *ready > now)
+    }
+
     /// The counters for cycles `0..end` (`end` = cycles simulated so far).
     pub fn stats_until(&self, end: u64) -> FifoStats {
         let mut s = self.stats;

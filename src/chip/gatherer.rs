@@ -23,7 +23,7 @@ use crate::chip::messages::{
     GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, SecondaryHit,
 };
 use crate::chip::state::StateRecord;
-use crate::chip::unit::{Channel, Links, Probe, ReorderStats, Role, Tick, Unit, record};
+use crate::chip::unit::{Channel, Links, Probe, ReorderStats, Role, Tick, Unit, Watch, record};
 use crate::memory::DataKind;
 use crate::photon::KnnScratch;
 use crate::render::functional::indirect_contribution;
@@ -289,6 +289,19 @@ impl Unit for Gatherer {
 
     fn states(&self) -> &StateRecord {
         &self.stats.states
+    }
+
+    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
+        let ch = &links.chips[self.chip];
+        Some(
+            Watch::new(links.chip_active(self.chip))
+                .fifo(&ch.hit_gathers, now)
+                .fifo(&ch.secondary_hits, now)
+                .fifo(&ch.gather_results, now)
+                .fifo(&ch.indirect_results, now)
+                .fifo(&ch.mem_requests[self.memory], now)
+                .fifo(&ch.mem_responses[self.memory], now),
+        )
     }
 
     fn probe(&self) -> Probe {

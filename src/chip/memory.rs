@@ -27,7 +27,7 @@ use crate::chip::World;
 use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::messages::{MemRequest, MemResponse};
 use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
+use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, Watch, record};
 use crate::memory::DataKind;
 
 /// Sub-cycle resolution of the DRAM bus clock (so fractional bytes per
@@ -334,6 +334,17 @@ impl Unit for Cache {
         &self.states
     }
 
+    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
+        let ch = &links.chips[self.chip];
+        let w = Watch::new(links.chip_active(self.chip))
+            .fifo(&ch.mem_requests[self.down], now)
+            .fifo(&ch.mem_responses[self.down], now);
+        Some(self.up.iter().fold(w, |w, p| {
+            w.fifo(&ch.mem_requests[p.channel], now)
+                .fifo(&ch.mem_responses[p.channel], now)
+        }))
+    }
+
     fn probe(&self) -> Probe {
         Probe {
             states: self.states.counts,
@@ -586,6 +597,14 @@ impl Unit for Dram {
 
     fn states(&self) -> &StateRecord {
         &self.states
+    }
+
+    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
+        let ch = &links.chips[self.chip];
+        Some(self.ports.iter().fold(Watch::new(links.chip_active(self.chip)), |w, p| {
+            w.fifo(&ch.mem_requests[p.channel], now)
+                .fifo(&ch.mem_responses[p.channel], now)
+        }))
     }
 
     fn probe(&self) -> Probe {

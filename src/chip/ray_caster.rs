@@ -19,7 +19,7 @@ use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, SecondaryHit,
 };
 use crate::chip::state::StateRecord;
-use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
+use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, Watch, record};
 use crate::memory::DataKind;
 use crate::render::final_gather::trace_final_gather;
 use crate::render::functional::eye_sample;
@@ -254,6 +254,20 @@ impl Unit for RayCaster {
 
     fn states(&self) -> &StateRecord {
         &self.stats.states
+    }
+
+    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
+        let ch = &links.chips[self.chip];
+        Some(
+            Watch::new(links.chip_active(self.chip))
+                .fifo(&ch.eye_requests, now)
+                .fifo(&ch.final_gather_rays, now)
+                .fifo(&ch.eye_hits, now)
+                .fifo(&ch.secondary_hits, now)
+                .fifo(&ch.final_gather_misses, now)
+                .fifo(&ch.mem_requests[self.memory], now)
+                .fifo(&ch.mem_responses[self.memory], now),
+        )
     }
 
     fn probe(&self) -> Probe {

@@ -22,7 +22,7 @@ use crate::chip::host::Host;
 use crate::chip::memory::{Cache, CacheParams, CachePort, Dram, DramParams, DramPort};
 use crate::chip::ray_caster::RayCaster;
 use crate::chip::state::UnitState;
-use crate::chip::unit::{Channel, ChipLinks, FifoView, Links, Unit};
+use crate::chip::unit::{Channel, ChipLinks, FifoView, Links, Unit, Watch};
 use crate::error::Error;
 use crate::render::functional::tiles;
 
@@ -30,6 +30,37 @@ use crate::render::functional::tiles;
 pub struct Chip {
     pub index: u32,
     pub units: Vec<Box<dyn Unit + Send>>,
+    /// Per unit: what it watched after a tick in which it did not move, and
+    /// the cycle its next timer fires; while both hold, it is not ticked.
+    asleep: Vec<Option<(Watch, u64)>>,
+}
+
+/// Tick `unit` in cycle `now`, or replay its last cycle if it sleeps (see
+/// [`Watch`]); returns `(state, moved)`.
+#[inline]
+fn tick_or_replay(
+    unit: &mut dyn Unit,
+    asleep: &mut Option<(Watch, u64)>,
+    now: u64,
+    links: &mut Links,
+    world: &World,
+    sleep: bool,
+) -> (UnitState, bool) {
+    if let Some((watch, wake)) = *asleep
+        && now < wake
+        && unit.watch(now, links) == Some(watch)
+    {
+        unit.repeat_last(1);
+        return (unit.states().last, false);
+    }
+    let t = unit.tick(now, links, world);
+    *asleep = None;
+    if sleep && !t.moved {
+        if let Some(watch) = unit.watch(now, links) {
+            *asleep = Some((watch, unit.next_event(now).unwrap_or(u64::MAX)));
+        }
+    }
+    (t.state, t.moved)
 }
 
 /// The host and its chips.
@@ -40,6 +71,7 @@ pub struct System<'w> {
     pub chips: Vec<Chip>,
     pub cycle: u64,
     stalled_cycles: u64,
+    host_asleep: Option<(Watch, u64)>,
 }
 
 /// The memory channels of a chip, as the wiring numbers them.
@@ -76,6 +108,7 @@ impl<'w> System<'w> {
             chip_links.push(links);
             chips.push(Chip {
                 index: c as u32,
+                asleep: vec![None; units.len()],
                 units,
             });
         }
@@ -93,6 +126,7 @@ impl<'w> System<'w> {
             chips,
             cycle: 0,
             stalled_cycles: 0,
+            host_asleep: None,
         }
     }
 
@@ -182,16 +216,25 @@ impl<'w> System<'w> {
     pub fn tick(&mut self) -> (bool, bool) {
         let now = self.cycle;
         let world = self.world;
-        let t = self.host.tick(now, &mut self.links, world);
-        let (mut progress, mut moved) = (t.state == UnitState::Busy || t.moved, t.moved);
+        let sleep = world.config.sim.skip_idle_cycles;
+        let (state, moved) = tick_or_replay(
+            &mut self.host,
+            &mut self.host_asleep,
+            now,
+            &mut self.links,
+            world,
+            sleep,
+        );
+        let (mut progress, mut any_moved) = (state == UnitState::Busy || moved, moved);
         for chip in &mut self.chips {
-            for u in &mut chip.units {
-                let t = u.tick(now, &mut self.links, world);
-                progress |= t.state == UnitState::Busy || t.moved;
-                moved |= t.moved;
+            for (u, asleep) in chip.units.iter_mut().zip(&mut chip.asleep) {
+                let (state, moved) =
+                    tick_or_replay(u.as_mut(), asleep, now, &mut self.links, world, sleep);
+                progress |= state == UnitState::Busy || moved;
+                any_moved |= moved;
             }
         }
-        (progress, moved)
+        (progress, any_moved)
     }
 
     fn deadlock(&self) -> Error {

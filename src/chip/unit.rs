@@ -113,11 +113,49 @@ pub trait Unit {
 
     fn states(&self) -> &StateRecord;
 
+    /// What the unit's tick depends on outside itself (see [`Watch`]);
+    /// `None` if the unit does not say, and is ticked every cycle.
+    fn watch(&self, _now: u64, _links: &Links) -> Option<Watch> {
+        None
+    }
+
     fn probe(&self) -> Probe;
 
     /// One line for the deadlock message: the unit, its state, and what it holds.
     fn describe(&self) -> String {
         format!("{} ({})", self.name(), self.states().last.name())
+    }
+}
+
+/// What a unit's next tick depends on besides its own state: the FIFOs it
+/// reads and writes, and whether its chip is active. While it is unchanged
+/// and no timer of the unit fires, a tick in which the unit did not move
+/// would repeat itself, so the system replays it with
+/// [`Unit::repeat_last`] instead.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Watch {
+    /// Sum of the FIFOs' operation counts (each only grows, so the sum is
+    /// equal only if no FIFO changed).
+    ops: u64,
+    /// Some FIFO holds a message not yet visible.
+    unready: bool,
+    active: bool,
+}
+
+impl Watch {
+    pub fn new(active: bool) -> Self {
+        Watch {
+            active,
+            ..Watch::default()
+        }
+    }
+
+    /// Add a FIFO the unit reads or writes.
+    #[inline]
+    pub fn fifo<T>(mut self, f: &Fifo<T>, now: u64) -> Self {
+        self.ops += f.ops();
+        self.unready |= f.has_unready(now);
+        self
     }
 }
 
