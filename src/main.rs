@@ -1,5 +1,7 @@
 //! The `pmsim` command line.
 
+mod bench;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -64,26 +66,36 @@ enum Command {
     },
     /// List the embedded chip presets.
     Presets,
-    /// Time the functional renderer: photon tracing, rendering, rays and gathers per second.
+    /// Time pmsim itself: per workload, functional and timing wall time,
+    /// their ratio, simulated cycles and memory requests per second, and
+    /// peak memory (or, with --frame, photon tracing and one frame in detail).
     Bench {
-        /// scene.toml of a scene folder (default: the embedded Cornell box).
-        #[arg(long)]
-        scene: Option<PathBuf>,
-        /// Override one configuration key (repeatable).
+        /// A workload to measure (repeatable; default all): cornell-128,
+        /// cornell-256, large-128, cornell-128-2chips.
+        #[arg(long = "workload")]
+        workloads: Vec<String>,
+        /// Override one configuration key in every run (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
-        /// Frames to render; the median is reported.
-        #[arg(long, default_value_t = 3)]
-        repeat: u32,
-        /// Worker threads (default: all cores).
+        /// Worker threads of every run (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
-        /// Also simulate the chip once and report simulated cycles per second.
-        #[arg(long)]
-        timing: bool,
-        /// A chip preset for --timing.
+        /// A chip preset for every run.
         #[arg(long)]
         preset: Option<String>,
+        /// Instead: time photon tracing and the functional frame in-process,
+        /// with rays and gathers per second.
+        #[arg(long)]
+        frame: bool,
+        /// With --frame: scene.toml of a scene folder (default: the embedded Cornell box).
+        #[arg(long, requires = "frame")]
+        scene: Option<PathBuf>,
+        /// With --frame: frames to render; the median is reported.
+        #[arg(long, default_value_t = 3, requires = "frame")]
+        repeat: u32,
+        /// With --frame: also simulate the chip once and report simulated cycles per second.
+        #[arg(long, requires = "frame")]
+        timing: bool,
     },
     /// Compare an EXR image with a reference EXR (mean per channel, 8x8-block luminance).
     Compare {
@@ -128,13 +140,31 @@ fn main() -> ExitCode {
             block,
         } => compare_images(image, reference, block),
         Command::Bench {
-            scene,
+            workloads: _,
             sets,
-            repeat,
             threads,
-            timing,
             preset,
+            frame: true,
+            scene,
+            repeat,
+            timing,
         } => bench(scene, sets, repeat, threads, timing.then_some(preset)),
+        Command::Bench {
+            workloads,
+            sets,
+            threads,
+            preset,
+            ..
+        } => {
+            let mut extra = Vec::new();
+            if let Some(p) = preset {
+                extra.extend(["--preset".to_string(), p]);
+            }
+            for s in sets {
+                extra.extend(["--set".to_string(), s]);
+            }
+            bench::run(&workloads, threads, &extra)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -259,7 +289,13 @@ fn run(args: RunArgs) -> Result<(), Error> {
             // Streamed as it runs; renamed into place only if the run succeeds.
             let file = trace.insert(output::AtomicFile::create(&out.join("trace.csv"))?);
             let sim = simulate_to(&scene, &maps, &config, &progress, file.file())?;
-            (sim.width, sim.height, sim.pixels, sim.work, Some(sim.report))
+            (
+                sim.width,
+                sim.height,
+                sim.pixels,
+                sim.work,
+                Some(sim.report),
+            )
         }
     };
     bar.finish_and_clear();

@@ -64,7 +64,9 @@ impl AtomicFile {
     /// Flush, sync and rename into place.
     pub fn commit(mut self) -> Result<(), Error> {
         let file = self.file.take().expect("open until committed");
-        let result = file.sync_all().and_then(|_| fs::rename(&self.tmp, &self.path));
+        let result = file
+            .sync_all()
+            .and_then(|_| fs::rename(&self.tmp, &self.path));
         if result.is_err() {
             let _ = fs::remove_file(&self.tmp);
         }

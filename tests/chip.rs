@@ -89,7 +89,10 @@ fn image_is_the_functional_image_under_any_timing() {
                 "memory.dram_queue=1",
             ],
         ),
-        (&caustics, &["chips=2", "memory.l2_kib=64", "memory.dram_queue=2"]),
+        (
+            &caustics,
+            &["chips=2", "memory.l2_kib=64", "memory.dram_queue=2"],
+        ),
         // Tiles resolve at once and write slowly: several write at the same time.
         (
             &cornell,
@@ -303,10 +306,7 @@ fn a_tile_that_does_not_fit_is_refused_before_the_first_cycle() {
 /// The report and the trace of a small run, as bytes.
 fn outputs(scene: &Scene, extra: &[&str]) -> (String, String) {
     let sim = simulate_quiet(scene, &small(extra)).unwrap();
-    (
-        serde_json::to_string(&sim.report).unwrap(),
-        sim.trace_csv,
-    )
+    (serde_json::to_string(&sim.report).unwrap(), sim.trace_csv)
 }
 
 #[test]
@@ -327,7 +327,11 @@ fn skipping_idle_cycles_gives_the_trace_and_report_of_ticking_every_cycle() {
             "controller.ray_cycles=3",
             "controller.pdf_cycles_per_record=300",
         ],
-        &["memory.l2_kib=8", "chips=2", "sim.trace_interval_cycles=777"],
+        &[
+            "memory.l2_kib=8",
+            "chips=2",
+            "sim.trace_interval_cycles=777",
+        ],
     ];
     for extra in cases {
         let mut ticked: Vec<&str> = extra.to_vec();
@@ -377,7 +381,9 @@ fn an_l2_appears_in_the_report_and_trace_and_its_bytes_balance() {
 #[test]
 fn a_trace_that_would_be_too_large_is_refused_before_the_run() {
     let c = config(&["sim.trace_interval_cycles=1"]);
-    let err = pmsim::chip::check_config(&c).err().expect("refused").to_string();
+    let err = pmsim::chip::check_config(&c)
+        .expect_err("refused")
+        .to_string();
     assert!(err.contains("sim.trace_interval_cycles"), "{err}");
     assert!(err.contains("MiB"), "{err}");
     assert!(err.contains("sim.max_trace_mib"), "{err}");

@@ -699,7 +699,8 @@ impl Unit for Controller {
     fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
         let c = self.chip;
         let ch = &links.chips[c];
-        let active = self.tiles_in_flight() > 0 || !links.assign[c].is_empty() || links.tiles_coming;
+        let active =
+            self.tiles_in_flight() > 0 || !links.assign[c].is_empty() || links.tiles_coming;
         Some(
             Watch::new(active)
                 .fifo(&links.assign[c], now)
@@ -730,5 +731,83 @@ impl Unit for Controller {
             self.stats.states.last.name(),
             self.tiles_in_flight()
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::chip::testing::Bench;
+    use crate::math::Color;
+
+    /// A one-pixel tile whose eye ray (answered by a mock ray caster) leaves
+    /// the scene, and a mock memory that acknowledges writes at once: every
+    /// phase of the controller in its exact cycles.
+    #[test]
+    fn a_one_pixel_tile_passes_every_phase_in_exact_cycles() {
+        let bench = Bench::new(&["image.width=1", "image.height=1", "tile.size=1"]);
+        let world = bench.world();
+        let mut controller = Controller::new(&world, 0, 0);
+        let mut links = Links::single_chip(4, 1);
+        links.tiles_coming = false;
+        let tile = Tile {
+            index: 0,
+            x0: 0,
+            y0: 0,
+            x1: 1,
+            y1: 1,
+        };
+        links.assign[0]
+            .push(0, TileAssignment { id: 0, tile })
+            .unwrap();
+        let mut states = Vec::new();
+        let mut finished_at = None;
+        for now in 1..30 {
+            states.push(controller.tick(now, &mut links, &world).state);
+            let ch = &mut links.chips[0];
+            if let Some(r) = ch.eye_requests.pop(now) {
+                let miss = EyeHit {
+                    id: r.id,
+                    slot: r.slot,
+                    point: r.point,
+                    state: HitPointState {
+                        pixel: r.pixel,
+                        sample: r.sample,
+                        emitted: Color::ZERO,
+                        throughput: Color::ZERO,
+                        point: None,
+                        direct: Color::ZERO,
+                        caustic: Color::ZERO,
+                        decision: CacheDecision::Record,
+                    },
+                    bounce_rays: 0,
+                    shadow_rays: 0,
+                };
+                ch.eye_hits.push(now, miss).unwrap();
+            }
+            if let Some(w) = ch.mem_requests[0].pop(now) {
+                assert!(w.write && w.bytes == 12 && w.kind == DataKind::TileData);
+                ch.mem_responses[0]
+                    .push(now, MemResponse { id: w.id })
+                    .unwrap();
+            }
+            if finished_at.is_none() && links.finished[0].pop(now).is_some() {
+                finished_at = Some(now);
+            }
+        }
+        use UnitState::*;
+        // 1 accept; 2 send the eye ray; 3 wait for it; 4 take the hit; 5..=12
+        // decide (8 cycles for one point); 13 draw (no records, no rays);
+        // 14..=17 resolve (4 cycles); 18 write the frame buffer; 19 wait for
+        // the acknowledgement; 20 take it; 21 send the tile; then idle.
+        let mut want = vec![Busy, Busy, Starved];
+        want.extend([Busy; 18]);
+        want[18] = MemWait;
+        want.extend([Idle; 8]);
+        assert_eq!(states, want);
+        assert_eq!(finished_at, Some(22));
+        // The datapath: deciding 5..=12, drawing 13, resolving 14..=17.
+        assert_eq!(controller.stats.datapath_busy_cycles, 13);
+        assert_eq!(controller.stats.tiles, 1);
     }
 }

@@ -126,7 +126,10 @@ impl Unit for Host {
     }
 
     fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        let w = links.assign.iter().fold(Watch::new(true), |w, f| w.fifo(f, now));
+        let w = links
+            .assign
+            .iter()
+            .fold(Watch::new(true), |w, f| w.fifo(f, now));
         Some(links.finished.iter().fold(w, |w, f| w.fifo(f, now)))
     }
 
@@ -144,5 +147,65 @@ impl Unit for Host {
             self.stats.tiles_finished,
             self.tiles.len()
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::chip::messages::FinishedTile;
+    use crate::chip::testing::Bench;
+    use crate::render::functional::tiles;
+
+    /// Two chips with tile queues of one: the host hands out one tile per
+    /// cycle round-robin, is blocked while both queues are full, and
+    /// collects what the (mock) chips finish.
+    #[test]
+    fn tiles_go_round_robin_one_per_cycle_and_come_back() {
+        let bench = Bench::new(&[]);
+        let world = bench.world();
+        let all = tiles(8, 4, 4); // two tiles
+        let mut host = Host::new([all.clone(), all.clone()].concat(), 8 * 4, 2);
+        let mut links = Links::single_chip(1, 0);
+        links
+            .assign
+            .push(crate::chip::fifo::Fifo::new("tile_assignments", 1));
+        links
+            .finished
+            .push(crate::chip::fifo::Fifo::new("finished_tiles", 1));
+        let mut states = Vec::new();
+        let mut assigned = Vec::new();
+        for now in 0..9 {
+            states.push(host.tick(now, &mut links, &world).state);
+            // The mock chips take an assignment only from cycle 3 on, and
+            // finish it at once.
+            for chip in 0..2 {
+                if now >= 3
+                    && let Some(a) = links.assign[chip].pop(now)
+                {
+                    assigned.push((now, chip, a.id));
+                    let finished = FinishedTile {
+                        id: a.id,
+                        tile: a.tile,
+                        pixels: vec![(a.tile.x0 + 8 * a.tile.y0, crate::math::Color::ONE)],
+                        work: Default::default(),
+                    };
+                    links.finished[chip].push(now, finished).unwrap();
+                }
+            }
+        }
+        use UnitState::*;
+        // 0, 1: assign to chip 0, then chip 1; 2, 3: both queues full (the
+        // chips take the tiles at 3, after the host ticked); 4: assign to
+        // chip 0 and collect two; 5: assign to chip 1; 6, 7: collect one
+        // each; 8: done.
+        assert_eq!(
+            states,
+            vec![Busy, Busy, Blocked, Blocked, Busy, Busy, Busy, Busy, Idle]
+        );
+        assert_eq!(assigned, vec![(3, 0, 0), (3, 1, 1), (5, 0, 0), (6, 1, 1)]);
+        assert!(host.done());
+        assert_eq!(host.tiles_by_chip, vec![2, 2]);
+        assert!(!links.tiles_coming);
     }
 }

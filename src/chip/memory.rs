@@ -601,10 +601,14 @@ impl Unit for Dram {
 
     fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
         let ch = &links.chips[self.chip];
-        Some(self.ports.iter().fold(Watch::new(links.chip_active(self.chip)), |w, p| {
-            w.fifo(&ch.mem_requests[p.channel], now)
-                .fifo(&ch.mem_responses[p.channel], now)
-        }))
+        Some(
+            self.ports
+                .iter()
+                .fold(Watch::new(links.chip_active(self.chip)), |w, p| {
+                    w.fifo(&ch.mem_requests[p.channel], now)
+                        .fifo(&ch.mem_responses[p.channel], now)
+                }),
+        )
     }
 
     fn probe(&self) -> Probe {

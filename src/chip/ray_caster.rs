@@ -288,3 +288,96 @@ impl Unit for RayCaster {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::VecDeque;
+
+    use super::*;
+    use crate::chip::messages::MemResponse;
+    use crate::chip::testing::Bench;
+    use crate::memory::TouchLog;
+
+    const LATENCY: u64 = 5;
+
+    /// One eye ray (with its shadow rays) through a ray caster with one
+    /// pipeline of one context, wired to a mock memory that answers every
+    /// request `LATENCY` cycles after it sees it: the state counts are exact.
+    #[test]
+    fn one_eye_ray_has_exact_state_counts() {
+        let bench = Bench::new(&[
+            "image.width=8",
+            "image.height=8",
+            "direct.shadow_rays=2",
+            "ray_caster.pipelines=1",
+            "ray_caster.rays_per_pipeline=1",
+            "ray_caster.node_cycles=3",
+            "ray_caster.triangle_cycles=2",
+            "ray_caster.shade_cycles=4",
+        ]);
+        let world = bench.world();
+        let config = world.config;
+        let pixel = 4 * 8 + 4;
+
+        // What the ray reads, and so the exact timeline (see engine.rs): a
+        // step of `l` lines waits `l + LATENCY + 1` cycles, then computes.
+        let mut log = TouchLog::default();
+        let e = eye_sample(world.scene, config, pixel, 0, &mut log);
+        let rays = 1 + e.bounce_rays + e.shadow_rays;
+        let line = config.memory.line_bytes as u64;
+        let (mut wait, mut work) = (1u64, 4 * rays as u64);
+        for &(kind, index) in &log.touches {
+            let a = world.layout.address(kind, index, MapRegion::Global);
+            let lines = (a + kind.record_bytes() as u64 - 1) / line - a / line + 1;
+            wait += lines + LATENCY + 1;
+            work += if kind == DataKind::BvhNode { 3 } else { 2 };
+        }
+
+        let mut rc = RayCaster::new(&world, 0, 0);
+        let mut links = Links::single_chip(4, 1);
+        links.chips[0]
+            .eye_requests
+            .push(
+                0,
+                EyeRayRequest {
+                    id: 1,
+                    slot: 0,
+                    point: 0,
+                    pixel,
+                    sample: 0,
+                },
+            )
+            .unwrap();
+        let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
+        let mut sent_at = None;
+        for now in 1..100_000 {
+            let ch = &mut links.chips[0];
+            while pending.front().is_some_and(|p| p.0 <= now) {
+                let (_, id) = pending.pop_front().unwrap();
+                ch.mem_responses[0].push(now, MemResponse { id }).unwrap();
+            }
+            rc.tick(now, &mut links, &world);
+            let ch = &mut links.chips[0];
+            while let Some(r) = ch.mem_requests[0].pop(now) {
+                pending.push_back((now + LATENCY, r.id));
+            }
+            if let Some(hit) = ch.eye_hits.pop(now) {
+                assert_eq!(hit.shadow_rays, e.shadow_rays);
+                sent_at = Some(now);
+                break;
+            }
+        }
+        let sent_at = sent_at.expect("the ray finished");
+        let s = rc.stats.states.counts;
+        // As for the photon gatherer: busy for the work, the cycle it took
+        // the ray and the cycle it sent the hit; starved in the cycle the
+        // mock reads the hit.
+        assert_eq!(s.mem_wait, wait - 1);
+        assert_eq!(s.busy, work + 2);
+        assert_eq!(s.starved, 1);
+        assert_eq!((s.blocked, s.idle), (0, 0));
+        assert_eq!(s.total(), sent_at, "ticked in cycles 1..=sent_at");
+        assert_eq!(rc.engine_stats().steps, log.touches.len() as u64);
+        assert!(e.shadow_rays == 2 && log.touches.len() > 4);
+    }
+}

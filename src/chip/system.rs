@@ -55,10 +55,11 @@ fn tick_or_replay(
     }
     let t = unit.tick(now, links, world);
     *asleep = None;
-    if sleep && !t.moved {
-        if let Some(watch) = unit.watch(now, links) {
-            *asleep = Some((watch, unit.next_event(now).unwrap_or(u64::MAX)));
-        }
+    if sleep
+        && !t.moved
+        && let Some(watch) = unit.watch(now, links)
+    {
+        *asleep = Some((watch, unit.next_event(now).unwrap_or(u64::MAX)));
     }
     (t.state, t.moved)
 }
