@@ -1,5 +1,8 @@
 //! Image comparison against a reference: the validation metrics.
 
+use std::path::Path;
+
+use crate::error::Error;
 use crate::math::{Color, luminance};
 
 /// How far an image is from a reference.
@@ -60,6 +63,30 @@ pub fn compare(
         block_relative_l1: diff / total.max(1e-12),
         block,
     }
+}
+
+/// Write `|a - b|` per channel to `path`: an EXR, or an sRGB PNG preview if `path` ends in `.png`.
+pub fn write_difference_image(
+    path: &Path,
+    width: u32,
+    height: u32,
+    a: &[Color],
+    b: &[Color],
+) -> Result<(), Error> {
+    let diff: Vec<Color> = a.iter().zip(b).map(|(x, y)| (*x - *y).abs()).collect();
+    let png = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    let bytes = if png {
+        crate::output::encode_png(width, height, &diff)
+    } else {
+        crate::output::encode_exr(width, height, &diff)
+    }
+    .map_err(|message| Error::Output {
+        path: path.to_path_buf(),
+        message,
+    })?;
+    crate::output::write_atomic(path, &bytes)
 }
 
 #[cfg(test)]

@@ -4,6 +4,9 @@
 //! table, a `--config FILE`, then each `--set KEY=VALUE` in order. Unknown
 //! keys and invalid values are errors that name the key.
 
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
 use serde::{Deserialize, Serialize};
 
 use crate::chip::config::{
@@ -293,6 +296,9 @@ pub const MAX_TILE_FINAL_GATHER_RAYS: u64 = 1 << 24;
 /// Builds a [`Config`] layer by layer, checking every key against the defaults.
 pub struct ConfigBuilder {
     value: toml::Table,
+    /// The file and line of each key a `--config` file set (and nothing set
+    /// since), so that a value the validator refuses is traced to its line.
+    file_origins: BTreeMap<String, (PathBuf, usize)>,
 }
 
 impl Default for ConfigBuilder {
@@ -304,7 +310,10 @@ impl Default for ConfigBuilder {
 impl ConfigBuilder {
     pub fn new() -> Self {
         let value = toml::Table::try_from(Config::default()).expect("defaults serialise");
-        ConfigBuilder { value }
+        ConfigBuilder {
+            value,
+            file_origins: BTreeMap::new(),
+        }
     }
 
     /// Overlay a TOML document (a `--config` file); `origin` names it in errors.
@@ -313,10 +322,38 @@ impl ConfigBuilder {
             key: origin.to_string(),
             message: e.to_string(),
         })?;
-        let mut pairs = Vec::new();
-        flatten("", &toml::Value::Table(table), &mut pairs);
-        for (key, value) in pairs {
+        for (key, value) in crate::keys::flatten_toml(&table) {
             self.set_value(&key, value)?;
+        }
+        Ok(())
+    }
+
+    /// Overlay a `--config` file; its errors name the file and the line.
+    pub fn merge_toml_file(&mut self, path: &Path) -> Result<(), Error> {
+        let file_error = |line: Option<usize>, key: Option<String>, message: String| {
+            Error::ConfigFile {
+                path: path.to_path_buf(),
+                line,
+                key,
+                message,
+            }
+        };
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| file_error(None, None, format!("cannot read: {e}")))?;
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            let line = e.span().map(|s| line_of(&text, s.start));
+            file_error(line, None, e.message().trim_end().to_string())
+        })?;
+        let lines = key_lines(&text);
+        for (key, value) in crate::keys::flatten_toml(&table) {
+            let line = lines.get(&key).copied();
+            self.set_value(&key, value).map_err(|e| match e {
+                Error::Config { key, message } => file_error(line, Some(key), message),
+                other => other,
+            })?;
+            if let Some(line) = line {
+                self.file_origins.insert(key, (path.to_path_buf(), line));
+            }
         }
         Ok(())
     }
@@ -353,20 +390,17 @@ impl ConfigBuilder {
 
     /// Set a dotted key that must exist in the defaults and keep its type.
     pub fn set_value(&mut self, key: &str, value: toml::Value) -> Result<(), Error> {
-        let unknown = || Error::Config {
-            key: key.to_string(),
-            message: "unknown configuration key".into(),
-        };
+        self.file_origins.remove(key);
         let mut table = &mut self.value;
         let parts: Vec<&str> = key.split('.').collect();
-        for part in &parts[..parts.len() - 1] {
+        let (last, tables) = parts.split_last().expect("split yields a part");
+        for part in tables {
             table = match table.get_mut(*part) {
                 Some(toml::Value::Table(t)) => t,
-                _ => return Err(unknown()),
+                _ => return Err(unknown_key(key)),
             };
         }
-        let last = parts[parts.len() - 1];
-        let slot = table.get_mut(last).ok_or_else(unknown)?;
+        let slot = table.get_mut(*last).ok_or_else(|| unknown_key(key))?;
         let value = match (&*slot, value) {
             (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
             (toml::Value::Table(_), _) => {
@@ -389,14 +423,75 @@ impl ConfigBuilder {
 
     /// Deserialise and validate.
     pub fn build(self) -> Result<Config, Error> {
+        let origins = self.file_origins;
+        let in_file = |e: Error| match e {
+            Error::Config { key, message } => match origins.get(&key) {
+                Some((path, line)) => Error::ConfigFile {
+                    path: path.clone(),
+                    line: Some(*line),
+                    key: Some(key),
+                    message,
+                },
+                None => Error::Config { key, message },
+            },
+            other => other,
+        };
         let config: Config = serde_path_to_error::deserialize(toml::Value::Table(self.value))
-            .map_err(|e| Error::Config {
-                key: e.path().to_string(),
-                message: e.inner().message().to_string(),
+            .map_err(|e| {
+                in_file(Error::Config {
+                    key: e.path().to_string(),
+                    message: e.inner().message().to_string(),
+                })
             })?;
-        config.validate()?;
+        config.validate().map_err(in_file)?;
         Ok(config)
     }
+}
+
+/// An unknown key, with the known key it most likely meant.
+pub fn unknown_key(key: &str) -> Error {
+    let known = crate::keys::default_keys();
+    let message = match crate::keys::nearest(key, known.iter().map(|(k, _)| k.as_str())) {
+        Some(near) => format!("unknown key; did you mean `{near}`?"),
+        None => "unknown key (`pmsim keys` lists them all)".into(),
+    };
+    Error::Config {
+        key: key.to_string(),
+        message,
+    }
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// The line on which each leaf key of a TOML document is written.
+fn key_lines(text: &str) -> BTreeMap<String, usize> {
+    fn walk(
+        prefix: &str,
+        table: &toml::de::DeTable,
+        text: &str,
+        out: &mut BTreeMap<String, usize>,
+    ) {
+        for (k, v) in table {
+            let key = if prefix.is_empty() {
+                k.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", k.get_ref())
+            };
+            match v.get_ref() {
+                toml::de::DeValue::Table(t) => walk(&key, t, text, out),
+                _ => {
+                    out.insert(key, line_of(text, k.span().start));
+                }
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    if let Ok(doc) = toml::de::DeTable::parse(text) {
+        walk("", doc.get_ref(), text, &mut out);
+    }
+    out
 }
 
 fn with_article(noun: &str) -> String {
@@ -406,22 +501,6 @@ fn with_article(noun: &str) -> String {
         "a"
     };
     format!("{article} {noun}")
-}
-
-fn flatten(prefix: &str, value: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
-    match value {
-        toml::Value::Table(t) => {
-            for (k, v) in t {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&key, v, out);
-            }
-        }
-        other => out.push((prefix.to_string(), other.clone())),
-    }
 }
 
 fn check(ok: bool, key: &str, message: String) -> Result<(), Error> {

@@ -17,6 +17,22 @@ pub enum Error {
     /// Writing an output failed.
     #[error("{}: {message}", path.display())]
     Output { path: PathBuf, message: String },
+    /// A `--config` file is malformed or sets a key wrongly; `line` is 1-based where known.
+    #[error("{}{}: {}{message}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default(),
+        key.as_ref().map(|k| format!("configuration key `{k}`: ")).unwrap_or_default())]
+    ConfigFile {
+        path: PathBuf,
+        line: Option<usize>,
+        key: Option<String>,
+        message: String,
+    },
+    /// Some points of a sweep or a sensitivity run failed; the others finished.
+    #[error("{failed} of {total} runs failed; their errors are in {}", summary.display())]
+    RunsFailed {
+        failed: usize,
+        total: usize,
+        summary: PathBuf,
+    },
     /// The chip model stopped moving with work outstanding.
     #[error("deadlock at cycle {cycle}: {message}")]
     Deadlock { cycle: u64, message: String },
@@ -35,13 +51,15 @@ impl Error {
         }
     }
 
-    /// Process exit code: 2 configuration, 3 scene, 4 output, 5 deadlock.
+    /// Process exit code: 2 configuration, 3 scene, 4 output, 5 deadlock,
+    /// 6 some runs of a sweep or sensitivity failed.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Config { .. } => 2,
+            Error::Config { .. } | Error::ConfigFile { .. } => 2,
             Error::Scene { .. } => 3,
             Error::Output { .. } => 4,
             Error::Deadlock { .. } => 5,
+            Error::RunsFailed { .. } => 6,
         }
     }
 }

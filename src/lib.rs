@@ -33,14 +33,18 @@ pub mod chip;
 pub mod compare;
 pub mod config;
 pub mod error;
+pub mod explore;
+pub mod keys;
 pub mod material;
 pub mod math;
 pub mod memory;
 pub mod output;
 pub mod photon;
+pub mod provenance;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod setup;
 
 pub use config::{Config, ConfigBuilder};
 pub use error::Error;

@@ -11,8 +11,10 @@ use pmsim::chip::simulate;
 use pmsim::error::Error;
 use pmsim::photon::trace_photon_maps;
 use pmsim::render::functional::render_with_maps;
-use pmsim::scene::{self, Scene};
-use pmsim::{Config, ConfigBuilder, compare, output};
+use pmsim::explore::sensitivity::SensitivityArgs;
+use pmsim::explore::sweep::SweepArgs;
+use pmsim::setup::{build_config, load_scene};
+use pmsim::{ConfigBuilder, compare, output};
 
 #[derive(Parser)]
 #[command(
@@ -62,8 +64,11 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// List the embedded chip presets.
-    Presets,
+    /// List the embedded chip presets, or show one's full configuration.
+    Presets {
+        #[command(subcommand)]
+        action: Option<PresetsAction>,
+    },
     /// Time the functional renderer: photon tracing, rendering, rays and gathers per second.
     Bench {
         /// scene.toml of a scene folder (default: the embedded Cornell box).
@@ -85,13 +90,41 @@ enum Command {
         #[arg(long)]
         preset: Option<String>,
     },
-    /// Compare an EXR image with a reference EXR (mean per channel, 8x8-block luminance).
+    /// Compare two run folders (every report number with its ratio, the
+    /// configuration keys that differ, the bottleneck), or an EXR image with
+    /// a reference EXR (mean per channel, 8x8-block luminance).
     Compare {
-        image: PathBuf,
-        reference: PathBuf,
+        /// A run folder (or its report.json), or an EXR image.
+        a: PathBuf,
+        /// A run folder (or its report.json), or the reference EXR image.
+        b: PathBuf,
+        /// Block side of the image comparison.
         #[arg(long, default_value_t = 8)]
         block: u32,
+        /// Run folders: print the comparison as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Images: write |A - B| per channel to FILE (EXR, or a PNG preview if FILE ends in .png).
+        #[arg(long, value_name = "FILE")]
+        diff_image: Option<PathBuf>,
     },
+    /// Run every combination of configuration values (`--grid`), one run per
+    /// point, then sweep.csv, summary.md and plots.
+    Sweep(SweepArgs),
+    /// Rank the resources by the frame time saved when each is made twice as large.
+    Sensitivity(SensitivityArgs),
+    /// List every configuration key: type, default, unit, allowed values, meaning.
+    Keys {
+        /// As the Markdown table of docs/config.md.
+        #[arg(long)]
+        markdown: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum PresetsAction {
+    /// Print a preset's full effective configuration as TOML (every key).
+    Show { name: String },
 }
 
 fn main() -> ExitCode {
@@ -116,17 +149,25 @@ fn main() -> ExitCode {
             threads,
             quiet,
         }),
-        Command::Presets => {
+        Command::Presets { action: None } => {
             for p in pmsim::chip::config::PRESETS {
                 println!("{:<10} {}", p.name, p.summary);
             }
             Ok(())
         }
+        Command::Presets {
+            action: Some(PresetsAction::Show { name }),
+        } => show_preset(&name),
         Command::Compare {
-            image,
-            reference,
+            a,
+            b,
             block,
-        } => compare_images(image, reference, block),
+            json,
+            diff_image,
+        } => compare_paths(a, b, block, json, diff_image),
+        Command::Sweep(args) => pmsim::explore::sweep::sweep(args),
+        Command::Sensitivity(args) => pmsim::explore::sensitivity::sensitivity(args),
+        Command::Keys { markdown } => keys(markdown),
         Command::Bench {
             scene,
             sets,
@@ -143,41 +184,6 @@ fn main() -> ExitCode {
             ExitCode::from(e.exit_code() as u8)
         }
     }
-}
-
-fn load_scene(path: &Option<PathBuf>) -> Result<Scene, Error> {
-    match path {
-        Some(p) => scene::load(p),
-        None => scene::load_embedded_cornell(),
-    }
-}
-
-/// Defaults, then the preset, the scene's `[image]`, the config file, and the `--set`s.
-fn build_config(
-    scene: &Scene,
-    preset: Option<&str>,
-    config_path: Option<&PathBuf>,
-    sets: &[String],
-) -> Result<Config, Error> {
-    let mut builder = ConfigBuilder::new();
-    if let Some(name) = preset {
-        builder.preset(name)?;
-    }
-    if let Some((w, h)) = scene.image {
-        builder.set(&format!("image.width={w}"))?;
-        builder.set(&format!("image.height={h}"))?;
-    }
-    if let Some(path) = config_path {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
-            key: path.display().to_string(),
-            message: format!("cannot read: {e}"),
-        })?;
-        builder.merge_toml(&text, &path.display().to_string())?;
-    }
-    for s in sets {
-        builder.set(s)?;
-    }
-    builder.build()
 }
 
 fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Error> {
@@ -224,11 +230,11 @@ fn progress_bar(quiet: bool) -> ProgressBar {
 
 fn run(args: RunArgs) -> Result<(), Error> {
     let started = Instant::now();
-    let scene = load_scene(&args.scene_path)?;
+    let scene = load_scene(args.scene_path.as_deref())?;
     let config = build_config(
         &scene,
         args.preset.as_deref(),
-        args.config_path.as_ref(),
+        args.config_path.as_deref(),
         &args.sets,
     )?;
     if args.mode == Mode::Timing {
@@ -268,6 +274,13 @@ fn run(args: RunArgs) -> Result<(), Error> {
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
 
+    let config_toml = config.to_toml();
+    let provenance = pmsim::provenance::Provenance::new(
+        args.scene_path.as_deref(),
+        args.preset.as_deref(),
+        args.config_path.as_deref(),
+        &config_toml,
+    )?;
     let digest = output::image_digest(&pixels);
     let mut report = serde_json::json!({
         "mode": if timing.is_some() { "timing" } else { "functional" },
@@ -279,6 +292,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
             "digest": digest,
         },
         "work": work,
+        "provenance": provenance.to_json(),
     });
     if let Some((timing_report, _)) = &timing {
         let extra = serde_json::to_value(timing_report).expect("report serialises");
@@ -292,12 +306,17 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let report_text = serde_json::to_string_pretty(&report).expect("report serialises") + "\n";
     output::write_images(out, width, height, &pixels)?;
     output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
-    output::write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
+    let config_text = provenance.toml_header() + &config_toml;
+    output::write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
     if let Some((timing_report, trace_csv)) = &timing {
         output::write_atomic(&out.join("trace.csv"), trace_csv.as_bytes())?;
-        output::write_atomic(
-            &out.join("report.md"),
-            timing_report.to_markdown(&scene.name).as_bytes(),
+        pmsim::explore::write_timing_extras(
+            out,
+            &timing_report.to_markdown(&scene.name),
+            &report,
+            &provenance,
+            trace_csv,
+            &config,
         )?;
     }
     if !args.quiet {
@@ -343,7 +362,39 @@ fn run(args: RunArgs) -> Result<(), Error> {
     Ok(())
 }
 
-fn compare_images(image: PathBuf, reference: PathBuf, block: u32) -> Result<(), Error> {
+fn compare_paths(
+    a: PathBuf,
+    b: PathBuf,
+    block: u32,
+    json: bool,
+    diff_image: Option<PathBuf>,
+) -> Result<(), Error> {
+    use pmsim::explore::compare_runs;
+    match (compare_runs::run_folder(&a), compare_runs::run_folder(&b)) {
+        (Some(ra), Some(rb)) => {
+            let c = compare_runs::compare(&ra, &rb)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&c).expect("serialises"));
+            } else {
+                print!("{}", c.to_text());
+            }
+            Ok(())
+        }
+        (None, None) => compare_images(a, b, block, diff_image),
+        (ra, _) => Err(Error::Output {
+            path: if ra.is_some() { b } else { a },
+            message: "compare takes two run folders or two EXR images; this is not like the other"
+                .into(),
+        }),
+    }
+}
+
+fn compare_images(
+    image: PathBuf,
+    reference: PathBuf,
+    block: u32,
+    diff_image: Option<PathBuf>,
+) -> Result<(), Error> {
     let (w, h, a) = output::read_exr(&image)?;
     let (rw, rh, b) = output::read_exr(&reference)?;
     if (w, h) != (rw, rh) || block == 0 {
@@ -353,7 +404,35 @@ fn compare_images(image: PathBuf, reference: PathBuf, block: u32) -> Result<(), 
         });
     }
     let c = compare::compare(w, h, &a, &b, block);
+    if let Some(path) = diff_image {
+        compare::write_difference_image(&path, w, h, &a, &b)?;
+    }
     println!("{}", serde_json::to_string_pretty(&c).expect("serialises"));
+    Ok(())
+}
+
+fn show_preset(name: &str) -> Result<(), Error> {
+    let mut builder = ConfigBuilder::new();
+    builder.preset(name)?;
+    let preset = pmsim::chip::config::preset(name).expect("known after builder.preset");
+    print!(
+        "# Preset {name}: {}\n# Every key; pass this file to --config to start from it.\n{}",
+        preset.summary,
+        builder.build()?.to_toml()
+    );
+    Ok(())
+}
+
+fn keys(markdown: bool) -> Result<(), Error> {
+    let rows = pmsim::keys::reference().map_err(|message| Error::Config {
+        key: "(registry)".into(),
+        message,
+    })?;
+    if markdown {
+        print!("{}", pmsim::keys::to_markdown(&rows));
+    } else {
+        print!("{}", pmsim::keys::to_text(&rows));
+    }
     Ok(())
 }
 
@@ -370,7 +449,7 @@ fn bench(
     timing: Option<Option<String>>,
 ) -> Result<(), Error> {
     let t = Instant::now();
-    let scene = load_scene(&scene_path)?;
+    let scene = load_scene(scene_path.as_deref())?;
     let load_s = t.elapsed().as_secs_f64();
     let preset = timing.clone().flatten();
     let config = build_config(&scene, preset.as_deref(), None, &sets)?;

@@ -1,0 +1,189 @@
+//! `pmsim compare A B` of two run folders: every number of the two reports
+//! side by side with the ratio, the configuration keys that differ, and
+//! whether the bottleneck moved.
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde_json::{Number, Value};
+
+use super::fields;
+use crate::error::Error;
+
+#[derive(Serialize)]
+pub struct FieldComparison {
+    pub field: String,
+    pub a: Option<Number>,
+    pub b: Option<Number>,
+    /// `b / a`; 1 when both are 0, None when only `a` is 0 or one is missing.
+    pub ratio: Option<f64>,
+}
+
+#[derive(Serialize)]
+pub struct Difference {
+    pub key: String,
+    pub a: Option<String>,
+    pub b: Option<String>,
+}
+
+#[derive(Serialize)]
+pub struct BottleneckChange {
+    pub a: Option<String>,
+    pub b: Option<String>,
+    pub changed: bool,
+}
+
+#[derive(Serialize)]
+pub struct RunComparison {
+    pub a: PathBuf,
+    pub b: PathBuf,
+    pub bottleneck: BottleneckChange,
+    /// Configuration keys (from `config.toml`) whose values differ.
+    pub config_differences: Vec<Difference>,
+    /// Text fields of the reports that differ (mode, scene, image digest...).
+    pub text_differences: Vec<Difference>,
+    pub fields: Vec<FieldComparison>,
+}
+
+/// A run folder for `path`: the folder itself, or the folder of its `report.json`.
+pub fn run_folder(path: &Path) -> Option<PathBuf> {
+    if path.is_dir() && path.join("report.json").is_file() {
+        Some(path.to_path_buf())
+    } else if path.file_name().is_some_and(|n| n == "report.json") && path.is_file() {
+        path.parent().map(Path::to_path_buf)
+    } else {
+        None
+    }
+}
+
+fn ratio(a: f64, b: f64) -> Option<f64> {
+    if a == b {
+        Some(1.0)
+    } else if a == 0.0 || !a.is_finite() || !b.is_finite() {
+        None
+    } else {
+        Some(b / a)
+    }
+}
+
+fn read_config(dir: &Path) -> Result<Vec<(String, String)>, Error> {
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::Output {
+        path: path.clone(),
+        message: format!("cannot read: {e}"),
+    })?;
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| Error::Output {
+        path,
+        message: e.message().to_string(),
+    })?;
+    Ok(crate::keys::flatten_toml(&table)
+        .into_iter()
+        .map(|(k, v)| (k, v.to_string()))
+        .collect())
+}
+
+/// Pairs of `(key, a, b)` for every key of either list whose values differ, in first-seen order.
+fn differences(a: &[(String, String)], b: &[(String, String)]) -> Vec<Difference> {
+    let mut keys: Vec<&String> = a.iter().map(|(k, _)| k).collect();
+    keys.extend(b.iter().map(|(k, _)| k).filter(|k| !a.iter().any(|(x, _)| x == *k)));
+    let get = |list: &[(String, String)], key: &str| list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+    keys.into_iter()
+        .filter_map(|k| {
+            let (va, vb) = (get(a, k), get(b, k));
+            (va != vb).then(|| Difference { key: k.clone(), a: va, b: vb })
+        })
+        .collect()
+}
+
+pub fn compare(a: &Path, b: &Path) -> Result<RunComparison, Error> {
+    let (ra, rb) = (super::read_report(a)?, super::read_report(b)?);
+    let (na, nb) = (fields::numbers(&ra), fields::numbers(&rb));
+    let mut keys: Vec<&String> = na.iter().map(|(k, _)| k).collect();
+    keys.extend(nb.iter().map(|(k, _)| k).filter(|k| !na.iter().any(|(x, _)| x == *k)));
+    let get = |list: &[(String, Number)], key: &str| list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+    let field_list = keys
+        .into_iter()
+        .map(|k| {
+            let (va, vb) = (get(&na, k), get(&nb, k));
+            let r = match (&va, &vb) {
+                (Some(x), Some(y)) => ratio(fields::as_f64(x), fields::as_f64(y)),
+                _ => None,
+            };
+            FieldComparison { field: k.clone(), a: va, b: vb, ratio: r }
+        })
+        .collect();
+    let which = |r: &Value| {
+        let b = r.get("bottleneck")?;
+        Some((b.get("chip").cloned(), b.get("unit").cloned(), b.get("state").cloned()))
+    };
+    Ok(RunComparison {
+        a: a.to_path_buf(),
+        b: b.to_path_buf(),
+        bottleneck: BottleneckChange {
+            a: super::bottleneck_brief(&ra),
+            b: super::bottleneck_brief(&rb),
+            changed: which(&ra) != which(&rb),
+        },
+        config_differences: differences(&read_config(a)?, &read_config(b)?),
+        text_differences: differences(&fields::texts(&ra), &fields::texts(&rb)),
+        fields: field_list,
+    })
+}
+
+fn or_absent(v: &Option<String>) -> &str {
+    v.as_deref().unwrap_or("(absent)")
+}
+
+impl RunComparison {
+    pub fn to_text(&self) -> String {
+        let mut s = format!("A: {}\nB: {}\n\n", self.a.display(), self.b.display());
+        let _ = writeln!(
+            s,
+            "bottleneck: {} (A: {}; B: {})",
+            if self.bottleneck.changed { "changed" } else { "unchanged" },
+            or_absent(&self.bottleneck.a),
+            or_absent(&self.bottleneck.b)
+        );
+        let mut section = |title: &str, list: &[Difference]| {
+            if list.is_empty() {
+                let _ = writeln!(s, "{title}: none differ");
+            } else {
+                let _ = writeln!(s, "{title} that differ ({}):", list.len());
+                for d in list {
+                    let _ = writeln!(s, "  {} = {} -> {}", d.key, or_absent(&d.a), or_absent(&d.b));
+                }
+            }
+        };
+        section("configuration keys", &self.config_differences);
+        section("report texts", &self.text_differences);
+        let number = |n: &Option<Number>| n.as_ref().map_or("(absent)".to_string(), Number::to_string);
+        let rows: Vec<[String; 4]> = self
+            .fields
+            .iter()
+            .map(|f| {
+                let r = f.ratio.map_or("-".to_string(), |r| format!("{r:.4}"));
+                [f.field.clone(), number(&f.a), number(&f.b), r]
+            })
+            .collect();
+        let header = ["field".to_string(), "A".into(), "B".into(), "B/A".into()];
+        let width = |i: usize| rows.iter().chain([&header]).map(|r| r[i].len()).max().unwrap_or(0);
+        let widths = [width(0), width(1), width(2), width(3)];
+        let _ = writeln!(s, "\nreport numbers ({}):", rows.len());
+        for row in [&header].into_iter().chain(&rows) {
+            let _ = writeln!(
+                s,
+                "  {:<w0$}  {:>w1$}  {:>w2$}  {:>w3$}",
+                row[0],
+                row[1],
+                row[2],
+                row[3],
+                w0 = widths[0],
+                w1 = widths[1],
+                w2 = widths[2],
+                w3 = widths[3]
+            );
+        }
+        s
+    }
+}

@@ -1,0 +1,77 @@
+//! Architecture exploration over run folders: sweeps of configuration
+//! keys, comparisons of two runs, sensitivity rankings, and plots.
+//!
+//! These commands never reach into the chip model: they start `pmsim run`
+//! (the same binary) once per point, and read and write what a run leaves
+//! in its folder (`report.json`, `config.toml`, `trace.csv`, the images).
+//! A point that fails does not stop the others, and every output is built
+//! from the folders in a fixed order, so it is the same whatever `--jobs`.
+
+pub mod balance;
+pub mod compare_runs;
+pub mod fields;
+pub mod plots;
+pub mod runner;
+pub mod sensitivity;
+pub mod sweep;
+
+use std::path::Path;
+
+use crate::error::Error;
+
+/// Read and parse `dir/report.json`.
+pub fn read_report(dir: &Path) -> Result<serde_json::Value, Error> {
+    let path = dir.join("report.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::Output {
+        path: path.clone(),
+        message: format!("cannot read: {e}"),
+    })?;
+    serde_json::from_str(&text).map_err(|e| Error::Output {
+        path,
+        message: format!("is not a pmsim report: {e}"),
+    })
+}
+
+/// The bottleneck of a timing report in a few words, e.g. `chip 0 photon_gatherer mem_wait 61%`.
+pub fn bottleneck_brief(report: &serde_json::Value) -> Option<String> {
+    let b = report.get("bottleneck")?;
+    let chip = b.get("chip").and_then(|c| c.as_u64());
+    Some(format!(
+        "{}{} {} {:.0}%",
+        chip.map(|c| format!("chip {c} ")).unwrap_or_default(),
+        b.get("unit")?.as_str()?,
+        b.get("state")?.as_str()?,
+        100.0 * b.get("fraction")?.as_f64()?
+    ))
+}
+
+/// What a timing run writes beyond the chip's own report: its plots
+/// (`plots/*.svg`, from `trace.csv`), and `report.md`: the chip's markdown
+/// with the provenance after its title, the balance across chips (two or
+/// more) and links to the plots appended.
+pub fn write_timing_extras(
+    out: &Path,
+    chip_markdown: &str,
+    report: &serde_json::Value,
+    provenance: &crate::provenance::Provenance,
+    trace_csv: &str,
+    config: &crate::Config,
+) -> Result<(), Error> {
+    let plots = plots::run_plots(trace_csv, config.chip.clock_ghz, config.memory.dram_gbps)
+        .map_err(|message| Error::Output {
+            path: out.join("plots"),
+            message,
+        })?;
+    let plot_dir = out.join("plots");
+    crate::output::create_dir(&plot_dir)?;
+    let mut md = crate::provenance::insert_after_title(chip_markdown, &provenance.markdown());
+    if let Some(balance) = balance::chip_balance_markdown(report) {
+        md.push_str(&balance);
+    }
+    md.push_str("\n## Plots\n\nFrom `trace.csv` (one point per `sim.trace_interval_cycles`).\n\n");
+    for (file, title, svg) in &plots {
+        crate::output::write_atomic(&plot_dir.join(file), svg.as_bytes())?;
+        md.push_str(&format!("![{title}](plots/{file})\n\n"));
+    }
+    crate::output::write_atomic(&out.join("report.md"), md.as_bytes())
+}

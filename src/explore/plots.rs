@@ -1,0 +1,474 @@
+//! SVG plots, drawn with plotters: line charts for sweeps, and the time
+//! series of a run's `trace.csv` (unit states, FIFO occupancy, DRAM
+//! bandwidth). The trace is read by column name and its components are
+//! taken as they come, so new units, FIFOs or chips need no change here.
+//! The SVG text depends only on the data, so a plot is deterministic.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// A line of a chart: `(x, y)` points in x order.
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+pub struct Chart<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    /// Draw x on a log scale (every x must be above 0).
+    pub x_log: bool,
+    /// Name the x values `0, 1, ...` with these instead of numbers.
+    pub x_categories: Option<&'a [String]>,
+    pub series: &'a [Series],
+}
+
+/// Whether values spread over about 1.5 orders of magnitude or more, so
+/// that a linear axis would crowd the small ones together.
+pub fn wants_log(values: &[f64]) -> bool {
+    let min = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    min > 0.0 && max / min >= 10f64.powf(1.5)
+}
+
+/// A tick label: at most 4 significant digits, no trailing zeros.
+fn tick(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return "0".into();
+    }
+    let magnitude = v.abs().log10().floor() as i32;
+    if !(-3..6).contains(&magnitude) {
+        return format!("{v:.2e}");
+    }
+    let decimals = (3 - magnitude).max(0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// `lo..hi` widened by a margin, and never empty.
+fn padded(lo: f64, hi: f64, margin: f64) -> Range<f64> {
+    if !lo.is_finite() || !hi.is_finite() {
+        return 0.0..1.0;
+    }
+    let span = if hi > lo { hi - lo } else { lo.abs().max(1.0) };
+    (lo - margin * span)..(hi + margin * span)
+}
+
+fn plot_error(e: impl std::fmt::Display) -> String {
+    format!("cannot draw the plot: {e}")
+}
+
+/// Tableau's 20 colours, strong ones first, so that neighbouring lines differ.
+const PALETTE: [RGBColor; 20] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+    RGBColor(174, 199, 232),
+    RGBColor(255, 187, 120),
+    RGBColor(152, 223, 138),
+    RGBColor(255, 152, 150),
+    RGBColor(197, 176, 213),
+    RGBColor(196, 156, 148),
+    RGBColor(247, 182, 210),
+    RGBColor(199, 199, 199),
+    RGBColor(219, 219, 141),
+    RGBColor(158, 218, 229),
+];
+
+fn color(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+/// One chart with a line and markers per series, and a legend if there is more than one.
+pub fn line_chart(chart: &Chart) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (800, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let to_x = |x: f64| if chart.x_log { x.log10() } else { x };
+        let all = || chart.series.iter().flat_map(|s| s.points.iter());
+        let (x_lo, x_hi) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(to_x(p.0)), hi.max(to_x(p.0)))
+        });
+        let y_hi = all().fold(f64::NEG_INFINITY, |hi, p| hi.max(p.1));
+        let y_lo = all().fold(f64::INFINITY, |lo, p| lo.min(p.1)).min(0.0);
+        let x_range = match chart.x_categories {
+            Some(c) => -0.5..(c.len() as f64 - 0.5),
+            None => padded(x_lo, x_hi, 0.05),
+        };
+        let mut cc = ChartBuilder::on(&root)
+            .caption(chart.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x_range, padded(y_lo, y_hi, 0.08))
+            .map_err(plot_error)?;
+        let x_format = |v: &f64| match chart.x_categories {
+            Some(c) if (v - v.round()).abs() < 1e-6 && v.round() >= 0.0 => {
+                c.get(v.round() as usize).cloned().unwrap_or_default()
+            }
+            Some(_) => String::new(),
+            None if chart.x_log => tick(10f64.powf(*v)),
+            None => tick(*v),
+        };
+        let y_format = |v: &f64| tick(*v);
+        let x_desc = if chart.x_log {
+            format!("{} (log scale)", chart.x_label)
+        } else {
+            chart.x_label.to_string()
+        };
+        cc.configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(chart.y_label)
+            .x_labels(chart.x_categories.map_or(10, |c| c.len()))
+            .x_label_formatter(&x_format)
+            .y_label_formatter(&y_format)
+            .draw()
+            .map_err(plot_error)?;
+        for (i, s) in chart.series.iter().enumerate() {
+            let c = color(i);
+            let points: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (to_x(x), y)).collect();
+            cc.draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))
+                .map_err(plot_error)?
+                .label(s.label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            cc.draw_series(points.iter().map(|&p| Circle::new(p, 3, c.filled())))
+                .map_err(plot_error)?;
+        }
+        if chart.series.len() > 1 {
+            cc.configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(plot_error)?;
+        }
+        root.present().map_err(plot_error)?;
+    }
+    Ok(svg)
+}
+
+/// The unit states, bottom to top in the stacked plot, with their colours.
+const STATES: [(&str, RGBColor); 5] = [
+    ("busy", RGBColor(46, 139, 87)),
+    ("mem_wait", RGBColor(220, 120, 30)),
+    ("blocked", RGBColor(200, 50, 50)),
+    ("starved", RGBColor(90, 120, 200)),
+    ("idle", RGBColor(200, 200, 200)),
+];
+
+/// One component's rows of `trace.csv`: `(interval start, end, row)`.
+struct Component {
+    label: String,
+    kind: String,
+    chip: String,
+    rows: Vec<(f64, f64, BTreeMap<String, f64>)>,
+}
+
+/// The components of a trace in the order the trace lists them.
+fn read_trace(trace_csv: &str) -> Result<Vec<Component>, String> {
+    let mut reader = csv::Reader::from_reader(trace_csv.as_bytes());
+    let headers = reader.headers().map_err(|e| format!("trace.csv: {e}"))?.clone();
+    let column = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| format!("trace.csv has no `{name}` column"))
+    };
+    let (cycle, chip, component, kind) = (column("cycle")?, column("chip")?, column("component")?, column("kind")?);
+    let mut components: Vec<Component> = Vec::new();
+    for (line, record) in reader.records().enumerate() {
+        let record = record.map_err(|e| format!("trace.csv line {}: {e}", line + 2))?;
+        let end: f64 = record[cycle]
+            .parse()
+            .map_err(|_| format!("trace.csv line {}: cycle `{}` is not a number", line + 2, &record[cycle]))?;
+        let label = if record[chip].is_empty() {
+            record[component].to_string()
+        } else {
+            format!("chip {} {}", &record[chip], &record[component])
+        };
+        let values: BTreeMap<String, f64> = headers
+            .iter()
+            .zip(record.iter())
+            .filter_map(|(h, v)| Some((h.to_string(), v.parse::<f64>().ok()?)))
+            .collect();
+        let index = match components.iter().position(|c| c.label == label) {
+            Some(i) => i,
+            None => {
+                components.push(Component {
+                    label,
+                    kind: record[kind].to_string(),
+                    chip: record[chip].to_string(),
+                    rows: Vec::new(),
+                });
+                components.len() - 1
+            }
+        };
+        let c = &mut components[index];
+        let start = c.rows.last().map_or(0.0, |r| r.1);
+        c.rows.push((start, end, values));
+    }
+    Ok(components)
+}
+
+/// A grid of `n` panels, two columns wide, each `panel_height` pixels high.
+fn panels<'a>(root: &DrawingArea<SVGBackend<'a>, Shift>, n: usize) -> Vec<DrawingArea<SVGBackend<'a>, Shift>> {
+    let cols = if n > 1 { 2 } else { 1 };
+    let rows = n.div_ceil(cols).max(1);
+    root.split_evenly((rows, cols))
+}
+
+/// A value of a row, 0 if the cell is empty.
+fn cell(row: &BTreeMap<String, f64>, column: &str) -> f64 {
+    row.get(column).copied().unwrap_or(0.0)
+}
+
+/// Every unit's state fractions over time, stacked, one panel per unit.
+pub fn unit_states(trace_csv: &str) -> Result<String, String> {
+    let units: Vec<Component> = read_trace(trace_csv)?
+        .into_iter()
+        .filter(|c| c.kind == "unit" || c.kind == "dram")
+        .collect();
+    let end = units.iter().flat_map(|u| u.rows.last()).fold(1.0f64, |m, r| m.max(r.1));
+    let rows = units.len().div_ceil(2).max(1) as u32;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1100, 60 + 230 * rows)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let root = root
+            .titled(
+                "Unit states over time (fraction of each interval; bottom to top: busy, mem_wait, blocked, starved, idle)",
+                ("sans-serif", 18),
+            )
+            .map_err(plot_error)?;
+        for (unit, area) in units.iter().zip(panels(&root, units.len())) {
+            let mut cc = ChartBuilder::on(&area)
+                .caption(&unit.label, ("sans-serif", 15))
+                .margin(8)
+                .x_label_area_size(30)
+                .y_label_area_size(45)
+                .build_cartesian_2d(0.0..end, 0.0..1.0)
+                .map_err(plot_error)?;
+            cc.configure_mesh()
+                .x_desc("cycle")
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
+                .x_labels(6)
+                .y_labels(5)
+                .draw()
+                .map_err(plot_error)?;
+            // Top layer first: each area covers from 0 to the sum of the states below it.
+            for top in (0..STATES.len()).rev() {
+                let mut points = Vec::with_capacity(2 * unit.rows.len());
+                for (start, stop, row) in &unit.rows {
+                    let total: f64 = STATES.iter().map(|(s, _)| cell(row, s)).sum();
+                    let upto: f64 = STATES[..=top].iter().map(|(s, _)| cell(row, s)).sum();
+                    let f = if total > 0.0 { upto / total } else { 0.0 };
+                    points.push((*start, f));
+                    points.push((*stop, f));
+                }
+                let (name, c) = STATES[top];
+                cc.draw_series(AreaSeries::new(points, 0.0, c.filled()))
+                    .map_err(plot_error)?
+                    .label(name)
+                    .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+            }
+            if std::ptr::eq(unit, &units[0]) {
+                cc.configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(plot_error)?;
+            }
+        }
+        root.present().map_err(plot_error)?;
+    }
+    Ok(svg)
+}
+
+/// Each FIFO's occupancy (as a fraction of its capacity) at the end of
+/// every interval, one panel per chip.
+pub fn fifo_occupancy(trace_csv: &str) -> Result<String, String> {
+    let fifos: Vec<Component> = read_trace(trace_csv)?.into_iter().filter(|c| c.kind == "fifo").collect();
+    let mut chips: Vec<String> = Vec::new();
+    for f in &fifos {
+        if !chips.contains(&f.chip) {
+            chips.push(f.chip.clone());
+        }
+    }
+    let end = fifos.iter().flat_map(|u| u.rows.last()).fold(1.0f64, |m, r| m.max(r.1));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1100, 60 + 420 * chips.len().max(1) as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let root = root
+            .titled("FIFO occupancy over time (fraction of capacity, at the end of each interval)", ("sans-serif", 18))
+            .map_err(plot_error)?;
+        for (chip, area) in chips.iter().zip(root.split_evenly((chips.len().max(1), 1))) {
+            let mut cc = ChartBuilder::on(&area)
+                .caption(format!("chip {chip}"), ("sans-serif", 15))
+                .margin(8)
+                .x_label_area_size(30)
+                .y_label_area_size(45)
+                .build_cartesian_2d(0.0..end, 0.0..1.05)
+                .map_err(plot_error)?;
+            cc.configure_mesh()
+                .x_desc("cycle")
+                .y_desc("occupancy / capacity")
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
+                .draw()
+                .map_err(plot_error)?;
+            for (i, f) in fifos.iter().filter(|f| &f.chip == chip).enumerate() {
+                let c = color(i);
+                let points = f.rows.iter().map(|(_, stop, row)| {
+                    let capacity = cell(row, "capacity").max(1.0);
+                    (*stop, cell(row, "occupancy") / capacity)
+                });
+                let name = f.label.rsplit(' ').next().unwrap_or(&f.label).to_string();
+                cc.draw_series(LineSeries::new(points, c.stroke_width(2)))
+                    .map_err(plot_error)?
+                    .label(name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            }
+            cc.configure_series_labels()
+                .background_style(WHITE.mix(0.75))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperRight)
+                .label_font(("sans-serif", 11))
+                .draw()
+                .map_err(plot_error)?;
+        }
+        root.present().map_err(plot_error)?;
+    }
+    Ok(svg)
+}
+
+/// Each chip's DRAM bandwidth (bytes read and written per interval, at the
+/// chip clock) over time, against the configured peak.
+pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result<String, String> {
+    let drams: Vec<Component> = read_trace(trace_csv)?.into_iter().filter(|c| c.kind == "dram").collect();
+    let end = drams.iter().flat_map(|u| u.rows.last()).fold(1.0f64, |m, r| m.max(r.1));
+    let series: Vec<Series> = drams
+        .iter()
+        .map(|d| Series {
+            label: d.label.clone(),
+            points: d
+                .rows
+                .iter()
+                .filter(|(start, stop, _)| stop > start)
+                .map(|(start, stop, row)| {
+                    let bytes = cell(row, "dram_read_bytes") + cell(row, "dram_write_bytes");
+                    (*stop, bytes / (stop - start) * clock_ghz)
+                })
+                .collect(),
+        })
+        .collect();
+    let y_hi = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .fold(peak_gbps, f64::max);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1000, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let mut cc = ChartBuilder::on(&root)
+            .caption("DRAM bandwidth over time (read + written, per chip)", ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..end, 0.0..y_hi * 1.08)
+            .map_err(plot_error)?;
+        cc.configure_mesh()
+            .x_desc("cycle")
+            .y_desc("GB/s")
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
+            .draw()
+            .map_err(plot_error)?;
+        for (i, s) in series.iter().enumerate() {
+            let c = color(i);
+            cc.draw_series(LineSeries::new(s.points.clone(), c.stroke_width(2)))
+                .map_err(plot_error)?
+                .label(s.label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        }
+        cc.draw_series(LineSeries::new([(0.0, peak_gbps), (end, peak_gbps)], BLACK.stroke_width(1)))
+            .map_err(plot_error)?
+            .label(format!("peak per chip ({} GB/s)", tick(peak_gbps)))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        cc.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(plot_error)?;
+        root.present().map_err(plot_error)?;
+    }
+    Ok(svg)
+}
+
+/// The plots of a timing run, as `(file name under plots/, title, SVG)`.
+pub fn run_plots(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result<Vec<(&'static str, &'static str, String)>, String> {
+    Ok(vec![
+        ("unit_states.svg", "Unit states over time", unit_states(trace_csv)?),
+        ("fifo_occupancy.svg", "FIFO occupancy over time", fifo_occupancy(trace_csv)?),
+        ("dram_bandwidth.svg", "DRAM bandwidth over time", dram_bandwidth(trace_csv, clock_ghz, peak_gbps)?),
+    ])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_short() {
+        assert_eq!(tick(0.5), "0.5");
+        assert_eq!(tick(128.0), "128");
+        assert_eq!(tick(12.8), "12.8");
+        assert_eq!(tick(1234567.0), "1.23e6");
+        assert_eq!(tick(0.00012), "1.20e-4");
+    }
+
+    #[test]
+    fn log_axes_from_one_and_a_half_orders_of_magnitude() {
+        assert!(!wants_log(&[64.0, 128.0, 256.0, 1024.0]));
+        assert!(wants_log(&[16.0, 64.0, 1024.0]));
+        assert!(!wants_log(&[0.0, 1000.0]));
+    }
+
+    #[test]
+    fn a_line_chart_is_svg_with_its_labels() {
+        let series = [Series {
+            label: "a".into(),
+            points: vec![(16.0, 2.0), (1024.0, 1.0)],
+        }];
+        let svg = line_chart(&Chart {
+            title: "frame time",
+            x_label: "memory.photon_cache_kib",
+            y_label: "ms",
+            x_log: true,
+            x_categories: None,
+            series: &series,
+        })
+        .unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{svg}");
+        assert!(svg.contains("memory.photon_cache_kib (log scale)"));
+    }
+}

@@ -1,0 +1,567 @@
+//! `pmsim sweep`: the cartesian product of configuration values, one run
+//! per point, then `sweep.csv`, `summary.md` and plots built from the
+//! point folders (`--collect` rebuilds them from folders other machines
+//! wrote, after `--emit-jobs`).
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use super::fields;
+use super::plots::{self, Chart, Series};
+use super::runner::{self, ERROR_FILE, Point, RunBase};
+use crate::error::Error;
+use crate::output;
+
+/// The grid and the shared arguments, as `sweep.toml` records them.
+pub const SWEEP_FILE: &str = "sweep.toml";
+
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// A key and its values, e.g. `--grid memory.photon_cache_kib=64,128,256`
+    /// (repeatable; the sweep runs every combination).
+    #[arg(long = "grid", value_name = "KEY=V1,V2,...", required_unless_present = "collect")]
+    pub grids: Vec<String>,
+    /// A chip preset, applied to every point before --config and --set.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// A TOML file of configuration keys for every point.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// A key for every point, e.g. `--set image.width=64` (repeatable; the grid's values win).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// scene.toml of a scene folder (default: the embedded Cornell box).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    #[arg(long, value_parser = ["timing", "functional"], default_value = "timing")]
+    pub mode: String,
+    /// The sweep's folder: one subfolder per point, sweep.csv, summary.md, plots/.
+    #[arg(long, required_unless_present = "collect")]
+    pub out: Option<PathBuf>,
+    /// Runs at once (default: one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Write one `pmsim run` command line per point to FILE and run nothing.
+    #[arg(long, value_name = "FILE", conflicts_with = "collect")]
+    pub emit_jobs: Option<PathBuf>,
+    /// Build sweep.csv, summary.md and the plots from the point folders of DIR.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["grids", "out", "preset", "config", "sets", "scene", "jobs"])]
+    pub collect: Option<PathBuf>,
+}
+
+/// One swept key and its values, as the user wrote them.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Axis {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SweepFile {
+    pub base: RunBase,
+    pub grid: Vec<Axis>,
+}
+
+impl SweepFile {
+    /// Every point, the first axis outermost, with its `(key, value)`s.
+    pub fn points(&self) -> Vec<(Point, Vec<(String, String)>)> {
+        let mut combos: Vec<Vec<(String, String)>> = vec![vec![]];
+        for axis in &self.grid {
+            combos = combos
+                .into_iter()
+                .flat_map(|c| {
+                    axis.values.iter().map(move |v| {
+                        let mut c = c.clone();
+                        c.push((axis.key.clone(), v.clone()));
+                        c
+                    })
+                })
+                .collect();
+        }
+        combos
+            .into_iter()
+            .map(|a| {
+                let point = Point {
+                    name: runner::point_name(&a),
+                    sets: a.iter().map(|(k, v)| format!("{k}={v}")).collect(),
+                };
+                (point, a)
+            })
+            .collect()
+    }
+
+    fn read(dir: &Path) -> Result<SweepFile, Error> {
+        let path = dir.join(SWEEP_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::Output {
+            path: path.clone(),
+            message: format!("cannot read ({e}); is this a folder `pmsim sweep` wrote?"),
+        })?;
+        toml::from_str(&text).map_err(|e| Error::Output {
+            path,
+            message: e.to_string(),
+        })
+    }
+}
+
+/// `KEY=V1,V2,...`; the key must exist.
+pub fn parse_axis(grid: &str) -> Result<Axis, Error> {
+    let error = |message: &str| Error::Config {
+        key: format!("--grid {grid}"),
+        message: message.into(),
+    };
+    let (key, values) = grid
+        .split_once('=')
+        .ok_or_else(|| error("expected KEY=V1,V2,..."))?;
+    let key = key.trim();
+    if !crate::keys::default_keys().iter().any(|(k, _)| k == key) {
+        return Err(crate::config::unknown_key(key));
+    }
+    let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).collect();
+    if values.iter().any(String::is_empty) {
+        return Err(error("a value is empty"));
+    }
+    Ok(Axis {
+        key: key.to_string(),
+        values,
+    })
+}
+
+/// Check the grid and the shared configuration before starting any run,
+/// so that a typo fails once, not once per point.
+fn plan(args: &SweepArgs) -> Result<SweepFile, Error> {
+    let grid = args
+        .grids
+        .iter()
+        .map(|g| parse_axis(g))
+        .collect::<Result<Vec<_>, _>>()?;
+    for (i, axis) in grid.iter().enumerate() {
+        if grid[..i].iter().any(|a| a.key == axis.key) {
+            return Err(Error::Config {
+                key: axis.key.clone(),
+                message: "is swept by two --grid options".into(),
+            });
+        }
+    }
+    let scene = crate::setup::load_scene(args.scene.as_deref())?;
+    crate::setup::build_config(&scene, args.preset.as_deref(), args.config.as_deref(), &args.sets)?;
+    let file = SweepFile {
+        base: RunBase {
+            mode: args.mode.clone(),
+            preset: args.preset.clone(),
+            config: args.config.as_deref().map(crate::setup::absolute),
+            scene: args.scene.as_deref().map(crate::setup::absolute),
+            sets: args.sets.clone(),
+        },
+        grid,
+    };
+    let points = file.points();
+    for (i, (p, _)) in points.iter().enumerate() {
+        if points[..i].iter().any(|(q, _)| q.name == p.name) {
+            return Err(Error::Config {
+                key: "--grid".into(),
+                message: format!("two points share the folder name `{}`", p.name),
+            });
+        }
+    }
+    Ok(file)
+}
+
+/// `pmsim sweep`.
+pub fn sweep(args: SweepArgs) -> Result<(), Error> {
+    if let Some(dir) = &args.collect {
+        let summary = collect(dir)?;
+        println!("{}", summary.describe(dir));
+        return summary.into_result(dir);
+    }
+    let out = args.out.as_deref().expect("clap requires --out without --collect");
+    let file = plan(&args)?;
+    let jobs = runner::jobs_or_cores(args.jobs)?;
+    output::create_dir(out)?;
+    let out = crate::setup::absolute(out);
+    let text = format!(
+        "# Written by `pmsim sweep`; `pmsim sweep --collect` reads it.\n{}",
+        toml::to_string(&file).expect("sweep file serialises")
+    );
+    output::write_atomic(&out.join(SWEEP_FILE), text.as_bytes())?;
+    let points: Vec<Point> = file.points().into_iter().map(|(p, _)| p).collect();
+    let exe = runner::pmsim_exe()?;
+    if let Some(jobs_file) = &args.emit_jobs {
+        let mut lines = String::new();
+        for p in &points {
+            runner::clear_error(&out.join(&p.name))?;
+            let mut command = vec![exe.display().to_string()];
+            command.extend(file.base.run_args(p, &out.join(&p.name)));
+            lines.push_str(&crate::provenance::shell_join(&command));
+            lines.push('\n');
+        }
+        output::write_atomic(jobs_file, lines.as_bytes())?;
+        println!(
+            "wrote {} command lines to {}; run them (e.g. `parallel < {}`), then `pmsim sweep --collect {}`",
+            points.len(),
+            jobs_file.display(),
+            jobs_file.display(),
+            out.display()
+        );
+        return Ok(());
+    }
+    runner::run_points(&exe, &file.base, &out, &points, jobs)?;
+    let summary = collect(&out)?;
+    println!("{}", summary.describe(&out));
+    summary.into_result(&out)
+}
+
+/// How a point's folder ended up.
+#[derive(Clone, Debug)]
+pub struct PointResult {
+    pub name: String,
+    pub assignments: Vec<(String, String)>,
+    /// `ok`, `failed` (its folder has `error.txt`) or `missing` (no report and no error: not run yet).
+    pub status: &'static str,
+    pub error: String,
+    pub report: Option<Value>,
+}
+
+/// Read a point's folder: its error if its last run failed, else its report.
+pub fn read_point(dir: &Path, name: &str) -> PointResult {
+    let point_dir = dir.join(name);
+    let result = |status, error: String, report| PointResult {
+        name: name.to_string(),
+        assignments: Vec::new(),
+        status,
+        error,
+        report,
+    };
+    if let Ok(text) = std::fs::read_to_string(point_dir.join(ERROR_FILE)) {
+        let one_line = text.split_whitespace().collect::<Vec<_>>().join(" ");
+        return result("failed", one_line, None);
+    }
+    if !point_dir.join("report.json").exists() {
+        return result("missing", "no report.json and no error.txt: not run yet".into(), None);
+    }
+    match super::read_report(&point_dir) {
+        Ok(report) => result("ok", String::new(), Some(report)),
+        Err(e) => result("failed", e.to_string(), None),
+    }
+}
+
+/// What a collected sweep found.
+pub struct CollectSummary {
+    pub points: Vec<PointResult>,
+    pub best: Option<(String, f64)>,
+}
+
+impl CollectSummary {
+    fn count(&self, status: &str) -> usize {
+        self.points.iter().filter(|p| p.status == status).count()
+    }
+
+    fn describe(&self, dir: &Path) -> String {
+        let mut s = format!(
+            "{} points: {} ok, {} failed, {} missing -> {}",
+            self.points.len(),
+            self.count("ok"),
+            self.count("failed"),
+            self.count("missing"),
+            dir.join("summary.md").display()
+        );
+        if let Some((name, ms)) = &self.best {
+            let _ = write!(s, "\nbest: {name} ({ms:.3} ms per frame)");
+        }
+        s
+    }
+
+    fn into_result(self, dir: &Path) -> Result<(), Error> {
+        let failed = self.points.len() - self.count("ok");
+        if failed == 0 {
+            Ok(())
+        } else {
+            Err(Error::RunsFailed {
+                failed,
+                total: self.points.len(),
+                summary: dir.join("sweep.csv"),
+            })
+        }
+    }
+}
+
+/// The report numbers `sweep.csv` keeps (by their [`fields`] names).
+fn is_sweep_metric(key: &str) -> bool {
+    matches!(
+        key,
+        "cycles"
+            | "frame_time_ms"
+            | "dram.bytes_read"
+            | "dram.bytes_written"
+            | "dram.achieved_gbps"
+            | "dram.bus_utilization"
+    ) || key.starts_with("dram.bytes_by_kind.")
+        || key.starts_with("work.")
+        || (key.starts_with("units.") && (key.ends_with(".busy") || key.ends_with(".mem_wait")))
+        || (key.starts_with("caches.") && key.ends_with(".hit_rate"))
+}
+
+/// A report number's column in `sweep.csv`: its name with `_` for `.`.
+pub fn column_name(key: &str) -> String {
+    key.replace('.', "_")
+}
+
+/// The metric columns: every sweep metric any point reports, in the order
+/// they first appear (so a point with more chips adds its units at the end).
+fn metric_keys(points: &[PointResult]) -> Vec<String> {
+    let mut keys: Vec<String> = Vec::new();
+    for report in points.iter().filter_map(|p| p.report.as_ref()) {
+        for (k, _) in fields::numbers(report) {
+            if is_sweep_metric(&k) && !keys.contains(&k) {
+                keys.push(k);
+            }
+        }
+    }
+    keys
+}
+
+fn metric(point: &PointResult, key: &str) -> Option<serde_json::Number> {
+    let report = point.report.as_ref()?;
+    fields::numbers(report)
+        .into_iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, n)| n)
+}
+
+/// Build `sweep.csv`, `summary.md` and `plots/` from the folders of `dir`.
+pub fn collect(dir: &Path) -> Result<CollectSummary, Error> {
+    let file = SweepFile::read(dir)?;
+    let points: Vec<PointResult> = file
+        .points()
+        .into_iter()
+        .map(|(p, assignments)| PointResult {
+            assignments,
+            ..read_point(dir, &p.name)
+        })
+        .collect();
+    let metrics = metric_keys(&points);
+    output::write_atomic(&dir.join("sweep.csv"), &sweep_csv(&file, &points, &metrics)?)?;
+    let plots = write_plots(dir, &file, &points)?;
+    let best = points
+        .iter()
+        .filter_map(|p| {
+            let ms = metric(p, "frame_time_ms")?;
+            Some((p.name.clone(), fields::as_f64(&ms)))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let summary = CollectSummary { points, best };
+    let md = summary_markdown(dir, &file, &summary, &plots);
+    output::write_atomic(&dir.join("summary.md"), md.as_bytes())?;
+    Ok(summary)
+}
+
+fn sweep_csv(file: &SweepFile, points: &[PointResult], metrics: &[String]) -> Result<Vec<u8>, Error> {
+    let csv_error = |e: csv::Error| Error::Output {
+        path: PathBuf::from("sweep.csv"),
+        message: e.to_string(),
+    };
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut header: Vec<String> = file.grid.iter().map(|a| a.key.clone()).collect();
+    header.push("status".into());
+    header.extend(metrics.iter().map(|k| column_name(k)));
+    header.extend(["bottleneck".into(), "error".into()]);
+    w.write_record(&header).map_err(csv_error)?;
+    for p in points {
+        let mut row: Vec<String> = p.assignments.iter().map(|(_, v)| v.clone()).collect();
+        row.push(p.status.into());
+        for k in metrics {
+            row.push(metric(p, k).map(|n| n.to_string()).unwrap_or_default());
+        }
+        row.push(p.report.as_ref().and_then(super::bottleneck_brief).unwrap_or_default());
+        row.push(p.error.clone());
+        w.write_record(&row).map_err(csv_error)?;
+    }
+    w.into_inner().map_err(|e| Error::Output {
+        path: PathBuf::from("sweep.csv"),
+        message: e.to_string(),
+    })
+}
+
+/// A plot of the summary: its file under `plots/` and what it shows.
+struct PlotFile {
+    axis: String,
+    file: String,
+    caption: String,
+}
+
+/// The values of `axis` as x coordinates: numbers if they all are, else categories.
+fn x_coordinates(axis: &Axis) -> (Vec<f64>, Option<Vec<String>>) {
+    let numbers: Option<Vec<f64>> = axis.values.iter().map(|v| v.parse::<f64>().ok()).collect();
+    match numbers {
+        Some(xs) if xs.iter().all(|x| x.is_finite()) => (xs, None),
+        _ => (
+            (0..axis.values.len()).map(|i| i as f64).collect(),
+            Some(axis.values.clone()),
+        ),
+    }
+}
+
+/// Frame time, DRAM bytes read and busy fractions against each swept key:
+/// one line per combination of the other keys (busy: one per unit, the
+/// other keys at their first value).
+fn write_plots(dir: &Path, file: &SweepFile, points: &[PointResult]) -> Result<Vec<PlotFile>, Error> {
+    let metrics = metric_keys(points);
+    let busy_keys: Vec<&String> = metrics
+        .iter()
+        .filter(|k| k.starts_with("units.") && k.ends_with(".busy"))
+        .collect();
+    if !metrics.iter().any(|k| k == "frame_time_ms") {
+        return Ok(Vec::new());
+    }
+    let plot_dir = dir.join("plots");
+    output::create_dir(&plot_dir)?;
+    let mut files = Vec::new();
+    for (a, axis) in file.grid.iter().enumerate() {
+        let (xs, categories) = x_coordinates(axis);
+        let x_log = categories.is_none() && plots::wants_log(&xs);
+        let x_of = |p: &PointResult| {
+            let v = &p.assignments[a].1;
+            axis.values.iter().position(|x| x == v).map(|i| xs[i])
+        };
+        let others = |p: &PointResult| -> Vec<(String, String)> {
+            p.assignments.iter().enumerate().filter(|(i, _)| *i != a).map(|(_, kv)| kv.clone()).collect()
+        };
+        let by_others = |key: &str, scale: f64| -> Vec<Series> {
+            let mut series: Vec<(Vec<(String, String)>, Series)> = Vec::new();
+            for p in points {
+                let rest = others(p);
+                let label = if rest.is_empty() {
+                    "all points".to_string()
+                } else {
+                    rest.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(", ")
+                };
+                let index = match series.iter().position(|(r, _)| *r == rest) {
+                    Some(i) => i,
+                    None => {
+                        series.push((rest, Series { label, points: Vec::new() }));
+                        series.len() - 1
+                    }
+                };
+                if let (Some(x), Some(y)) = (x_of(p), metric(p, key)) {
+                    series[index].1.points.push((x, fields::as_f64(&y) * scale));
+                }
+            }
+            series.into_iter().map(|(_, s)| s).collect()
+        };
+        let first_others = |p: &PointResult| {
+            p.assignments.iter().enumerate().all(|(i, (k, v))| {
+                i == a || file.grid.iter().find(|g| &g.key == k).is_some_and(|g| &g.values[0] == v)
+            })
+        };
+        let busy: Vec<Series> = busy_keys
+            .iter()
+            .map(|k| Series {
+                label: k.trim_start_matches("units.").trim_end_matches(".busy").to_string(),
+                points: points
+                    .iter()
+                    .filter(|p| first_others(p))
+                    .filter_map(|p| Some((x_of(p)?, fields::as_f64(&metric(p, k)?))))
+                    .collect(),
+            })
+            .collect();
+        let held = if file.grid.len() > 1 { ", the other keys at their first value" } else { "" };
+        let charts = [
+            ("frame_time_ms", "frame time [ms]", by_others("frame_time_ms", 1.0), String::new()),
+            ("dram_bytes_read", "DRAM bytes read [MB]", by_others("dram.bytes_read", 1e-6), String::new()),
+            ("busy", "busy fraction", busy, held.to_string()),
+        ];
+        for (name, y_label, series, note) in charts {
+            let safe_key: String = axis.key.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '_' { c } else { '_' }).collect();
+            let file_name = format!("{name}-vs-{safe_key}.svg");
+            let title = format!("{y_label} against {}", axis.key);
+            let svg = plots::line_chart(&Chart {
+                title: &title,
+                x_label: &axis.key,
+                y_label,
+                x_log,
+                x_categories: categories.as_deref(),
+                series: &series,
+            })
+            .map_err(|message| Error::Output { path: plot_dir.join(&file_name), message })?;
+            output::write_atomic(&plot_dir.join(&file_name), svg.as_bytes())?;
+            files.push(PlotFile {
+                axis: axis.key.clone(),
+                file: format!("plots/{file_name}"),
+                caption: format!("{title}{note}{}", if x_log { " (log axis)" } else { "" }),
+            });
+        }
+    }
+    Ok(files)
+}
+
+fn summary_markdown(dir: &Path, file: &SweepFile, summary: &CollectSummary, plots: &[PlotFile]) -> String {
+    let keys: Vec<&str> = file.grid.iter().map(|a| a.key.as_str()).collect();
+    let mut s = format!("# Sweep of {}\n\n", keys.join(" × "));
+    let b = &file.base;
+    let _ = writeln!(
+        s,
+        "{} points ({} ok, {} failed, {} missing), {} mode, scene `{}`, preset `{}`{}{}.",
+        summary.points.len(),
+        summary.count("ok"),
+        summary.count("failed"),
+        summary.count("missing"),
+        b.mode,
+        b.scene.as_ref().map_or("embedded Cornell box".into(), |p| p.display().to_string()),
+        b.preset.as_deref().unwrap_or("none"),
+        b.config.as_ref().map_or(String::new(), |p| format!(", config `{}`", p.display())),
+        if b.sets.is_empty() { String::new() } else { format!(", `--set {}`", b.sets.join(" --set ")) },
+    );
+    let _ = writeln!(
+        s,
+        "Every number is in `sweep.csv`; each point's outputs are in its folder. \
+         `pmsim sweep --collect {}` rebuilds this page.\n",
+        dir.display()
+    );
+    match &summary.best {
+        Some((name, ms)) => {
+            let worst = summary
+                .points
+                .iter()
+                .filter_map(|p| metric(p, "frame_time_ms").map(|n| fields::as_f64(&n)))
+                .fold(f64::NAN, f64::max);
+            let _ = writeln!(
+                s,
+                "**Best point:** `{name}`, {ms:.3} ms per frame ({:.2}x faster than the slowest, {worst:.3} ms).\n",
+                worst / ms
+            );
+        }
+        None => s.push_str("**Best point:** none (no point has a frame time: functional mode, or every point failed).\n\n"),
+    }
+    let mut header: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
+    header.extend(["status", "frame time [ms]", "cycles", "DRAM read [bytes]", "DRAM [GB/s]", "bottleneck"].map(String::from));
+    let _ = writeln!(s, "| {} |\n|{}", header.join(" | "), "---|".repeat(header.len()));
+    for p in &summary.points {
+        let number = |key: &str| metric(p, key).map(|n| n.to_string()).unwrap_or_default();
+        let mut row: Vec<String> = p.assignments.iter().map(|(_, v)| v.clone()).collect();
+        row.push(p.status.to_string());
+        row.push(metric(p, "frame_time_ms").map(|n| format!("{:.3}", fields::as_f64(&n))).unwrap_or_default());
+        row.push(number("cycles"));
+        row.push(number("dram.bytes_read"));
+        row.push(metric(p, "dram.achieved_gbps").map(|n| format!("{:.2}", fields::as_f64(&n))).unwrap_or_default());
+        row.push(if p.status == "ok" {
+            p.report.as_ref().and_then(super::bottleneck_brief).unwrap_or_default()
+        } else {
+            p.error.replace('|', "\\|")
+        });
+        let _ = writeln!(s, "| {} |", row.join(" | "));
+    }
+    if plots.is_empty() {
+        s.push_str("\nNo plots: no point has timing results.\n");
+    }
+    let mut last_axis = "";
+    for plot in plots {
+        if plot.axis != last_axis {
+            let _ = writeln!(s, "\n## Against `{}`\n", plot.axis);
+            last_axis = &plot.axis;
+        }
+        let _ = writeln!(s, "![{}]({})\n", plot.caption, plot.file);
+    }
+    s
+}
