@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 
 use plotters::coord::Shift;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::prelude::*;
 
 /// A line of a chart: `(x, y)` points in x order.
@@ -94,52 +95,67 @@ fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
-/// One chart with a line and markers per series, and a legend if there is more than one.
+/// One chart with a line and markers per series, and a legend if there is
+/// more than one. A log or categorical x axis is labelled at the data's x
+/// values (a sweep's grid), a linear one at round numbers.
 pub fn line_chart(chart: &Chart) -> Result<String, String> {
+    let to_x = |x: f64| if chart.x_log { x.log10() } else { x };
+    let all = || chart.series.iter().flat_map(|s| s.points.iter());
+    let (x_lo, x_hi) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+        (lo.min(to_x(p.0)), hi.max(to_x(p.0)))
+    });
+    let y_hi = all().fold(f64::NEG_INFINITY, |hi, p| hi.max(p.1));
+    let y_lo = all().fold(f64::INFINITY, |lo, p| lo.min(p.1)).min(0.0);
+    let y_range = padded(y_lo, y_hi, 0.08);
+    let (x_range, ticks): (Range<f64>, Option<Vec<(f64, String)>>) = match chart.x_categories {
+        Some(c) => (
+            -0.5..(c.len() as f64 - 0.5),
+            Some(c.iter().enumerate().map(|(i, n)| (i as f64, n.clone())).collect()),
+        ),
+        None if chart.x_log => {
+            let mut xs: Vec<f64> = all().map(|p| p.0).collect();
+            xs.sort_by(f64::total_cmp);
+            xs.dedup();
+            (padded(x_lo, x_hi, 0.05), Some(xs.into_iter().map(|x| (x.log10(), tick(x))).collect()))
+        }
+        None => (padded(x_lo, x_hi, 0.05), None),
+    };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (800, 480)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
-        let to_x = |x: f64| if chart.x_log { x.log10() } else { x };
-        let all = || chart.series.iter().flat_map(|s| s.points.iter());
-        let (x_lo, x_hi) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-            (lo.min(to_x(p.0)), hi.max(to_x(p.0)))
-        });
-        let y_hi = all().fold(f64::NEG_INFINITY, |hi, p| hi.max(p.1));
-        let y_lo = all().fold(f64::INFINITY, |lo, p| lo.min(p.1)).min(0.0);
-        let x_range = match chart.x_categories {
-            Some(c) => -0.5..(c.len() as f64 - 0.5),
-            None => padded(x_lo, x_hi, 0.05),
-        };
         let mut cc = ChartBuilder::on(&root)
             .caption(chart.title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(70)
-            .build_cartesian_2d(x_range, padded(y_lo, y_hi, 0.08))
+            .build_cartesian_2d(x_range, y_range.clone())
             .map_err(plot_error)?;
-        let x_format = |v: &f64| match chart.x_categories {
-            Some(c) if (v - v.round()).abs() < 1e-6 && v.round() >= 0.0 => {
-                c.get(v.round() as usize).cloned().unwrap_or_default()
-            }
-            Some(_) => String::new(),
-            None if chart.x_log => tick(10f64.powf(*v)),
-            None => tick(*v),
-        };
-        let y_format = |v: &f64| tick(*v);
         let x_desc = if chart.x_log {
             format!("{} (log scale)", chart.x_label)
         } else {
             chart.x_label.to_string()
         };
-        cc.configure_mesh()
-            .x_desc(x_desc)
+        let y_format = |v: &f64| tick(*v);
+        let x_format = |v: &f64| tick(*v);
+        let mut mesh = cc.configure_mesh();
+        mesh.x_desc(x_desc)
             .y_desc(chart.y_label)
-            .x_labels(chart.x_categories.map_or(10, |c| c.len()))
             .x_label_formatter(&x_format)
-            .y_label_formatter(&y_format)
-            .draw()
-            .map_err(plot_error)?;
+            .y_label_formatter(&y_format);
+        if ticks.is_some() {
+            mesh.x_labels(0);
+        }
+        mesh.draw().map_err(plot_error)?;
+        for (x, label) in ticks.iter().flatten() {
+            let grid = RGBColor(200, 200, 200);
+            cc.draw_series(LineSeries::new([(*x, y_range.start), (*x, y_range.end)], grid))
+                .map_err(plot_error)?;
+            let (px, py) = cc.backend_coord(&(*x, y_range.start));
+            let style = TextStyle::from(("sans-serif", 12)).pos(Pos::new(HPos::Center, VPos::Top));
+            root.draw(&Text::new(label.clone(), (px, py + 6), style))
+                .map_err(plot_error)?;
+        }
         for (i, s) in chart.series.iter().enumerate() {
             let c = color(i);
             let points: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (to_x(x), y)).collect();

@@ -287,20 +287,24 @@ impl CollectSummary {
     }
 }
 
-/// The report numbers `sweep.csv` keeps (by their [`fields`] names).
-fn is_sweep_metric(key: &str) -> bool {
-    matches!(
-        key,
-        "cycles"
-            | "frame_time_ms"
-            | "dram.bytes_read"
-            | "dram.bytes_written"
-            | "dram.achieved_gbps"
-            | "dram.bus_utilization"
-    ) || key.starts_with("dram.bytes_by_kind.")
-        || key.starts_with("work.")
-        || (key.starts_with("units.") && (key.ends_with(".busy") || key.ends_with(".mem_wait")))
-        || (key.starts_with("caches.") && key.ends_with(".hit_rate"))
+/// Where a report number goes in `sweep.csv`, by its [`fields`] name, or
+/// None if the sweep leaves it to `report.json`: time, DRAM traffic, unit
+/// states, cache hit rates, then the work.
+fn metric_group(key: &str) -> Option<u8> {
+    let unit_state = key.starts_with("units.") && (key.ends_with(".busy") || key.ends_with(".mem_wait"));
+    Some(match key {
+        "cycles" => 0,
+        "frame_time_ms" => 1,
+        "dram.bytes_read" => 2,
+        "dram.bytes_written" => 3,
+        k if k.starts_with("dram.bytes_by_kind.") => 4,
+        "dram.achieved_gbps" => 5,
+        "dram.bus_utilization" => 6,
+        _ if unit_state => 7,
+        k if k.starts_with("caches.") && k.ends_with(".hit_rate") => 8,
+        k if k.starts_with("work.") => 9,
+        _ => return None,
+    })
 }
 
 /// A report number's column in `sweep.csv`: its name with `_` for `.`.
@@ -308,18 +312,23 @@ pub fn column_name(key: &str) -> String {
     key.replace('.', "_")
 }
 
-/// The metric columns: every sweep metric any point reports, in the order
-/// they first appear (so a point with more chips adds its units at the end).
+/// The metric columns: every sweep metric any point reports, by group, and
+/// within a group in the order they first appear (so a point with more
+/// chips adds its units after the others').
 fn metric_keys(points: &[PointResult]) -> Vec<String> {
-    let mut keys: Vec<String> = Vec::new();
+    let mut keys: Vec<(u8, String)> = Vec::new();
     for report in points.iter().filter_map(|p| p.report.as_ref()) {
         for (k, _) in fields::numbers(report) {
-            if is_sweep_metric(&k) && !keys.contains(&k) {
-                keys.push(k);
+            if let Some(group) = metric_group(&k)
+                && !keys.iter().any(|(_, x)| *x == k)
+            {
+                keys.push((group, k));
             }
         }
     }
-    keys
+    // Stable: within a group, the report's order.
+    keys.sort_by_key(|(group, _)| *group);
+    keys.into_iter().map(|(_, k)| k).collect()
 }
 
 fn metric(point: &PointResult, key: &str) -> Option<serde_json::Number> {
