@@ -330,14 +330,13 @@ impl ConfigBuilder {
 
     /// Overlay a `--config` file; its errors name the file and the line.
     pub fn merge_toml_file(&mut self, path: &Path) -> Result<(), Error> {
-        let file_error = |line: Option<usize>, key: Option<String>, message: String| {
-            Error::ConfigFile {
+        let file_error =
+            |line: Option<usize>, key: Option<String>, message: String| Error::ConfigFile {
                 path: path.to_path_buf(),
                 line,
                 key,
                 message,
-            }
-        };
+            };
         let text = std::fs::read_to_string(path)
             .map_err(|e| file_error(None, None, format!("cannot read: {e}")))?;
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {

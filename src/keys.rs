@@ -169,7 +169,7 @@ pub fn flatten_toml(table: &toml::Table) -> Vec<(String, toml::Value)> {
     out
 }
 
-/// The keys and values of `Config::default()`, in `config.toml` order.
+/// The keys and values of `Config::default()`, sorted by key.
 pub fn default_keys() -> Vec<(String, toml::Value)> {
     flatten_toml(&toml::Table::try_from(Config::default()).expect("defaults serialise"))
 }
@@ -226,7 +226,7 @@ pub struct KeyRow {
     pub default: String,
 }
 
-/// The reference rows in `config.toml` order; `Err` lists keys of `Config`
+/// The reference rows in the order of [`KEYS`]; `Err` lists keys of `Config`
 /// without an entry in [`KEYS`] and entries that name no key.
 pub fn reference() -> Result<Vec<KeyRow>, String> {
     let defaults = default_keys();
@@ -247,15 +247,21 @@ pub fn reference() -> Result<Vec<KeyRow>, String> {
             stale.join(", ")
         ));
     }
-    Ok(defaults
-        .into_iter()
-        .map(|(k, v)| KeyRow {
-            doc: KEYS.iter().find(|d| d.key == k).expect("checked above"),
-            type_name: type_name(&v),
-            default: match &v {
-                toml::Value::String(s) => s.clone(),
-                other => other.to_string(),
-            },
+    Ok(KEYS
+        .iter()
+        .map(|doc| {
+            let (_, v) = defaults
+                .iter()
+                .find(|(k, _)| k == doc.key)
+                .expect("checked above");
+            KeyRow {
+                doc,
+                type_name: type_name(v),
+                default: match v {
+                    toml::Value::String(s) => s.clone(),
+                    other => other.to_string(),
+                },
+            }
         })
         .collect())
 }
@@ -335,7 +341,11 @@ mod tests {
 
     #[test]
     fn nearest_finds_typos_and_missing_tables_only() {
-        let known = ["memory.photon_cache_kib", "memory.ray_cache_kib", "gather.k"];
+        let known = [
+            "memory.photon_cache_kib",
+            "memory.ray_cache_kib",
+            "gather.k",
+        ];
         assert_eq!(
             nearest("memory.photon_cach_kib", known),
             Some("memory.photon_cache_kib")

@@ -9,10 +9,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use pmsim::chip::simulate;
 use pmsim::error::Error;
-use pmsim::photon::trace_photon_maps;
-use pmsim::render::functional::render_with_maps;
 use pmsim::explore::sensitivity::SensitivityArgs;
 use pmsim::explore::sweep::SweepArgs;
+use pmsim::photon::trace_photon_maps;
+use pmsim::render::functional::render_with_maps;
 use pmsim::setup::{build_config, load_scene};
 use pmsim::{ConfigBuilder, compare, output};
 

@@ -50,8 +50,14 @@ pub struct Invocation {
 /// The scene files of the embedded Cornell box (as `scene::load_embedded_cornell` reads them).
 const EMBEDDED_CORNELL: &[(&str, &[u8])] = &[
     ("scene.toml", include_bytes!("../scenes/cornell/scene.toml")),
-    ("cornell.obj", include_bytes!("../scenes/cornell/cornell.obj")),
-    ("cornell.mtl", include_bytes!("../scenes/cornell/cornell.mtl")),
+    (
+        "cornell.obj",
+        include_bytes!("../scenes/cornell/cornell.obj"),
+    ),
+    (
+        "cornell.mtl",
+        include_bytes!("../scenes/cornell/cornell.mtl"),
+    ),
 ];
 
 pub fn sha256_hex(bytes: &[u8]) -> String {
@@ -221,7 +227,10 @@ mod tests {
 
     #[test]
     fn quoting_leaves_plain_words_and_quotes_the_rest() {
-        assert_eq!(shell_quote("memory.dram_gbps=12.8"), "memory.dram_gbps=12.8");
+        assert_eq!(
+            shell_quote("memory.dram_gbps=12.8"),
+            "memory.dram_gbps=12.8"
+        );
         assert_eq!(shell_quote("a b"), "'a b'");
         assert_eq!(shell_quote("it's"), r"'it'\''s'");
         assert_eq!(shell_quote(""), "''");

@@ -136,9 +136,10 @@ fn outputs_are_byte_identical_whatever_the_thread_count() {
             out
         })
         .collect();
+    // The provenance's command line names --threads and --out; the rest must agree.
     for f in TIMING_OUTPUTS {
-        let a = std::fs::read(runs[0].join(f)).unwrap();
-        let b = std::fs::read(runs[1].join(f)).unwrap();
+        let a = crate::explore::without_invocation(&runs[0], f);
+        let b = crate::explore::without_invocation(&runs[1], f);
         assert!(a == b, "{f} differs between 1 and 2 threads");
     }
     for out in runs {

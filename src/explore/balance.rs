@@ -18,7 +18,10 @@ pub fn chip_balance_markdown(report: &Value) -> Option<String> {
     let mut chips: Vec<u64> = Vec::new();
     let mut names: Vec<&str> = Vec::new();
     for u in units {
-        let (Some(chip), Some(name)) = (u.get("chip").and_then(Value::as_u64), u.get("name").and_then(Value::as_str)) else {
+        let (Some(chip), Some(name)) = (
+            u.get("chip").and_then(Value::as_u64),
+            u.get("name").and_then(Value::as_str),
+        ) else {
             continue;
         };
         if !chips.contains(&chip) {
@@ -31,11 +34,19 @@ pub fn chip_balance_markdown(report: &Value) -> Option<String> {
     let field = |chip: u64, name: &str, key: &str| {
         units
             .iter()
-            .find(|u| u.get("chip").and_then(Value::as_u64) == Some(chip) && u.get("name").and_then(Value::as_str) == Some(name))
+            .find(|u| {
+                u.get("chip").and_then(Value::as_u64) == Some(chip)
+                    && u.get("name").and_then(Value::as_str) == Some(name)
+            })
             .and_then(|u| u.get(key)?.as_f64())
     };
     // Every unit of a chip is idle in the same cycles; take the least idle one.
-    let idle = |chip: u64| names.iter().filter_map(|n| field(chip, n, "idle")).fold(f64::NAN, f64::min);
+    let idle = |chip: u64| {
+        names
+            .iter()
+            .filter_map(|n| field(chip, n, "idle"))
+            .fold(f64::NAN, f64::min)
+    };
     let active: Vec<f64> = chips.iter().map(|&c| 1.0 - idle(c)).collect();
     if active.iter().any(|a| !a.is_finite()) {
         return None;
@@ -52,12 +63,20 @@ pub fn chip_balance_markdown(report: &Value) -> Option<String> {
         pct(slowest),
         pct(mean),
         frame_ms * (slowest - mean),
-        pct(if slowest > 0.0 { 1.0 - mean / slowest } else { 0.0 })
+        pct(if slowest > 0.0 {
+            1.0 - mean / slowest
+        } else {
+            0.0
+        })
     );
     let _ = writeln!(
         s,
         "| chip | had work | idle | {} |\n|---|---|---|{}",
-        names.iter().map(|n| format!("{n} busy")).collect::<Vec<_>>().join(" | "),
+        names
+            .iter()
+            .map(|n| format!("{n} busy"))
+            .collect::<Vec<_>>()
+            .join(" | "),
         "---|".repeat(names.len())
     );
     for (&chip, &a) in chips.iter().zip(&active) {
@@ -65,7 +84,13 @@ pub fn chip_balance_markdown(report: &Value) -> Option<String> {
             .iter()
             .map(|n| field(chip, n, "busy").map(pct).unwrap_or_default())
             .collect();
-        let _ = writeln!(s, "| {chip} | {} | {} | {} |", pct(a), pct(1.0 - a), busy.join(" | "));
+        let _ = writeln!(
+            s,
+            "| {chip} | {} | {} | {} |",
+            pct(a),
+            pct(1.0 - a),
+            busy.join(" | ")
+        );
     }
     Some(s)
 }

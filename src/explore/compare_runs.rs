@@ -86,12 +86,22 @@ fn read_config(dir: &Path) -> Result<Vec<(String, String)>, Error> {
 /// Pairs of `(key, a, b)` for every key of either list whose values differ, in first-seen order.
 fn differences(a: &[(String, String)], b: &[(String, String)]) -> Vec<Difference> {
     let mut keys: Vec<&String> = a.iter().map(|(k, _)| k).collect();
-    keys.extend(b.iter().map(|(k, _)| k).filter(|k| !a.iter().any(|(x, _)| x == *k)));
-    let get = |list: &[(String, String)], key: &str| list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+    keys.extend(
+        b.iter()
+            .map(|(k, _)| k)
+            .filter(|k| !a.iter().any(|(x, _)| x == *k)),
+    );
+    let get = |list: &[(String, String)], key: &str| {
+        list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone())
+    };
     keys.into_iter()
         .filter_map(|k| {
             let (va, vb) = (get(a, k), get(b, k));
-            (va != vb).then(|| Difference { key: k.clone(), a: va, b: vb })
+            (va != vb).then(|| Difference {
+                key: k.clone(),
+                a: va,
+                b: vb,
+            })
         })
         .collect()
 }
@@ -100,8 +110,14 @@ pub fn compare(a: &Path, b: &Path) -> Result<RunComparison, Error> {
     let (ra, rb) = (super::read_report(a)?, super::read_report(b)?);
     let (na, nb) = (fields::numbers(&ra), fields::numbers(&rb));
     let mut keys: Vec<&String> = na.iter().map(|(k, _)| k).collect();
-    keys.extend(nb.iter().map(|(k, _)| k).filter(|k| !na.iter().any(|(x, _)| x == *k)));
-    let get = |list: &[(String, Number)], key: &str| list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+    keys.extend(
+        nb.iter()
+            .map(|(k, _)| k)
+            .filter(|k| !na.iter().any(|(x, _)| x == *k)),
+    );
+    let get = |list: &[(String, Number)], key: &str| {
+        list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone())
+    };
     let field_list = keys
         .into_iter()
         .map(|k| {
@@ -110,12 +126,21 @@ pub fn compare(a: &Path, b: &Path) -> Result<RunComparison, Error> {
                 (Some(x), Some(y)) => ratio(fields::as_f64(x), fields::as_f64(y)),
                 _ => None,
             };
-            FieldComparison { field: k.clone(), a: va, b: vb, ratio: r }
+            FieldComparison {
+                field: k.clone(),
+                a: va,
+                b: vb,
+                ratio: r,
+            }
         })
         .collect();
     let which = |r: &Value| {
         let b = r.get("bottleneck")?;
-        Some((b.get("chip").cloned(), b.get("unit").cloned(), b.get("state").cloned()))
+        Some((
+            b.get("chip").cloned(),
+            b.get("unit").cloned(),
+            b.get("state").cloned(),
+        ))
     };
     Ok(RunComparison {
         a: a.to_path_buf(),
@@ -141,7 +166,11 @@ impl RunComparison {
         let _ = writeln!(
             s,
             "bottleneck: {} (A: {}; B: {})",
-            if self.bottleneck.changed { "changed" } else { "unchanged" },
+            if self.bottleneck.changed {
+                "changed"
+            } else {
+                "unchanged"
+            },
             or_absent(&self.bottleneck.a),
             or_absent(&self.bottleneck.b)
         );
@@ -151,13 +180,20 @@ impl RunComparison {
             } else {
                 let _ = writeln!(s, "{title} that differ ({}):", list.len());
                 for d in list {
-                    let _ = writeln!(s, "  {} = {} -> {}", d.key, or_absent(&d.a), or_absent(&d.b));
+                    let _ = writeln!(
+                        s,
+                        "  {} = {} -> {}",
+                        d.key,
+                        or_absent(&d.a),
+                        or_absent(&d.b)
+                    );
                 }
             }
         };
         section("configuration keys", &self.config_differences);
         section("report texts", &self.text_differences);
-        let number = |n: &Option<Number>| n.as_ref().map_or("(absent)".to_string(), Number::to_string);
+        let number =
+            |n: &Option<Number>| n.as_ref().map_or("(absent)".to_string(), Number::to_string);
         let rows: Vec<[String; 4]> = self
             .fields
             .iter()
@@ -167,7 +203,13 @@ impl RunComparison {
             })
             .collect();
         let header = ["field".to_string(), "A".into(), "B".into(), "B/A".into()];
-        let width = |i: usize| rows.iter().chain([&header]).map(|r| r[i].len()).max().unwrap_or(0);
+        let width = |i: usize| {
+            rows.iter()
+                .chain([&header])
+                .map(|r| r[i].len())
+                .max()
+                .unwrap_or(0)
+        };
         let widths = [width(0), width(1), width(2), width(3)];
         let _ = writeln!(s, "\nreport numbers ({}):", rows.len());
         for row in [&header].into_iter().chain(&rows) {

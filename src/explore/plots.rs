@@ -8,8 +8,8 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 
 use plotters::coord::Shift;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// A line of a chart: `(x, y)` points in x order.
 pub struct Series {
@@ -110,13 +110,21 @@ pub fn line_chart(chart: &Chart) -> Result<String, String> {
     let (x_range, ticks): (Range<f64>, Option<Vec<(f64, String)>>) = match chart.x_categories {
         Some(c) => (
             -0.5..(c.len() as f64 - 0.5),
-            Some(c.iter().enumerate().map(|(i, n)| (i as f64, n.clone())).collect()),
+            Some(
+                c.iter()
+                    .enumerate()
+                    .map(|(i, n)| (i as f64, n.clone()))
+                    .collect(),
+            ),
         ),
         None if chart.x_log => {
             let mut xs: Vec<f64> = all().map(|p| p.0).collect();
             xs.sort_by(f64::total_cmp);
             xs.dedup();
-            (padded(x_lo, x_hi, 0.05), Some(xs.into_iter().map(|x| (x.log10(), tick(x))).collect()))
+            (
+                padded(x_lo, x_hi, 0.05),
+                Some(xs.into_iter().map(|x| (x.log10(), tick(x))).collect()),
+            )
         }
         None => (padded(x_lo, x_hi, 0.05), None),
     };
@@ -149,8 +157,11 @@ pub fn line_chart(chart: &Chart) -> Result<String, String> {
         mesh.draw().map_err(plot_error)?;
         for (x, label) in ticks.iter().flatten() {
             let grid = RGBColor(200, 200, 200);
-            cc.draw_series(LineSeries::new([(*x, y_range.start), (*x, y_range.end)], grid))
-                .map_err(plot_error)?;
+            cc.draw_series(LineSeries::new(
+                [(*x, y_range.start), (*x, y_range.end)],
+                grid,
+            ))
+            .map_err(plot_error)?;
             let (px, py) = cc.backend_coord(&(*x, y_range.start));
             let style = TextStyle::from(("sans-serif", 12)).pos(Pos::new(HPos::Center, VPos::Top));
             root.draw(&Text::new(label.clone(), (px, py + 6), style))
@@ -162,7 +173,9 @@ pub fn line_chart(chart: &Chart) -> Result<String, String> {
             cc.draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))
                 .map_err(plot_error)?
                 .label(s.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
             cc.draw_series(points.iter().map(|&p| Circle::new(p, 3, c.filled())))
                 .map_err(plot_error)?;
         }
@@ -199,20 +212,32 @@ struct Component {
 /// The components of a trace in the order the trace lists them.
 fn read_trace(trace_csv: &str) -> Result<Vec<Component>, String> {
     let mut reader = csv::Reader::from_reader(trace_csv.as_bytes());
-    let headers = reader.headers().map_err(|e| format!("trace.csv: {e}"))?.clone();
+    let headers = reader
+        .headers()
+        .map_err(|e| format!("trace.csv: {e}"))?
+        .clone();
     let column = |name: &str| {
         headers
             .iter()
             .position(|h| h == name)
             .ok_or_else(|| format!("trace.csv has no `{name}` column"))
     };
-    let (cycle, chip, component, kind) = (column("cycle")?, column("chip")?, column("component")?, column("kind")?);
+    let (cycle, chip, component, kind) = (
+        column("cycle")?,
+        column("chip")?,
+        column("component")?,
+        column("kind")?,
+    );
     let mut components: Vec<Component> = Vec::new();
     for (line, record) in reader.records().enumerate() {
         let record = record.map_err(|e| format!("trace.csv line {}: {e}", line + 2))?;
-        let end: f64 = record[cycle]
-            .parse()
-            .map_err(|_| format!("trace.csv line {}: cycle `{}` is not a number", line + 2, &record[cycle]))?;
+        let end: f64 = record[cycle].parse().map_err(|_| {
+            format!(
+                "trace.csv line {}: cycle `{}` is not a number",
+                line + 2,
+                &record[cycle]
+            )
+        })?;
         let label = if record[chip].is_empty() {
             record[component].to_string()
         } else {
@@ -243,7 +268,10 @@ fn read_trace(trace_csv: &str) -> Result<Vec<Component>, String> {
 }
 
 /// A grid of `n` panels, two columns wide, each `panel_height` pixels high.
-fn panels<'a>(root: &DrawingArea<SVGBackend<'a>, Shift>, n: usize) -> Vec<DrawingArea<SVGBackend<'a>, Shift>> {
+fn panels<'a>(
+    root: &DrawingArea<SVGBackend<'a>, Shift>,
+    n: usize,
+) -> Vec<DrawingArea<SVGBackend<'a>, Shift>> {
     let cols = if n > 1 { 2 } else { 1 };
     let rows = n.div_ceil(cols).max(1);
     root.split_evenly((rows, cols))
@@ -260,7 +288,10 @@ pub fn unit_states(trace_csv: &str) -> Result<String, String> {
         .into_iter()
         .filter(|c| c.kind == "unit" || c.kind == "dram")
         .collect();
-    let end = units.iter().flat_map(|u| u.rows.last()).fold(1.0f64, |m, r| m.max(r.1));
+    let end = units
+        .iter()
+        .flat_map(|u| u.rows.last())
+        .fold(1.0f64, |m, r| m.max(r.1));
     let rows = units.len().div_ceil(2).max(1) as u32;
     let mut svg = String::new();
     {
@@ -302,7 +333,9 @@ pub fn unit_states(trace_csv: &str) -> Result<String, String> {
                 cc.draw_series(AreaSeries::new(points, 0.0, c.filled()))
                     .map_err(plot_error)?
                     .label(name)
-                    .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+                    .legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled())
+                    });
             }
             if std::ptr::eq(unit, &units[0]) {
                 cc.configure_series_labels()
@@ -321,20 +354,30 @@ pub fn unit_states(trace_csv: &str) -> Result<String, String> {
 /// Each FIFO's occupancy (as a fraction of its capacity) at the end of
 /// every interval, one panel per chip.
 pub fn fifo_occupancy(trace_csv: &str) -> Result<String, String> {
-    let fifos: Vec<Component> = read_trace(trace_csv)?.into_iter().filter(|c| c.kind == "fifo").collect();
+    let fifos: Vec<Component> = read_trace(trace_csv)?
+        .into_iter()
+        .filter(|c| c.kind == "fifo")
+        .collect();
     let mut chips: Vec<String> = Vec::new();
     for f in &fifos {
         if !chips.contains(&f.chip) {
             chips.push(f.chip.clone());
         }
     }
-    let end = fifos.iter().flat_map(|u| u.rows.last()).fold(1.0f64, |m, r| m.max(r.1));
+    let end = fifos
+        .iter()
+        .flat_map(|u| u.rows.last())
+        .fold(1.0f64, |m, r| m.max(r.1));
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (1100, 60 + 420 * chips.len().max(1) as u32)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (1100, 60 + 420 * chips.len().max(1) as u32))
+            .into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
         let root = root
-            .titled("FIFO occupancy over time (fraction of capacity, at the end of each interval)", ("sans-serif", 18))
+            .titled(
+                "FIFO occupancy over time (fraction of capacity, at the end of each interval)",
+                ("sans-serif", 18),
+            )
             .map_err(plot_error)?;
         for (chip, area) in chips.iter().zip(root.split_evenly((chips.len().max(1), 1))) {
             let mut cc = ChartBuilder::on(&area)
@@ -361,7 +404,9 @@ pub fn fifo_occupancy(trace_csv: &str) -> Result<String, String> {
                 cc.draw_series(LineSeries::new(points, c.stroke_width(2)))
                     .map_err(plot_error)?
                     .label(name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
             }
             cc.configure_series_labels()
                 .background_style(WHITE.mix(0.75))
@@ -379,8 +424,14 @@ pub fn fifo_occupancy(trace_csv: &str) -> Result<String, String> {
 /// Each chip's DRAM bandwidth (bytes read and written per interval, at the
 /// chip clock) over time, against the configured peak.
 pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result<String, String> {
-    let drams: Vec<Component> = read_trace(trace_csv)?.into_iter().filter(|c| c.kind == "dram").collect();
-    let end = drams.iter().flat_map(|u| u.rows.last()).fold(1.0f64, |m, r| m.max(r.1));
+    let drams: Vec<Component> = read_trace(trace_csv)?
+        .into_iter()
+        .filter(|c| c.kind == "dram")
+        .collect();
+    let end = drams
+        .iter()
+        .flat_map(|u| u.rows.last())
+        .fold(1.0f64, |m, r| m.max(r.1));
     let series: Vec<Series> = drams
         .iter()
         .map(|d| Series {
@@ -405,7 +456,10 @@ pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result
         let root = SVGBackend::with_string(&mut svg, (1000, 480)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
         let mut cc = ChartBuilder::on(&root)
-            .caption("DRAM bandwidth over time (read + written, per chip)", ("sans-serif", 18))
+            .caption(
+                "DRAM bandwidth over time (read + written, per chip)",
+                ("sans-serif", 18),
+            )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
@@ -423,12 +477,17 @@ pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result
             cc.draw_series(LineSeries::new(s.points.clone(), c.stroke_width(2)))
                 .map_err(plot_error)?
                 .label(s.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
         }
-        cc.draw_series(LineSeries::new([(0.0, peak_gbps), (end, peak_gbps)], BLACK.stroke_width(1)))
-            .map_err(plot_error)?
-            .label(format!("peak per chip ({} GB/s)", tick(peak_gbps)))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        cc.draw_series(LineSeries::new(
+            [(0.0, peak_gbps), (end, peak_gbps)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(plot_error)?
+        .label(format!("peak per chip ({} GB/s)", tick(peak_gbps)))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
         cc.configure_series_labels()
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
@@ -441,11 +500,27 @@ pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result
 }
 
 /// The plots of a timing run, as `(file name under plots/, title, SVG)`.
-pub fn run_plots(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result<Vec<(&'static str, &'static str, String)>, String> {
+pub fn run_plots(
+    trace_csv: &str,
+    clock_ghz: f64,
+    peak_gbps: f64,
+) -> Result<Vec<(&'static str, &'static str, String)>, String> {
     Ok(vec![
-        ("unit_states.svg", "Unit states over time", unit_states(trace_csv)?),
-        ("fifo_occupancy.svg", "FIFO occupancy over time", fifo_occupancy(trace_csv)?),
-        ("dram_bandwidth.svg", "DRAM bandwidth over time", dram_bandwidth(trace_csv, clock_ghz, peak_gbps)?),
+        (
+            "unit_states.svg",
+            "Unit states over time",
+            unit_states(trace_csv)?,
+        ),
+        (
+            "fifo_occupancy.svg",
+            "FIFO occupancy over time",
+            fifo_occupancy(trace_csv)?,
+        ),
+        (
+            "dram_bandwidth.svg",
+            "DRAM bandwidth over time",
+            dram_bandwidth(trace_csv, clock_ghz, peak_gbps)?,
+        ),
     ])
 }
 
@@ -484,7 +559,10 @@ mod tests {
             series: &series,
         })
         .unwrap();
-        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{svg}");
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{svg}"
+        );
         assert!(svg.contains("memory.photon_cache_kib (log scale)"));
     }
 }

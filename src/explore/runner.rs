@@ -49,7 +49,10 @@ pub struct Point {
 pub enum Outcome {
     Ok,
     /// The run's exit code (None if it was killed) and its error message.
-    Failed { exit_code: Option<i32>, message: String },
+    Failed {
+        exit_code: Option<i32>,
+        message: String,
+    },
 }
 
 /// Characters kept in a point's folder name; any other becomes `_`.
@@ -154,7 +157,10 @@ fn run_one(exe: &Path, base: &RunBase, dir: &Path, point: &Point) -> Result<Outc
         Ok(o) if o.status.success() => return Ok(Outcome::Ok),
         Ok(o) => {
             let stderr = String::from_utf8_lossy(&o.stderr);
-            let message = stderr.trim().trim_start_matches("pmsim: error: ").to_string();
+            let message = stderr
+                .trim()
+                .trim_start_matches("pmsim: error: ")
+                .to_string();
             (o.status.code(), message)
         }
         Err(e) => (None, format!("cannot start {}: {e}", exe.display())),
@@ -179,9 +185,11 @@ pub fn run_points(
 ) -> Result<Vec<Outcome>, Error> {
     let bar = ProgressBar::new(points.len() as u64);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{bar:40}] {pos}/{len} runs, {elapsed} (eta {eta}) {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{spinner} [{bar:40}] {pos}/{len} runs, {elapsed} (eta {eta}) {msg}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let next = AtomicUsize::new(0);

@@ -80,16 +80,31 @@ struct Row {
 
 pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
     let scene = crate::setup::load_scene(args.scene.as_deref())?;
-    let config = crate::setup::build_config(&scene, args.preset.as_deref(), args.config.as_deref(), &args.sets)?;
+    let config = crate::setup::build_config(
+        &scene,
+        args.preset.as_deref(),
+        args.config.as_deref(),
+        &args.sets,
+    )?;
     crate::chip::check_config(&config)?;
-    let values = crate::keys::flatten_toml(&toml::Table::try_from(&config).expect("config serialises"));
-    let base_value = |key: &str| values.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
-    let mut points = vec![Point { name: "base".into(), sets: vec![] }];
+    let values =
+        crate::keys::flatten_toml(&toml::Table::try_from(&config).expect("config serialises"));
+    let base_value = |key: &str| {
+        values
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.clone())
+    };
+    let mut points = vec![Point {
+        name: "base".into(),
+        sets: vec![],
+    }];
     let mut changes = Vec::new();
     for &(key, change) in RESOURCES {
         let old = base_value(key).ok_or_else(|| Error::Config {
             key: key.into(),
-            message: "is not a configuration key any more; update explore::sensitivity::RESOURCES".into(),
+            message: "is not a configuration key any more; update explore::sensitivity::RESOURCES"
+                .into(),
         })?;
         let new = changed(&old, change).ok_or_else(|| Error::Config {
             key: key.into(),
@@ -130,7 +145,9 @@ pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
             let result = read_point(&out, &point.name);
             let status = match outcome {
                 Outcome::Ok if result.report.is_some() => "ok",
-                Outcome::Failed { exit_code: Some(2), .. } => "invalid",
+                Outcome::Failed {
+                    exit_code: Some(2), ..
+                } => "invalid",
                 _ => "failed",
             };
             Row {
@@ -139,7 +156,11 @@ pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
                 new_value,
                 status,
                 frame_time_ms: result.report.as_ref().and_then(frame),
-                bottleneck: result.report.as_ref().and_then(super::bottleneck_brief).unwrap_or_default(),
+                bottleneck: result
+                    .report
+                    .as_ref()
+                    .and_then(super::bottleneck_brief)
+                    .unwrap_or_default(),
                 error: result.error,
             }
         })
@@ -157,7 +178,10 @@ pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
         .and_then(|s| s.as_str())
         .unwrap_or("")
         .to_string();
-    output::write_atomic(&out.join("sensitivity.csv"), &csv_bytes(base_ms, &base_bottleneck, &rows)?)?;
+    output::write_atomic(
+        &out.join("sensitivity.csv"),
+        &csv_bytes(base_ms, &base_bottleneck, &rows)?,
+    )?;
     let md = markdown(&out, base_ms, &base_sentence, &rows);
     output::write_atomic(&out.join("sensitivity.md"), md.as_bytes())?;
     println!("base: {base_ms:.3} ms per frame; bottleneck: {base_bottleneck}");
@@ -200,20 +224,51 @@ fn csv_bytes(base_ms: f64, base_bottleneck: &str, rows: &[Row]) -> Result<Vec<u8
     };
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record([
-        "rank", "key", "base_value", "new_value", "status", "frame_time_ms", "speedup",
-        "frame_time_change_percent", "bottleneck", "error",
+        "rank",
+        "key",
+        "base_value",
+        "new_value",
+        "status",
+        "frame_time_ms",
+        "speedup",
+        "frame_time_change_percent",
+        "bottleneck",
+        "error",
     ])
     .map_err(|e| error(&e))?;
-    w.write_record(["0", "base", "", "", "ok", &base_ms.to_string(), "1", "0", base_bottleneck, ""])
-        .map_err(|e| error(&e))?;
+    w.write_record([
+        "0",
+        "base",
+        "",
+        "",
+        "ok",
+        &base_ms.to_string(),
+        "1",
+        "0",
+        base_bottleneck,
+        "",
+    ])
+    .map_err(|e| error(&e))?;
     for (i, r) in rows.iter().enumerate() {
         let (ms, speedup, change) = match r.frame_time_ms {
-            Some(ms) => (ms.to_string(), (base_ms / ms).to_string(), change_percent(base_ms, ms).to_string()),
+            Some(ms) => (
+                ms.to_string(),
+                (base_ms / ms).to_string(),
+                change_percent(base_ms, ms).to_string(),
+            ),
             None => Default::default(),
         };
         w.write_record([
-            &(i + 1).to_string(), r.key, &r.base_value, &r.new_value, r.status, &ms, &speedup, &change,
-            &r.bottleneck, &r.error,
+            &(i + 1).to_string(),
+            r.key,
+            &r.base_value,
+            &r.new_value,
+            r.status,
+            &ms,
+            &speedup,
+            &change,
+            &r.bottleneck,
+            &r.error,
         ])
         .map_err(|e| error(&e))?;
     }
@@ -245,7 +300,13 @@ fn markdown(out: &Path, base_ms: f64, base_sentence: &str, rows: &[Row]) -> Stri
                 );
             }
             None => {
-                let _ = writeln!(s, "| {} | {change} | {} | | | {} |", i + 1, r.status, r.error.replace('|', "\\|"));
+                let _ = writeln!(
+                    s,
+                    "| {} | {change} | {} | | | {} |",
+                    i + 1,
+                    r.status,
+                    r.error.replace('|', "\\|")
+                );
             }
         }
     }

@@ -22,7 +22,11 @@ pub const SWEEP_FILE: &str = "sweep.toml";
 pub struct SweepArgs {
     /// A key and its values, e.g. `--grid memory.photon_cache_kib=64,128,256`
     /// (repeatable; the sweep runs every combination).
-    #[arg(long = "grid", value_name = "KEY=V1,V2,...", required_unless_present = "collect")]
+    #[arg(
+        long = "grid",
+        value_name = "KEY=V1,V2,...",
+        required_unless_present = "collect"
+    )]
     pub grids: Vec<String>,
     /// A chip preset, applied to every point before --config and --set.
     #[arg(long)]
@@ -146,7 +150,12 @@ fn plan(args: &SweepArgs) -> Result<SweepFile, Error> {
         }
     }
     let scene = crate::setup::load_scene(args.scene.as_deref())?;
-    crate::setup::build_config(&scene, args.preset.as_deref(), args.config.as_deref(), &args.sets)?;
+    crate::setup::build_config(
+        &scene,
+        args.preset.as_deref(),
+        args.config.as_deref(),
+        &args.sets,
+    )?;
     let file = SweepFile {
         base: RunBase {
             mode: args.mode.clone(),
@@ -176,7 +185,10 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         println!("{}", summary.describe(dir));
         return summary.into_result(dir);
     }
-    let out = args.out.as_deref().expect("clap requires --out without --collect");
+    let out = args
+        .out
+        .as_deref()
+        .expect("clap requires --out without --collect");
     let file = plan(&args)?;
     let jobs = runner::jobs_or_cores(args.jobs)?;
     output::create_dir(out)?;
@@ -239,7 +251,11 @@ pub fn read_point(dir: &Path, name: &str) -> PointResult {
         return result("failed", one_line, None);
     }
     if !point_dir.join("report.json").exists() {
-        return result("missing", "no report.json and no error.txt: not run yet".into(), None);
+        return result(
+            "missing",
+            "no report.json and no error.txt: not run yet".into(),
+            None,
+        );
     }
     match super::read_report(&point_dir) {
         Ok(report) => result("ok", String::new(), Some(report)),
@@ -291,7 +307,8 @@ impl CollectSummary {
 /// None if the sweep leaves it to `report.json`: time, DRAM traffic, unit
 /// states, cache hit rates, then the work.
 fn metric_group(key: &str) -> Option<u8> {
-    let unit_state = key.starts_with("units.") && (key.ends_with(".busy") || key.ends_with(".mem_wait"));
+    let unit_state =
+        key.starts_with("units.") && (key.ends_with(".busy") || key.ends_with(".mem_wait"));
     Some(match key {
         "cycles" => 0,
         "frame_time_ms" => 1,
@@ -351,7 +368,10 @@ pub fn collect(dir: &Path) -> Result<CollectSummary, Error> {
         })
         .collect();
     let metrics = metric_keys(&points);
-    output::write_atomic(&dir.join("sweep.csv"), &sweep_csv(&file, &points, &metrics)?)?;
+    output::write_atomic(
+        &dir.join("sweep.csv"),
+        &sweep_csv(&file, &points, &metrics)?,
+    )?;
     let plots = write_plots(dir, &file, &points)?;
     let best = points
         .iter()
@@ -366,7 +386,11 @@ pub fn collect(dir: &Path) -> Result<CollectSummary, Error> {
     Ok(summary)
 }
 
-fn sweep_csv(file: &SweepFile, points: &[PointResult], metrics: &[String]) -> Result<Vec<u8>, Error> {
+fn sweep_csv(
+    file: &SweepFile,
+    points: &[PointResult],
+    metrics: &[String],
+) -> Result<Vec<u8>, Error> {
     let csv_error = |e: csv::Error| Error::Output {
         path: PathBuf::from("sweep.csv"),
         message: e.to_string(),
@@ -383,7 +407,12 @@ fn sweep_csv(file: &SweepFile, points: &[PointResult], metrics: &[String]) -> Re
         for k in metrics {
             row.push(metric(p, k).map(|n| n.to_string()).unwrap_or_default());
         }
-        row.push(p.report.as_ref().and_then(super::bottleneck_brief).unwrap_or_default());
+        row.push(
+            p.report
+                .as_ref()
+                .and_then(super::bottleneck_brief)
+                .unwrap_or_default(),
+        );
         row.push(p.error.clone());
         w.write_record(&row).map_err(csv_error)?;
     }
@@ -415,7 +444,11 @@ fn x_coordinates(axis: &Axis) -> (Vec<f64>, Option<Vec<String>>) {
 /// Frame time, DRAM bytes read and busy fractions against each swept key:
 /// one line per combination of the other keys (busy: one per unit, the
 /// other keys at their first value).
-fn write_plots(dir: &Path, file: &SweepFile, points: &[PointResult]) -> Result<Vec<PlotFile>, Error> {
+fn write_plots(
+    dir: &Path,
+    file: &SweepFile,
+    points: &[PointResult],
+) -> Result<Vec<PlotFile>, Error> {
     let metrics = metric_keys(points);
     let busy_keys: Vec<&String> = metrics
         .iter()
@@ -435,7 +468,12 @@ fn write_plots(dir: &Path, file: &SweepFile, points: &[PointResult]) -> Result<V
             axis.values.iter().position(|x| x == v).map(|i| xs[i])
         };
         let others = |p: &PointResult| -> Vec<(String, String)> {
-            p.assignments.iter().enumerate().filter(|(i, _)| *i != a).map(|(_, kv)| kv.clone()).collect()
+            p.assignments
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != a)
+                .map(|(_, kv)| kv.clone())
+                .collect()
         };
         let by_others = |key: &str, scale: f64| -> Vec<Series> {
             let mut series: Vec<(Vec<(String, String)>, Series)> = Vec::new();
@@ -444,12 +482,21 @@ fn write_plots(dir: &Path, file: &SweepFile, points: &[PointResult]) -> Result<V
                 let label = if rest.is_empty() {
                     "all points".to_string()
                 } else {
-                    rest.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(", ")
+                    rest.iter()
+                        .map(|(k, v)| format!("{k}={v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 };
                 let index = match series.iter().position(|(r, _)| *r == rest) {
                     Some(i) => i,
                     None => {
-                        series.push((rest, Series { label, points: Vec::new() }));
+                        series.push((
+                            rest,
+                            Series {
+                                label,
+                                points: Vec::new(),
+                            },
+                        ));
                         series.len() - 1
                     }
                 };
@@ -461,13 +508,21 @@ fn write_plots(dir: &Path, file: &SweepFile, points: &[PointResult]) -> Result<V
         };
         let first_others = |p: &PointResult| {
             p.assignments.iter().enumerate().all(|(i, (k, v))| {
-                i == a || file.grid.iter().find(|g| &g.key == k).is_some_and(|g| &g.values[0] == v)
+                i == a
+                    || file
+                        .grid
+                        .iter()
+                        .find(|g| &g.key == k)
+                        .is_some_and(|g| &g.values[0] == v)
             })
         };
         let busy: Vec<Series> = busy_keys
             .iter()
             .map(|k| Series {
-                label: k.trim_start_matches("units.").trim_end_matches(".busy").to_string(),
+                label: k
+                    .trim_start_matches("units.")
+                    .trim_end_matches(".busy")
+                    .to_string(),
                 points: points
                     .iter()
                     .filter(|p| first_others(p))
@@ -475,14 +530,38 @@ fn write_plots(dir: &Path, file: &SweepFile, points: &[PointResult]) -> Result<V
                     .collect(),
             })
             .collect();
-        let held = if file.grid.len() > 1 { ", the other keys at their first value" } else { "" };
+        let held = if file.grid.len() > 1 {
+            ", the other keys at their first value"
+        } else {
+            ""
+        };
         let charts = [
-            ("frame_time_ms", "frame time [ms]", by_others("frame_time_ms", 1.0), String::new()),
-            ("dram_bytes_read", "DRAM bytes read [MB]", by_others("dram.bytes_read", 1e-6), String::new()),
+            (
+                "frame_time_ms",
+                "frame time [ms]",
+                by_others("frame_time_ms", 1.0),
+                String::new(),
+            ),
+            (
+                "dram_bytes_read",
+                "DRAM bytes read [MB]",
+                by_others("dram.bytes_read", 1e-6),
+                String::new(),
+            ),
             ("busy", "busy fraction", busy, held.to_string()),
         ];
         for (name, y_label, series, note) in charts {
-            let safe_key: String = axis.key.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '_' { c } else { '_' }).collect();
+            let safe_key: String = axis
+                .key
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '.' || c == '_' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
             let file_name = format!("{name}-vs-{safe_key}.svg");
             let title = format!("{y_label} against {}", axis.key);
             let svg = plots::line_chart(&Chart {
@@ -493,7 +572,10 @@ fn write_plots(dir: &Path, file: &SweepFile, points: &[PointResult]) -> Result<V
                 x_categories: categories.as_deref(),
                 series: &series,
             })
-            .map_err(|message| Error::Output { path: plot_dir.join(&file_name), message })?;
+            .map_err(|message| Error::Output {
+                path: plot_dir.join(&file_name),
+                message,
+            })?;
             output::write_atomic(&plot_dir.join(&file_name), svg.as_bytes())?;
             files.push(PlotFile {
                 axis: axis.key.clone(),
@@ -505,7 +587,12 @@ fn write_plots(dir: &Path, file: &SweepFile, points: &[PointResult]) -> Result<V
     Ok(files)
 }
 
-fn summary_markdown(dir: &Path, file: &SweepFile, summary: &CollectSummary, plots: &[PlotFile]) -> String {
+fn summary_markdown(
+    dir: &Path,
+    file: &SweepFile,
+    summary: &CollectSummary,
+    plots: &[PlotFile],
+) -> String {
     let keys: Vec<&str> = file.grid.iter().map(|a| a.key.as_str()).collect();
     let mut s = format!("# Sweep of {}\n\n", keys.join(" × "));
     let b = &file.base;
@@ -517,10 +604,18 @@ fn summary_markdown(dir: &Path, file: &SweepFile, summary: &CollectSummary, plot
         summary.count("failed"),
         summary.count("missing"),
         b.mode,
-        b.scene.as_ref().map_or("embedded Cornell box".into(), |p| p.display().to_string()),
+        b.scene
+            .as_ref()
+            .map_or("embedded Cornell box".into(), |p| p.display().to_string()),
         b.preset.as_deref().unwrap_or("none"),
-        b.config.as_ref().map_or(String::new(), |p| format!(", config `{}`", p.display())),
-        if b.sets.is_empty() { String::new() } else { format!(", `--set {}`", b.sets.join(" --set ")) },
+        b.config
+            .as_ref()
+            .map_or(String::new(), |p| format!(", config `{}`", p.display())),
+        if b.sets.is_empty() {
+            String::new()
+        } else {
+            format!(", `--set {}`", b.sets.join(" --set "))
+        },
     );
     let _ = writeln!(
         s,
@@ -544,18 +639,44 @@ fn summary_markdown(dir: &Path, file: &SweepFile, summary: &CollectSummary, plot
         None => s.push_str("**Best point:** none (no point has a frame time: functional mode, or every point failed).\n\n"),
     }
     let mut header: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
-    header.extend(["status", "frame time [ms]", "cycles", "DRAM read [bytes]", "DRAM [GB/s]", "bottleneck"].map(String::from));
-    let _ = writeln!(s, "| {} |\n|{}", header.join(" | "), "---|".repeat(header.len()));
+    header.extend(
+        [
+            "status",
+            "frame time [ms]",
+            "cycles",
+            "DRAM read [bytes]",
+            "DRAM [GB/s]",
+            "bottleneck",
+        ]
+        .map(String::from),
+    );
+    let _ = writeln!(
+        s,
+        "| {} |\n|{}",
+        header.join(" | "),
+        "---|".repeat(header.len())
+    );
     for p in &summary.points {
         let number = |key: &str| metric(p, key).map(|n| n.to_string()).unwrap_or_default();
         let mut row: Vec<String> = p.assignments.iter().map(|(_, v)| v.clone()).collect();
         row.push(p.status.to_string());
-        row.push(metric(p, "frame_time_ms").map(|n| format!("{:.3}", fields::as_f64(&n))).unwrap_or_default());
+        row.push(
+            metric(p, "frame_time_ms")
+                .map(|n| format!("{:.3}", fields::as_f64(&n)))
+                .unwrap_or_default(),
+        );
         row.push(number("cycles"));
         row.push(number("dram.bytes_read"));
-        row.push(metric(p, "dram.achieved_gbps").map(|n| format!("{:.2}", fields::as_f64(&n))).unwrap_or_default());
+        row.push(
+            metric(p, "dram.achieved_gbps")
+                .map(|n| format!("{:.2}", fields::as_f64(&n)))
+                .unwrap_or_default(),
+        );
         row.push(if p.status == "ok" {
-            p.report.as_ref().and_then(super::bottleneck_brief).unwrap_or_default()
+            p.report
+                .as_ref()
+                .and_then(super::bottleneck_brief)
+                .unwrap_or_default()
         } else {
             p.error.replace('|', "\\|")
         });
