@@ -9,22 +9,8 @@ use pmsim::keys::{Allowed, KEYS};
 
 use crate::common::{repo, temp_dir};
 
-/// A tiny timing workload: a run takes a fraction of a second.
-const TINY: &[&str] = &[
-    "image.width=16",
-    "image.height=16",
-    "tile.size=8",
-    "photons.global=3000",
-    "photons.caustic=1000",
-    "direct.shadow_rays=4",
-    "gather.k=16",
-    "gather.importance_k=32",
-    "gather.caustic_k=16",
-    "final_gather.rays=16",
-    "reorder.hash_queues=16",
-    "reorder.queue_depth=8",
-    "sim.trace_interval_cycles=5000",
-];
+/// Beyond the chip tests' small workload: a trace with a few rows.
+const TRACE_INTERVAL: &str = "sim.trace_interval_cycles=5000";
 
 fn pmsim_in(dir: Option<&Path>, args: &[&str]) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_pmsim"));
@@ -46,10 +32,11 @@ fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
-/// `args` followed by `--set` of every TINY key.
+/// `args` followed by `--set` of every key of the small workload (16x16
+/// pixels, few photons and rays: a run takes a fraction of a second).
 fn with_tiny<'a>(args: &[&'a str]) -> Vec<&'a str> {
     let mut v = args.to_vec();
-    for s in TINY {
+    for s in crate::chip::SMALL.iter().chain([&TRACE_INTERVAL]) {
         v.extend(["--set", s]);
     }
     v
@@ -438,7 +425,8 @@ fn compare_of_a_run_with_itself_is_all_ones_and_of_two_runs_names_the_key() {
 #[test]
 fn sensitivity_ranks_the_resources_and_reports_a_refused_change() {
     let dir = temp_dir("explore-sensitivity");
-    // Enough tile memory for the 2 tiles in flight, not for 4.
+    // Tiles of 8x8 hit points with 16 rays each need 32 KiB of tile memory
+    // (docs/architecture.md): enough for the 2 tiles in flight, not for 4.
     let r = pmsim(&with_tiny(&[
         "sensitivity",
         "--out",
@@ -447,6 +435,10 @@ fn sensitivity_ranks_the_resources_and_reports_a_refused_change() {
         "2",
         "--set",
         "controller.tile_memory_kib=64",
+        "--set",
+        "tile.size=8",
+        "--set",
+        "final_gather.rays=16",
     ]));
     assert!(r.status.success(), "{}", stderr(&r));
     let rows = csv_rows(&dir.join("sensitivity.csv"));

@@ -83,55 +83,41 @@ fn read_config(dir: &Path) -> Result<Vec<(String, String)>, Error> {
         .collect())
 }
 
-/// Pairs of `(key, a, b)` for every key of either list whose values differ, in first-seen order.
-fn differences(a: &[(String, String)], b: &[(String, String)]) -> Vec<Difference> {
+/// Every key of either list, those of `a` first, once each, with its value in each.
+fn paired<T: Clone>(a: &[(String, T)], b: &[(String, T)]) -> Vec<(String, Option<T>, Option<T>)> {
+    let get = |list: &[(String, T)], key: &str| {
+        list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone())
+    };
     let mut keys: Vec<&String> = a.iter().map(|(k, _)| k).collect();
     keys.extend(
         b.iter()
             .map(|(k, _)| k)
             .filter(|k| !a.iter().any(|(x, _)| x == *k)),
     );
-    let get = |list: &[(String, String)], key: &str| {
-        list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone())
-    };
     keys.into_iter()
-        .filter_map(|k| {
-            let (va, vb) = (get(a, k), get(b, k));
-            (va != vb).then(|| Difference {
-                key: k.clone(),
-                a: va,
-                b: vb,
-            })
-        })
+        .map(|k| (k.clone(), get(a, k), get(b, k)))
+        .collect()
+}
+
+/// The keys whose values differ, or that only one side has.
+fn differences(a: &[(String, String)], b: &[(String, String)]) -> Vec<Difference> {
+    paired(a, b)
+        .into_iter()
+        .filter(|(_, va, vb)| va != vb)
+        .map(|(key, a, b)| Difference { key, a, b })
         .collect()
 }
 
 pub fn compare(a: &Path, b: &Path) -> Result<RunComparison, Error> {
     let (ra, rb) = (super::read_report(a)?, super::read_report(b)?);
-    let (na, nb) = (fields::numbers(&ra), fields::numbers(&rb));
-    let mut keys: Vec<&String> = na.iter().map(|(k, _)| k).collect();
-    keys.extend(
-        nb.iter()
-            .map(|(k, _)| k)
-            .filter(|k| !na.iter().any(|(x, _)| x == *k)),
-    );
-    let get = |list: &[(String, Number)], key: &str| {
-        list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone())
-    };
-    let field_list = keys
+    let field_list = paired(&fields::numbers(&ra), &fields::numbers(&rb))
         .into_iter()
-        .map(|k| {
-            let (va, vb) = (get(&na, k), get(&nb, k));
-            let r = match (&va, &vb) {
+        .map(|(field, a, b)| {
+            let ratio = match (&a, &b) {
                 (Some(x), Some(y)) => ratio(fields::as_f64(x), fields::as_f64(y)),
                 _ => None,
             };
-            FieldComparison {
-                field: k.clone(),
-                a: va,
-                b: vb,
-                ratio: r,
-            }
+            FieldComparison { field, a, b, ratio }
         })
         .collect();
     let which = |r: &Value| {

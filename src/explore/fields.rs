@@ -12,21 +12,20 @@ use serde_json::{Number, Value};
 
 /// The numeric leaves of `report`, in the report's order.
 pub fn numbers(report: &Value) -> Vec<(String, Number)> {
-    let mut out = Vec::new();
-    walk("", report, &mut |key, v| {
-        if let Value::Number(n) = v {
-            out.push((key.to_string(), n.clone()));
-        }
-    });
-    out
+    leaves(report, |v| v.as_number().cloned())
 }
 
 /// The text leaves of `report` (mode, scene, digest, bottleneck words).
 pub fn texts(report: &Value) -> Vec<(String, String)> {
+    leaves(report, |v| v.as_str().map(str::to_string))
+}
+
+/// The leaves `pick` takes, with their names.
+fn leaves<T>(report: &Value, pick: impl Fn(&Value) -> Option<T>) -> Vec<(String, T)> {
     let mut out = Vec::new();
     walk("", report, &mut |key, v| {
-        if let Value::String(s) = v {
-            out.push((key.to_string(), s.clone()));
+        if let Some(t) = pick(v) {
+            out.push((key.to_string(), t));
         }
     });
     out

@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -95,6 +96,76 @@ fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
+type Area<'b> = DrawingArea<SVGBackend<'b>, Shift>;
+type Plot<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart over `x` and `y` in `area`, under `caption`.
+fn chart_on<'a, 'b>(
+    area: &'a Area<'b>,
+    caption: &str,
+    caption_size: u32,
+    x: Range<f64>,
+    y: Range<f64>,
+) -> Result<Plot<'a, 'b>, String> {
+    ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", caption_size))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)
+        .map_err(plot_error)
+}
+
+/// The grid and axes, with short tick labels; no x labels if `x_ticks` is false.
+fn draw_mesh(plot: &mut Plot, x_desc: &str, y_desc: &str, x_ticks: bool) -> Result<(), String> {
+    let format = |v: &f64| tick(*v);
+    let mut mesh = plot.configure_mesh();
+    mesh.x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&format)
+        .y_label_formatter(&format);
+    if !x_ticks {
+        mesh.x_labels(0);
+    }
+    mesh.draw().map_err(plot_error)
+}
+
+/// A line with its legend entry.
+fn draw_line(
+    plot: &mut Plot,
+    points: Vec<(f64, f64)>,
+    label: String,
+    color: RGBColor,
+    width: u32,
+) -> Result<(), String> {
+    plot.draw_series(LineSeries::new(points, color.stroke_width(width)))
+        .map_err(plot_error)?
+        .label(label)
+        .legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(width))
+        });
+    Ok(())
+}
+
+/// The legend, in the upper right corner.
+fn draw_legend<'a, 'b: 'a>(plot: &mut Plot<'a, 'b>, font_size: u32) -> Result<(), String> {
+    plot.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", font_size))
+        .draw()
+        .map_err(plot_error)
+}
+
+/// The last cycle of a set of trace components, for the x axis.
+fn last_cycle(components: &[Component]) -> f64 {
+    components
+        .iter()
+        .flat_map(|c| c.rows.last())
+        .fold(1.0f64, |m, r| m.max(r.1))
+}
+
 /// One chart with a line and markers per series, and a legend if there is
 /// more than one. A log or categorical x axis is labelled at the data's x
 /// values (a sweep's grid), a linear one at round numbers.
@@ -128,41 +199,26 @@ pub fn line_chart(chart: &Chart) -> Result<String, String> {
         }
         None => (padded(x_lo, x_hi, 0.05), None),
     };
+    let x_desc = if chart.x_log {
+        format!("{} (log scale)", chart.x_label)
+    } else {
+        chart.x_label.to_string()
+    };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (800, 480)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
-        let mut cc = ChartBuilder::on(&root)
-            .caption(chart.title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x_range, y_range.clone())
-            .map_err(plot_error)?;
-        let x_desc = if chart.x_log {
-            format!("{} (log scale)", chart.x_label)
-        } else {
-            chart.x_label.to_string()
-        };
-        let y_format = |v: &f64| tick(*v);
-        let x_format = |v: &f64| tick(*v);
-        let mut mesh = cc.configure_mesh();
-        mesh.x_desc(x_desc)
-            .y_desc(chart.y_label)
-            .x_label_formatter(&x_format)
-            .y_label_formatter(&y_format);
-        if ticks.is_some() {
-            mesh.x_labels(0);
-        }
-        mesh.draw().map_err(plot_error)?;
+        let mut plot = chart_on(&root, chart.title, 20, x_range, y_range.clone())?;
+        draw_mesh(&mut plot, &x_desc, chart.y_label, ticks.is_none())?;
+        // Labels at the grid's own values: plotters' ticks would fall between them.
         for (x, label) in ticks.iter().flatten() {
             let grid = RGBColor(200, 200, 200);
-            cc.draw_series(LineSeries::new(
+            plot.draw_series(LineSeries::new(
                 [(*x, y_range.start), (*x, y_range.end)],
                 grid,
             ))
             .map_err(plot_error)?;
-            let (px, py) = cc.backend_coord(&(*x, y_range.start));
+            let (px, py) = plot.backend_coord(&(*x, y_range.start));
             let style = TextStyle::from(("sans-serif", 12)).pos(Pos::new(HPos::Center, VPos::Top));
             root.draw(&Text::new(label.clone(), (px, py + 6), style))
                 .map_err(plot_error)?;
@@ -170,22 +226,12 @@ pub fn line_chart(chart: &Chart) -> Result<String, String> {
         for (i, s) in chart.series.iter().enumerate() {
             let c = color(i);
             let points: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (to_x(x), y)).collect();
-            cc.draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))
-                .map_err(plot_error)?
-                .label(s.label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-            cc.draw_series(points.iter().map(|&p| Circle::new(p, 3, c.filled())))
+            draw_line(&mut plot, points.clone(), s.label.clone(), c, 2)?;
+            plot.draw_series(points.iter().map(|&p| Circle::new(p, 3, c.filled())))
                 .map_err(plot_error)?;
         }
         if chart.series.len() > 1 {
-            cc.configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(plot_error)?;
+            draw_legend(&mut plot, 12)?;
         }
         root.present().map_err(plot_error)?;
     }
@@ -267,11 +313,8 @@ fn read_trace(trace_csv: &str) -> Result<Vec<Component>, String> {
     Ok(components)
 }
 
-/// A grid of `n` panels, two columns wide, each `panel_height` pixels high.
-fn panels<'a>(
-    root: &DrawingArea<SVGBackend<'a>, Shift>,
-    n: usize,
-) -> Vec<DrawingArea<SVGBackend<'a>, Shift>> {
+/// A grid of `n` panels, two columns wide.
+fn panels<'a>(root: &Area<'a>, n: usize) -> Vec<Area<'a>> {
     let cols = if n > 1 { 2 } else { 1 };
     let rows = n.div_ceil(cols).max(1);
     root.split_evenly((rows, cols))
@@ -288,10 +331,7 @@ pub fn unit_states(trace_csv: &str) -> Result<String, String> {
         .into_iter()
         .filter(|c| c.kind == "unit" || c.kind == "dram")
         .collect();
-    let end = units
-        .iter()
-        .flat_map(|u| u.rows.last())
-        .fold(1.0f64, |m, r| m.max(r.1));
+    let end = last_cycle(&units);
     let rows = units.len().div_ceil(2).max(1) as u32;
     let mut svg = String::new();
     {
@@ -303,22 +343,9 @@ pub fn unit_states(trace_csv: &str) -> Result<String, String> {
                 ("sans-serif", 18),
             )
             .map_err(plot_error)?;
-        for (unit, area) in units.iter().zip(panels(&root, units.len())) {
-            let mut cc = ChartBuilder::on(&area)
-                .caption(&unit.label, ("sans-serif", 15))
-                .margin(8)
-                .x_label_area_size(30)
-                .y_label_area_size(45)
-                .build_cartesian_2d(0.0..end, 0.0..1.0)
-                .map_err(plot_error)?;
-            cc.configure_mesh()
-                .x_desc("cycle")
-                .x_label_formatter(&|v| tick(*v))
-                .y_label_formatter(&|v| tick(*v))
-                .x_labels(6)
-                .y_labels(5)
-                .draw()
-                .map_err(plot_error)?;
+        for (i, (unit, area)) in units.iter().zip(panels(&root, units.len())).enumerate() {
+            let mut plot = chart_on(&area, &unit.label, 15, 0.0..end, 0.0..1.0)?;
+            draw_mesh(&mut plot, "cycle", "", true)?;
             // Top layer first: each area covers from 0 to the sum of the states below it.
             for top in (0..STATES.len()).rev() {
                 let mut points = Vec::with_capacity(2 * unit.rows.len());
@@ -330,20 +357,15 @@ pub fn unit_states(trace_csv: &str) -> Result<String, String> {
                     points.push((*stop, f));
                 }
                 let (name, c) = STATES[top];
-                cc.draw_series(AreaSeries::new(points, 0.0, c.filled()))
+                plot.draw_series(AreaSeries::new(points, 0.0, c.filled()))
                     .map_err(plot_error)?
                     .label(name)
                     .legend(move |(x, y)| {
                         Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled())
                     });
             }
-            if std::ptr::eq(unit, &units[0]) {
-                cc.configure_series_labels()
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .position(SeriesLabelPosition::UpperRight)
-                    .draw()
-                    .map_err(plot_error)?;
+            if i == 0 {
+                draw_legend(&mut plot, 12)?;
             }
         }
         root.present().map_err(plot_error)?;
@@ -364,14 +386,11 @@ pub fn fifo_occupancy(trace_csv: &str) -> Result<String, String> {
             chips.push(f.chip.clone());
         }
     }
-    let end = fifos
-        .iter()
-        .flat_map(|u| u.rows.last())
-        .fold(1.0f64, |m, r| m.max(r.1));
+    let end = last_cycle(&fifos);
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (1100, 60 + 420 * chips.len().max(1) as u32))
-            .into_drawing_area();
+        let height = 60 + 420 * chips.len().max(1) as u32;
+        let root = SVGBackend::with_string(&mut svg, (1100, height)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
         let root = root
             .titled(
@@ -380,41 +399,21 @@ pub fn fifo_occupancy(trace_csv: &str) -> Result<String, String> {
             )
             .map_err(plot_error)?;
         for (chip, area) in chips.iter().zip(root.split_evenly((chips.len().max(1), 1))) {
-            let mut cc = ChartBuilder::on(&area)
-                .caption(format!("chip {chip}"), ("sans-serif", 15))
-                .margin(8)
-                .x_label_area_size(30)
-                .y_label_area_size(45)
-                .build_cartesian_2d(0.0..end, 0.0..1.05)
-                .map_err(plot_error)?;
-            cc.configure_mesh()
-                .x_desc("cycle")
-                .y_desc("occupancy / capacity")
-                .x_label_formatter(&|v| tick(*v))
-                .y_label_formatter(&|v| tick(*v))
-                .draw()
-                .map_err(plot_error)?;
+            let mut plot = chart_on(&area, &format!("chip {chip}"), 15, 0.0..end, 0.0..1.05)?;
+            draw_mesh(&mut plot, "cycle", "occupancy / capacity", true)?;
             for (i, f) in fifos.iter().filter(|f| &f.chip == chip).enumerate() {
-                let c = color(i);
-                let points = f.rows.iter().map(|(_, stop, row)| {
-                    let capacity = cell(row, "capacity").max(1.0);
-                    (*stop, cell(row, "occupancy") / capacity)
-                });
+                let points = f
+                    .rows
+                    .iter()
+                    .map(|(_, stop, row)| {
+                        let capacity = cell(row, "capacity").max(1.0);
+                        (*stop, cell(row, "occupancy") / capacity)
+                    })
+                    .collect();
                 let name = f.label.rsplit(' ').next().unwrap_or(&f.label).to_string();
-                cc.draw_series(LineSeries::new(points, c.stroke_width(2)))
-                    .map_err(plot_error)?
-                    .label(name)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                    });
+                draw_line(&mut plot, points, name, color(i), 2)?;
             }
-            cc.configure_series_labels()
-                .background_style(WHITE.mix(0.75))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(("sans-serif", 11))
-                .draw()
-                .map_err(plot_error)?;
+            draw_legend(&mut plot, 11)?;
         }
         root.present().map_err(plot_error)?;
     }
@@ -428,10 +427,7 @@ pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result
         .into_iter()
         .filter(|c| c.kind == "dram")
         .collect();
-    let end = drams
-        .iter()
-        .flat_map(|u| u.rows.last())
-        .fold(1.0f64, |m, r| m.max(r.1));
+    let end = last_cycle(&drams);
     let series: Vec<Series> = drams
         .iter()
         .map(|d| Series {
@@ -455,45 +451,21 @@ pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result
     {
         let root = SVGBackend::with_string(&mut svg, (1000, 480)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
-        let mut cc = ChartBuilder::on(&root)
-            .caption(
-                "DRAM bandwidth over time (read + written, per chip)",
-                ("sans-serif", 18),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..end, 0.0..y_hi * 1.08)
-            .map_err(plot_error)?;
-        cc.configure_mesh()
-            .x_desc("cycle")
-            .y_desc("GB/s")
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .draw()
-            .map_err(plot_error)?;
-        for (i, s) in series.iter().enumerate() {
-            let c = color(i);
-            cc.draw_series(LineSeries::new(s.points.clone(), c.stroke_width(2)))
-                .map_err(plot_error)?
-                .label(s.label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+        let caption = "DRAM bandwidth over time (read + written, per chip)";
+        let mut plot = chart_on(&root, caption, 18, 0.0..end, 0.0..y_hi * 1.08)?;
+        draw_mesh(&mut plot, "cycle", "GB/s", true)?;
+        for (i, s) in series.into_iter().enumerate() {
+            draw_line(&mut plot, s.points, s.label, color(i), 2)?;
         }
-        cc.draw_series(LineSeries::new(
-            [(0.0, peak_gbps), (end, peak_gbps)],
-            BLACK.stroke_width(1),
-        ))
-        .map_err(plot_error)?
-        .label(format!("peak per chip ({} GB/s)", tick(peak_gbps)))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-        cc.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(plot_error)?;
+        let peak = format!("peak per chip ({} GB/s)", tick(peak_gbps));
+        draw_line(
+            &mut plot,
+            vec![(0.0, peak_gbps), (end, peak_gbps)],
+            peak,
+            BLACK,
+            1,
+        )?;
+        draw_legend(&mut plot, 12)?;
         root.present().map_err(plot_error)?;
     }
     Ok(svg)

@@ -37,6 +37,48 @@ pub struct RunBase {
     pub sets: Vec<String>,
 }
 
+/// The configuration every run of a sweep or sensitivity starts from.
+#[derive(clap::Args)]
+pub struct BaseArgs {
+    /// A chip preset, applied before --config and --set.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// A TOML file of configuration keys.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override one key, e.g. `--set image.width=64` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// scene.toml of a scene folder (default: the embedded Cornell box).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+}
+
+impl BaseArgs {
+    /// The base configuration as a run would resolve it; checking it
+    /// first makes a typo fail once, not once per point.
+    pub fn config(&self) -> Result<crate::Config, Error> {
+        let scene = crate::setup::load_scene(self.scene.as_deref())?;
+        crate::setup::build_config(
+            &scene,
+            self.preset.as_deref(),
+            self.config.as_deref(),
+            &self.sets,
+        )
+    }
+
+    /// The shared `pmsim run` arguments, with absolute paths.
+    pub fn run_base(&self, mode: &str) -> RunBase {
+        RunBase {
+            mode: mode.to_string(),
+            preset: self.preset.clone(),
+            config: self.config.as_deref().map(crate::setup::absolute),
+            scene: self.scene.as_deref().map(crate::setup::absolute),
+            sets: self.sets.clone(),
+        }
+    }
+}
+
 /// One run: a folder name and the `KEY=VALUE`s that make it differ from the base.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Point {

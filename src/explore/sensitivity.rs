@@ -7,25 +7,15 @@
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
-use super::runner::{self, Outcome, Point, RunBase};
+use super::runner::{self, BaseArgs, Outcome, Point};
 use super::sweep::read_point;
 use crate::error::Error;
 use crate::output;
 
 #[derive(clap::Args)]
 pub struct SensitivityArgs {
-    /// A chip preset for the base configuration.
-    #[arg(long)]
-    pub preset: Option<String>,
-    /// A TOML file of configuration keys for the base.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Override one key of the base, e.g. `--set image.width=64` (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
-    /// scene.toml of a scene folder (default: the embedded Cornell box).
-    #[arg(long)]
-    pub scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub base: BaseArgs,
     /// Output folder: base/, one folder per change, sensitivity.md and sensitivity.csv.
     #[arg(long)]
     pub out: PathBuf,
@@ -79,13 +69,7 @@ struct Row {
 }
 
 pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
-    let scene = crate::setup::load_scene(args.scene.as_deref())?;
-    let config = crate::setup::build_config(
-        &scene,
-        args.preset.as_deref(),
-        args.config.as_deref(),
-        &args.sets,
-    )?;
+    let config = args.base.config()?;
     crate::chip::check_config(&config)?;
     let values =
         crate::keys::flatten_toml(&toml::Table::try_from(&config).expect("config serialises"));
@@ -119,13 +103,7 @@ pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
     }
     let out = crate::setup::absolute(&args.out);
     output::create_dir(&out)?;
-    let base = RunBase {
-        mode: "timing".into(),
-        preset: args.preset.clone(),
-        config: args.config.as_deref().map(crate::setup::absolute),
-        scene: args.scene.as_deref().map(crate::setup::absolute),
-        sets: args.sets.clone(),
-    };
+    let base = args.base.run_base("timing");
     let jobs = runner::jobs_or_cores(args.jobs)?;
     let outcomes = runner::run_points(&runner::pmsim_exe()?, &base, &out, &points, jobs)?;
     let base_point = read_point(&out, "base");

@@ -11,7 +11,7 @@ use serde_json::Value;
 
 use super::fields;
 use super::plots::{self, Chart, Series};
-use super::runner::{self, ERROR_FILE, Point, RunBase};
+use super::runner::{self, BaseArgs, ERROR_FILE, Point, RunBase};
 use crate::error::Error;
 use crate::output;
 
@@ -28,18 +28,8 @@ pub struct SweepArgs {
         required_unless_present = "collect"
     )]
     pub grids: Vec<String>,
-    /// A chip preset, applied to every point before --config and --set.
-    #[arg(long)]
-    pub preset: Option<String>,
-    /// A TOML file of configuration keys for every point.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// A key for every point, e.g. `--set image.width=64` (repeatable; the grid's values win).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
-    /// scene.toml of a scene folder (default: the embedded Cornell box).
-    #[arg(long)]
-    pub scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub base: BaseArgs,
     #[arg(long, value_parser = ["timing", "functional"], default_value = "timing")]
     pub mode: String,
     /// The sweep's folder: one subfolder per point, sweep.csv, summary.md, plots/.
@@ -149,21 +139,9 @@ fn plan(args: &SweepArgs) -> Result<SweepFile, Error> {
             });
         }
     }
-    let scene = crate::setup::load_scene(args.scene.as_deref())?;
-    crate::setup::build_config(
-        &scene,
-        args.preset.as_deref(),
-        args.config.as_deref(),
-        &args.sets,
-    )?;
+    args.base.config()?;
     let file = SweepFile {
-        base: RunBase {
-            mode: args.mode.clone(),
-            preset: args.preset.clone(),
-            config: args.config.as_deref().map(crate::setup::absolute),
-            scene: args.scene.as_deref().map(crate::setup::absolute),
-            sets: args.sets.clone(),
-        },
+        base: args.base.run_base(&args.mode),
         grid,
     };
     let points = file.points();
