@@ -274,6 +274,16 @@ fn emitted_jobs_run_anywhere_and_collect_to_the_direct_sweep() {
     assert!(stdout(&r).contains("4 missing"), "{}", stdout(&r));
     let elsewhere = temp_dir("explore-sweep-elsewhere");
     run_job_lines(&jobs, &elsewhere);
+    // The Slurm script runs a line by its array index (here again the first).
+    let script = repo().join("docs/slurm-sweep.sh");
+    let r = Command::new("bash")
+        .arg(&script)
+        .arg(&jobs)
+        .env("SLURM_ARRAY_TASK_ID", "1")
+        .current_dir(&elsewhere)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", stderr(&r));
     let r = pmsim(&["sweep", "--collect", emitted.to_str().unwrap()]);
     assert!(r.status.success(), "{}", stderr(&r));
     assert_eq!(
@@ -501,6 +511,14 @@ fn keys_markdown_is_docs_config_md() {
         text.contains("memory.photon_cache_kib = 128  (integer [KiB]; 1 to 1048576"),
         "{text}"
     );
+}
+
+#[test]
+fn the_example_config_is_valid() {
+    let mut b = pmsim::ConfigBuilder::new();
+    b.merge_toml_file(&repo().join("docs/example-config.toml")).unwrap();
+    let c = b.build().unwrap();
+    assert_eq!((c.image.width, c.memory.photon_cache_kib), (64, 256));
 }
 
 #[test]
