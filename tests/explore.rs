@@ -516,7 +516,8 @@ fn keys_markdown_is_docs_config_md() {
 #[test]
 fn the_example_config_is_valid() {
     let mut b = pmsim::ConfigBuilder::new();
-    b.merge_toml_file(&repo().join("docs/example-config.toml")).unwrap();
+    b.merge_toml_file(&repo().join("docs/example-config.toml"))
+        .unwrap();
     let c = b.build().unwrap();
     assert_eq!((c.image.width, c.memory.photon_cache_kib), (64, 256));
 }
