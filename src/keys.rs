@@ -73,7 +73,8 @@ const RAY_CONTEXTS: &str = "ray_caster.pipelines × ray_caster.rays_per_pipeline
 const GATHER_CONTEXTS: &str = "gatherer.engines × gatherer.gathers_per_engine ≤ 1048576";
 const CACHE_SET: &str = "at least memory.line_bytes × memory.ways bytes";
 const BUS_RATE: &str = "memory.dram_gbps / chip.clock_ghz ≤ 4096 bytes per cycle";
-const TRACE_SIZE: &str = "the estimated trace.csv (see docs/trace-format.md) must fit in sim.max_trace_mib";
+const TRACE_SIZE: &str =
+    "the estimated trace.csv (see docs/trace-format.md) must fit in sim.max_trace_mib";
 const DEADLOCK_WINDOW: &str = "sim.deadlock_cycles > 2 × (DRAM latency in cycles + memory.hit_cycles) \
                                (checked when a timing run starts)";
 const U16: i64 = 1 << 16;

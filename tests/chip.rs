@@ -390,3 +390,23 @@ fn a_trace_that_would_be_too_large_is_refused_before_the_run() {
     // The default interval fits the default limit.
     assert!(pmsim::chip::check_config(&config(&[])).is_ok());
 }
+
+#[test]
+fn a_trace_that_outgrows_its_estimate_stops_the_run() {
+    // The estimate counts one cycle per photon record; 200 make the run far
+    // longer than estimated, so the trace passes the check and then outgrows
+    // its 1 MiB.
+    let c = small(&[
+        "gatherer.photon_cycles=200",
+        "sim.trace_interval_cycles=500",
+        "sim.max_trace_mib=1",
+    ]);
+    assert!(pmsim::chip::check_config(&c).is_ok());
+    let Err(err) = simulate_quiet(&cornell(), &c) else {
+        panic!("must stop");
+    };
+    let msg = err.to_string();
+    assert!(msg.contains("sim.max_trace_mib"), "{msg}");
+    assert!(msg.contains("outgrew 1 MiB"), "{msg}");
+    assert_eq!(err.exit_code(), 2);
+}

@@ -209,16 +209,18 @@ pub fn simulate_to(
     let world = World::new(scene, maps, config);
     let mut system = system::System::new(&world);
     let interval = config.sim.trace_interval_cycles;
-    let mut recorder = trace::TraceRecorder::new(interval, std::io::BufWriter::new(trace));
+    let limit = config.sim.max_trace_mib as u64 * 1024 * 1024;
+    let mut recorder = trace::TraceRecorder::new(interval, limit, std::io::BufWriter::new(trace));
     let total = system.host.tiles_total() as u64;
     let mut reported = 0;
     system.run(interval, |s| {
-        recorder.observe(s);
+        recorder.observe(s)?;
         let done = s.host.stats.tiles_finished;
         if done != reported {
             reported = done;
             progress(done, total);
         }
+        Ok(())
     })?;
     recorder.finish(&system).map_err(|e| Error::Output {
         path: "trace.csv".into(),

@@ -94,6 +94,9 @@ pub struct Bottleneck {
     /// The state that dominates the unit's non-idle time.
     pub state: &'static str,
     pub fraction: f64,
+    /// The configuration key whose change should help most (what `pmsim
+    /// sensitivity` would rank first), when the counters can tell.
+    pub lever: Option<&'static str>,
     pub summary: String,
 }
 
@@ -230,7 +233,7 @@ impl Report {
             max_queued,
         };
         let candidates: Vec<&UnitReport> = compute.iter().map(|&i| &units[i]).collect();
-        let bottleneck = bottleneck(&candidates, &dram);
+        let bottleneck = bottleneck(&candidates, &caches, &dram, config);
         Report {
             chips: config.chips,
             cycles,
@@ -359,10 +362,35 @@ impl Report {
     }
 }
 
+/// The compute key and the cache of each unit `pmsim sensitivity` can
+/// make larger.
+fn unit_resources(unit: &str) -> Option<(&'static str, &'static str)> {
+    match unit {
+        "photon_gatherer" => Some(("gatherer.engines", "photon_cache")),
+        "ray_caster" => Some(("ray_caster.pipelines", "ray_cache")),
+        _ => None,
+    }
+}
+
 /// The chip unit that most often computes or waits on memory (a blocked
 /// unit waits for the one downstream of it, a starved one for the one
-/// upstream), and which of the two dominates.
-fn bottleneck(units: &[&UnitReport], dram: &DramReport) -> Bottleneck {
+/// upstream), which of the two dominates, and the configuration key whose
+/// change should help most: the one `pmsim sensitivity` would rank first,
+/// when the counters can tell.
+///
+/// The rule, for a unit waiting on memory (or computing with under 60% of
+/// its pipelines used, which is waiting between responses): with the DRAM
+/// bus at least 60% busy, bandwidth; otherwise, if DRAM misses (miss rate x
+/// latency) cost it more than its cache hits, the DRAM latency, since
+/// halving it halves every miss while doubling the cache removes fewer than
+/// half of them unless the working set then fits; otherwise it cannot tell.
+/// A unit computing with its pipelines at least 60% used needs more of them.
+fn bottleneck(
+    units: &[&UnitReport],
+    caches: &[CacheReport],
+    dram: &DramReport,
+    config: &crate::Config,
+) -> Bottleneck {
     let worked = |u: &UnitReport| u.busy + u.mem_wait;
     let u = *units
         .iter()
@@ -373,37 +401,65 @@ fn bottleneck(units: &[&UnitReport], dram: &DramReport) -> Bottleneck {
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .expect("three states");
     let pct = |x: f64| format!("{:.0}%", 100.0 * x);
-    let why = match state {
-        UnitState::MemWait if dram.bus_utilization >= 0.6 => format!(
-            "waiting on memory, with the DRAM bus busy {} of the time: bound by DRAM bandwidth",
-            pct(dram.bus_utilization)
-        ),
-        UnitState::MemWait => format!(
-            "waiting on memory with the DRAM bus busy only {}: bound by memory latency (more contexts or a larger cache would help)",
-            pct(dram.bus_utilization)
-        ),
-        UnitState::Blocked => {
-            "blocked by a full output FIFO: the unit downstream is the limit".into()
+    let resources = unit_resources(u.name);
+    let memory_bound = state == UnitState::MemWait
+        || u.pipeline_utilization.is_some_and(|p| p < 0.6);
+    let m = &config.memory;
+    let (why, lever) = if memory_bound {
+        let waiting = match (state, u.pipeline_utilization) {
+            (UnitState::MemWait, _) | (_, None) => "waiting on memory".to_string(),
+            (_, Some(p)) => format!(
+                "computing, but its pipelines are only {} used: between memory responses it lacks ready work",
+                pct(p)
+            ),
+        };
+        if dram.bus_utilization >= 0.6 {
+            (
+                format!(
+                    "{waiting}, with the DRAM bus busy {}: bound by DRAM bandwidth",
+                    pct(dram.bus_utilization)
+                ),
+                Some("memory.dram_gbps"),
+            )
+        } else {
+            let cache = resources
+                .and_then(|(_, name)| caches.iter().find(|c| c.name == name && Some(c.chip) == u.chip));
+            let miss_rate = cache.map_or(0.0, |c| 1.0 - c.hit_rate);
+            let miss_cycles = miss_rate * m.dram_latency_cycles(config.chip.clock_ghz) as f64;
+            let lever = (miss_cycles > m.hit_cycles as f64).then_some("memory.dram_latency_ns");
+            (
+                format!(
+                    "{waiting}, with the DRAM bus busy only {}: bound by memory latency \
+                     ({} of its requests miss the cache)",
+                    pct(dram.bus_utilization),
+                    pct(miss_rate)
+                ),
+                lever,
+            )
         }
-        _ => match u.pipeline_utilization {
-            Some(p) if p < 0.6 => format!(
-                "computing, but its pipelines are only {} utilised: between memory responses it lacks ready work (latency-bound: more work in flight or a larger cache would help)",
-                pct(p)
+    } else {
+        match u.pipeline_utilization {
+            Some(p) => (
+                format!("computing, with its pipelines {} used: bound by its compute", pct(p)),
+                resources.map(|(compute, _)| compute),
             ),
-            Some(p) => format!(
-                "computing, with its pipelines {} utilised: bound by its compute",
-                pct(p)
-            ),
-            None => "computing".into(),
-        },
+            None => ("computing".to_string(), None),
+        }
+    };
+    let advice = match lever {
+        Some(key) => format!(
+            " The largest gain should come from `{key}` (`pmsim sensitivity` measures each resource)."
+        ),
+        None => " Which resource would help most cannot be told from these counters; `pmsim sensitivity` measures each.".to_string(),
     };
     Bottleneck {
         chip: u.chip,
         unit: u.name,
         state: state.name(),
         fraction,
+        lever,
         summary: format!(
-            "chip {} {} is {} {} of the cycles ({} busy, {} mem_wait, {} blocked); it is {}.",
+            "chip {} {} is {} {} of the cycles ({} busy, {} mem_wait, {} blocked); it is {}.{}",
             u.chip.unwrap_or(0),
             u.name,
             state.name(),
@@ -411,7 +467,8 @@ fn bottleneck(units: &[&UnitReport], dram: &DramReport) -> Bottleneck {
             pct(u.busy),
             pct(u.mem_wait),
             pct(u.blocked),
-            why
+            why,
+            advice
         ),
     }
 }

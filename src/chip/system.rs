@@ -153,9 +153,13 @@ impl<'w> System<'w> {
     /// Run until the host has every tile. `observe` is called after every
     /// cycle that ends a multiple of `interval` cycles, and after every
     /// cycle in which something moved (the trace and the progress bar hang
-    /// on it). With `sim.skip_idle_cycles`, runs of cycles in which nothing
+    /// on it); an error from it stops the run. With `sim.skip_idle_cycles`, runs of cycles in which nothing
     /// moves are accounted at once.
-    pub fn run(&mut self, interval: u64, mut observe: impl FnMut(&System)) -> Result<(), Error> {
+    pub fn run(
+        &mut self,
+        interval: u64,
+        mut observe: impl FnMut(&System) -> Result<(), Error>,
+    ) -> Result<(), Error> {
         let window = self.world.config.sim.deadlock_cycles;
         let skip = self.world.config.sim.skip_idle_cycles;
         while !self.host.done() {
@@ -163,7 +167,7 @@ impl<'w> System<'w> {
             let (progress, moved) = self.tick();
             self.cycle += 1;
             if moved || self.cycle.is_multiple_of(interval) {
-                observe(self);
+                observe(self)?;
             }
             if progress {
                 self.stalled_cycles = 0;
@@ -200,7 +204,7 @@ impl<'w> System<'w> {
             }
             self.cycle = until;
             if self.cycle.is_multiple_of(interval) {
-                observe(self);
+                observe(self)?;
             }
             if !progress {
                 self.stalled_cycles += cycles;

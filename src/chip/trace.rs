@@ -8,6 +8,7 @@ use std::io::Write;
 use crate::chip::state::StateCounts;
 use crate::chip::system::System;
 use crate::chip::unit::{FifoView, Probe};
+use crate::error::Error;
 
 /// One component's cumulative counters at a cycle.
 #[derive(Clone, Debug, Default)]
@@ -110,20 +111,44 @@ pub fn rows_per_interval(chips: u64, units_per_chip: u64, fifos_per_chip: u64) -
     1 + chips * (units_per_chip + fifos_per_chip)
 }
 
+/// A writer that counts the bytes through it.
+struct Counting<W: Write> {
+    inner: W,
+    bytes: u64,
+}
+
+impl<W: Write> Write for Counting<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
 pub struct TraceRecorder<W: Write> {
     interval: u64,
+    /// [bytes] The trace may not grow past this (`sim.max_trace_mib`).
+    limit_bytes: u64,
     last: Option<Vec<Row>>,
     last_cycle: u64,
-    csv: csv::Writer<W>,
+    csv: csv::Writer<Counting<W>>,
     error: Option<std::io::Error>,
 }
 
 impl<W: Write> TraceRecorder<W> {
-    pub fn new(interval: u64, out: W) -> Self {
-        let mut csv = csv::Writer::from_writer(out);
+    pub fn new(interval: u64, limit_bytes: u64, out: W) -> Self {
+        let mut csv = csv::Writer::from_writer(Counting {
+            inner: out,
+            bytes: 0,
+        });
         let error = csv.write_record(COLUMNS).err().map(std::io::Error::other);
         TraceRecorder {
             interval,
+            limit_bytes,
             last: None,
             last_cycle: 0,
             csv,
@@ -131,10 +156,31 @@ impl<W: Write> TraceRecorder<W> {
         }
     }
 
-    /// Called after cycles; writes rows at the end of each interval.
-    pub fn observe(&mut self, system: &System) {
+    /// Called after cycles; writes rows at the end of each interval. Stops
+    /// the run if the trace outgrew its limit (the estimate made before the
+    /// run was too low) or could not be written.
+    pub fn observe(&mut self, system: &System) -> Result<(), Error> {
         if system.cycle.is_multiple_of(self.interval) && system.cycle != self.last_cycle {
             self.write(system);
+            if self.csv.get_ref().bytes > self.limit_bytes {
+                return Err(Error::Config {
+                    key: "sim.max_trace_mib".into(),
+                    message: format!(
+                        "trace.csv outgrew {} MiB at cycle {}; raise sim.trace_interval_cycles \
+                         (now {}) or sim.max_trace_mib",
+                        self.limit_bytes >> 20,
+                        system.cycle,
+                        self.interval
+                    ),
+                });
+            }
+        }
+        match self.error.take() {
+            Some(e) => Err(Error::Output {
+                path: "trace.csv".into(),
+                message: e.to_string(),
+            }),
+            None => Ok(()),
         }
     }
 
@@ -147,7 +193,10 @@ impl<W: Write> TraceRecorder<W> {
             return Err(e);
         }
         self.csv.flush()?;
-        self.csv.into_inner().map_err(|e| e.into_error())
+        self.csv
+            .into_inner()
+            .map(|c| c.inner)
+            .map_err(|e| e.into_error())
     }
 
     fn write(&mut self, system: &System) {

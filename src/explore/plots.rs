@@ -4,7 +4,7 @@
 //! taken as they come, so new units, FIFOs or chips need no change here.
 //! The SVG text depends only on the data, so a plot is deterministic.
 
-use std::collections::BTreeMap;
+use crate::chip::trace::COLUMNS;
 use std::ops::Range;
 
 use plotters::coord::Shift;
@@ -252,8 +252,12 @@ struct Component {
     label: String,
     kind: String,
     chip: String,
-    rows: Vec<(f64, f64, BTreeMap<String, f64>)>,
+    rows: Vec<(f64, f64, Row)>,
 }
+
+/// One row's numeric cells, by the trace's column order ([`COLUMNS`]);
+/// NaN where a cell is empty. Compact, so a long trace plots in little memory.
+type Row = [f32; COLUMNS.len()];
 
 /// The components of a trace in the order the trace lists them.
 fn read_trace(trace_csv: &str) -> Result<Vec<Component>, String> {
@@ -274,6 +278,10 @@ fn read_trace(trace_csv: &str) -> Result<Vec<Component>, String> {
         column("component")?,
         column("kind")?,
     );
+    let known: Vec<Option<usize>> = headers
+        .iter()
+        .map(|h| COLUMNS.iter().position(|c| *c == h))
+        .collect();
     let mut components: Vec<Component> = Vec::new();
     for (line, record) in reader.records().enumerate() {
         let record = record.map_err(|e| format!("trace.csv line {}: {e}", line + 2))?;
@@ -289,11 +297,12 @@ fn read_trace(trace_csv: &str) -> Result<Vec<Component>, String> {
         } else {
             format!("chip {} {}", &record[chip], &record[component])
         };
-        let values: BTreeMap<String, f64> = headers
-            .iter()
-            .zip(record.iter())
-            .filter_map(|(h, v)| Some((h.to_string(), v.parse::<f64>().ok()?)))
-            .collect();
+        let mut values: Row = [f32::NAN; COLUMNS.len()];
+        for (column, v) in known.iter().zip(record.iter()) {
+            if let (Some(i), Ok(x)) = (column, v.parse::<f64>()) {
+                values[*i] = x as f32;
+            }
+        }
         let index = match components.iter().position(|c| c.label == label) {
             Some(i) => i,
             None => {
@@ -321,8 +330,13 @@ fn panels<'a>(root: &Area<'a>, n: usize) -> Vec<Area<'a>> {
 }
 
 /// A value of a row, 0 if the cell is empty.
-fn cell(row: &BTreeMap<String, f64>, column: &str) -> f64 {
-    row.get(column).copied().unwrap_or(0.0)
+fn cell(row: &Row, column: &str) -> f64 {
+    COLUMNS
+        .iter()
+        .position(|c| *c == column)
+        .map(|i| row[i])
+        .filter(|v| !v.is_nan())
+        .map_or(0.0, f64::from)
 }
 
 /// Every unit's state fractions over time, stacked, one panel per unit.
