@@ -436,7 +436,9 @@ fn compare_of_a_run_with_itself_is_all_ones_and_of_two_runs_names_the_key() {
 fn sensitivity_ranks_the_resources_and_reports_a_refused_change() {
     let dir = temp_dir("explore-sensitivity");
     // Tiles of 8x8 hit points with 16 rays each need 32 KiB of tile memory
-    // (docs/architecture.md): enough for the 2 tiles in flight, not for 4.
+    // (docs/architecture.md): enough for the 2 tiles in flight; 4 get twice
+    // the memory with them. 1024 gathers per engine are the most allowed,
+    // so doubling them is refused.
     let r = pmsim(&with_tiny(&[
         "sensitivity",
         "--out",
@@ -449,6 +451,8 @@ fn sensitivity_ranks_the_resources_and_reports_a_refused_change() {
         "tile.size=8",
         "--set",
         "final_gather.rays=16",
+        "--set",
+        "gatherer.gathers_per_engine=1024",
     ]));
     assert!(r.status.success(), "{}", stderr(&r));
     let rows = csv_rows(&dir.join("sensitivity.csv"));
@@ -486,11 +490,20 @@ fn sensitivity_ranks_the_resources_and_reports_a_refused_change() {
     let last = rows.last().unwrap();
     assert_eq!(
         (last[col("key")].as_str(), last[col("status")].as_str()),
-        ("controller.tiles_in_flight", "invalid")
+        ("gatherer.gathers_per_engine", "invalid")
     );
     assert!(
-        last[col("error")].contains("controller.tile_memory_kib"),
+        last[col("error")].contains("gatherer.gathers_per_engine"),
         "{last:?}"
+    );
+    let tiles = rows[2..]
+        .iter()
+        .find(|r| r[col("key")] == "controller.tiles_in_flight")
+        .unwrap();
+    assert_eq!(tiles[col("status")], "ok", "{tiles:?}");
+    assert!(
+        tiles[col("new_value")].contains("controller.tile_memory_kib = 128"),
+        "{tiles:?}"
     );
     let md = String::from_utf8(read(dir.join("sensitivity.md"))).unwrap();
     assert!(md.contains("| 1 | `") && md.contains("| invalid |"), "{md}");
@@ -841,4 +854,43 @@ fn presets_show_prints_every_key_of_the_preset() {
     let r = pmsim(&["presets", "show", "future"]);
     assert_eq!(r.status.code(), Some(2));
     assert!(stderr(&r).contains("unknown preset `future`"));
+}
+
+/// The report's advice agrees with what `pmsim sensitivity` measures: the
+/// resource ranked first is one the bottleneck names. A reduced default run
+/// (64x64, 25 k photons) whose gatherer waits on memory while computing.
+#[test]
+fn the_bottleneck_names_the_resource_sensitivity_ranks_first() {
+    let dir = temp_dir("explore-advice");
+    let r = pmsim(&[
+        "sensitivity",
+        "--out",
+        dir.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--set",
+        "image.width=64",
+        "--set",
+        "image.height=64",
+        "--set",
+        "photons.global=25000",
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let rows = csv_rows(&dir.join("sensitivity.csv"));
+    let col = |name: &str| rows[0].iter().position(|h| h == name).unwrap();
+    let first = &rows[2][col("key")];
+    let report: serde_json::Value =
+        serde_json::from_slice(&read(dir.join("base").join("report.json"))).unwrap();
+    let levers: Vec<&str> = report["bottleneck"]["levers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert!(
+        levers.contains(&first.as_str()),
+        "sensitivity ranks {first} first; the report names {levers:?}: {}",
+        report["bottleneck"]["summary"]
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -94,9 +94,10 @@ pub struct Bottleneck {
     /// The state that dominates the unit's non-idle time.
     pub state: &'static str,
     pub fraction: f64,
-    /// The configuration key whose change should help most (what `pmsim
-    /// sensitivity` would rank first), when the counters can tell.
-    pub lever: Option<&'static str>,
+    /// The configuration keys whose change should help most, one of which
+    /// `pmsim sensitivity` should rank first; empty when the counters cannot
+    /// tell.
+    pub levers: Vec<&'static str>,
     pub summary: String,
 }
 
@@ -374,17 +375,19 @@ fn unit_resources(unit: &str) -> Option<(&'static str, &'static str)> {
 
 /// The chip unit that most often computes or waits on memory (a blocked
 /// unit waits for the one downstream of it, a starved one for the one
-/// upstream), which of the two dominates, and the configuration key whose
-/// change should help most: the one `pmsim sensitivity` would rank first,
-/// when the counters can tell.
+/// upstream), which of the two dominates, and the configuration keys whose
+/// change should help most: those `pmsim sensitivity` should rank first.
 ///
-/// The rule, for a unit waiting on memory (or computing with under 60% of
-/// its pipelines used, which is waiting between responses): with the DRAM
-/// bus at least 60% busy, bandwidth; otherwise, if DRAM misses (miss rate x
-/// latency) cost it more than its cache hits, the DRAM latency, since
-/// halving it halves every miss while doubling the cache removes fewer than
-/// half of them unless the working set then fits; otherwise it cannot tell.
-/// A unit computing with its pipelines at least 60% used needs more of them.
+/// The rule. A unit computing with at least 85% of its pipelines used is
+/// compute-bound: more pipelines. Otherwise its pipelines idle because its
+/// work waits on memory. With the DRAM bus at least 60% busy, that is
+/// bandwidth: more of it, or a larger cache for fewer misses. Otherwise, if
+/// its misses (miss rate x DRAM latency) cost it more than its hits, it is
+/// latency: halving the DRAM latency helps at least as much as doubling the
+/// work in flight (Little's law), and a larger cache cuts the misses
+/// instead; the counters cannot tell which of those two wins (measured:
+/// latency first at 128x128, the cache first by a hair at 64x64 with 25 k
+/// photons). If its hits cost more, it cannot tell.
 fn bottleneck(
     units: &[&UnitReport],
     caches: &[CacheReport],
@@ -402,31 +405,47 @@ fn bottleneck(
         .expect("three states");
     let pct = |x: f64| format!("{:.0}%", 100.0 * x);
     let resources = unit_resources(u.name);
-    let memory_bound = state == UnitState::MemWait
-        || u.pipeline_utilization.is_some_and(|p| p < 0.6);
+    let memory_bound =
+        state == UnitState::MemWait || u.pipeline_utilization.is_some_and(|p| p < 0.85);
     let m = &config.memory;
-    let (why, lever) = if memory_bound {
+    let cache_key = |name: &str| match name {
+        "photon_cache" => "memory.photon_cache_kib",
+        _ => "memory.ray_cache_kib",
+    };
+    let (why, levers): (String, Vec<&'static str>) = if memory_bound {
         let waiting = match (state, u.pipeline_utilization) {
             (UnitState::MemWait, _) | (_, None) => "waiting on memory".to_string(),
             (_, Some(p)) => format!(
-                "computing, but its pipelines are only {} used: between memory responses it lacks ready work",
+                "computing, but its pipelines are only {} used: its work waits on memory",
                 pct(p)
             ),
         };
+        let cache = resources.and_then(|(_, name)| {
+            caches
+                .iter()
+                .find(|c| c.name == name && Some(c.chip) == u.chip)
+        });
+        let miss_rate = cache.map_or(0.0, |c| 1.0 - c.hit_rate);
+        let cache_lever = cache.map(|c| cache_key(c.name));
         if dram.bus_utilization >= 0.6 {
             (
                 format!(
                     "{waiting}, with the DRAM bus busy {}: bound by DRAM bandwidth",
                     pct(dram.bus_utilization)
                 ),
-                Some("memory.dram_gbps"),
+                std::iter::once("memory.dram_gbps")
+                    .chain(cache_lever)
+                    .collect(),
             )
         } else {
-            let cache = resources
-                .and_then(|(_, name)| caches.iter().find(|c| c.name == name && Some(c.chip) == u.chip));
-            let miss_rate = cache.map_or(0.0, |c| 1.0 - c.hit_rate);
             let miss_cycles = miss_rate * m.dram_latency_cycles(config.chip.clock_ghz) as f64;
-            let lever = (miss_cycles > m.hit_cycles as f64).then_some("memory.dram_latency_ns");
+            let levers = if miss_cycles > m.hit_cycles as f64 {
+                std::iter::once("memory.dram_latency_ns")
+                    .chain(cache_lever)
+                    .collect()
+            } else {
+                Vec::new()
+            };
             (
                 format!(
                     "{waiting}, with the DRAM bus busy only {}: bound by memory latency \
@@ -434,30 +453,39 @@ fn bottleneck(
                     pct(dram.bus_utilization),
                     pct(miss_rate)
                 ),
-                lever,
+                levers,
             )
         }
     } else {
         match u.pipeline_utilization {
             Some(p) => (
-                format!("computing, with its pipelines {} used: bound by its compute", pct(p)),
-                resources.map(|(compute, _)| compute),
+                format!(
+                    "computing, with its pipelines {} used: bound by its compute",
+                    pct(p)
+                ),
+                resources.map(|(compute, _)| compute).into_iter().collect(),
             ),
-            None => ("computing".to_string(), None),
+            None => ("computing".to_string(), Vec::new()),
         }
     };
-    let advice = match lever {
-        Some(key) => format!(
-            " The largest gain should come from `{key}` (`pmsim sensitivity` measures each resource)."
+    let quoted: Vec<String> = levers.iter().map(|k| format!("`{k}`")).collect();
+    let advice = match quoted.len() {
+        0 => " Which resource would help most cannot be told from these counters; `pmsim sensitivity` measures each.".to_string(),
+        1 => format!(
+            " The largest gain should come from {} (`pmsim sensitivity` measures each resource).",
+            quoted[0]
         ),
-        None => " Which resource would help most cannot be told from these counters; `pmsim sensitivity` measures each.".to_string(),
+        _ => format!(
+            " The largest gain should come from {}; these counters cannot tell which (`pmsim sensitivity` measures each resource).",
+            quoted.join(" or ")
+        ),
     };
     Bottleneck {
         chip: u.chip,
         unit: u.name,
         state: state.name(),
         fraction,
-        lever,
+        levers,
         summary: format!(
             "chip {} {} is {} {} of the cycles ({} busy, {} mem_wait, {} blocked); it is {}.{}",
             u.chip.unwrap_or(0),

@@ -45,6 +45,10 @@ const RESOURCES: &[(&str, Change)] = &[
     ("controller.tiles_in_flight", Change::Double),
 ];
 
+/// Keys that grow with a resource, because the resource cannot grow alone:
+/// more tiles in flight need room for their records.
+const COMPANIONS: &[(&str, &str)] = &[("controller.tiles_in_flight", "controller.tile_memory_kib")];
+
 /// The changed value as TOML, or None if the key is missing or not a number.
 fn changed(value: &toml::Value, change: Change) -> Option<toml::Value> {
     Some(match (value, change) {
@@ -95,11 +99,23 @@ pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
             message: format!("cannot be doubled or halved (value {old})"),
         })?;
         let assignment = (key.to_string(), new.to_string());
+        let mut sets = vec![format!("{key}={new}")];
+        let mut new_value = new.to_string();
+        for &(_, companion) in COMPANIONS.iter().filter(|(k, _)| *k == key) {
+            let grown = base_value(companion)
+                .and_then(|v| changed(&v, change))
+                .ok_or_else(|| Error::Config {
+                    key: companion.into(),
+                    message: "cannot grow with its resource".into(),
+                })?;
+            sets.push(format!("{companion}={grown}"));
+            new_value.push_str(&format!(" (with {companion} = {grown})"));
+        }
         points.push(Point {
             name: runner::point_name(std::slice::from_ref(&assignment)),
-            sets: vec![format!("{key}={new}")],
+            sets,
         });
-        changes.push((key, old.to_string(), new.to_string()));
+        changes.push((key, old.to_string(), new_value));
     }
     let out = crate::setup::absolute(&args.out);
     output::create_dir(&out)?;
