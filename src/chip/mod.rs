@@ -89,20 +89,20 @@ pub struct Simulation {
 }
 
 /// `(cycles, bytes)`: a generous estimate of a timing run's length and of
-/// its `trace.csv`, made before the run. The cycles are the larger of two
-/// bounds that assume every hit point is an irradiance record: the photon
-/// gatherer's engine work (about 4.5 records read per photon gathered, one
-/// cycle each, at 60% engine use) and the DRAM time of every record read
-/// missing the cache.
+/// its `trace.csv`, made before the run. Every pixel sample is taken to hit
+/// a surface, and half of the hit points to be irradiance records (all of
+/// them with irradiance caching off; the Cornell box at 128x128 has 28%).
+/// The cycles are the larger of the photon gatherer's engine work (about
+/// 4.5 records read per photon gathered, one cycle each, at 60% engine use)
+/// and the DRAM time of every record read missing the cache.
 pub fn trace_estimate(config: &Config) -> (u64, u64) {
     let points = config.image.width as u64
         * config.image.height as u64
         * config.eye.samples_per_pixel as u64;
     let g = &config.gather;
-    let photons = points
-        * (g.caustic_k as u64
-            + g.importance_k as u64
-            + config.final_gather.rays as u64 * g.k as u64);
+    let records_per_two_points = if config.irradiance_cache.enabled { 1 } else { 2 };
+    let photons = points * (g.caustic_k as u64 + g.importance_k as u64)
+        + points * records_per_two_points / 2 * config.final_gather.rays as u64 * g.k as u64;
     let records = photons * 9 / 2;
     let engines = (config.gatherer.engines as u64 * config.chips as u64).max(1);
     let compute = records * 10 / (engines * 6);
