@@ -756,6 +756,24 @@ impl Config {
             "must be at least 1".into(),
         )?;
         in_range("sim.max_trace_mib", self.sim.max_trace_mib, 1, 1 << 20)?;
+        check(
+            self.sim.perfetto_cycles >= 1,
+            "sim.perfetto_cycles",
+            "must be at least 1".into(),
+        )?;
+        check(
+            (1..=50_000_000).contains(&self.sim.perfetto_max_events),
+            "sim.perfetto_max_events",
+            format!(
+                "must be from 1 to 50000000 (about 100 bytes each; got {})",
+                self.sim.perfetto_max_events
+            ),
+        )?;
+        check(
+            self.sim.perfetto_sample_cycles >= 1,
+            "sim.perfetto_sample_cycles",
+            "must be at least 1".into(),
+        )?;
         Ok(())
     }
 

@@ -155,6 +155,10 @@ pub const KEYS: &[KeyDoc] = &[
     key("sim.deadlock_cycles", "cycles", IntAtLeast(1), "A run in which nothing moves this long with work outstanding stops with a deadlock error.").also(DEADLOCK_WINDOW),
     key("sim.skip_idle_cycles", "", Bool, "Account runs of cycles in which nothing moves at once instead of ticking each; the outputs are the same either way."),
     key("sim.max_trace_mib", "MiB", Int(1, U20), "Largest trace.csv a run may write; a run whose trace would be larger is refused before it starts.").also(TRACE_SIZE),
+    key("sim.perfetto_start_cycle", "cycles", IntAtLeast(0), "First cycle `--perfetto` records in trace.perfetto.json."),
+    key("sim.perfetto_cycles", "cycles", IntAtLeast(1), "Cycles `--perfetto` records from sim.perfetto_start_cycle."),
+    key("sim.perfetto_max_events", "events", Int(1, 50_000_000), "Most events in trace.perfetto.json (about 100 bytes each); the timeline stops there and says so."),
+    key("sim.perfetto_sample_cycles", "cycles", IntAtLeast(1), "Interval of the FIFO-occupancy and DRAM-bandwidth counters in trace.perfetto.json."),
 ];
 
 /// Every leaf key of `table`, dotted, with its value, in the table's order.

@@ -65,6 +65,10 @@ enum Command {
         /// Print nothing but errors.
         #[arg(long)]
         quiet: bool,
+        /// Also write trace.perfetto.json, a timeline for ui.perfetto.dev of
+        /// the cycles sim.perfetto_start_cycle + sim.perfetto_cycles (timing mode).
+        #[arg(long)]
+        perfetto: bool,
     },
     /// List the embedded chip presets, or show one's full configuration.
     Presets {
@@ -151,6 +155,7 @@ fn main() -> ExitCode {
             sets,
             threads,
             quiet,
+            perfetto,
         } => run(RunArgs {
             mode,
             preset,
@@ -160,6 +165,7 @@ fn main() -> ExitCode {
             sets,
             threads,
             quiet,
+            perfetto,
         }),
         Command::Presets { action: None } => {
             for p in pmsim::chip::config::PRESETS {
@@ -239,6 +245,7 @@ struct RunArgs {
     sets: Vec<String>,
     threads: Option<usize>,
     quiet: bool,
+    perfetto: bool,
 }
 
 fn progress_bar(quiet: bool) -> ProgressBar {
@@ -269,6 +276,11 @@ fn run(args: RunArgs) -> Result<(), Error> {
     )?;
     if args.mode == Mode::Timing {
         pmsim::chip::check_config(&config)?;
+    } else if args.perfetto {
+        return Err(Error::Config {
+            key: "--perfetto".into(),
+            message: "a timeline needs the chip model: use --mode timing".into(),
+        });
     }
     let pool = thread_pool(args.threads)?;
     output::create_dir(&args.out)?;
@@ -285,6 +297,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
     let maps_s = started.elapsed().as_secs_f64();
     let mut trace = None;
+    let mut timeline = None;
     let (width, height, pixels, work, timing) = match args.mode {
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
@@ -294,7 +307,21 @@ fn run(args: RunArgs) -> Result<(), Error> {
             bar.set_message("simulating");
             // Streamed as it runs; renamed into place only if the run succeeds.
             let file = trace.insert(output::AtomicFile::create(&out.join("trace.csv"))?);
-            let sim = simulate_to(&scene, &maps, &config, &progress, file.file())?;
+            if args.perfetto {
+                timeline = Some(output::AtomicFile::create(
+                    &out.join("trace.perfetto.json"),
+                )?);
+            }
+            let sim = simulate_to(
+                &scene,
+                &maps,
+                &config,
+                &progress,
+                file.file(),
+                timeline
+                    .as_mut()
+                    .map(|t| t.file() as &mut dyn std::io::Write),
+            )?;
             (
                 sim.width,
                 sim.height,
@@ -343,6 +370,9 @@ fn run(args: RunArgs) -> Result<(), Error> {
     output::write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
     if let Some(trace) = trace {
         trace.commit()?;
+    }
+    if let Some(timeline) = timeline {
+        timeline.commit()?;
     }
     if let Some(timing_report) = &timing {
         pmsim::explore::write_timing_extras(

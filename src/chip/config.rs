@@ -123,6 +123,15 @@ pub struct SimConfig {
     /// [MiB] Largest `trace.csv` a run may write; a run whose trace would be
     /// larger is refused before it starts. Default 256.
     pub max_trace_mib: u32,
+    /// [cycles] First cycle `--perfetto` records. Default 0.
+    pub perfetto_start_cycle: u64,
+    /// [cycles] Cycles `--perfetto` records from there. Default 200000.
+    pub perfetto_cycles: u64,
+    /// [events] Most events in `trace.perfetto.json` (about 100 bytes each);
+    /// the timeline stops there and says so. Default 1000000.
+    pub perfetto_max_events: u64,
+    /// [cycles] Interval of the FIFO and DRAM-bandwidth counters of `--perfetto`. Default 100.
+    pub perfetto_sample_cycles: u64,
 }
 
 impl Default for ChipConfig {
@@ -205,6 +214,10 @@ impl Default for SimConfig {
             deadlock_cycles: 100_000,
             skip_idle_cycles: true,
             max_trace_mib: 256,
+            perfetto_start_cycle: 0,
+            perfetto_cycles: 200_000,
+            perfetto_max_events: 1_000_000,
+            perfetto_sample_cycles: 100,
         }
     }
 }

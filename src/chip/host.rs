@@ -29,11 +29,16 @@ pub struct Host {
     pub work: Work,
     /// Tiles finished per chip.
     pub tiles_by_chip: Vec<u64>,
+    /// The chip each tile was handed to, by tile index.
+    pub tile_chip: Vec<Option<u32>>,
+    /// Tile indices in the order they came back.
+    pub finished_order: Vec<u32>,
     pub stats: HostStats,
 }
 
 impl Host {
     pub fn new(tiles: Vec<Tile>, pixels: usize, chips: usize) -> Self {
+        let n = tiles.len();
         Host {
             tiles,
             next_tile: 0,
@@ -41,6 +46,8 @@ impl Host {
             pixels: vec![Color::ZERO; pixels],
             work: Work::default(),
             tiles_by_chip: vec![0; chips],
+            tile_chip: vec![None; n],
+            finished_order: Vec::new(),
             stats: HostStats::default(),
         }
     }
@@ -85,6 +92,7 @@ impl Unit for Host {
                     },
                 )
                 .expect("checked not full");
+            self.tile_chip[self.next_tile] = Some(chip as u32);
             self.next_tile += 1;
             self.stats.tiles_assigned += 1;
             busy = true;
@@ -95,6 +103,7 @@ impl Unit for Host {
                     self.pixels[p as usize] = c;
                 }
                 self.work.add(&t.work);
+                self.finished_order.push(t.tile.index);
                 self.tiles_by_chip[chip] += 1;
                 self.stats.tiles_finished += 1;
                 busy = true;

@@ -32,6 +32,7 @@ pub mod gatherer;
 pub mod host;
 pub mod memory;
 pub mod messages;
+pub mod perfetto;
 pub mod ray_caster;
 pub mod report;
 pub mod state;
@@ -100,7 +101,11 @@ pub fn trace_estimate(config: &Config) -> (u64, u64) {
         * config.image.height as u64
         * config.eye.samples_per_pixel as u64;
     let g = &config.gather;
-    let records_per_two_points = if config.irradiance_cache.enabled { 1 } else { 2 };
+    let records_per_two_points = if config.irradiance_cache.enabled {
+        1
+    } else {
+        2
+    };
     let photons = points * (g.caustic_k as u64 + g.importance_k as u64)
         + points * records_per_two_points / 2 * config.final_gather.rays as u64 * g.k as u64;
     let records = photons * 9 / 2;
@@ -192,18 +197,20 @@ pub fn simulate(
     progress: &dyn Fn(u64, u64),
 ) -> Result<Simulation, Error> {
     let mut trace = Vec::new();
-    let mut sim = simulate_to(scene, maps, config, progress, &mut trace)?;
+    let mut sim = simulate_to(scene, maps, config, progress, &mut trace, None)?;
     sim.trace_csv = String::from_utf8(trace).expect("the trace is ASCII");
     Ok(sim)
 }
 
-/// Simulate the chips rendering the image, streaming `trace.csv` to `trace`.
+/// Simulate the chips rendering the image, streaming `trace.csv` to `trace`
+/// and, if given, a timeline (`trace.perfetto.json`) to `perfetto`.
 pub fn simulate_to(
     scene: &Scene,
     maps: &PhotonMaps,
     config: &Config,
     progress: &dyn Fn(u64, u64),
     trace: &mut dyn std::io::Write,
+    perfetto: Option<&mut dyn std::io::Write>,
 ) -> Result<Simulation, Error> {
     check_config(config)?;
     let world = World::new(scene, maps, config);
@@ -213,8 +220,13 @@ pub fn simulate_to(
     let mut recorder = trace::TraceRecorder::new(interval, limit, std::io::BufWriter::new(trace));
     let total = system.host.tiles_total() as u64;
     let mut reported = 0;
+    let mut timeline =
+        perfetto.map(|out| perfetto::PerfettoRecorder::new(&system, std::io::BufWriter::new(out)));
     system.run(interval, |s| {
         recorder.observe(s)?;
+        if let Some(t) = timeline.as_mut() {
+            t.observe(s)?;
+        }
         let done = s.host.stats.tiles_finished;
         if done != reported {
             reported = done;
@@ -226,6 +238,12 @@ pub fn simulate_to(
         path: "trace.csv".into(),
         message: e.to_string(),
     })?;
+    if let Some(t) = timeline {
+        t.finish(&system).map_err(|e| Error::Output {
+            path: "trace.perfetto.json".into(),
+            message: e.to_string(),
+        })?;
+    }
     let mut work = system.host.work.clone();
     work.add_photons(maps);
     let report = report::Report::new(&system, &work);

@@ -151,9 +151,9 @@ impl<'w> System<'w> {
     }
 
     /// Run until the host has every tile. `observe` is called after every
-    /// cycle that ends a multiple of `interval` cycles, and after every
-    /// cycle in which something moved (the trace and the progress bar hang
-    /// on it); an error from it stops the run. With `sim.skip_idle_cycles`, runs of cycles in which nothing
+    /// cycle ticked and after every run of skipped cycles (the trace, the
+    /// timeline and the progress bar hang on it); skips never cross a
+    /// multiple of `interval`. An error from `observe` stops the run. With `sim.skip_idle_cycles`, runs of cycles in which nothing
     /// moves are accounted at once.
     pub fn run(
         &mut self,
@@ -166,9 +166,7 @@ impl<'w> System<'w> {
             let now = self.cycle;
             let (progress, moved) = self.tick();
             self.cycle += 1;
-            if moved || self.cycle.is_multiple_of(interval) {
-                observe(self)?;
-            }
+            observe(self)?;
             if progress {
                 self.stalled_cycles = 0;
             } else {
@@ -203,9 +201,7 @@ impl<'w> System<'w> {
                 }
             }
             self.cycle = until;
-            if self.cycle.is_multiple_of(interval) {
-                observe(self)?;
-            }
+            observe(self)?;
             if !progress {
                 self.stalled_cycles += cycles;
                 if self.stalled_cycles >= window {

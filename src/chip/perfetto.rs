@@ -1,0 +1,305 @@
+//! A timeline of a window of the run in the Chrome trace-event format
+//! (JSON), which ui.perfetto.dev and chrome://tracing open.
+//!
+//! Written by `pmsim run --perfetto` to `trace.perfetto.json`:
+//! * a process per chip (and one for the host), a track per unit with its
+//!   states (`busy`, `starved`, `blocked`, `mem_wait`, `idle`) as slices;
+//! * counter tracks of each FIFO's occupancy (sampled every
+//!   `sim.perfetto_sample_cycles`, written when it changed) and of each
+//!   chip's DRAM bandwidth (GB/s, averaged over the same interval);
+//! * one async span per tile, on its chip, from assignment to its arrival
+//!   at the host (closed at the end of the window if it is still open).
+//!
+//! Only cycles `sim.perfetto_start_cycle ..` `+ sim.perfetto_cycles` are
+//! recorded, and at most `sim.perfetto_max_events` events, so the file stays
+//! small enough to open (about 100 bytes an event). Timestamps are in
+//! microseconds of simulated time at `chip.clock_ghz`.
+
+use std::io::Write;
+
+use crate::chip::state::UnitState;
+use crate::chip::system::System;
+use crate::error::Error;
+
+pub struct PerfettoRecorder<W: Write> {
+    out: W,
+    start: u64,
+    end: u64,
+    max_events: u64,
+    events: u64,
+    sample_cycles: u64,
+    /// [us/cycle]
+    us_per_cycle: f64,
+    /// Per unit (in [`System::units`] order): its state and since when.
+    states: Vec<(UnitState, u64)>,
+    /// Per chip, per FIFO: the occupancy last written.
+    fifos: Vec<Vec<Option<u64>>>,
+    /// Per chip: DRAM bytes at the last sample.
+    dram_bytes: Vec<u64>,
+    next_sample: u64,
+    tiles_assigned: u64,
+    tiles_finished: usize,
+    /// Tiles whose span began and has not ended.
+    open_tiles: Vec<usize>,
+    error: Option<std::io::Error>,
+    truncated: bool,
+    /// The states were taken at the first recorded cycle.
+    started: bool,
+}
+
+/// The process id of a chip's tracks (the host is 0).
+fn pid(chip: Option<u32>) -> u64 {
+    chip.map_or(0, |c| c as u64 + 1)
+}
+
+impl<W: Write> PerfettoRecorder<W> {
+    pub fn new(system: &System, mut out: W) -> Self {
+        let config = system.world.config;
+        let s = &config.sim;
+        let mut error = out
+            .write_all(b"{\"displayTimeUnit\":\"ns\",\"traceEvents\":[\n")
+            .err();
+        let mut first = true;
+        let mut meta = |line: String| {
+            if error.is_none() {
+                let sep = if first { "" } else { ",\n" };
+                first = false;
+                error = out.write_all(format!("{sep}{line}").as_bytes()).err();
+            }
+        };
+        meta(r#"{"name":"process_name","ph":"M","pid":0,"args":{"name":"host"}}"#.into());
+        for chip in &system.chips {
+            meta(format!(
+                r#"{{"name":"process_name","ph":"M","pid":{},"args":{{"name":"chip {}"}}}}"#,
+                pid(Some(chip.index)),
+                chip.index
+            ));
+        }
+        let mut tid = 0;
+        let mut last_chip = None;
+        for (chip, u) in system.units() {
+            if chip != last_chip {
+                tid = 0;
+                last_chip = chip;
+            }
+            meta(format!(
+                r#"{{"name":"thread_name","ph":"M","pid":{},"tid":{tid},"args":{{"name":"{}"}}}}"#,
+                pid(chip),
+                u.name()
+            ));
+            tid += 1;
+        }
+        let fifos = (0..system.chips.len())
+            .map(|c| vec![None; system.fifo_views(c).count()])
+            .collect();
+        let units = system.units().count();
+        PerfettoRecorder {
+            out,
+            start: s.perfetto_start_cycle,
+            end: s.perfetto_start_cycle.saturating_add(s.perfetto_cycles),
+            max_events: s.perfetto_max_events,
+            events: 0,
+            sample_cycles: s.perfetto_sample_cycles,
+            us_per_cycle: 1e-3 / config.chip.clock_ghz,
+            states: vec![(UnitState::Idle, s.perfetto_start_cycle); units],
+            fifos,
+            dram_bytes: vec![0; system.chips.len()],
+            next_sample: s.perfetto_start_cycle,
+            tiles_assigned: 0,
+            tiles_finished: 0,
+            open_tiles: Vec::new(),
+            error,
+            truncated: false,
+            started: false,
+        }
+    }
+
+    fn ts(&self, cycle: u64) -> f64 {
+        cycle as f64 * self.us_per_cycle
+    }
+
+    fn event(&mut self, json: String) {
+        if self.error.is_some() {
+            return;
+        }
+        if self.events >= self.max_events {
+            self.truncated = true;
+            return;
+        }
+        self.events += 1;
+        self.error = self.out.write_all(format!(",\n{json}").as_bytes()).err();
+    }
+
+    /// A unit's state slice `[from, to)`, clipped to the window.
+    fn slice(&mut self, chip: Option<u32>, tid: usize, state: UnitState, from: u64, to: u64) {
+        let (from, to) = (from.max(self.start), to.min(self.end));
+        if to > from {
+            let json = format!(
+                r#"{{"name":"{}","ph":"X","ts":{:.4},"dur":{:.4},"pid":{},"tid":{tid}}}"#,
+                state.name(),
+                self.ts(from),
+                self.ts(to) - self.ts(from),
+                pid(chip)
+            );
+            self.event(json);
+        }
+    }
+
+    /// Called after every cycle the system ticked (and after skips): the
+    /// states of `system.cycle - 1` hold until something changes.
+    pub fn observe(&mut self, system: &System) -> Result<(), Error> {
+        let now = system.cycle;
+        if now > self.start && now - 1 < self.end {
+            self.record(system, now);
+        }
+        match self.error.take() {
+            Some(e) => Err(Error::Output {
+                path: "trace.perfetto.json".into(),
+                message: e.to_string(),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    fn record(&mut self, system: &System, now: u64) {
+        if !self.started {
+            // Skipped cycles repeat the last ticked one, so the states seen
+            // now have held since the window opened.
+            self.started = true;
+            for (slot, (_, u)) in self.states.iter_mut().zip(system.units()) {
+                *slot = (u.states().last, self.start);
+            }
+        }
+        // The state of the cycle just ticked (`now - 1`).
+        let mut tid = 0;
+        let mut last_chip = None;
+        let units: Vec<(Option<u32>, UnitState)> = system
+            .units()
+            .map(|(chip, u)| (chip, u.states().last))
+            .collect();
+        for (i, (chip, state)) in units.into_iter().enumerate() {
+            if chip != last_chip {
+                tid = 0;
+                last_chip = chip;
+            }
+            let (was, since) = self.states[i];
+            if state != was {
+                self.slice(chip, tid, was, since, now - 1);
+                self.states[i] = (state, now - 1);
+            }
+            tid += 1;
+        }
+        if now < self.next_sample {
+            self.tiles(system, now);
+            return;
+        }
+        for c in 0..system.chips.len() {
+            let occupancy: Vec<(&'static str, u64)> = system
+                .fifo_views(c)
+                .map(|f| (f.name(), f.occupancy() as u64))
+                .collect();
+            for (k, (name, n)) in occupancy.into_iter().enumerate() {
+                if self.fifos[c][k] != Some(n) {
+                    self.fifos[c][k] = Some(n);
+                    let json = format!(
+                        r#"{{"name":"{name}","ph":"C","ts":{:.4},"pid":{},"args":{{"messages":{n}}}}}"#,
+                        self.ts(now),
+                        pid(Some(c as u32))
+                    );
+                    self.event(json);
+                }
+            }
+        }
+        {
+            let elapsed = (now - self.next_sample + self.sample_cycles) as f64;
+            self.next_sample = now + self.sample_cycles;
+            for (c, chip) in system.chips.iter().enumerate() {
+                let bytes: u64 = chip
+                    .units
+                    .iter()
+                    .filter_map(|u| u.probe().dram)
+                    .map(|(d, _)| d.bytes_read + d.bytes_written)
+                    .sum();
+                let delta = bytes - self.dram_bytes[c];
+                self.dram_bytes[c] = bytes;
+                let gbps = delta as f64 / (elapsed * self.us_per_cycle * 1e3);
+                let json = format!(
+                    r#"{{"name":"dram GB/s","ph":"C","ts":{:.4},"pid":{},"args":{{"GB/s":{gbps:.3}}}}}"#,
+                    self.ts(now),
+                    pid(Some(c as u32))
+                );
+                self.event(json);
+            }
+        }
+        self.tiles(system, now);
+    }
+
+    /// Tile spans that began or ended in the cycle just ticked.
+    fn tiles(&mut self, system: &System, now: u64) {
+        let host = &system.host;
+        while self.tiles_assigned < host.stats.tiles_assigned {
+            let tile = self.tiles_assigned as usize;
+            let chip = host.tile_chip[tile];
+            let json = format!(
+                r#"{{"name":"tile {tile}","cat":"tile","ph":"b","id":{tile},"ts":{:.4},"pid":{}}}"#,
+                self.ts(now - 1),
+                pid(chip)
+            );
+            self.event(json);
+            self.open_tiles.push(tile);
+            self.tiles_assigned += 1;
+        }
+        while self.tiles_finished < host.finished_order.len() {
+            let tile = host.finished_order[self.tiles_finished] as usize;
+            let json = format!(
+                r#"{{"name":"tile {tile}","cat":"tile","ph":"e","id":{tile},"ts":{:.4},"pid":{}}}"#,
+                self.ts(now - 1),
+                pid(host.tile_chip[tile])
+            );
+            self.event(json);
+            self.open_tiles.retain(|&t| t != tile);
+            self.tiles_finished += 1;
+        }
+    }
+
+    /// Close the open slices and the JSON; returns the writer.
+    pub fn finish(mut self, system: &System) -> Result<W, std::io::Error> {
+        let now = system.cycle;
+        let mut tid = 0;
+        let mut last_chip = None;
+        let chips: Vec<Option<u32>> = system.units().map(|(c, _)| c).collect();
+        for (i, chip) in chips.into_iter().enumerate() {
+            if chip != last_chip {
+                tid = 0;
+                last_chip = chip;
+            }
+            let (state, since) = self.states[i];
+            self.slice(chip, tid, state, since, now);
+            tid += 1;
+        }
+        let close = self.ts(now.min(self.end));
+        for tile in std::mem::take(&mut self.open_tiles) {
+            let json = format!(
+                r#"{{"name":"tile {tile}","cat":"tile","ph":"e","id":{tile},"ts":{close:.4},"pid":{}}}"#,
+                pid(system.host.tile_chip[tile])
+            );
+            self.event(json);
+        }
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let note = if self.truncated {
+            format!(
+                r#",
+{{"name":"truncated after {} events (sim.perfetto_max_events)","ph":"i","s":"g","ts":{:.4},"pid":0,"tid":0}}"#,
+                self.max_events,
+                self.ts(now.min(self.end))
+            )
+        } else {
+            String::new()
+        };
+        self.out.write_all(format!("{note}\n]}}\n").as_bytes())?;
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
