@@ -159,6 +159,8 @@ pub const KEYS: &[KeyDoc] = &[
     key("sim.perfetto_cycles", "cycles", IntAtLeast(1), "Cycles `--perfetto` records from sim.perfetto_start_cycle."),
     key("sim.perfetto_max_events", "events", Int(1, 50_000_000), "Most events in trace.perfetto.json (about 100 bytes each); the timeline stops there and says so."),
     key("sim.perfetto_sample_cycles", "cycles", IntAtLeast(1), "Interval of the FIFO-occupancy and DRAM-bandwidth counters in trace.perfetto.json."),
+    key("sim.perfetto_flow_x", "pixels", IntAtLeast(0), "Column of the pixel whose requests trace.perfetto.json follows with flow arrows (outside the image: none)."),
+    key("sim.perfetto_flow_y", "pixels", IntAtLeast(0), "Row of that pixel, from the top."),
 ];
 
 /// Every leaf key of `table`, dotted, with its value, in the table's order.

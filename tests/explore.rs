@@ -962,6 +962,35 @@ fn perfetto_timeline_has_the_expected_tracks() {
     };
     assert!(spans("b") > 0);
     assert_eq!(spans("b"), spans("e"), "every tile span is closed");
+    // The followed pixel's eye ray goes controller -> ray caster -> controller,
+    // its gathers controller -> photon gatherer -> controller.
+    let flow = |name: &str| -> Vec<(String, u64)> {
+        events
+            .iter()
+            .filter(|e| e["cat"] == "flow" && e["name"] == name)
+            .map(|e| {
+                (
+                    e["ph"].as_str().unwrap().to_string(),
+                    e["tid"].as_u64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let phases = |v: Vec<(String, u64)>| -> Vec<(String, u64)> { v.into_iter().take(3).collect() };
+    let step = |ph: &str, tid: u64| (ph.to_string(), tid);
+    assert_eq!(
+        phases(flow("eye ray")),
+        vec![step("s", 0), step("t", 1), step("f", 0)]
+    );
+    assert_eq!(
+        phases(flow("importance gather")),
+        vec![step("s", 0), step("t", 2), step("f", 0)]
+    );
+    assert!(
+        flow("final-gather ray")
+            .iter()
+            .any(|(ph, tid)| ph == "t" && *tid == 2)
+    );
 
     // A small event budget truncates the timeline, and it says so.
     let small = dir.join("small");

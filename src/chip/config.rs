@@ -132,6 +132,11 @@ pub struct SimConfig {
     pub perfetto_max_events: u64,
     /// [cycles] Interval of the FIFO and DRAM-bandwidth counters of `--perfetto`. Default 100.
     pub perfetto_sample_cycles: u64,
+    /// [pixels] Column of the pixel whose requests `--perfetto` follows with
+    /// flow arrows. Default 8 (in the first tile, so in the default window).
+    pub perfetto_flow_x: u32,
+    /// [pixels] Row of that pixel, from the top. Default 8.
+    pub perfetto_flow_y: u32,
 }
 
 impl Default for ChipConfig {
@@ -218,7 +223,18 @@ impl Default for SimConfig {
             perfetto_cycles: 200_000,
             perfetto_max_events: 1_000_000,
             perfetto_sample_cycles: 100,
+            perfetto_flow_x: 8,
+            perfetto_flow_y: 8,
         }
+    }
+}
+
+impl SimConfig {
+    /// The index of the pixel `--perfetto` follows in an image `width` wide.
+    pub fn perfetto_flow_pixel(&self, width: u32) -> u32 {
+        self.perfetto_flow_y
+            .saturating_mul(width)
+            .saturating_add(self.perfetto_flow_x)
     }
 }
 

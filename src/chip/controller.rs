@@ -28,7 +28,9 @@ use crate::chip::messages::{
     TileAssignment,
 };
 use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, Watch, record};
+use crate::chip::unit::{
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, Watch, record,
+};
 use crate::config::Config;
 use crate::memory::DataKind;
 use crate::render::accumulate::{HitPointState, RecordSlots};
@@ -171,6 +173,7 @@ pub struct Controller {
     width: u32,
     /// Whether the datapath counted a busy cycle in the last tick.
     last_datapath_busy: bool,
+    flow: FlowLog,
     pub stats: ControllerStats,
 }
 
@@ -191,6 +194,12 @@ impl Controller {
             spp: world.config.eye.samples_per_pixel,
             width: world.config.image.width,
             last_datapath_busy: false,
+            flow: FlowLog::new(
+                world
+                    .config
+                    .sim
+                    .perfetto_flow_pixel(world.config.image.width),
+            ),
             stats: ControllerStats::default(),
         }
     }
@@ -255,6 +264,11 @@ impl Controller {
             let sent = ports.hit_gathers.push(now, g).is_ok();
             if sent {
                 self.pending_gathers.pop_front();
+                let what = match g.kind {
+                    HitGatherKind::Caustic => "caustic gather",
+                    HitGatherKind::Importance => "importance gather",
+                };
+                self.flow.mark(now, g.pixel, g.id, FlowPhase::Start, what);
             }
             flag(sent);
         }
@@ -320,7 +334,8 @@ impl Controller {
             return Some(false);
         }
         let id = self.id();
-        let r = self.record(slot);
+        // The record by field, so the flow log can be borrowed beside it.
+        let r = self.records[slot as usize].as_mut().expect("a live record");
         let point = r.eye_sent;
         let request = EyeRayRequest {
             id,
@@ -330,6 +345,8 @@ impl Controller {
             sample: r.points[point as usize].sample,
         };
         ports.eye_requests.push(now, request).expect("checked");
+        self.flow
+            .mark(now, request.pixel, id, FlowPhase::Start, "eye ray");
         r.eye_sent += 1;
         r.eye_outstanding += 1;
         Some(true)
@@ -429,13 +446,16 @@ impl Controller {
                     return DatapathStep::Blocked;
                 }
                 let id = self.id();
-                let r = self.record(slot);
+                let r = self.records[slot as usize].as_mut().expect("a live record");
+                let pixel = r.points[ray.point as usize].pixel;
                 let request = FinalGatherRequest {
                     id,
                     slot,
                     path_id: path_id(&r.points[ray.point as usize], spp),
                     ray,
                 };
+                self.flow
+                    .mark(now, pixel, id, FlowPhase::Start, "final-gather ray");
                 ports
                     .final_gather_rays
                     .push(now, request)
@@ -501,6 +521,8 @@ impl Controller {
             busy = true;
         }
         if let Some(hit) = ports.eye_hits.pop(now) {
+            self.flow
+                .mark(now, hit.state.pixel, hit.id, FlowPhase::End, "eye ray");
             let id = self.id();
             let id2 = self.id();
             let r = self.record(hit.slot);
@@ -519,6 +541,7 @@ impl Controller {
                         id,
                         slot: hit.slot,
                         point: hit.point,
+                        pixel: hit.state.pixel,
                         kind,
                         at,
                     });
@@ -528,6 +551,12 @@ impl Controller {
             busy = true;
         }
         if let Some(g) = ports.gather_results.pop(now) {
+            let pixel = self.record(g.slot).points[g.point as usize].pixel;
+            let what = match g.value {
+                GatherValue::Caustic(_) => "caustic gather",
+                GatherValue::Importance(_) => "importance gather",
+            };
+            self.flow.mark(now, pixel, g.id, FlowPhase::End, what);
             let r = self.record(g.slot);
             r.gathers_outstanding -= 1;
             match g.value {
@@ -544,6 +573,9 @@ impl Controller {
             busy = true;
         }
         if let Some(m) = ports.indirect_results.pop(now) {
+            let pixel = self.record(m.slot).points[m.point as usize].pixel;
+            self.flow
+                .mark(now, pixel, m.id, FlowPhase::End, "final-gather ray");
             let r = self.record(m.slot);
             r.rays_outstanding -= 1;
             r.work.final_gather_rays += 1;
@@ -553,6 +585,9 @@ impl Controller {
             busy = true;
         }
         if let Some(m) = ports.final_gather_misses.pop(now) {
+            let pixel = self.record(m.slot).points[m.point as usize].pixel;
+            self.flow
+                .mark(now, pixel, m.id, FlowPhase::End, "final-gather ray");
             let r = self.record(m.slot);
             r.rays_outstanding -= 1;
             r.work.final_gather_rays += 1;
@@ -723,6 +758,10 @@ impl Unit for Controller {
             pipeline: Some((self.stats.datapath_busy_cycles, 1)),
             ..Probe::default()
         }
+    }
+
+    fn flow_marks(&self) -> &[FlowMark] {
+        &self.flow.marks
     }
 
     fn describe(&self) -> String {

@@ -23,7 +23,10 @@ use crate::chip::messages::{
     GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, SecondaryHit,
 };
 use crate::chip::state::StateRecord;
-use crate::chip::unit::{Channel, Links, Probe, ReorderStats, Role, Tick, Unit, Watch, record};
+use crate::chip::unit::{
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, Watch,
+    record,
+};
 use crate::memory::DataKind;
 use crate::photon::KnnScratch;
 use crate::render::functional::indirect_contribution;
@@ -68,6 +71,7 @@ pub struct Gatherer {
     step_cycles: [u32; 5],
     setup_cycles: u32,
     scratch: KnnScratch,
+    flow: FlowLog,
     pub stats: GathererStats,
 }
 
@@ -94,6 +98,12 @@ impl Gatherer {
             step_cycles,
             setup_cycles: c.setup_cycles,
             scratch: KnnScratch::default(),
+            flow: FlowLog::new(
+                world
+                    .config
+                    .sim
+                    .perfetto_flow_pixel(world.config.image.width),
+            ),
             stats: GathererStats::default(),
         }
     }
@@ -258,11 +268,18 @@ impl Unit for Gatherer {
             match self.inputs.grant(|i| ready[i]) {
                 Some(INPUT_INDIRECT) => {
                     let hit = self.hash.pop();
+                    self.flow
+                        .mark(now, hit.pixel, hit.id, FlowPhase::Step, "final-gather ray");
                     self.start_indirect(world, hit);
                     moved = true;
                 }
                 Some(INPUT_HIT) => {
                     let g = ch.hit_gathers.pop(now).expect("peeked");
+                    let what = match g.kind {
+                        HitGatherKind::Caustic => "caustic gather",
+                        HitGatherKind::Importance => "importance gather",
+                    };
+                    self.flow.mark(now, g.pixel, g.id, FlowPhase::Step, what);
                     self.start_hit(world, g);
                     moved = true;
                 }
@@ -318,6 +335,10 @@ impl Unit for Gatherer {
             }),
             ..Probe::default()
         }
+    }
+
+    fn flow_marks(&self) -> &[FlowMark] {
+        &self.flow.marks
     }
 
     fn describe(&self) -> String {
@@ -415,6 +436,7 @@ mod tests {
                     id: 1,
                     slot: 0,
                     point: 0,
+                    pixel: 0,
                     kind: HitGatherKind::Importance,
                     at,
                 },

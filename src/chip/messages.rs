@@ -60,6 +60,8 @@ pub struct HitGather {
     pub id: u64,
     pub slot: Slot,
     pub point: u32,
+    /// The pixel it is for (a timeline follows one pixel's requests).
+    pub pixel: u32,
     pub kind: HitGatherKind,
     pub at: ShadingPoint,
 }
@@ -95,6 +97,8 @@ pub struct FinalGatherRequest {
 pub struct SecondaryHit {
     pub id: u64,
     pub slot: Slot,
+    /// The pixel it is for (a timeline follows one pixel's requests).
+    pub pixel: u32,
     /// Destination hit point in the tile, and the ray's sample index.
     pub point: u32,
     pub sample: u32,

@@ -8,7 +8,11 @@
 //!   `sim.perfetto_sample_cycles`, written when it changed) and of each
 //!   chip's DRAM bandwidth (GB/s, averaged over the same interval);
 //! * one async span per tile, on its chip, from assignment to its arrival
-//!   at the host (closed at the end of the window if it is still open).
+//!   at the host (closed at the end of the window if it is still open);
+//! * flow arrows following every request of one pixel
+//!   (`sim.perfetto_flow_x`, `sim.perfetto_flow_y`): from the controller that sends it, through
+//!   the ray caster and the photon gatherer that start it, back to the
+//!   controller that takes the answer.
 //!
 //! Only cycles `sim.perfetto_start_cycle ..` `+ sim.perfetto_cycles` are
 //! recorded, and at most `sim.perfetto_max_events` events, so the file stays
@@ -19,6 +23,7 @@ use std::io::Write;
 
 use crate::chip::state::UnitState;
 use crate::chip::system::System;
+use crate::chip::unit::FlowPhase;
 use crate::error::Error;
 
 pub struct PerfettoRecorder<W: Write> {
@@ -41,6 +46,8 @@ pub struct PerfettoRecorder<W: Write> {
     tiles_finished: usize,
     /// Tiles whose span began and has not ended.
     open_tiles: Vec<usize>,
+    /// Per unit: the flow marks already written.
+    flows_seen: Vec<usize>,
     error: Option<std::io::Error>,
     truncated: bool,
     /// The states were taken at the first recorded cycle.
@@ -108,6 +115,7 @@ impl<W: Write> PerfettoRecorder<W> {
             tiles_assigned: 0,
             tiles_finished: 0,
             open_tiles: Vec::new(),
+            flows_seen: vec![0; units],
             error,
             truncated: false,
             started: false,
@@ -189,6 +197,7 @@ impl<W: Write> PerfettoRecorder<W> {
             }
             tid += 1;
         }
+        self.flows(system);
         if now < self.next_sample {
             self.tiles(system, now);
             return;
@@ -232,6 +241,43 @@ impl<W: Write> PerfettoRecorder<W> {
             }
         }
         self.tiles(system, now);
+    }
+
+    /// Flow arrows of the followed pixel's requests: new marks of every unit
+    /// inside the window, bound to the state slice they fall in.
+    fn flows(&mut self, system: &System) {
+        let mut tid = 0;
+        let mut last_chip = None;
+        let mut events = Vec::new();
+        for (i, (chip, u)) in system.units().enumerate() {
+            if chip != last_chip {
+                tid = 0;
+                last_chip = chip;
+            }
+            let marks = u.flow_marks();
+            for m in &marks[self.flows_seen[i]..] {
+                if m.cycle < self.start || m.cycle >= self.end {
+                    continue;
+                }
+                let ph = match m.phase {
+                    FlowPhase::Start => "s",
+                    FlowPhase::Step => "t",
+                    FlowPhase::End => "f",
+                };
+                let id = (chip.unwrap_or(0) as u64) << 40 | m.id;
+                events.push(format!(
+                    r#"{{"name":"{}","cat":"flow","ph":"{ph}","bp":"e","id":{id},"ts":{:.4},"pid":{},"tid":{tid}}}"#,
+                    m.what,
+                    self.ts(m.cycle),
+                    pid(chip)
+                ));
+            }
+            self.flows_seen[i] = marks.len();
+            tid += 1;
+        }
+        for e in events {
+            self.event(e);
+        }
     }
 
     /// Tile spans that began or ended in the cycle just ticked.

@@ -19,7 +19,9 @@ use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, SecondaryHit,
 };
 use crate::chip::state::StateRecord;
-use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, Watch, record};
+use crate::chip::unit::{
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, Watch, record,
+};
 use crate::memory::DataKind;
 use crate::render::final_gather::trace_final_gather;
 use crate::render::functional::eye_sample;
@@ -57,6 +59,7 @@ pub struct RayCaster {
     inputs: Arbiter,
     step_cycles: [u32; 5],
     shade_cycles: u32,
+    flow: FlowLog,
     pub stats: RayCasterStats,
 }
 
@@ -78,6 +81,12 @@ impl RayCaster {
             inputs: Arbiter::new(Policy::RoundRobin, 2),
             step_cycles,
             shade_cycles: c.shade_cycles,
+            flow: FlowLog::new(
+                world
+                    .config
+                    .sim
+                    .perfetto_flow_pixel(world.config.image.width),
+            ),
             stats: RayCasterStats::default(),
         }
     }
@@ -153,6 +162,7 @@ impl RayCaster {
             Some(y) => RayResult::Secondary(SecondaryHit {
                 id: r.id,
                 slot: r.slot,
+                pixel: (r.path_id / config.eye.samples_per_pixel as u64) as u32,
                 point: r.ray.point,
                 sample: r.ray.sample,
                 weight: r.ray.weight,
@@ -219,11 +229,16 @@ impl Unit for RayCaster {
             match self.inputs.grant(|i| ready[i]) {
                 Some(INPUT_EYE) => {
                     let r = ch.eye_requests.pop(now).expect("peeked");
+                    self.flow
+                        .mark(now, r.pixel, r.id, FlowPhase::Step, "eye ray");
                     self.start_eye(world, r);
                     accepted = true;
                 }
                 Some(INPUT_FINAL_GATHER) => {
                     let r = ch.final_gather_rays.pop(now).expect("peeked");
+                    let pixel = (r.path_id / world.config.eye.samples_per_pixel as u64) as u32;
+                    self.flow
+                        .mark(now, pixel, r.id, FlowPhase::Step, "final-gather ray");
                     self.start_final_gather(world, r);
                     accepted = true;
                 }
@@ -278,6 +293,10 @@ impl Unit for RayCaster {
             records_read: Some(e.steps),
             ..Probe::default()
         }
+    }
+
+    fn flow_marks(&self) -> &[FlowMark] {
+        &self.flow.marks
     }
 
     fn describe(&self) -> String {

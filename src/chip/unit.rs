@@ -121,6 +121,11 @@ pub trait Unit {
 
     fn probe(&self) -> Probe;
 
+    /// The steps of the followed pixel's requests this unit saw, in order.
+    fn flow_marks(&self) -> &[FlowMark] {
+        &[]
+    }
+
     /// One line for the deadlock message: the unit, its state, and what it holds.
     fn describe(&self) -> String {
         format!("{} ({})", self.name(), self.states().last.name())
@@ -156,6 +161,57 @@ impl Watch {
         self.ops += f.ops();
         self.unready |= f.has_unready(now);
         self
+    }
+}
+
+/// Where a request of the followed pixel is in its journey between units.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FlowPhase {
+    /// Sent by the controller.
+    Start,
+    /// Started by a unit on the way.
+    Step,
+    /// Its answer taken by the controller.
+    End,
+}
+
+/// One step of a request of the followed pixel (`sim.perfetto_flow_x`, `_y`),
+/// for the timeline's flow arrows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FlowMark {
+    pub cycle: u64,
+    /// The request's id, unique within its chip (replies keep it).
+    pub id: u64,
+    pub phase: FlowPhase,
+    pub what: &'static str,
+}
+
+/// The flow marks a unit keeps for the followed pixel.
+#[derive(Clone, Debug, Default)]
+pub struct FlowLog {
+    pixel: u32,
+    pub marks: Vec<FlowMark>,
+}
+
+impl FlowLog {
+    pub fn new(pixel: u32) -> Self {
+        FlowLog {
+            pixel,
+            marks: Vec::new(),
+        }
+    }
+
+    /// Record a step of request `id` if it is for the followed pixel.
+    #[inline]
+    pub fn mark(&mut self, cycle: u64, pixel: u32, id: u64, phase: FlowPhase, what: &'static str) {
+        if pixel == self.pixel {
+            self.marks.push(FlowMark {
+                cycle,
+                id,
+                phase,
+                what,
+            });
+        }
     }
 }
 
