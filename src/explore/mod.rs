@@ -50,7 +50,7 @@ pub fn bottleneck_brief(report: &serde_json::Value) -> Option<String> {
 /// with the provenance after its title, the balance across chips (two or
 /// more) and links to the plots appended.
 /// [bytes] The largest `trace.csv` the run's plots are drawn from.
-const MAX_PLOTTED_TRACE_BYTES: u64 = 64 << 20;
+const MAX_PLOTTED_TRACE_BYTES: u64 = 16 << 20;
 
 pub fn write_timing_extras(
     out: &Path,
