@@ -387,18 +387,6 @@ fn wire_chip(world: &World, c: usize, depth: u32) -> (ChipLinks, Vec<Box<dyn Uni
         dram_ports,
         policy,
     )));
-    let links = ChipLinks {
-        eye_requests: Fifo::new("eye_requests", depth),
-        eye_hits: Fifo::new("eye_hits", depth),
-        hit_gathers: Fifo::new("hit_gathers", depth),
-        gather_results: Fifo::new("gather_results", depth),
-        final_gather_rays: Fifo::new("final_gather_rays", depth),
-        secondary_hits: Fifo::new("secondary_hits", depth),
-        final_gather_misses: Fifo::new("final_gather_misses", depth),
-        indirect_results: Fifo::new("indirect_results", depth),
-        mem_requests: ch.requests,
-        mem_responses: ch.responses,
-        tiles_in_flight: 0,
-    };
+    let links = ChipLinks::new(depth, ch.requests, ch.responses);
     (links, units)
 }

@@ -245,19 +245,11 @@ impl Links {
         Links {
             assign: vec![Fifo::new("tile_assignments", depth)],
             finished: vec![Fifo::new("finished_tiles", depth)],
-            chips: vec![ChipLinks {
-                eye_requests: Fifo::new("eye_requests", depth),
-                eye_hits: Fifo::new("eye_hits", depth),
-                hit_gathers: Fifo::new("hit_gathers", depth),
-                gather_results: Fifo::new("gather_results", depth),
-                final_gather_rays: Fifo::new("final_gather_rays", depth),
-                secondary_hits: Fifo::new("secondary_hits", depth),
-                final_gather_misses: Fifo::new("final_gather_misses", depth),
-                indirect_results: Fifo::new("indirect_results", depth),
-                mem_requests: (0..channels).map(|_| Fifo::new(names[0], depth)).collect(),
-                mem_responses: (0..channels).map(|_| Fifo::new(names[1], depth)).collect(),
-                tiles_in_flight: 0,
-            }],
+            chips: vec![ChipLinks::new(
+                depth,
+                (0..channels).map(|_| Fifo::new(names[0], depth)).collect(),
+                (0..channels).map(|_| Fifo::new(names[1], depth)).collect(),
+            )],
             tiles_coming: true,
         }
     }
@@ -311,6 +303,27 @@ impl<T> FifoView for Fifo<T> {
 }
 
 impl ChipLinks {
+    /// A chip's unit links of `depth` messages each, and its memory channels.
+    pub fn new(
+        depth: u32,
+        mem_requests: Vec<Fifo<MemRequest>>,
+        mem_responses: Vec<Fifo<MemResponse>>,
+    ) -> Self {
+        ChipLinks {
+            eye_requests: Fifo::new("eye_requests", depth),
+            eye_hits: Fifo::new("eye_hits", depth),
+            hit_gathers: Fifo::new("hit_gathers", depth),
+            gather_results: Fifo::new("gather_results", depth),
+            final_gather_rays: Fifo::new("final_gather_rays", depth),
+            secondary_hits: Fifo::new("secondary_hits", depth),
+            final_gather_misses: Fifo::new("final_gather_misses", depth),
+            indirect_results: Fifo::new("indirect_results", depth),
+            mem_requests,
+            mem_responses,
+            tiles_in_flight: 0,
+        }
+    }
+
     /// Every FIFO of the chip: the unit links, then each memory channel's
     /// requests and responses in channel order.
     pub fn views(&self) -> impl Iterator<Item = &dyn FifoView> {
