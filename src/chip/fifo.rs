@@ -29,6 +29,10 @@ pub struct Fifo<T> {
     /// changed since then. Accounting is lazy so idle FIFOs cost nothing.
     stats: FifoStats,
     accounted: u64,
+    /// Pushes plus pops (see [`Fifo::ops`]).
+    ops: u64,
+    /// The cycle of the last push.
+    last_push: u64,
 }
 
 impl<T> Fifo<T> {
@@ -41,6 +45,8 @@ impl<T> Fifo<T> {
             items: VecDeque::with_capacity(capacity as usize),
             stats: FifoStats::default(),
             accounted: 0,
+            ops: 0,
+            last_push: u64::MAX,
         }
     }
 
@@ -82,6 +88,8 @@ impl<T> Fifo<T> {
         self.account_until(now);
         self.items.push_back((now + 1, message));
         self.stats.pushes += 1;
+        self.ops += 1;
+        self.last_push = now;
         self.stats.max_occupancy = self.stats.max_occupancy.max(self.items.len() as u64);
         Ok(())
     }
@@ -98,6 +106,7 @@ impl<T> Fifo<T> {
         match self.items.front() {
             Some((ready, _)) if *ready <= now => {
                 self.account_until(now);
+                self.ops += 1;
                 self.items.pop_front().map(|(_, m)| m)
             }
             _ => None,
@@ -106,14 +115,18 @@ impl<T> Fifo<T> {
 
     /// [operations] Pushes plus pops so far: it grows by one with every
     /// change of the FIFO, so equal counts mean an unchanged FIFO.
+    #[inline]
     pub fn ops(&self) -> u64 {
-        2 * self.stats.pushes - self.items.len() as u64
+        self.ops
     }
 
     /// The newest message cannot be popped yet in cycle `now` (it was
     /// pushed in `now`): the FIFO will look different next cycle.
+    #[inline]
     pub fn has_unready(&self, now: u64) -> bool {
-        self.items.back().is_some_and(|(ready, _)| *ready > now)
+        // Only a message pushed in `now` is not yet visible, and it cannot
+        // have been popped.
+        self.last_push == now
     }
 
     /// The counters for cycles `0..end` (`end` = cycles simulated so far).

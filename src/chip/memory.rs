@@ -94,6 +94,8 @@ pub struct Cache {
     used: Vec<u64>,
     stamp: u64,
     mshrs: Vec<Mshr>,
+    /// Emptied waiter lists of finished fills, reused (no allocation per miss).
+    spare_waiters: Vec<Vec<(u8, u64)>>,
     /// `(cycle, port, request id)` of answers not yet delivered. Every answer
     /// is due `hit_cycles` after the cycle it was decided in, so the queue
     /// is in time order.
@@ -133,6 +135,7 @@ impl Cache {
             used: vec![0; n],
             stamp: 0,
             mshrs: Vec::new(),
+            spare_waiters: Vec::new(),
             responses: VecDeque::new(),
             up,
             down,
@@ -210,10 +213,9 @@ impl Cache {
             return Err(Refusal::BelowFull);
         } else {
             self.stats.misses += 1;
-            self.mshrs.push(Mshr {
-                line,
-                waiters: vec![(port, request.id)],
-            });
+            let mut waiters = self.spare_waiters.pop().unwrap_or_default();
+            waiters.push((port, request.id));
+            self.mshrs.push(Mshr { line, waiters });
             let miss = MemRequest {
                 id: line,
                 address: line << self.line_shift,
@@ -233,12 +235,14 @@ impl Cache {
             .iter()
             .position(|m| m.line == line)
             .expect("a fill answers an MSHR");
-        let m = self.mshrs.swap_remove(at);
+        let mut m = self.mshrs.swap_remove(at);
         self.install(line);
         self.stats.fills += 1;
-        for (port, id) in m.waiters {
+        for &(port, id) in &m.waiters {
             self.respond(now + self.params.hit_cycles as u64, port, id);
         }
+        m.waiters.clear();
+        self.spare_waiters.push(m.waiters);
     }
 }
 
