@@ -19,17 +19,6 @@ pub enum Policy {
     Priority,
 }
 
-impl Policy {
-    pub const ALL: [Policy; 2] = [Policy::RoundRobin, Policy::Priority];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Policy::RoundRobin => "round-robin",
-            Policy::Priority => "priority",
-        }
-    }
-}
-
 #[derive(Clone, Debug)]
 pub struct Arbiter {
     policy: Policy,
@@ -47,10 +36,6 @@ impl Arbiter {
             requesters,
             last: requesters - 1,
         }
-    }
-
-    pub fn requesters(&self) -> usize {
-        self.requesters
     }
 
     /// The requester to serve among those for which `ready` holds, recorded

@@ -714,7 +714,7 @@ impl Unit for Controller {
     }
 
     fn repeat_last(&mut self, cycles: u64) {
-        self.stats.states.counts.add(self.stats.states.last, cycles);
+        self.stats.states.repeat(cycles);
         self.stats.datapath_busy_cycles += self.last_datapath_busy as u64 * cycles;
     }
 
@@ -734,10 +734,8 @@ impl Unit for Controller {
     fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
         let c = self.chip;
         let ch = &links.chips[c];
-        let active =
-            self.tiles_in_flight() > 0 || !links.assign[c].is_empty() || links.tiles_coming;
         Some(
-            Watch::new(active)
+            Watch::new(links.chip_active(c))
                 .fifo(&links.assign[c], now)
                 .fifo(&links.finished[c], now)
                 .fifo(&ch.eye_requests, now)
@@ -747,8 +745,7 @@ impl Unit for Controller {
                 .fifo(&ch.final_gather_rays, now)
                 .fifo(&ch.final_gather_misses, now)
                 .fifo(&ch.indirect_results, now)
-                .fifo(&ch.mem_requests[self.memory], now)
-                .fifo(&ch.mem_responses[self.memory], now),
+                .channel(ch, self.memory, now),
         )
     }
 

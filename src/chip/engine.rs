@@ -19,7 +19,8 @@ use std::collections::VecDeque;
 use crate::chip::fifo::Fifo;
 use crate::chip::memory::{Layout, MapRegion};
 use crate::chip::messages::{MemRequest, MemResponse};
-use crate::chip::state::UnitState;
+use crate::chip::state::{StateCounts, UnitState};
+use crate::chip::unit::Probe;
 use crate::memory::{DataKind, MemoryObserver};
 
 /// One record read, then `cycles` of work on it.
@@ -421,6 +422,17 @@ impl<R> Engine<R> {
 
     pub fn pipelines(&self) -> usize {
         self.computing.len()
+    }
+
+    /// The probe of the unit this engine is, in `states`: its pipeline use
+    /// and the records it read.
+    pub fn probe(&self, states: StateCounts) -> Probe {
+        Probe {
+            states,
+            pipeline: Some((self.stats.pipeline_busy_cycles, self.pipelines() as u64)),
+            records_read: Some(self.stats.steps),
+            ..Probe::default()
+        }
     }
 }
 

@@ -112,11 +112,6 @@ impl Gatherer {
         self.engine.stats
     }
 
-    /// Gathers queued in the hash queues or in flight.
-    pub fn outstanding(&self) -> usize {
-        self.hash.len() + self.engine.busy_contexts()
-    }
-
     fn start_hit(&mut self, world: &World, g: HitGather) {
         let (config, resolved) = (world.config, &world.resolved);
         let mut steps = self.engine.step_buffer();
@@ -295,7 +290,7 @@ impl Unit for Gatherer {
     }
 
     fn repeat_last(&mut self, cycles: u64) {
-        self.stats.states.counts.add(self.stats.states.last, cycles);
+        self.stats.states.repeat(cycles);
         self.stats.hash_full_cycles += self.last_hash_full as u64 * cycles;
         self.engine.repeat_last(cycles);
     }
@@ -316,24 +311,19 @@ impl Unit for Gatherer {
                 .fifo(&ch.secondary_hits, now)
                 .fifo(&ch.gather_results, now)
                 .fifo(&ch.indirect_results, now)
-                .fifo(&ch.mem_requests[self.memory], now)
-                .fifo(&ch.mem_responses[self.memory], now),
+                .channel(ch, self.memory, now),
         )
     }
 
     fn probe(&self) -> Probe {
-        let e = self.engine.stats;
         Probe {
-            states: self.stats.states.counts,
-            pipeline: Some((e.pipeline_busy_cycles, self.engine.pipelines() as u64)),
-            records_read: Some(e.steps),
             reorder: Some(ReorderStats {
                 full_drains: self.hash.full_drains,
                 partial_drains: self.hash.partial_drains,
                 hash_full_cycles: self.stats.hash_full_cycles,
                 max_hash_entries: self.hash.max_entries,
             }),
-            ..Probe::default()
+            ..self.engine.probe(self.stats.states.counts)
         }
     }
 

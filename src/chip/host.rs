@@ -123,7 +123,7 @@ impl Unit for Host {
     }
 
     fn repeat_last(&mut self, cycles: u64) {
-        self.stats.states.counts.add(self.stats.states.last, cycles);
+        self.stats.states.repeat(cycles);
     }
 
     fn next_event(&self, _now: u64) -> Option<u64> {

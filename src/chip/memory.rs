@@ -146,10 +146,6 @@ impl Cache {
         }
     }
 
-    pub fn params(&self) -> CacheParams {
-        self.params
-    }
-
     fn set_base(&self, line: u64) -> usize {
         let set = match self.set_mask {
             Some(mask) => line & mask,
@@ -185,11 +181,6 @@ impl Cache {
     fn respond(&mut self, cycle: u64, port: u8, id: u64) {
         debug_assert!(self.responses.back().is_none_or(|b| b.0 <= cycle));
         self.responses.push_back((cycle, port, id));
-    }
-
-    /// Requests accepted and not yet answered.
-    pub fn pending(&self) -> usize {
-        self.responses.len() + self.mshrs.iter().map(|m| m.waiters.len()).sum::<usize>()
     }
 
     /// Look `request` (from `port`) up, sending a miss below.
@@ -325,7 +316,7 @@ impl Unit for Cache {
     }
 
     fn repeat_last(&mut self, cycles: u64) {
-        self.states.counts.add(self.states.last, cycles);
+        self.states.repeat(cycles);
         self.stats.mshr_full_cycles += self.last_waits.0 as u64 * cycles;
         self.stats.below_full_cycles += self.last_waits.1 as u64 * cycles;
     }
@@ -340,13 +331,8 @@ impl Unit for Cache {
 
     fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
         let ch = &links.chips[self.chip];
-        let w = Watch::new(links.chip_active(self.chip))
-            .fifo(&ch.mem_requests[self.down], now)
-            .fifo(&ch.mem_responses[self.down], now);
-        Some(self.up.iter().fold(w, |w, p| {
-            w.fifo(&ch.mem_requests[p.channel], now)
-                .fifo(&ch.mem_responses[p.channel], now)
-        }))
+        let w = Watch::new(links.chip_active(self.chip)).channel(ch, self.down, now);
+        Some(self.up.iter().fold(w, |w, p| w.channel(ch, p.channel, now)))
     }
 
     fn probe(&self) -> Probe {
@@ -582,7 +568,7 @@ impl Unit for Dram {
     }
 
     fn repeat_last(&mut self, cycles: u64) {
-        self.states.counts.add(self.states.last, cycles);
+        self.states.repeat(cycles);
         self.stats.busy_cycles += self.last_bus_busy as u64 * cycles;
         self.stats.queue_full_cycles += self.last_queue_full as u64 * cycles;
     }
@@ -609,8 +595,7 @@ impl Unit for Dram {
             self.ports
                 .iter()
                 .fold(Watch::new(links.chip_active(self.chip)), |w, p| {
-                    w.fifo(&ch.mem_requests[p.channel], now)
-                        .fifo(&ch.mem_responses[p.channel], now)
+                    w.channel(ch, p.channel, now)
                 }),
         )
     }

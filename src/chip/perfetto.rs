@@ -35,6 +35,8 @@ pub struct PerfettoRecorder<W: Write> {
     sample_cycles: u64,
     /// [us/cycle]
     us_per_cycle: f64,
+    /// Per unit (in [`System::units`] order): its chip and thread id.
+    tracks: Vec<(Option<u32>, usize)>,
     /// Per unit (in [`System::units`] order): its state and since when.
     states: Vec<(UnitState, u64)>,
     /// Per chip, per FIFO: the occupancy last written.
@@ -52,6 +54,20 @@ pub struct PerfettoRecorder<W: Write> {
     truncated: bool,
     /// The states were taken at the first recorded cycle.
     started: bool,
+}
+
+/// Each unit's track, in [`System::units`] order: its chip and its index
+/// among the units of that chip (the thread id).
+fn tracks(system: &System) -> Vec<(Option<u32>, usize)> {
+    let mut tracks: Vec<(Option<u32>, usize)> = Vec::new();
+    for (chip, _) in system.units() {
+        let tid = match tracks.last() {
+            Some(&(last, tid)) if last == chip => tid + 1,
+            _ => 0,
+        };
+        tracks.push((chip, tid));
+    }
+    tracks
 }
 
 /// The process id of a chip's tracks (the host is 0).
@@ -82,25 +98,20 @@ impl<W: Write> PerfettoRecorder<W> {
                 chip.index
             ));
         }
-        let mut tid = 0;
-        let mut last_chip = None;
-        for (chip, u) in system.units() {
-            if chip != last_chip {
-                tid = 0;
-                last_chip = chip;
-            }
+        let tracks = tracks(system);
+        for (&(chip, tid), (_, u)) in tracks.iter().zip(system.units()) {
             meta(format!(
                 r#"{{"name":"thread_name","ph":"M","pid":{},"tid":{tid},"args":{{"name":"{}"}}}}"#,
                 pid(chip),
                 u.name()
             ));
-            tid += 1;
         }
         let fifos = (0..system.chips.len())
             .map(|c| vec![None; system.fifo_views(c).count()])
             .collect();
-        let units = system.units().count();
+        let units = tracks.len();
         PerfettoRecorder {
+            tracks,
             out,
             start: s.perfetto_start_cycle,
             end: s.perfetto_start_cycle.saturating_add(s.perfetto_cycles),
@@ -179,23 +190,14 @@ impl<W: Write> PerfettoRecorder<W> {
             }
         }
         // The state of the cycle just ticked (`now - 1`).
-        let mut tid = 0;
-        let mut last_chip = None;
-        let units: Vec<(Option<u32>, UnitState)> = system
-            .units()
-            .map(|(chip, u)| (chip, u.states().last))
-            .collect();
-        for (i, (chip, state)) in units.into_iter().enumerate() {
-            if chip != last_chip {
-                tid = 0;
-                last_chip = chip;
-            }
+        let states: Vec<UnitState> = system.units().map(|(_, u)| u.states().last).collect();
+        for (i, state) in states.into_iter().enumerate() {
+            let (chip, tid) = self.tracks[i];
             let (was, since) = self.states[i];
             if state != was {
                 self.slice(chip, tid, was, since, now - 1);
                 self.states[i] = (state, now - 1);
             }
-            tid += 1;
         }
         self.flows(system);
         if now < self.next_sample {
@@ -246,14 +248,9 @@ impl<W: Write> PerfettoRecorder<W> {
     /// Flow arrows of the followed pixel's requests: new marks of every unit
     /// inside the window, bound to the state slice they fall in.
     fn flows(&mut self, system: &System) {
-        let mut tid = 0;
-        let mut last_chip = None;
         let mut events = Vec::new();
-        for (i, (chip, u)) in system.units().enumerate() {
-            if chip != last_chip {
-                tid = 0;
-                last_chip = chip;
-            }
+        for (i, (_, u)) in system.units().enumerate() {
+            let (chip, tid) = self.tracks[i];
             let marks = u.flow_marks();
             for m in &marks[self.flows_seen[i]..] {
                 if m.cycle < self.start || m.cycle >= self.end {
@@ -273,7 +270,6 @@ impl<W: Write> PerfettoRecorder<W> {
                 ));
             }
             self.flows_seen[i] = marks.len();
-            tid += 1;
         }
         for e in events {
             self.event(e);
@@ -311,17 +307,10 @@ impl<W: Write> PerfettoRecorder<W> {
     /// Close the open slices and the JSON; returns the writer.
     pub fn finish(mut self, system: &System) -> Result<W, std::io::Error> {
         let now = system.cycle;
-        let mut tid = 0;
-        let mut last_chip = None;
-        let chips: Vec<Option<u32>> = system.units().map(|(c, _)| c).collect();
-        for (i, chip) in chips.into_iter().enumerate() {
-            if chip != last_chip {
-                tid = 0;
-                last_chip = chip;
-            }
+        for i in 0..self.tracks.len() {
+            let (chip, tid) = self.tracks[i];
             let (state, since) = self.states[i];
             self.slice(chip, tid, state, since, now);
-            tid += 1;
         }
         let close = self.ts(now.min(self.end));
         for tile in std::mem::take(&mut self.open_tiles) {

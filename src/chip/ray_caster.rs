@@ -95,15 +95,6 @@ impl RayCaster {
         self.engine.stats
     }
 
-    pub fn pipelines(&self) -> usize {
-        self.engine.pipelines()
-    }
-
-    /// Rays in flight (started and not yet sent on).
-    pub fn rays_in_flight(&self) -> usize {
-        self.engine.busy_contexts()
-    }
-
     fn start_eye(&mut self, world: &World, r: EyeRayRequest) {
         let config = world.config;
         let mut steps = self.engine.step_buffer();
@@ -259,7 +250,7 @@ impl Unit for RayCaster {
     }
 
     fn repeat_last(&mut self, cycles: u64) {
-        self.stats.states.counts.add(self.stats.states.last, cycles);
+        self.stats.states.repeat(cycles);
         self.engine.repeat_last(cycles);
     }
 
@@ -280,19 +271,12 @@ impl Unit for RayCaster {
                 .fifo(&ch.eye_hits, now)
                 .fifo(&ch.secondary_hits, now)
                 .fifo(&ch.final_gather_misses, now)
-                .fifo(&ch.mem_requests[self.memory], now)
-                .fifo(&ch.mem_responses[self.memory], now),
+                .channel(ch, self.memory, now),
         )
     }
 
     fn probe(&self) -> Probe {
-        let e = self.engine.stats;
-        Probe {
-            states: self.stats.states.counts,
-            pipeline: Some((e.pipeline_busy_cycles, self.engine.pipelines() as u64)),
-            records_read: Some(e.steps),
-            ..Probe::default()
-        }
+        self.engine.probe(self.stats.states.counts)
     }
 
     fn flow_marks(&self) -> &[FlowMark] {

@@ -363,12 +363,16 @@ impl Report {
     }
 }
 
-/// The compute key and the cache of each unit `pmsim sensitivity` can
-/// make larger.
-fn unit_resources(unit: &str) -> Option<(&'static str, &'static str)> {
+/// What `pmsim sensitivity` can make larger for each unit: its compute
+/// key, and its cache with that cache's size key.
+fn unit_resources(unit: &str) -> Option<(&'static str, &'static str, &'static str)> {
     match unit {
-        "photon_gatherer" => Some(("gatherer.engines", "photon_cache")),
-        "ray_caster" => Some(("ray_caster.pipelines", "ray_cache")),
+        "photon_gatherer" => Some((
+            "gatherer.engines",
+            "photon_cache",
+            "memory.photon_cache_kib",
+        )),
+        "ray_caster" => Some(("ray_caster.pipelines", "ray_cache", "memory.ray_cache_kib")),
         _ => None,
     }
 }
@@ -408,10 +412,6 @@ fn bottleneck(
     let memory_bound =
         state == UnitState::MemWait || u.pipeline_utilization.is_some_and(|p| p < 0.85);
     let m = &config.memory;
-    let cache_key = |name: &str| match name {
-        "photon_cache" => "memory.photon_cache_kib",
-        _ => "memory.ray_cache_kib",
-    };
     let (why, levers): (String, Vec<&'static str>) = if memory_bound {
         let waiting = match (state, u.pipeline_utilization) {
             (UnitState::MemWait, _) | (_, None) => "waiting on memory".to_string(),
@@ -420,13 +420,13 @@ fn bottleneck(
                 pct(p)
             ),
         };
-        let cache = resources.and_then(|(_, name)| {
+        let cache = resources.and_then(|(_, name, _)| {
             caches
                 .iter()
                 .find(|c| c.name == name && Some(c.chip) == u.chip)
         });
         let miss_rate = cache.map_or(0.0, |c| 1.0 - c.hit_rate);
-        let cache_lever = cache.map(|c| cache_key(c.name));
+        let cache_lever = cache.and(resources).map(|(_, _, key)| key);
         if dram.bus_utilization >= 0.6 {
             (
                 format!(
@@ -463,7 +463,10 @@ fn bottleneck(
                     "computing, with its pipelines {} used: bound by its compute",
                     pct(p)
                 ),
-                resources.map(|(compute, _)| compute).into_iter().collect(),
+                resources
+                    .map(|(compute, _, _)| compute)
+                    .into_iter()
+                    .collect(),
             ),
             None => ("computing".to_string(), Vec::new()),
         }

@@ -102,4 +102,9 @@ impl StateRecord {
         self.last = state;
         state
     }
+
+    /// Count `cycles` more cycles in the last state (skipped cycles).
+    pub fn repeat(&mut self, cycles: u64) {
+        self.counts.add(self.last, cycles);
+    }
 }

@@ -153,8 +153,9 @@ impl<'w> System<'w> {
     /// Run until the host has every tile. `observe` is called after every
     /// cycle ticked and after every run of skipped cycles (the trace, the
     /// timeline and the progress bar hang on it); skips never cross a
-    /// multiple of `interval`. An error from `observe` stops the run. With `sim.skip_idle_cycles`, runs of cycles in which nothing
-    /// moves are accounted at once.
+    /// multiple of `interval`. An error from `observe` stops the run. With
+    /// `sim.skip_idle_cycles`, runs of cycles in which nothing moves are
+    /// accounted at once.
     pub fn run(
         &mut self,
         interval: u64,

@@ -7,7 +7,7 @@ use std::io::Write;
 
 use crate::chip::state::StateCounts;
 use crate::chip::system::System;
-use crate::chip::unit::{FifoView, Probe};
+use crate::chip::unit::{FifoView, Probe, Unit};
 use crate::error::Error;
 
 /// One component's cumulative counters at a cycle.
@@ -61,23 +61,19 @@ fn fifo_row(chip: u32, f: &dyn FifoView, end: u64) -> Row {
 /// Every component of `system`, in the wiring's order: the host, then per
 /// chip its units and its FIFOs.
 fn rows(system: &System) -> Vec<Row> {
-    let mut out: Vec<Row> = Vec::new();
-    let mut units = system.units().peekable();
-    if let Some((chip, u)) = units.next_if(|(c, _)| c.is_none()) {
-        out.push(unit_row(chip, u.name(), u.role().name(), &u.probe()));
-    }
+    let unit = |chip, u: &dyn Unit| unit_row(chip, u.name(), u.role().name(), &u.probe());
+    let mut out = vec![unit(None, &system.host)];
     for chip in &system.chips {
-        for u in &chip.units {
-            out.push(unit_row(
-                Some(chip.index),
-                u.name(),
-                u.role().name(),
-                &u.probe(),
-            ));
-        }
-        for f in system.fifo_views(chip.index as usize) {
-            out.push(fifo_row(chip.index, f, system.cycle));
-        }
+        out.extend(
+            chip.units
+                .iter()
+                .map(|u| unit(Some(chip.index), u.as_ref())),
+        );
+        out.extend(
+            system
+                .fifo_views(chip.index as usize)
+                .map(|f| fifo_row(chip.index, f, system.cycle)),
+        );
     }
     out
 }

@@ -162,6 +162,13 @@ impl Watch {
         self.unready |= f.has_unready(now);
         self
     }
+
+    /// Add both FIFOs of a memory channel of `links`.
+    #[inline]
+    pub fn channel(self, links: &ChipLinks, channel: Channel, now: u64) -> Self {
+        self.fifo(&links.mem_requests[channel], now)
+            .fifo(&links.mem_responses[channel], now)
+    }
 }
 
 /// Where a request of the followed pixel is in its journey between units.
