@@ -155,16 +155,88 @@ pub struct ImportanceConfig {
     pub brdf_fraction: f32,
 }
 
+/// The order in which a frame's queries reach memory (`reorder.order`).
+///
+/// The queries are the same in every order (irradiance-cache decisions are
+/// made per tile in all of them); only the order they are issued in
+/// changes. `naive` and `hilbert` have no chip counterpart (the chip works
+/// tile by tile, with bounded storage): they exist in memory mode only.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Order {
+    /// One pixel after another in scanline order over the whole image, each
+    /// pixel's rays and gathers in generation order.
+    Naive,
+    /// Tile by tile, each tile's stages in generation order: no reordering.
+    Tiled,
+    /// Tiled, with the final-gather rays sorted into direction bins.
+    Bins,
+    /// Tiled, with the indirect gathers through the hashed queues.
+    Hashed,
+    /// Tiled, with both reorderings (the seed's design; the default).
+    Both,
+    /// Every photon gather of the frame sorted along a 3-D Hilbert curve of
+    /// its position (unbounded storage: the approximate lower bound).
+    Hilbert,
+}
+
+impl Order {
+    pub const ALL: [Order; 6] = [
+        Order::Naive,
+        Order::Tiled,
+        Order::Bins,
+        Order::Hashed,
+        Order::Both,
+        Order::Hilbert,
+    ];
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            Order::Naive => "naive",
+            Order::Tiled => "tiled",
+            Order::Bins => "bins",
+            Order::Hashed => "hashed",
+            Order::Both => "both",
+            Order::Hilbert => "hilbert",
+        }
+    }
+
+    /// Whether a tile's final-gather rays go through the direction bins.
+    /// Hilbert order keeps the default order of the rays.
+    pub const fn uses_bins(self) -> bool {
+        matches!(self, Order::Bins | Order::Both | Order::Hilbert)
+    }
+
+    /// Whether a tile's indirect gathers go through the hashed queues.
+    pub const fn uses_hashing(self) -> bool {
+        matches!(self, Order::Hashed | Order::Both | Order::Hilbert)
+    }
+
+    /// Whether the chip model can issue queries in this order.
+    pub const fn on_chip(self) -> bool {
+        !matches!(self, Order::Naive | Order::Hilbert)
+    }
+}
+
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReorderConfig {
+    /// Which reorderings run: `naive`, `tiled`, `bins`, `hashed`, `both`
+    /// or `hilbert` (see [`Order`]); `direction_bins` and `hash_queues`
+    /// size the reorderings the order uses and are ignored otherwise.
+    /// Default `both`.
+    pub order: Order,
     /// [bins] Direction bins of the final-gather rays of a tile; 1 = off. Default 16.
     pub direction_bins: u32,
     /// [queues] Hashed-reordering queues of the indirect gathers; 1 = off. Default 64.
     pub hash_queues: u32,
     /// [requests] Depth of each hashed-reordering queue. Default 64.
     pub queue_depth: u32,
-    /// [fraction of the scene's diagonal] Side of the hash grid's cells. Default 0.02.
+    /// [fraction of the scene's diagonal] Side of the hash grid's cells.
+    /// Default 0.1: cells of about a hash queue's worth of photon-map
+    /// working set; 0.02 spread each queue over hundreds of aliased cells
+    /// and made hashing on top of direction bins raise traffic
+    /// (`docs/results.md`, experiment 2).
     pub hash_cell_rel: f32,
 }
 
@@ -279,10 +351,31 @@ impl Default for ImportanceConfig {
 impl Default for ReorderConfig {
     fn default() -> Self {
         ReorderConfig {
+            order: Order::Both,
             direction_bins: 16,
             hash_queues: 64,
             queue_depth: 64,
-            hash_cell_rel: 0.02,
+            hash_cell_rel: 0.1,
+        }
+    }
+}
+
+impl ReorderConfig {
+    /// [bins] Direction bins in effect (1 when the order sorts no rays).
+    pub fn bins(&self) -> u32 {
+        if self.order.uses_bins() {
+            self.direction_bins
+        } else {
+            1
+        }
+    }
+
+    /// [queues] Hashed-reordering queues in effect (1 when the order hashes nothing).
+    pub fn queues(&self) -> u32 {
+        if self.order.uses_hashing() {
+            self.hash_queues
+        } else {
+            1
         }
     }
 }

@@ -38,6 +38,7 @@ pub mod keys;
 pub mod material;
 pub mod math;
 pub mod memory;
+pub mod memsim;
 pub mod output;
 pub mod photon;
 pub mod provenance;

@@ -35,6 +35,9 @@ enum Mode {
     Timing,
     /// The untimed renderer: the chip's algorithm without its timing.
     Functional,
+    /// The order-only memory model: the functional renderer's reads, in
+    /// `reorder.order`, through the caches, with no clock (writes report.md too).
+    Memory,
 }
 
 #[derive(Subcommand)]
@@ -298,9 +301,16 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let maps_s = started.elapsed().as_secs_f64();
     let mut trace = None;
     let mut timeline = None;
+    let mut memory = None;
     let (width, height, pixels, work, timing) = match args.mode {
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
+            (r.width, r.height, r.pixels, r.work, None)
+        }
+        Mode::Memory => {
+            let r =
+                pool.install(|| pmsim::memsim::simulate_memory(&scene, &maps, &config, &progress))?;
+            memory = Some(r.report);
             (r.width, r.height, r.pixels, r.work, None)
         }
         Mode::Timing => {
@@ -343,7 +353,11 @@ fn run(args: RunArgs) -> Result<(), Error> {
     )?;
     let digest = output::image_digest(&pixels);
     let mut report = serde_json::json!({
-        "mode": if timing.is_some() { "timing" } else { "functional" },
+        "mode": match args.mode {
+            Mode::Timing => "timing",
+            Mode::Functional => "functional",
+            Mode::Memory => "memory",
+        },
         "scene": scene.name,
         "image": {
             "width": width,
@@ -354,8 +368,12 @@ fn run(args: RunArgs) -> Result<(), Error> {
         "work": work,
         "provenance": provenance.to_json(),
     });
-    if let Some(timing_report) = &timing {
-        let extra = serde_json::to_value(timing_report).expect("report serialises");
+    let extra = match (&timing, &memory) {
+        (Some(t), _) => Some(serde_json::to_value(t).expect("report serialises")),
+        (_, Some(m)) => Some(serde_json::to_value(m).expect("report serialises")),
+        _ => None,
+    };
+    if let Some(extra) = extra {
         let (serde_json::Value::Object(into), serde_json::Value::Object(from)) =
             (&mut report, extra)
         else {
@@ -373,6 +391,13 @@ fn run(args: RunArgs) -> Result<(), Error> {
     }
     if let Some(timeline) = timeline {
         timeline.commit()?;
+    }
+    if let Some(m) = &memory {
+        let md = pmsim::provenance::insert_after_title(
+            &m.to_markdown(&scene.name),
+            &provenance.markdown(),
+        );
+        output::write_atomic(&out.join("report.md"), md.as_bytes())?;
     }
     if let Some(timing_report) = &timing {
         pmsim::explore::write_timing_extras(
@@ -411,6 +436,17 @@ fn run(args: RunArgs) -> Result<(), Error> {
             w.irradiance_records,
             w.interpolated_points
         );
+        if let Some(m) = &memory {
+            println!(
+                "  memory ({} order): photon map {:.1} MB asked for, {:.1} MB from DRAM ({:.1} bytes per gather)",
+                m.order,
+                (m.demand_bytes_by_kind["kd_node"] + m.demand_bytes_by_kind["photon_record"])
+                    as f64
+                    / 1e6,
+                m.photon_map_dram_bytes() as f64 / 1e6,
+                m.dram.bytes_per_gather
+            );
+        }
         if let Some(r) = &timing {
             println!(
                 "  chip: {} cycles at {} GHz = {:.3} ms per frame; DRAM {:.2} of {:.2} GB/s; simulated at {:.2} M cycles/s",

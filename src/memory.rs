@@ -52,6 +52,26 @@ impl DataKind {
     }
 }
 
+/// Bytes by kind as the reports print them: keyed by [`DataKind::name`],
+/// every kind present.
+pub fn bytes_by_kind(bytes: &[u64; 5]) -> std::collections::BTreeMap<&'static str, u64> {
+    DataKind::ALL
+        .iter()
+        .map(|&k| (k.name(), bytes[k as usize]))
+        .collect()
+}
+
+/// [bytes/gather] Photon-map bytes (kd nodes and photon records) per photon
+/// gather (caustic, importance and indirect), 0 without gathers.
+pub fn photon_bytes_per_gather(bytes: &[u64; 5], gathers: u64) -> f64 {
+    let photon = bytes[DataKind::KdNode as usize] + bytes[DataKind::PhotonRecord as usize];
+    if gathers == 0 {
+        0.0
+    } else {
+        photon as f64 / gathers as f64
+    }
+}
+
 /// [bytes] A triangle record: three vertices (36 bytes), the material index
 /// (4 bytes) and padding to a 16-byte boundary. Shading normals, when the
 /// OBJ has them, live in a side table read only at the closest hit.
@@ -62,6 +82,73 @@ pub trait MemoryObserver {
     fn touch(&mut self, kind: DataKind, index: u32);
 }
 
+/// Which photon map a gather reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MapRegion {
+    Global,
+    Caustic,
+}
+
+/// The stages of a hit point's work, in the order one pixel issues them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Stage {
+    /// The eye ray, its mirror and glass bounces, and its shadow rays.
+    Eye,
+    Caustic,
+    Importance,
+    /// A final-gather ray and its bounces.
+    FinalGather,
+    /// The indirect gather at a final-gather ray's secondary point.
+    Indirect,
+}
+
+/// A photon gather: what decides which records it reads.
+#[derive(Clone, Copy, Debug)]
+pub struct GatherQuery {
+    pub position: glam::Vec3,
+    pub map: MapRegion,
+    pub k: u32,
+}
+
+/// One query of a frame (a ray with its bounces, or a photon gather),
+/// announced to a [`QueryObserver`] before the records it reads.
+#[derive(Clone, Copy, Debug)]
+pub struct Query {
+    pub pixel: u32,
+    /// The pixel's eye sample.
+    pub sample: u32,
+    pub stage: Stage,
+    /// The final-gather sample (final-gather rays and indirect gathers), else 0.
+    pub ray: u32,
+    pub gather: Option<GatherQuery>,
+}
+
+/// Where a query falls in the naive order: pixel, eye sample, stage group,
+/// final-gather sample, and 0 for a ray or 1 for its gather.
+pub type NaiveKey = (u32, u32, u8, u32, u8);
+
+impl Query {
+    /// Where the query falls when one pixel after another is done whole:
+    /// pixel, eye sample, then the stages, each final-gather ray followed by
+    /// its indirect gather.
+    pub fn naive_key(&self) -> NaiveKey {
+        let (group, sub) = match self.stage {
+            Stage::Eye => (0, 0),
+            Stage::Caustic => (1, 0),
+            Stage::Importance => (2, 0),
+            Stage::FinalGather => (3, 0),
+            Stage::Indirect => (3, 1),
+        };
+        (self.pixel, self.sample, group, self.ray, sub)
+    }
+}
+
+/// A [`MemoryObserver`] that is also told where each query begins (the
+/// order-only memory model regroups the reads by query).
+pub trait QueryObserver: MemoryObserver {
+    fn begin(&mut self, _query: &Query) {}
+}
+
 /// Observes nothing, at no cost.
 pub struct NoObserver;
 
@@ -69,6 +156,8 @@ impl MemoryObserver for NoObserver {
     #[inline(always)]
     fn touch(&mut self, _kind: DataKind, _index: u32) {}
 }
+
+impl QueryObserver for NoObserver {}
 
 /// Records every touch (for tests and tools).
 #[derive(Default, Debug)]

@@ -1,6 +1,7 @@
 //! pmsim's integration tests: one binary, one module per concern.
 
 mod analytic;
+mod bandwidth;
 mod chip;
 mod cli;
 mod common;

@@ -142,6 +142,8 @@ pub struct ControllerStats {
     pub tiles: u64,
     /// [cycles] Cycles the tile datapath worked.
     pub datapath_busy_cycles: u64,
+    /// [bytes] Frame-buffer bytes the finished tiles wrote.
+    pub tile_bytes_written: u64,
 }
 
 /// What the tile datapath did in a cycle.
@@ -508,7 +510,9 @@ impl Controller {
         // the model writes the tile as one block at its first pixel.
         let first = r.tile.y0 as u64 * width + r.tile.x0 as u64;
         r.write_address = base + first * DataKind::TileData.record_bytes() as u64;
-        r.write_bytes_left = r.pixels.len() as u64 * DataKind::TileData.record_bytes() as u64;
+        let bytes = r.pixels.len() as u64 * DataKind::TileData.record_bytes() as u64;
+        r.write_bytes_left = bytes;
+        self.stats.tile_bytes_written += bytes;
     }
 
     /// Read at most one message from each input (and every write ack).
@@ -753,6 +757,11 @@ impl Unit for Controller {
         Probe {
             states: self.stats.states.counts,
             pipeline: Some((self.stats.datapath_busy_cycles, 1)),
+            demand_bytes: Some({
+                let mut d = [0; 5];
+                d[DataKind::TileData as usize] = self.stats.tile_bytes_written;
+                d
+            }),
             ..Probe::default()
         }
     }

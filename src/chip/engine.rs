@@ -103,6 +103,9 @@ pub struct EngineStats {
     /// [pipeline x cycles] Cycles in which a pipeline computed.
     pub pipeline_busy_cycles: u64,
     pub memory_requests: u64,
+    /// [bytes] Bytes of the records the jobs read, by `DataKind as usize`,
+    /// before any cache: the algorithm's demand.
+    pub demand_bytes: [u64; 5],
 }
 
 /// What an engine did in one cycle.
@@ -208,6 +211,9 @@ impl<R> Engine<R> {
             .pop_front()
             .expect("caller checked has_free_context");
         self.stats.jobs += 1;
+        for step in &steps {
+            self.stats.demand_bytes[step.kind as usize] += step.bytes as u64;
+        }
         self.class[i as usize] = class as u8;
         let c = &mut self.contexts[i as usize];
         c.steps = steps;
@@ -431,6 +437,7 @@ impl<R> Engine<R> {
             states,
             pipeline: Some((self.stats.pipeline_busy_cycles, self.pipelines() as u64)),
             records_read: Some(self.stats.steps),
+            demand_bytes: Some(self.stats.demand_bytes),
             ..Probe::default()
         }
     }

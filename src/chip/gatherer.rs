@@ -91,7 +91,7 @@ impl Gatherer {
                 world.config.memory.line_bytes,
                 2,
             ),
-            hash: HashQueues::new(r.hash_queues, r.queue_depth),
+            hash: HashQueues::new(r.queues(), r.queue_depth),
             head_queue: None,
             inputs: Arbiter::new(Policy::RoundRobin, 2),
             last_hash_full: false,

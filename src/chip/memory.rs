@@ -80,19 +80,88 @@ enum Refusal {
     BelowFull,
 }
 
-pub struct Cache {
-    name: &'static str,
-    chip: usize,
-    params: CacheParams,
+/// The tags of a set-associative cache with least-recently-used
+/// replacement: which lines it holds, nothing of timing. The chip's caches
+/// and the order-only memory model share it.
+#[derive(Clone, Debug)]
+pub struct TagStore {
+    ways: usize,
     sets: u64,
     /// `sets - 1` when `sets` is a power of two (the set index is then a mask).
     set_mask: Option<u64>,
-    line_shift: u32,
     /// `tags[set * ways + way]`: line address + 1 (0 = empty).
     tags: Vec<u64>,
     /// Last-use stamps, parallel to `tags`.
     used: Vec<u64>,
     stamp: u64,
+    /// The line last looked up or installed, + 1 (0 = none). It is the most
+    /// recently used of its set, so a repeat lookup is a hit that changes
+    /// no order: answered without a search.
+    last: u64,
+}
+
+impl TagStore {
+    /// `size_bytes / line_bytes` lines in sets of `ways` (at least one set).
+    pub fn new(size_bytes: u64, line_bytes: u32, ways: u32) -> Self {
+        let lines = (size_bytes / line_bytes as u64).max(1);
+        let sets = (lines / ways as u64).max(1);
+        let n = (sets * ways as u64) as usize;
+        TagStore {
+            ways: ways as usize,
+            sets,
+            set_mask: sets.is_power_of_two().then_some(sets - 1),
+            tags: vec![0; n],
+            used: vec![0; n],
+            stamp: 0,
+            last: 0,
+        }
+    }
+
+    fn set_base(&self, line: u64) -> usize {
+        let set = match self.set_mask {
+            Some(mask) => line & mask,
+            None => line % self.sets,
+        };
+        set as usize * self.ways
+    }
+
+    /// Whether `line` is held; a hit makes it the most recently used.
+    #[inline]
+    pub fn lookup(&mut self, line: u64) -> bool {
+        if self.last == line + 1 {
+            return true;
+        }
+        let base = self.set_base(line);
+        self.stamp += 1;
+        for w in base..base + self.ways {
+            if self.tags[w] == line + 1 {
+                self.used[w] = self.stamp;
+                self.last = line + 1;
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Put `line` in its set, in an empty way or over the least recently used.
+    pub fn install(&mut self, line: u64) {
+        let base = self.set_base(line);
+        let victim = (base..base + self.ways)
+            .min_by_key(|&w| (self.tags[w] != 0, self.used[w]))
+            .expect("at least one way");
+        self.stamp += 1;
+        self.tags[victim] = line + 1;
+        self.used[victim] = self.stamp;
+        self.last = line + 1;
+    }
+}
+
+pub struct Cache {
+    name: &'static str,
+    chip: usize,
+    params: CacheParams,
+    line_shift: u32,
+    tags: TagStore,
     mshrs: Vec<Mshr>,
     /// Emptied waiter lists of finished fills, reused (no allocation per miss).
     spare_waiters: Vec<Vec<(u8, u64)>>,
@@ -120,20 +189,13 @@ impl Cache {
         policy: Policy,
     ) -> Self {
         assert!(params.line_bytes.is_power_of_two(), "validated line size");
-        let lines = (params.size_bytes / params.line_bytes as u64).max(1);
-        let sets = (lines / params.ways as u64).max(1);
-        let n = (sets * params.ways as u64) as usize;
         let arbiter = Arbiter::new(policy, up.len());
         Cache {
             name,
             chip,
             params,
-            sets,
-            set_mask: sets.is_power_of_two().then_some(sets - 1),
             line_shift: params.line_bytes.trailing_zeros(),
-            tags: vec![0; n],
-            used: vec![0; n],
-            stamp: 0,
+            tags: TagStore::new(params.size_bytes, params.line_bytes, params.ways),
             mshrs: Vec::new(),
             spare_waiters: Vec::new(),
             responses: VecDeque::new(),
@@ -144,38 +206,6 @@ impl Cache {
             states: StateRecord::default(),
             stats: CacheStats::default(),
         }
-    }
-
-    fn set_base(&self, line: u64) -> usize {
-        let set = match self.set_mask {
-            Some(mask) => line & mask,
-            None => line % self.sets,
-        };
-        set as usize * self.params.ways as usize
-    }
-
-    fn lookup(&mut self, line: u64) -> bool {
-        let ways = self.params.ways as usize;
-        let base = self.set_base(line);
-        self.stamp += 1;
-        for w in base..base + ways {
-            if self.tags[w] == line + 1 {
-                self.used[w] = self.stamp;
-                return true;
-            }
-        }
-        false
-    }
-
-    fn install(&mut self, line: u64) {
-        let ways = self.params.ways as usize;
-        let base = self.set_base(line);
-        let victim = (base..base + ways)
-            .min_by_key(|&w| (self.tags[w] != 0, self.used[w]))
-            .expect("at least one way");
-        self.stamp += 1;
-        self.tags[victim] = line + 1;
-        self.used[victim] = self.stamp;
     }
 
     fn respond(&mut self, cycle: u64, port: u8, id: u64) {
@@ -192,7 +222,7 @@ impl Cache {
         below: &mut crate::chip::fifo::Fifo<MemRequest>,
     ) -> Result<(), Refusal> {
         let line = request.address >> self.line_shift;
-        if self.lookup(line) {
+        if self.tags.lookup(line) {
             self.stats.hits += 1;
             self.respond(now + self.params.hit_cycles as u64, port, request.id);
         } else if let Some(m) = self.mshrs.iter_mut().find(|m| m.line == line) {
@@ -227,7 +257,7 @@ impl Cache {
             .position(|m| m.line == line)
             .expect("a fill answers an MSHR");
         let mut m = self.mshrs.swap_remove(at);
-        self.install(line);
+        self.tags.install(line);
         self.stats.fills += 1;
         for &(port, id) in &m.waiters {
             self.respond(now + self.params.hit_cycles as u64, port, id);
@@ -633,12 +663,7 @@ pub struct Layout {
     pub end: u64,
 }
 
-/// Which photon map a gather reads.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum MapRegion {
-    Global,
-    Caustic,
-}
+pub use crate::memory::MapRegion;
 
 impl Layout {
     /// Regions one after another, each aligned to 4 KiB (a DRAM page).
@@ -666,6 +691,26 @@ impl Layout {
             caustic_records,
             frame_buffer,
             end: at,
+        }
+    }
+
+    /// The kind of the record at `address` (any byte of it).
+    #[inline]
+    pub fn kind_at(&self, address: u64) -> DataKind {
+        if address < self.triangles {
+            DataKind::BvhNode
+        } else if address < self.global_kd_nodes {
+            DataKind::Triangle
+        } else if address < self.global_records {
+            DataKind::KdNode
+        } else if address < self.caustic_kd_nodes {
+            DataKind::PhotonRecord
+        } else if address < self.caustic_records {
+            DataKind::KdNode
+        } else if address < self.frame_buffer {
+            DataKind::PhotonRecord
+        } else {
+            DataKind::TileData
         }
     }
 

@@ -131,6 +131,19 @@ pub fn trace_estimate(config: &Config) -> (u64, u64) {
 
 /// Checks that need the whole configuration, made before the first cycle.
 pub fn check_config(config: &Config) -> Result<(), Error> {
+    let order = config.reorder.order;
+    if !order.on_chip() {
+        return Err(Error::Config {
+            key: "reorder.order".into(),
+            message: format!(
+                "`{}` has no chip counterpart: the chip issues its queries tile by tile with \
+                 bounded storage; use `tiled` (tiles without reordering), `bins`, `hashed` or \
+                 `both` here, or run `{}` with --mode memory",
+                order.name(),
+                order.name()
+            ),
+        });
+    }
     // Nothing moves while a request waits out the fixed latencies, so a
     // shorter deadlock window would report a healthy chip as stuck.
     let m = &config.memory;

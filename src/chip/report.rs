@@ -31,6 +31,9 @@ pub struct UnitReport {
     /// Records (BVH nodes, triangles, kd nodes, photons) the unit read.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub records_read: Option<u64>,
+    /// [bytes] Bytes of the records the unit read or wrote, before any cache.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub demand_bytes: Option<u64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -112,6 +115,11 @@ pub struct Report {
     pub caches: Vec<CacheReport>,
     pub dram: DramReport,
     pub reorder: ReorderReport,
+    /// [bytes] What the algorithm asked of memory, by kind, before any
+    /// cache (the papers' "raw bandwidth"); keyed like `dram.bytes_by_kind`.
+    pub demand_bytes_by_kind: BTreeMap<&'static str, u64>,
+    /// [bytes/gather] Photon-map demand bytes per photon gather.
+    pub demand_bytes_per_gather: f64,
     pub work: Work,
     pub bottleneck: Bottleneck,
 }
@@ -139,6 +147,7 @@ fn unit_report(
         idle: ratio(s.idle, t),
         pipeline_utilization: pipeline.map(|(busy, pipes)| ratio(busy, t * pipes)),
         records_read: None,
+        demand_bytes: None,
     }
 }
 
@@ -154,6 +163,7 @@ impl Report {
         let mut bytes_by_unit: BTreeMap<&'static str, u64> = BTreeMap::new();
         let (mut read, mut written, mut bus_busy) = (0, 0, 0);
         let (mut queue_full_cycles, mut max_queued) = (0, 0);
+        let mut demand = [0u64; 5];
         let mut reorder = ReorderReport {
             full_drains: 0,
             partial_drains: 0,
@@ -164,6 +174,12 @@ impl Report {
             let p = u.probe();
             let mut report = unit_report(chip, u.name(), u.role().name(), &p.states, p.pipeline);
             report.records_read = p.records_read;
+            if let Some(d) = p.demand_bytes {
+                report.demand_bytes = Some(d.iter().sum());
+                for (total, b) in demand.iter_mut().zip(d) {
+                    *total += b;
+                }
+            }
             if u.role() == Role::Compute {
                 compute.push(units.len());
             }
@@ -245,6 +261,11 @@ impl Report {
             caches,
             dram,
             reorder,
+            demand_bytes_by_kind: crate::memory::bytes_by_kind(&demand),
+            demand_bytes_per_gather: crate::memory::photon_bytes_per_gather(
+                &demand,
+                work.caustic_gathers + work.importance_gathers + work.indirect_gathers,
+            ),
             work: work.clone(),
             bottleneck,
         }
@@ -294,10 +315,19 @@ impl Report {
             self.dram.peak_gbps,
             pct(self.dram.bus_utilization)
         );
-        let _ = writeln!(s, "| kind of data | bytes |\n|---|---|");
+        let _ = writeln!(
+            s,
+            "| kind of data | demand bytes (before the caches) | DRAM bytes |\n|---|---|---|"
+        );
         for (k, b) in &self.dram.bytes_by_kind {
-            let _ = writeln!(s, "| {k} | {b} |");
+            let demand = self.demand_bytes_by_kind.get(k).copied().unwrap_or(0);
+            let _ = writeln!(s, "| {k} | {demand} | {b} |");
         }
+        let _ = writeln!(
+            s,
+            "\nPhoton-map demand per photon gather: {:.0} bytes.",
+            self.demand_bytes_per_gather
+        );
         let _ = writeln!(s, "\n| requester | bytes |\n|---|---|");
         for (k, b) in &self.dram.bytes_by_unit {
             let _ = writeln!(s, "| {k} | {b} |");

@@ -74,6 +74,9 @@ pub struct Probe {
     pub pipeline: Option<(u64, u64)>,
     /// Records (BVH nodes, triangles, kd nodes, photons) the unit read.
     pub records_read: Option<u64>,
+    /// [bytes] Bytes of the records the unit read or wrote, by
+    /// `DataKind as usize`, before any cache.
+    pub demand_bytes: Option<[u64; 5]>,
     /// `(counters, size in bytes)` of a cache.
     pub cache: Option<(CacheStats, u64)>,
     /// A DRAM's counters, with the name of the unit on each of its ports.

@@ -30,7 +30,7 @@ pub struct SweepArgs {
     pub grids: Vec<String>,
     #[command(flatten)]
     pub base: BaseArgs,
-    #[arg(long, value_parser = ["timing", "functional"], default_value = "timing")]
+    #[arg(long, value_parser = ["timing", "functional", "memory"], default_value = "timing")]
     pub mode: String,
     /// The sweep's folder: one subfolder per point, sweep.csv, summary.md, plots/.
     #[arg(long, required_unless_present = "collect")]

@@ -15,7 +15,9 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::math::Color;
-use crate::memory::{MemoryObserver, NoObserver};
+use crate::memory::{
+    GatherQuery, MapRegion, MemoryObserver, NoObserver, Query, QueryObserver, Stage,
+};
 use crate::photon::{KnnScratch, PhotonMap, PhotonMaps, trace_photon_maps};
 use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
 use crate::render::direct::direct_lighting;
@@ -304,7 +306,7 @@ pub fn plan_final_gathers(
         }
     }
     let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
-    let order = direction_bin_order(&dirs, config.reorder.direction_bins);
+    let order = direction_bin_order(&dirs, config.reorder.bins());
     FinalGatherPlan {
         rays: order.iter().map(|&i| rays[i as usize]).collect(),
         slots,
@@ -359,19 +361,45 @@ pub fn render_tile(
     config: &Config,
     tile: &Tile,
 ) -> (Vec<(u32, Color)>, Work) {
+    render_tile_observed(scene, maps, config, tile, &mut NoObserver)
+}
+
+/// [`render_tile`], telling `obs` where each query begins and every record
+/// it reads, in the order the tile issues them.
+pub fn render_tile_observed<O: QueryObserver>(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    tile: &Tile,
+    obs: &mut O,
+) -> (Vec<(u32, Color)>, Work) {
     let width = config.image.width;
     let spp = config.eye.samples_per_pixel;
     let resolved = Resolved::new(scene, config);
     let mut work = Work::default();
     let mut scratch = KnnScratch::default();
-    let mut obs = NoObserver;
+    let query = |h: &HitPointState, stage: Stage, ray: u32, gather: Option<GatherQuery>| Query {
+        pixel: h.pixel,
+        sample: h.sample,
+        stage,
+        ray,
+        gather,
+    };
 
     // Ray caster: eye rays and direct illumination.
     let mut points: Vec<HitPointState> = Vec::new();
     for py in tile.y0..tile.y1 {
         for px in tile.x0..tile.x1 {
             for s in 0..spp {
-                let e = eye_sample(scene, config, py * width + px, s, &mut obs);
+                let pixel = py * width + px;
+                obs.begin(&Query {
+                    pixel,
+                    sample: s,
+                    stage: Stage::Eye,
+                    ray: 0,
+                    gather: None,
+                });
+                let e = eye_sample(scene, config, pixel, s, obs);
                 work.eye_rays += 1;
                 work.eye_bounce_rays += e.bounce_rays as u64;
                 work.shadow_rays += e.shadow_rays as u64;
@@ -388,6 +416,17 @@ pub fn render_tile(
             importance.push(None);
             continue;
         };
+        let position = p.position;
+        obs.begin(&query(
+            h,
+            Stage::Caustic,
+            0,
+            Some(GatherQuery {
+                position,
+                map: MapRegion::Caustic,
+                k: config.gather.caustic_k,
+            }),
+        ));
         h.caustic = caustic_radiance(
             &maps.caustic,
             p,
@@ -395,9 +434,20 @@ pub fn render_tile(
             resolved.max_radius,
             config.gather.cone_filter_k,
             &mut scratch,
-            &mut obs,
+            obs,
         );
         work.caustic_gathers += 1;
+        obs.begin(&query(
+            h,
+            Stage::Importance,
+            0,
+            Some(GatherQuery {
+                position,
+                map: MapRegion::Global,
+                k: config.gather.importance_k,
+            }),
+        ));
+        let p = h.point.as_ref().expect("checked above");
         importance.push(Some(importance_gather(
             &maps.global,
             p,
@@ -406,7 +456,7 @@ pub fn render_tile(
             resolved.ravg_range,
             (config.importance.table_theta, config.importance.table_phi),
             &mut scratch,
-            &mut obs,
+            obs,
         )));
         work.importance_gathers += 1;
     }
@@ -426,13 +476,14 @@ pub fn render_tile(
     let mut secondary = Vec::new(); // (ray index, point)
     for (r, ray) in rays.iter().enumerate() {
         let h = &points[ray.point as usize];
+        obs.begin(&query(h, Stage::FinalGather, ray.sample, None));
         let (y, segments) = trace_final_gather(
             scene,
             ray,
             path_id(h, spp),
             config.eye.max_specular_depth,
             config.seed,
-            &mut obs,
+            obs,
         );
         work.final_gather_rays += 1;
         work.final_gather_bounce_rays += segments as u64 - 1;
@@ -446,12 +497,22 @@ pub fn render_tile(
     let gather_order = hashed_order(
         &positions,
         resolved.hash_cell,
-        config.reorder.hash_queues,
+        config.reorder.queues(),
         config.reorder.queue_depth,
     );
     for &g in &gather_order {
         let (r, y) = &secondary[g as usize];
         let ray = &rays[*r];
+        obs.begin(&query(
+            &points[ray.point as usize],
+            Stage::Indirect,
+            ray.sample,
+            Some(GatherQuery {
+                position: y.point.position,
+                map: MapRegion::Global,
+                k: config.gather.k,
+            }),
+        ));
         let (radiance, irradiance) = indirect_contribution(
             &maps.global,
             y,
@@ -460,7 +521,7 @@ pub fn render_tile(
             config.gather.k as usize,
             resolved.max_radius,
             &mut scratch,
-            &mut obs,
+            obs,
         );
         work.indirect_gathers += 1;
         slots[ray.point as usize].store(ray.sample, radiance, irradiance);

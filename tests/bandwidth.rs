@@ -1,0 +1,144 @@
+//! The seed's bandwidth claims, in shape, on small runs of the order-only
+//! memory model (`--mode memory`): a 32x32 Cornell box, 25 k global
+//! photons (a 0.7 MB photon map) and a 64 KiB photon cache, so the map is
+//! about ten times the cache, as a 512x512 frame's map is to a chip's cache.
+//! `docs/results.md` holds the full-size experiments.
+
+use pmsim::Config;
+use pmsim::config::Order;
+use pmsim::memsim::{MemoryRun, simulate_memory};
+use pmsim::photon::trace_photon_maps;
+use pmsim::scene::{Scene, load_embedded_cornell};
+
+use crate::common::config;
+
+const SMALL: &[&str] = &[
+    "image.width=32",
+    "image.height=32",
+    "photons.global=25000",
+    "memory.photon_cache_kib=64",
+];
+
+fn memory_run(scene: &Scene, config: &Config) -> MemoryRun {
+    let maps = trace_photon_maps(scene, &config.photons, config.seed);
+    simulate_memory(scene, &maps, config, &|_, _| {}).expect("memory mode runs")
+}
+
+fn small(order: Order, extra: &[&str]) -> Config {
+    let mut sets = SMALL.to_vec();
+    let order = format!("reorder.order={}", order.name());
+    sets.push(&order);
+    sets.extend_from_slice(extra);
+    config(&sets)
+}
+
+/// [bytes] Photon-map bytes (kd nodes and records) that reached DRAM.
+fn photon_dram(r: &MemoryRun) -> u64 {
+    r.report.photon_map_dram_bytes()
+}
+
+#[test]
+fn every_order_issues_the_same_reads_and_the_reorderings_cut_traffic() {
+    let scene = load_embedded_cornell().unwrap();
+    let runs: Vec<(Order, MemoryRun)> = Order::ALL
+        .iter()
+        .map(|&o| (o, memory_run(&scene, &small(o, &[]))))
+        .collect();
+    let bytes = |o: Order| photon_dram(&runs.iter().find(|r| r.0 == o).unwrap().1);
+    for (o, r) in &runs {
+        eprintln!(
+            "{}: {} photon-map bytes from DRAM",
+            o.name(),
+            photon_dram(r)
+        );
+        assert_eq!(
+            r.report.demand_bytes_by_kind,
+            runs[0].1.report.demand_bytes_by_kind,
+            "{}: the same queries ask for the same bytes",
+            o.name()
+        );
+        assert_eq!(
+            r.pixels,
+            runs[0].1.pixels,
+            "{}: the order changes no pixel",
+            o.name()
+        );
+    }
+    let (naive, tiled, bins, both, hilbert) = (
+        bytes(Order::Naive),
+        bytes(Order::Tiled),
+        bytes(Order::Bins),
+        bytes(Order::Both),
+        bytes(Order::Hilbert),
+    );
+    assert!(hilbert <= both && both <= tiled && tiled <= naive);
+    assert!(
+        naive >= 4 * both,
+        "both reorderings cut photon-map traffic {:.2}x, not 4x",
+        naive as f64 / both as f64
+    );
+    assert!(
+        both <= bins,
+        "hashing on top of direction bins raised traffic: {both} > {bins}"
+    );
+}
+
+#[test]
+fn demand_bytes_are_the_same_in_memory_and_timing_modes() {
+    let scene = load_embedded_cornell().unwrap();
+    let c = config(&["image.width=8", "image.height=8", "photons.global=5000"]);
+    let maps = trace_photon_maps(&scene, &c.photons, c.seed);
+    let timing = pmsim::chip::simulate(&scene, &maps, &c, &|_, _| {}).unwrap();
+    let memory = simulate_memory(&scene, &maps, &c, &|_, _| {}).unwrap();
+    assert_eq!(
+        timing.report.demand_bytes_by_kind,
+        memory.report.demand_bytes_by_kind
+    );
+    assert_eq!(
+        timing.report.demand_bytes_per_gather,
+        memory.report.demand_bytes_per_gather
+    );
+    assert!(memory.report.demand_bytes_by_kind["kd_node"] > 0);
+    assert_eq!(timing.pixels, memory.pixels);
+}
+
+#[test]
+fn the_irradiance_cache_cuts_indirect_gathers_by_40_percent() {
+    // At 32x32 a 16-pixel tile spans so much of the box that only 15% of
+    // the gathers are saved; from 64x64 on the claim holds (47% here, 70%
+    // at 128x128: docs/results.md, experiment 4).
+    let scene = load_embedded_cornell().unwrap();
+    let counts = |enabled: &str| {
+        let c = config(&["image.width=64", "image.height=64", enabled]);
+        crate::common::render_quiet(&scene, &c).work
+    };
+    let on = counts("irradiance_cache.enabled=true");
+    let off = counts("irradiance_cache.enabled=false");
+    let saved = 1.0 - on.indirect_gathers as f64 / off.indirect_gathers as f64;
+    eprintln!(
+        "indirect gathers {} with the cache, {} without: {:.1}% saved",
+        on.indirect_gathers,
+        off.indirect_gathers,
+        100.0 * saved
+    );
+    assert!(saved >= 0.40, "saved {:.1}%", 100.0 * saved);
+    // The image with the cache on is held to the Mitsuba reference.
+    crate::validation::check_against_reference("cornell", &[]);
+}
+
+#[test]
+fn the_chip_refuses_the_orders_it_cannot_issue() {
+    for order in Order::ALL {
+        let c = config(&[&format!("reorder.order={}", order.name())]);
+        let result = pmsim::chip::check_config(&c);
+        if order.on_chip() {
+            assert!(result.is_ok(), "{}", order.name());
+        } else {
+            let e = result.unwrap_err().to_string();
+            assert!(
+                e.contains("reorder.order") && e.contains("--mode memory"),
+                "{e}"
+            );
+        }
+    }
+}
