@@ -232,6 +232,11 @@ pub struct ReorderConfig {
     pub hash_queues: u32,
     /// [requests] Depth of each hashed-reordering queue. Default 64.
     pub queue_depth: u32,
+    /// [KiB] On-chip storage of the hashed-reordering queues; when above 0
+    /// it decides the depth: `storage_kib × 1024 / (queues × 64 bytes)`
+    /// ([`crate::render::reorder::HASH_ENTRY_BYTES`]), and `queue_depth`
+    /// is ignored. Default 0 (`queue_depth` decides).
+    pub storage_kib: u32,
     /// [fraction of the scene's diagonal] Side of the hash grid's cells.
     /// Default 0.1: cells of about a hash queue's worth of photon-map
     /// working set; 0.02 spread each queue over hundreds of aliased cells
@@ -355,6 +360,7 @@ impl Default for ReorderConfig {
             direction_bins: 16,
             hash_queues: 64,
             queue_depth: 64,
+            storage_kib: 0,
             hash_cell_rel: 0.1,
         }
     }
@@ -377,6 +383,22 @@ impl ReorderConfig {
         } else {
             1
         }
+    }
+
+    /// [entries] Depth of each hashed-reordering queue: from
+    /// `storage_kib` when it is set, else `queue_depth`.
+    pub fn depth(&self) -> u32 {
+        use crate::render::reorder::HASH_ENTRY_BYTES;
+        if self.storage_kib == 0 {
+            return self.queue_depth;
+        }
+        let entries = self.storage_kib as u64 * 1024 / HASH_ENTRY_BYTES / self.queues() as u64;
+        entries.min(u32::MAX as u64) as u32
+    }
+
+    /// [bytes] On-chip storage the hashed-reordering queues take.
+    pub fn storage_bytes(&self) -> u64 {
+        self.queues() as u64 * self.depth() as u64 * crate::render::reorder::HASH_ENTRY_BYTES
     }
 }
 
@@ -735,6 +757,21 @@ impl Config {
         )?;
         in_range("reorder.hash_queues", self.reorder.hash_queues, 1, 1 << 20)?;
         in_range("reorder.queue_depth", self.reorder.queue_depth, 1, 1 << 20)?;
+        in_range("reorder.storage_kib", self.reorder.storage_kib, 0, 1 << 22)?;
+        if self.reorder.storage_kib > 0 && self.reorder.depth() == 0 {
+            return Err(Error::Config {
+                key: "reorder.storage_kib".into(),
+                message: format!(
+                    "{} KiB hold less than one {}-byte entry per queue of the {} hashed queues; \
+                     give at least {} KiB or fewer reorder.hash_queues",
+                    self.reorder.storage_kib,
+                    crate::render::reorder::HASH_ENTRY_BYTES,
+                    self.reorder.queues(),
+                    (self.reorder.queues() as u64 * crate::render::reorder::HASH_ENTRY_BYTES)
+                        .div_ceil(1024)
+                ),
+            });
+        }
         positive("reorder.hash_cell_rel", self.reorder.hash_cell_rel)?;
         self.validate_chip()
     }

@@ -118,6 +118,7 @@ pub const KEYS: &[KeyDoc] = &[
     key("reorder.direction_bins", "bins", Int(1, 65_536), "Direction bins of a tile's final-gather rays (orders bins, both); 1 = off."),
     key("reorder.hash_queues", "queues", Int(1, U20), "Hashed-reordering queues of the indirect gathers (orders hashed, both); 1 = off."),
     key("reorder.queue_depth", "requests", Int(1, U20), "Depth of each hashed-reordering queue."),
+    key("reorder.storage_kib", "KiB", Int(0, 1 << 22), "On-chip storage of the hashed queues (64-byte entries); above 0 it sets the depth and replaces reorder.queue_depth.").also("at least reorder.hash_queues × 64 bytes when above 0"),
     key("reorder.hash_cell_rel", "fraction of the scene's diagonal", FloatAbove(0.0), "Side of the hash grid's cells."),
     key("chip.clock_ghz", "GHz", Float(0.001, 100.0), "Clock of every unit of a chip.").also(BUS_RATE),
     key("controller.tiles_in_flight", "tiles", Int(1, 64), "Tiles the controller works on at once.").also(TILE_MEMORY),

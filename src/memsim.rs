@@ -248,6 +248,10 @@ pub struct MemoryReport {
     pub demand_bytes_per_gather: f64,
     pub caches: Vec<MemoryCacheReport>,
     pub dram: MemoryDramReport,
+    /// [bytes] The hashed-reordering queues' storage (`reorder.storage_kib`,
+    /// or hash queues × depth × 64 bytes; 64 bytes for one queue when the
+    /// order hashes nothing).
+    pub reorder_storage_bytes: u64,
     /// Gathers held at once for reordering beyond a tile (the Hilbert
     /// order holds the whole frame's), and their bytes.
     pub held_gathers: u64,
@@ -464,6 +468,7 @@ pub fn simulate_memory(
             bytes_by_kind: bytes_by_kind(&memory.dram),
             bytes_per_gather: photon_bytes_per_gather(&memory.dram, gathers),
         },
+        reorder_storage_bytes: config.reorder.storage_bytes(),
         held_gathers,
         held_gather_bytes: held_gathers * HELD_GATHER_BYTES,
     };

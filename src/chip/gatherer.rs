@@ -3,7 +3,8 @@
 //!
 //! Modelled: the seed's two input queues (the controller's gathers at `x`,
 //! the ray caster's secondary hits); the hashed-reordering queues in on-chip
-//! memory (`reorder.hash_queues` of `reorder.queue_depth` entries; a
+//! memory (`reorder.hash_queues` of `reorder.queue_depth` entries, or as many
+//! as `reorder.storage_kib` holds; a
 //! secondary hit whose queue is full waits in the input FIFO); `engines` kNN
 //! engines with `gathers_per_engine` gathers in flight each, whose every
 //! kd-tree node and photon record is fetched through the photon cache when
@@ -91,7 +92,7 @@ impl Gatherer {
                 world.config.memory.line_bytes,
                 2,
             ),
-            hash: HashQueues::new(r.queues(), r.queue_depth),
+            hash: HashQueues::new(r.queues(), r.depth()),
             head_queue: None,
             inputs: Arbiter::new(Policy::RoundRobin, 2),
             last_hash_full: false,

@@ -498,7 +498,7 @@ pub fn render_tile_observed<O: QueryObserver>(
         &positions,
         resolved.hash_cell,
         config.reorder.queues(),
-        config.reorder.queue_depth,
+        config.reorder.depth(),
     );
     for &g in &gather_order {
         let (r, y) = &secondary[g as usize];

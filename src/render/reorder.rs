@@ -57,6 +57,13 @@ pub fn hash_queue(p: Vec3, cell: f32, queues: u32) -> u32 {
 /// The hashed-reordering queues and their drain rule, shared by the chip's
 /// photon gatherer and the functional renderer.
 ///
+/// [bytes] One entry of the hashed-reordering queues: a secondary hit as
+/// the photon gatherer keeps it until its gather starts: position,
+/// shading normal and outgoing direction (12 bytes each), the final-gather
+/// weight (RGB, 12), the irradiance weight (4), the record and sample it
+/// belongs to (4), rounded up to 64 for the queue's rows.
+pub const HASH_ENTRY_BYTES: u64 = 64;
+
 /// The rule: a queue being drained is drained until it is empty; otherwise
 /// the queues that filled are drained whole, in the order they filled;
 /// otherwise, when nothing else waits (`quiet`), the fullest queue (the
