@@ -783,25 +783,28 @@ impl Config {
         let c = &self.controller;
         in_range("controller.tiles_in_flight", c.tiles_in_flight, 1, 64)?;
         in_range("controller.tile_memory_kib", c.tile_memory_kib, 1, 1 << 22)?;
-        in_range(
-            "controller.decide_cycles_per_point",
-            c.decide_cycles_per_point,
-            0,
-            1 << 16,
-        )?;
-        in_range(
-            "controller.pdf_cycles_per_record",
-            c.pdf_cycles_per_record,
-            0,
-            1 << 16,
-        )?;
-        in_range("controller.ray_cycles", c.ray_cycles, 1, 1 << 16)?;
-        in_range(
-            "controller.resolve_cycles_per_point",
-            c.resolve_cycles_per_point,
-            0,
-            1 << 16,
-        )?;
+        for (key, value, min) in [
+            (
+                "controller.decide_cycles_per_comparison",
+                c.decide_cycles_per_comparison,
+                0,
+            ),
+            ("controller.pdf_cycles_per_cell", c.pdf_cycles_per_cell, 0),
+            ("controller.ray_cycles", c.ray_cycles, 1),
+            ("controller.cdf_cycles_per_step", c.cdf_cycles_per_step, 0),
+            (
+                "controller.resolve_cycles_per_point",
+                c.resolve_cycles_per_point,
+                0,
+            ),
+            (
+                "controller.resolve_cycles_per_term",
+                c.resolve_cycles_per_term,
+                0,
+            ),
+        ] {
+            in_range(key, value, min, 1 << 16)?;
+        }
         let r = &self.ray_caster;
         in_range("ray_caster.pipelines", r.pipelines, 1, 1024)?;
         in_range("ray_caster.rays_per_pipeline", r.rays_per_pipeline, 1, 1024)?;
@@ -875,6 +878,12 @@ impl Config {
         )?;
         in_range("fifos.depth", self.fifos.depth, 1, 1 << 20)?;
         in_range("fifos.tile_queue", self.fifos.tile_queue, 1, 1 << 20)?;
+        in_range(
+            "fifos.link_bytes_per_cycle",
+            self.fifos.link_bytes_per_cycle,
+            0,
+            1 << 16,
+        )?;
         check(
             self.sim.trace_interval_cycles >= 1,
             "sim.trace_interval_cycles",

@@ -77,6 +77,8 @@ const TRACE_SIZE: &str =
     "the estimated trace.csv (see docs/trace-format.md) must fit in sim.max_trace_mib";
 const DEADLOCK_WINDOW: &str = "sim.deadlock_cycles > 2 × (DRAM latency in cycles + memory.hit_cycles) \
                                (checked when a timing run starts)";
+const LINK_TIME: &str = "sim.deadlock_cycles > 2 × the cycles of the largest message on its link \
+                         (checked when a timing run starts)";
 const U16: i64 = 1 << 16;
 const U20: i64 = 1 << 20;
 
@@ -123,10 +125,12 @@ pub const KEYS: &[KeyDoc] = &[
     key("chip.clock_ghz", "GHz", Float(0.001, 100.0), "Clock of every unit of a chip.").also(BUS_RATE),
     key("controller.tiles_in_flight", "tiles", Int(1, 64), "Tiles the controller works on at once.").also(TILE_MEMORY),
     key("controller.tile_memory_kib", "KiB", Int(1, 1 << 22), "On-chip memory for the tile records of all tiles in flight.").also(TILE_MEMORY),
-    key("controller.decide_cycles_per_point", "cycles/hit point", Int(0, U16), "Irradiance-cache decision cost per hit point."),
-    key("controller.pdf_cycles_per_record", "cycles/record", Int(0, U16), "Building the combined pdf/cdf of one record point."),
-    key("controller.ray_cycles", "cycles/ray", Int(1, U16), "Drawing one final-gather direction from the cdf."),
+    key("controller.decide_cycles_per_comparison", "cycles/comparison", Int(0, U16), "Irradiance-cache decision: one comparison of a hit point with a record (Ward's weight against 1/a), as many as the decision makes."),
+    key("controller.pdf_cycles_per_cell", "cycles/cell", Int(0, U16), "Building a record's pdf/cdf, per energy-table cell of each distribution built (one per record, two under cis-product, none under brdf)."),
+    key("controller.ray_cycles", "cycles/ray", Int(1, U16), "Drawing one final-gather direction: its random numbers, direction and weights."),
+    key("controller.cdf_cycles_per_step", "cycles/step", Int(0, U16), "One step of the binary search of the cdf: ceil(log2 cells) steps for each ray drawn from the table."),
     key("controller.resolve_cycles_per_point", "cycles/hit point", Int(0, U16), "Resolving one hit point of a finished tile."),
+    key("controller.resolve_cycles_per_term", "cycles/term", Int(0, U16), "Resolving: one record's irradiance added, weighted, into a point that interpolates from it."),
     key("controller.stall_inputs_when_blocked", "", Bool, "A naive controller that stops reading its inputs while a send is blocked; it deadlocks (exists to test deadlock detection)."),
     key("ray_caster.pipelines", "pipelines", Int(1, 1024), "Ray pipelines, each with one traversal/intersection datapath.").also(RAY_CONTEXTS),
     key("ray_caster.rays_per_pipeline", "rays", Int(1, 1024), "Rays in flight per pipeline, to hide memory latency.").also(RAY_CONTEXTS),
@@ -138,6 +142,7 @@ pub const KEYS: &[KeyDoc] = &[
     key("gatherer.node_cycles", "cycles", Int(1, U16), "Engine occupancy of one kd-tree node visit."),
     key("gatherer.photon_cycles", "cycles", Int(1, U16), "Engine occupancy of one photon record (decode and accumulate)."),
     key("gatherer.setup_cycles", "cycles", Int(0, U16), "Setting up a gather and finishing its estimate."),
+    key("gatherer.arbitration", "", OneOf(&["round-robin", "priority"]), "Which queue a free engine serves when several have work: importance gathers, caustic gathers, the hashed queues of indirect gathers; priority in that order, or round-robin."),
     key("memory.ray_cache_kib", "KiB", Int(1, U20), "Ray caster's cache (BVH nodes and triangles).").also(CACHE_SET),
     key("memory.photon_cache_kib", "KiB", Int(1, U20), "Photon gatherer's cache (kd-tree nodes and photon records).").also(CACHE_SET),
     key("memory.line_bytes", "bytes", PowerOfTwo(16, 4096), "Line size of both caches and the DRAM burst."),
@@ -153,6 +158,7 @@ pub const KEYS: &[KeyDoc] = &[
     key("memory.l2_hit_cycles", "cycles", Int(1, U16), "Tag check and data return of an L2 hit."),
     key("fifos.depth", "messages", Int(1, U20), "Depth of every link between units."),
     key("fifos.tile_queue", "tiles", Int(1, U20), "Host's queue of tiles assigned to each chip."),
+    key("fifos.link_bytes_per_cycle", "bytes/cycle", Int(0, U16), "Width of every link between units: a message of b bytes occupies its link ceil(b / width) cycles and arrives at their end; 0 = one cycle a message. Memory channels and the host's links have none.").also(LINK_TIME),
     key("sim.trace_interval_cycles", "cycles", IntAtLeast(1), "trace.csv gets one row per component every this many cycles."),
     key("sim.deadlock_cycles", "cycles", IntAtLeast(1), "A run in which nothing moves this long with work outstanding stops with a deadlock error.").also(DEADLOCK_WINDOW),
     key("sim.skip_idle_cycles", "", Bool, "Account runs of cycles in which nothing moves at once instead of ticking each; the outputs are the same either way."),

@@ -49,6 +49,13 @@ fn image_is_the_functional_image_under_any_timing() {
         (
             &cornell,
             &[
+                "fifos.link_bytes_per_cycle=3",
+                "gatherer.arbitration=priority",
+            ],
+        ),
+        (
+            &cornell,
+            &[
                 "memory.photon_cache_kib=1",
                 "memory.ray_cache_kib=1",
                 "memory.mshrs=1",
@@ -100,7 +107,7 @@ fn image_is_the_functional_image_under_any_timing() {
                 "controller.tiles_in_flight=4",
                 "controller.tile_memory_kib=4096",
                 "controller.resolve_cycles_per_point=0",
-                "controller.decide_cycles_per_point=0",
+                "controller.decide_cycles_per_comparison=0",
                 "memory.dram_latency_ns=2000",
                 "sim.deadlock_cycles=100000",
                 "tile.size=4",
@@ -188,7 +195,10 @@ fn every_request_is_answered_exactly_once() {
         for chip in 0..c.chips {
             let p = |name: &str| fifo_pushes(&sim, chip, name);
             assert_eq!(p("eye_requests"), p("eye_hits"));
-            assert_eq!(p("hit_gathers"), p("gather_results"));
+            assert_eq!(
+                p("caustic_gathers") + p("importance_gathers"),
+                p("gather_results")
+            );
             assert_eq!(
                 p("final_gather_rays"),
                 p("secondary_hits") + p("final_gather_misses")
@@ -207,10 +217,8 @@ fn every_request_is_answered_exactly_once() {
                 .sum::<u64>()
         };
         assert_eq!(total("eye_requests"), w.eye_rays);
-        assert_eq!(
-            total("hit_gathers"),
-            w.caustic_gathers + w.importance_gathers
-        );
+        assert_eq!(total("caustic_gathers"), w.caustic_gathers);
+        assert_eq!(total("importance_gathers"), w.importance_gathers);
         assert_eq!(total("final_gather_rays"), w.final_gather_rays);
         assert_eq!(total("indirect_results"), w.indirect_gathers);
         assert_eq!(total("finished_tiles"), 4);
@@ -325,7 +333,13 @@ fn skipping_idle_cycles_gives_the_trace_and_report_of_ticking_every_cycle() {
             "ray_caster.node_cycles=7",
             "gatherer.photon_cycles=5",
             "controller.ray_cycles=3",
-            "controller.pdf_cycles_per_record=300",
+            "controller.pdf_cycles_per_cell=10",
+            "controller.cdf_cycles_per_step=4",
+        ],
+        // Narrow links: messages cross them in up to 140 cycles.
+        &[
+            "fifos.link_bytes_per_cycle=1",
+            "gatherer.arbitration=priority",
         ],
         &[
             "memory.l2_kib=8",

@@ -21,14 +21,25 @@ pub struct ControllerConfig {
     /// [KiB] On-chip memory for the tile records of all tiles in flight;
     /// a tile whose worst case does not fit is an error at start-up. Default 1280.
     pub tile_memory_kib: u32,
-    /// [cycles/hit point] Irradiance-cache decision cost per hit point. Default 8.
-    pub decide_cycles_per_point: u32,
-    /// [cycles/record] Building the combined pdf/cdf of one record point. Default 32.
-    pub pdf_cycles_per_record: u32,
-    /// [cycles/ray] Drawing one final-gather direction from the cdf. Default 1.
+    /// [cycles/comparison] Irradiance-cache decision: one comparison of a
+    /// hit point with a record (Ward's weight against `1/a`), as many as
+    /// the decision makes (`plan_tile` counts them). Default 2.
+    pub decide_cycles_per_comparison: u32,
+    /// [cycles/cell] Building a record's pdf/cdf: per energy-table cell of
+    /// each distribution built (one per record; two under `cis-product`;
+    /// none under `brdf`). Default 2.
+    pub pdf_cycles_per_cell: u32,
+    /// [cycles/ray] Drawing one final-gather direction: the random numbers,
+    /// the direction and its weights. Default 1.
     pub ray_cycles: u32,
+    /// [cycles/step] One step of the binary search of the cdf, `ceil(log2
+    /// cells)` for each ray drawn from the table. Default 1.
+    pub cdf_cycles_per_step: u32,
     /// [cycles/hit point] Resolving one hit point of a finished tile. Default 4.
     pub resolve_cycles_per_point: u32,
+    /// [cycles/term] Resolving: one record's irradiance added, weighted,
+    /// into a point that interpolates. Default 1.
+    pub resolve_cycles_per_term: u32,
     /// A naive controller that stops reading its inputs while one of its
     /// sends is blocked. It deadlocks on any real tile; it exists to exercise
     /// deadlock detection. Default false.
@@ -63,6 +74,11 @@ pub struct GathererConfig {
     pub photon_cycles: u32,
     /// [cycles] Setting up a gather and finishing its estimate. Default 4.
     pub setup_cycles: u32,
+    /// Which of its three queues (importance gathers, caustic gathers, the
+    /// hashed queues of indirect gathers) an engine serves next when more
+    /// than one has work: `round-robin` or `priority` (in that order).
+    /// Default `round-robin` (docs/architecture.md has the measurement).
+    pub arbitration: Policy,
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -107,6 +123,11 @@ pub struct FifoConfig {
     pub depth: u32,
     /// [tiles] Host's queue of tiles assigned to each chip. Default 2.
     pub tile_queue: u32,
+    /// [bytes/cycle] Width of every link between units: a message of `b`
+    /// bytes occupies its link `ceil(b / width)` cycles and arrives at the
+    /// end of them; 0 = no width (one cycle a message). The memory channels
+    /// and the host's links have none. Default 16.
+    pub link_bytes_per_cycle: u32,
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -150,10 +171,12 @@ impl Default for ControllerConfig {
         ControllerConfig {
             tiles_in_flight: 2,
             tile_memory_kib: 1280,
-            decide_cycles_per_point: 8,
-            pdf_cycles_per_record: 32,
+            decide_cycles_per_comparison: 2,
+            pdf_cycles_per_cell: 2,
             ray_cycles: 1,
+            cdf_cycles_per_step: 1,
             resolve_cycles_per_point: 4,
+            resolve_cycles_per_term: 1,
             stall_inputs_when_blocked: false,
         }
     }
@@ -179,6 +202,7 @@ impl Default for GathererConfig {
             node_cycles: 1,
             photon_cycles: 1,
             setup_cycles: 4,
+            arbitration: Policy::RoundRobin,
         }
     }
 }
@@ -208,6 +232,7 @@ impl Default for FifoConfig {
         FifoConfig {
             depth: 16,
             tile_queue: 2,
+            link_bytes_per_cycle: 16,
         }
     }
 }

@@ -4,19 +4,46 @@
 //!
 //! Modelled, per cycle: accepting a tile into a free record
 //! (`tiles_in_flight` of them, sized at start-up against `tile_memory_kib`);
-//! sending one eye-ray request, one gather request and one final-gather ray;
-//! reading one message from each input; and one tile datapath that, in
-//! order of need, decides a tile's irradiance cache
-//! (`decide_cycles_per_point` per hit point), builds the pdf/cdf of each
-//! record (`pdf_cycles_per_record`), draws its rays (`ray_cycles` each, sent
-//! in direction-bin order as drawn), and resolves a finished tile
-//! (`resolve_cycles_per_point`). A resolved tile's frame buffer is written to
-//! DRAM (uncached, one line per request) before the tile goes to the host.
+//! sending one eye-ray request, one caustic gather, one importance gather
+//! (each on its own link, into its own queue of the photon gatherer) and
+//! one final-gather ray; reading one message from each input; and one tile
+//! datapath that, in order of need, resolves a finished tile or decides a
+//! tile's irradiance cache, builds its pdfs and draws its rays, sent in
+//! direction-bin order as drawn. A resolved tile's frame buffer is written
+//! to DRAM (uncached, one line per request) before the tile goes to the
+//! host.
 //!
-//! Abstracted away: the record layout itself (its size is accounted in
+//! **The datapath's costs follow the work** (the keys are `controller.*`):
+//! * deciding: `decide_cycles_per_comparison` for each comparison of a hit
+//!   point with a record that the decision makes ([`plan_tile`] counts
+//!   them), plus, for each record, `pdf_cycles_per_cell` per cell of each
+//!   distribution its directions need (`table_theta x table_phi` cells;
+//!   one distribution, two under `cis-product`, none under `brdf`);
+//! * drawing a ray: `ray_cycles`, plus `cdf_cycles_per_step` for each of
+//!   the `ceil(log2 cells)` steps of the cdf's binary search when the ray
+//!   comes from the table (under `cis-mixture` the first `brdf_fraction` of
+//!   a point's rays come from the BRDF and search nothing);
+//! * resolving: `resolve_cycles_per_point` per hit point, plus
+//!   `resolve_cycles_per_term` for each record a point interpolates from.
+//!
+//! A step of `n` cycles occupies the datapath `n` cycles (at least one);
+//! ray `i + 1` is sent its draw cost after ray `i`, the first its draw cost
+//! after the decision ends.
+//!
+//! **Storage** ([`crate::chip::storage`]): the tile records (the hit points
+//! received, [`HIT_RECORD_BYTES`] + [`POINT_RESULT_BYTES`] each; the energy
+//! tables until the pdfs consume them, [`TABLE_CELL_BYTES`] a cell; the
+//! interpolation lists, [`INTERPOLATION_ENTRY_BYTES`] an entry; after the
+//! resolve only the frame buffer, 12 bytes a pixel), the direction-binned
+//! rays not yet sent ([`BINNED_RAY_BYTES`]) and the gathers waiting to be
+//! sent ([`PENDING_GATHER_BYTES`]), all in the tile memory.
+//!
+//! Abstracted away: the record layout itself (its worst case is
 //! [`tile_record_bytes`]); the model keeps each record's samples apart only to
 //! sum them in the functional renderer's order (hardware would use an
 //! order-independent fixed-point accumulator of the same size).
+//!
+//! [`plan_tile`]: crate::render::irradiance_cache::plan_tile
 
 use std::collections::VecDeque;
 
@@ -28,6 +55,7 @@ use crate::chip::messages::{
     TileAssignment,
 };
 use crate::chip::state::{StateRecord, UnitState};
+use crate::chip::storage::Storage;
 use crate::chip::unit::{
     Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, Watch, record,
 };
@@ -38,7 +66,9 @@ use crate::render::final_gather::FinalGatherRay;
 use crate::render::functional::{
     FinalGatherPlan, Tile, Work, path_id, plan_final_gathers, tile_pixels,
 };
-use crate::render::importance::EnergyTable;
+use crate::render::importance::{
+    EnergyTable, brdf_sample_count, cdf_search_steps, distributions_built,
+};
 use crate::render::irradiance_cache::CacheDecision;
 
 /// [bytes] One hit point's record: position, shading and geometric normals,
@@ -54,7 +84,15 @@ pub const TABLE_CELL_BYTES: u64 = 4;
 /// sample (2).
 pub const BINNED_RAY_BYTES: u64 = 16;
 
-/// [bytes] Worst-case tile record: every hit point a record, with all its rays binned.
+/// [bytes] One entry of a point's interpolation list: the record's hit
+/// point in the tile (4) and Ward's weight (4).
+pub const INTERPOLATION_ENTRY_BYTES: u64 = 8;
+/// [bytes] A gather at `x` waiting to be sent: its tile record (1) and hit
+/// point (3); the position and normal are read from the hit record.
+pub const PENDING_GATHER_BYTES: u64 = 4;
+
+/// [bytes] Worst-case tile record: every hit point a record, with all its
+/// rays binned (and so no interpolation list).
 pub fn tile_record_bytes(config: &Config) -> u64 {
     let points =
         config.tile.size as u64 * config.tile.size as u64 * config.eye.samples_per_pixel as u64;
@@ -66,6 +104,15 @@ pub fn tile_record_bytes(config: &Config) -> u64 {
             + config.final_gather.rays as u64 * BINNED_RAY_BYTES)
 }
 
+/// The links of [`Controller::pending_gathers`].
+const PENDING_CAUSTIC: usize = 0;
+const PENDING_IMPORTANCE: usize = 1;
+
+/// The buffers of [`Controller::storage`].
+const TILE_RECORDS: usize = 0;
+const BINNED_RAYS: usize = 1;
+const PENDING_GATHERS: usize = 2;
+
 /// Bits of a frame-buffer write's id that name its tile record
 /// (`controller.tiles_in_flight` is at most 64).
 const SLOT_BITS: u32 = 6;
@@ -76,7 +123,8 @@ struct ControllerPorts<'a> {
     pub finished: &'a mut Fifo<FinishedTile>,
     pub eye_requests: &'a mut Fifo<EyeRayRequest>,
     pub eye_hits: &'a mut Fifo<EyeHit>,
-    pub hit_gathers: &'a mut Fifo<HitGather>,
+    pub caustic_gathers: &'a mut Fifo<HitGather>,
+    pub importance_gathers: &'a mut Fifo<HitGather>,
     pub gather_results: &'a mut Fifo<GatherResult>,
     pub final_gather_rays: &'a mut Fifo<FinalGatherRequest>,
     pub final_gather_misses: &'a mut Fifo<FinalGatherMiss>,
@@ -113,6 +161,10 @@ struct TileRecord {
     gathers_outstanding: u32,
     ravg: Vec<f32>,
     tables: Vec<Option<EnergyTable>>,
+    /// Energy tables received and not yet consumed.
+    tables_held: u64,
+    /// Entries of the interpolation lists, from the decision to the resolve.
+    interpolation_terms: u64,
     /// Final-gather rays in direction-bin order, and how many were sent.
     rays: Vec<FinalGatherRay>,
     rays_sent: usize,
@@ -166,7 +218,15 @@ pub struct Controller {
     /// Records in use.
     tiles_in_flight: usize,
     datapath: Datapath,
-    pending_gathers: VecDeque<HitGather>,
+    /// Gathers waiting to be sent, by link (`PENDING_*`).
+    pending_gathers: [VecDeque<HitGather>; 2],
+    /// Of a point's final-gather rays, the first this many come from the BRDF.
+    brdf_samples: u32,
+    /// Steps of the cdf search of a ray drawn from the table.
+    cdf_steps: u64,
+    /// [cells] Cells of the distributions one record's pdf build processes.
+    pdf_cells: u64,
+    storage: Storage,
     next_id: u64,
     line_bytes: u32,
     frame_buffer_base: u64,
@@ -181,14 +241,28 @@ pub struct Controller {
 
 impl Controller {
     pub fn new(world: &World, chip: usize, memory: Channel) -> Self {
-        let c = &world.config.controller;
+        let config = world.config;
+        let c = &config.controller;
+        let cells = config.importance.table_theta * config.importance.table_phi;
+        let mut storage = Storage::new(Some(c.tile_memory_kib as u64 * 1024));
+        storage.add("tile_records", None, None);
+        storage.add("binned_rays", Some(BINNED_RAY_BYTES), None);
+        storage.add("pending_gathers", Some(PENDING_GATHER_BYTES), None);
         Controller {
             chip,
             memory,
             records: (0..c.tiles_in_flight).map(|_| None).collect(),
             tiles_in_flight: 0,
             datapath: Datapath::Free,
-            pending_gathers: VecDeque::new(),
+            pending_gathers: [VecDeque::new(), VecDeque::new()],
+            brdf_samples: brdf_sample_count(
+                config.sampling,
+                &config.importance,
+                config.final_gather.rays,
+            ),
+            cdf_steps: cdf_search_steps(cells) as u64,
+            pdf_cells: cells as u64 * distributions_built(config.sampling) as u64,
+            storage,
             next_id: 0,
             line_bytes: world.config.memory.line_bytes,
             frame_buffer_base: world.layout.frame_buffer,
@@ -262,14 +336,18 @@ impl Controller {
         if let Some(sent) = self.send_eye_request(now, &mut ports) {
             flag(sent);
         }
-        if let Some(&g) = self.pending_gathers.front() {
-            let sent = ports.hit_gathers.push(now, g).is_ok();
+        for link in [PENDING_CAUSTIC, PENDING_IMPORTANCE] {
+            let Some(&g) = self.pending_gathers[link].front() else {
+                continue;
+            };
+            let (out, what) = if link == PENDING_CAUSTIC {
+                (&mut *ports.caustic_gathers, "caustic gather")
+            } else {
+                (&mut *ports.importance_gathers, "importance gather")
+            };
+            let sent = out.push(now, g).is_ok();
             if sent {
-                self.pending_gathers.pop_front();
-                let what = match g.kind {
-                    HitGatherKind::Caustic => "caustic gather",
-                    HitGatherKind::Importance => "importance gather",
-                };
+                self.pending_gathers[link].pop_front();
                 self.flow.mark(now, g.pixel, g.id, FlowPhase::Start, what);
             }
             flag(sent);
@@ -294,6 +372,7 @@ impl Controller {
             moved = true;
         }
         self.advance_phases();
+        self.account_storage(now, world.config);
 
         let state = if busy {
             UnitState::Busy
@@ -312,7 +391,7 @@ impl Controller {
     /// Each `send_*` returns `None` with nothing to send, else whether it went.
     fn send_finished(&mut self, now: u64, ports: &mut ControllerPorts) -> Option<bool> {
         let slot = self.oldest(Phase::Sending)?;
-        if ports.finished.is_full() {
+        if !ports.finished.can_push(now) {
             return Some(false);
         }
         let r = self.records[slot as usize].take().expect("some");
@@ -332,7 +411,7 @@ impl Controller {
         let slot = self.oldest_where(|r| {
             r.phase == Phase::Tracing && (r.eye_sent as usize) < r.points.len()
         })?;
-        if ports.eye_requests.is_full() {
+        if !ports.eye_requests.can_push(now) {
             return Some(false);
         }
         let id = self.id();
@@ -357,7 +436,7 @@ impl Controller {
     fn send_write(&mut self, now: u64, ports: &mut ControllerPorts) -> Option<bool> {
         let slot = self.oldest_where(|r| r.phase == Phase::Writing && r.write_bytes_left > 0)?;
         let line = self.line_bytes as u64;
-        if ports.mem_requests.is_full() {
+        if !ports.mem_requests.can_push(now) {
             return Some(false);
         }
         // The slot rides in the low bits of the id, so each acknowledgement
@@ -391,18 +470,16 @@ impl Controller {
         let mut started = false;
         if let Datapath::Free = self.datapath {
             if let Some(slot) = self.oldest(Phase::ReadyToResolve) {
-                let points = self.record(slot).points.len() as u64;
-                self.record(slot).phase = Phase::Resolving;
-                self.datapath = Datapath::Resolving(
-                    slot,
-                    now + (points * c.resolve_cycles_per_point as u64).max(1),
-                );
+                let r = self.record(slot);
+                r.phase = Phase::Resolving;
+                let cycles = r.points.len() as u64 * c.resolve_cycles_per_point as u64
+                    + r.interpolation_terms * c.resolve_cycles_per_term as u64;
+                self.datapath = Datapath::Resolving(slot, now + cycles.max(1));
             } else if let Some(slot) = self.oldest(Phase::ReadyToDecide) {
-                let records = self.decide(slot, world);
-                let points = self.record(slot).points.len() as u64;
+                let (comparisons, records) = self.decide(slot, world);
                 self.record(slot).phase = Phase::Sampling;
-                let cycles = points * c.decide_cycles_per_point as u64
-                    + records * c.pdf_cycles_per_record as u64;
+                let cycles = comparisons * c.decide_cycles_per_comparison as u64
+                    + records * self.pdf_cells * c.pdf_cycles_per_cell as u64;
                 self.datapath = Datapath::Deciding(slot, now + cycles.max(1));
             } else {
                 return DatapathStep::Nothing;
@@ -421,7 +498,9 @@ impl Controller {
                 if until > now + 1 {
                     return waiting;
                 }
-                self.datapath = Datapath::Drawing(slot, now + 1);
+                let first = self.record(slot).rays.first().copied();
+                let draw = first.map_or(1, |ray| self.draw_cycles(&ray, c));
+                self.datapath = Datapath::Drawing(slot, now + draw);
                 DatapathStep::Moved
             }
             Datapath::Resolving(slot, until) => {
@@ -443,7 +522,7 @@ impl Controller {
                     self.datapath = Datapath::Free;
                     return DatapathStep::Moved;
                 };
-                if ports.final_gather_rays.is_full() {
+                if !ports.final_gather_rays.can_push(now) {
                     self.stats.datapath_busy_cycles -= 1;
                     return DatapathStep::Blocked;
                 }
@@ -464,25 +543,42 @@ impl Controller {
                     .expect("checked not full");
                 r.rays_sent += 1;
                 r.rays_outstanding += 1;
-                if r.rays_sent == r.rays.len() {
-                    r.phase = Phase::Gathering;
-                    self.datapath = Datapath::Free;
-                } else {
-                    self.datapath = Datapath::Drawing(slot, now + c.ray_cycles as u64);
+                match r.rays.get(r.rays_sent).copied() {
+                    None => {
+                        r.phase = Phase::Gathering;
+                        self.datapath = Datapath::Free;
+                    }
+                    Some(next) => {
+                        let draw = self.draw_cycles(&next, c);
+                        self.datapath = Datapath::Drawing(slot, now + draw);
+                    }
                 }
                 DatapathStep::Moved
             }
         }
     }
 
+    /// [cycles] Drawing `ray`: its direction and weights, and the cdf
+    /// search if it comes from the table.
+    fn draw_cycles(&self, ray: &FinalGatherRay, c: &crate::chip::config::ControllerConfig) -> u64 {
+        let steps = if ray.sample < self.brdf_samples {
+            0
+        } else {
+            self.cdf_steps
+        };
+        c.ray_cycles as u64 + steps * c.cdf_cycles_per_step as u64
+    }
+
     /// Irradiance-cache decisions and the rays of a tile, in direction-bin
-    /// order (the functional renderer's glue). Returns the record count.
-    fn decide(&mut self, slot: Slot, world: &World) -> u64 {
+    /// order (the functional renderer's glue). Returns the comparisons the
+    /// decision made and the record count.
+    fn decide(&mut self, slot: Slot, world: &World) -> (u64, u64) {
         let r = self.record(slot);
         let FinalGatherPlan {
             rays,
             slots,
             records,
+            comparisons,
         } = plan_final_gathers(
             world.scene,
             world.config,
@@ -495,7 +591,44 @@ impl Controller {
         r.slots = slots;
         // The energy tables are consumed by the pdfs.
         r.tables = Vec::new();
-        records
+        r.tables_held = 0;
+        r.interpolation_terms = r
+            .points
+            .iter()
+            .map(|h| match &h.decision {
+                CacheDecision::Interpolate(used) => used.len() as u64,
+                CacheDecision::Record => 0,
+            })
+            .sum();
+        (comparisons, records)
+    }
+
+    /// Set the bytes of the tile memory's buffers at the end of cycle `now`.
+    fn account_storage(&mut self, now: u64, config: &Config) {
+        let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
+        let pixel_bytes = DataKind::TileData.record_bytes() as u64;
+        let (mut records, mut rays) = (0, 0);
+        for r in self.records.iter().flatten() {
+            records += match r.phase {
+                Phase::Writing | Phase::Sending => r.pixels.len() as u64 * pixel_bytes,
+                _ => {
+                    let received = (r.eye_sent - r.eye_outstanding) as u64;
+                    received * (HIT_RECORD_BYTES + POINT_RESULT_BYTES)
+                        + r.tables_held * cells * TABLE_CELL_BYTES
+                        + r.interpolation_terms * INTERPOLATION_ENTRY_BYTES
+                }
+            };
+            rays += (r.rays.len() - r.rays_sent) as u64 * BINNED_RAY_BYTES;
+        }
+        let pending = self
+            .pending_gathers
+            .iter()
+            .map(VecDeque::len)
+            .sum::<usize>() as u64;
+        self.storage.set(TILE_RECORDS, now, records);
+        self.storage.set(BINNED_RAYS, now, rays);
+        self.storage
+            .set(PENDING_GATHERS, now, pending * PENDING_GATHER_BYTES);
     }
 
     fn resolve(&mut self, slot: Slot, config: &Config) {
@@ -505,6 +638,7 @@ impl Controller {
         let r = self.record(slot);
         r.pixels = tile_pixels(&r.points, &r.slots, spp);
         r.slots = Vec::new();
+        r.interpolation_terms = 0;
         r.phase = Phase::Writing;
         // The tile's rows are contiguous in the frame buffer only per row;
         // the model writes the tile as one block at its first pixel.
@@ -537,11 +671,11 @@ impl Controller {
             if let Some(at) = hit.state.point {
                 r.work.hit_points += 1;
                 r.gathers_outstanding += 2;
-                for (id, kind) in [
-                    (id, HitGatherKind::Caustic),
-                    (id2, HitGatherKind::Importance),
+                for (id, kind, link) in [
+                    (id, HitGatherKind::Caustic, PENDING_CAUSTIC),
+                    (id2, HitGatherKind::Importance, PENDING_IMPORTANCE),
                 ] {
-                    self.pending_gathers.push_back(HitGather {
+                    self.pending_gathers[link].push_back(HitGather {
                         id,
                         slot: hit.slot,
                         point: hit.point,
@@ -572,6 +706,7 @@ impl Controller {
                     r.work.importance_gathers += 1;
                     r.ravg[g.point as usize] = imp.ravg;
                     r.tables[g.point as usize] = Some(imp.table);
+                    r.tables_held += 1;
                 }
             }
             busy = true;
@@ -668,6 +803,8 @@ impl TileRecord {
             gathers_outstanding: 0,
             ravg: vec![0.0; n],
             tables: vec![None; n],
+            tables_held: 0,
+            interpolation_terms: 0,
             rays: Vec::new(),
             rays_sent: 0,
             rays_outstanding: 0,
@@ -704,7 +841,8 @@ impl Unit for Controller {
             finished: &mut finished[c],
             eye_requests: &mut ch.eye_requests,
             eye_hits: &mut ch.eye_hits,
-            hit_gathers: &mut ch.hit_gathers,
+            caustic_gathers: &mut ch.caustic_gathers,
+            importance_gathers: &mut ch.importance_gathers,
             gather_results: &mut ch.gather_results,
             final_gather_rays: &mut ch.final_gather_rays,
             final_gather_misses: &mut ch.final_gather_misses,
@@ -744,7 +882,8 @@ impl Unit for Controller {
                 .fifo(&links.finished[c], now)
                 .fifo(&ch.eye_requests, now)
                 .fifo(&ch.eye_hits, now)
-                .fifo(&ch.hit_gathers, now)
+                .fifo(&ch.caustic_gathers, now)
+                .fifo(&ch.importance_gathers, now)
                 .fifo(&ch.gather_results, now)
                 .fifo(&ch.final_gather_rays, now)
                 .fifo(&ch.final_gather_misses, now)
@@ -764,6 +903,10 @@ impl Unit for Controller {
             }),
             ..Probe::default()
         }
+    }
+
+    fn storage(&self) -> Option<&Storage> {
+        Some(&self.storage)
     }
 
     fn flow_marks(&self) -> &[FlowMark] {
@@ -841,18 +984,19 @@ mod tests {
             }
         }
         use UnitState::*;
-        // 1 accept; 2 send the eye ray; 3 wait for it; 4 take the hit; 5..=12
-        // decide (8 cycles for one point); 13 draw (no records, no rays);
-        // 14..=17 resolve (4 cycles); 18 write the frame buffer; 19 wait for
-        // the acknowledgement; 20 take it; 21 send the tile; then idle.
+        // 1 accept; 2 send the eye ray; 3 wait for it; 4 take the hit; 5
+        // decide (no hit point: no comparison, at least one cycle); 6 draw
+        // (no records, no rays); 7..=10 resolve (4 cycles for the point); 11
+        // write the frame buffer; 12 wait for the acknowledgement; 13 take
+        // it; 14 send the tile; then idle.
         let mut want = vec![Busy, Busy, Starved];
-        want.extend([Busy; 18]);
-        want[18] = MemWait;
-        want.extend([Idle; 8]);
+        want.extend([Busy; 11]);
+        want[11] = MemWait;
+        want.extend([Idle; 15]);
         assert_eq!(states, want);
-        assert_eq!(finished_at, Some(22));
-        // The datapath: deciding 5..=12, drawing 13, resolving 14..=17.
-        assert_eq!(controller.stats.datapath_busy_cycles, 13);
+        assert_eq!(finished_at, Some(15));
+        // The datapath: deciding 5, drawing 6, resolving 7..=10.
+        assert_eq!(controller.stats.datapath_busy_cycles, 6);
         assert_eq!(controller.stats.tiles, 1);
     }
 }

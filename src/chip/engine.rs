@@ -254,16 +254,16 @@ impl<R> Engine<R> {
     }
 
     /// Send the oldest finished result of `class` into `out`, if it has room
-    /// (one per output per cycle). `message` unwraps the result, which is of
-    /// the class's kind. Returns whether one went.
-    pub fn send_done<M>(
+    /// and its link is free (one per output per cycle). `message` unwraps
+    /// the result, which is of the class's kind. Returns whether one went.
+    pub fn send_done<M: crate::chip::messages::Message>(
         &mut self,
         now: u64,
         class: usize,
         out: &mut Fifo<M>,
         message: impl FnOnce(R) -> M,
     ) -> bool {
-        if out.is_full() {
+        if !out.can_push(now) {
             return false;
         }
         let Some(result) = self.take_done(class) else {
@@ -277,7 +277,8 @@ impl<R> Engine<R> {
     /// The state of the unit this engine is, after a cycle that did
     /// `activity` and in which the unit `moved_messages` (accepted a job or
     /// sent a result). `output_full[class]` says whether that class's FIFO
-    /// is full; `more_work` whether work may still arrive.
+    /// blocks its next result ([`Fifo::blocks`]: full, or its link busy
+    /// beyond the next cycle); `more_work` whether work may still arrive.
     pub fn state(
         &self,
         activity: Activity,

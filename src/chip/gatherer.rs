@@ -1,29 +1,49 @@
 //! The photon gatherer: caustic and importance gathers at `x`, and the
 //! indirect gathers at the secondary points `y_i`.
 //!
-//! Modelled: the seed's two input queues (the controller's gathers at `x`,
-//! the ray caster's secondary hits); the hashed-reordering queues in on-chip
-//! memory (`reorder.hash_queues` of `reorder.queue_depth` entries, or as many
-//! as `reorder.storage_kib` holds; a
-//! secondary hit whose queue is full waits in the input FIFO); `engines` kNN
-//! engines with `gathers_per_engine` gathers in flight each, whose every
-//! kd-tree node and photon record is fetched through the photon cache when
-//! the search reaches it. Queues are drained one at a time: a queue that
-//! fills is drained whole, in the order queues filled; when no queue is full
-//! and no secondary hit is waiting, the fullest queue is drained so the
-//! tail of a tile is not stranded. Gathers at `x` and indirect gathers are
-//! started round-robin when both are ready.
+//! Modelled: three input queues. The controller's requests arrive already
+//! separated into two queues, as the seed has them ("separated into two
+//! queues until processed"): `caustic_gathers` and `importance_gathers`,
+//! FIFOs of `fifos.depth` requests each. The ray caster's secondary hits
+//! (`secondary_hits`) enter the hashed-reordering queues in on-chip memory
+//! (`reorder.hash_queues` of `reorder.queue_depth` entries, or as many as
+//! `reorder.storage_kib` holds; a secondary hit whose queue is full waits in
+//! its FIFO). `engines` kNN engines with `gathers_per_engine` gathers in
+//! flight each fetch every kd-tree node and photon record through the
+//! photon cache when the search reaches it.
 //!
-//! Abstracted away: the kNN heap and stack (on-chip, free).
+//! **Which queue an engine serves next** (one gather started per cycle,
+//! when a context is free), `gatherer.arbitration`:
+//! * `priority` (the default): importance gathers, then caustic gathers,
+//!   then the hashed queues. An importance result gates the controller's
+//!   decisions for its whole tile (the irradiance cache and the pdfs wait
+//!   for every `Ravg` and table of the tile), a caustic result gates them
+//!   too, and an indirect gather gates only its own pixel's resolve. On the
+//!   default 64x64 Cornell box it is 1.3% faster than round-robin (33.8 ms
+//!   against 34.3 ms per frame; `docs/architecture.md` has the commands).
+//! * `round-robin`: the first ready of the three after the one served last.
+//!
+//! The hashed queues are drained one at a time: a queue that fills is
+//! drained whole, in the order queues filled; when no queue is full and
+//! nothing else waits (no secondary hit and no gather at `x`), the fullest
+//! queue is drained so the tail of a tile is not stranded.
+//!
+//! Its on-chip storage: the hashed queues ([`HASH_ENTRY_BYTES`] an entry)
+//! and the contexts of the gathers in flight ([`GATHER_QUERY_BYTES`] or a
+//! hash entry, plus [`KNN_ENTRY_BYTES`] per photon of the kNN heap, plus
+//! the energy table and `Ravg` of an importance gather).
+//!
+//! Abstracted away: the kd-tree traversal stack (on-chip, free).
 
 use crate::chip::World;
-use crate::chip::arbiter::{Arbiter, Policy};
+use crate::chip::arbiter::Arbiter;
 use crate::chip::engine::{Engine, EngineStats, StepRecorder};
 use crate::chip::memory::MapRegion;
 use crate::chip::messages::{
     GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, SecondaryHit,
 };
 use crate::chip::state::StateRecord;
+use crate::chip::storage::Storage;
 use crate::chip::unit::{
     Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, Watch,
     record,
@@ -32,14 +52,28 @@ use crate::memory::DataKind;
 use crate::photon::KnnScratch;
 use crate::render::functional::indirect_contribution;
 use crate::render::gathers::{caustic_radiance, importance_gather};
-use crate::render::reorder::{HashQueues, hash_queue};
+use crate::render::reorder::{HASH_ENTRY_BYTES, HashQueues, hash_queue};
 
 const CLASS_HIT: usize = 0;
 const CLASS_INDIRECT: usize = 1;
 
-/// The two kinds of work an engine may start, in arbitration order.
-const INPUT_HIT: usize = 0;
-const INPUT_INDIRECT: usize = 1;
+/// The three queues an engine may start a gather from, in arbitration
+/// order (the priority order of `gatherer.arbitration = priority`); also
+/// the kinds of gather a context holds.
+const INPUT_IMPORTANCE: usize = 0;
+const INPUT_CAUSTIC: usize = 1;
+const INPUT_INDIRECT: usize = 2;
+
+/// [bytes] A gather at `x` as a context keeps it: the request's header (8),
+/// position and normal (12 each).
+pub const GATHER_QUERY_BYTES: u64 = 32;
+/// [bytes] One entry of a gather's kNN heap: photon index (4) and squared
+/// distance (4).
+pub const KNN_ENTRY_BYTES: u64 = 8;
+
+/// The buffers of [`Gatherer::storage`].
+const HASH_BUFFER: usize = 0;
+const CONTEXT_BUFFER: usize = 1;
 
 pub enum GatherOut {
     Hit(Box<GatherResult>),
@@ -65,8 +99,13 @@ pub struct Gatherer {
     /// The hash queue of the secondary hit at the head of the input (by id),
     /// kept while it waits for room.
     head_queue: Option<(u64, usize)>,
-    /// Between gathers at `x` and indirect gathers when both wait (round-robin).
+    /// Among the three queues when more than one has work.
     inputs: Arbiter,
+    /// Gathers in flight (started, result not yet sent), by input.
+    live: [u64; 3],
+    /// [bytes] One context of each input (see the file comment).
+    context_bytes: [u64; 3],
+    storage: Storage,
     /// Whether the last tick's head secondary hit waited for room.
     last_hash_full: bool,
     step_cycles: [u32; 5],
@@ -83,6 +122,20 @@ impl Gatherer {
         step_cycles[DataKind::KdNode as usize] = c.node_cycles;
         step_cycles[DataKind::PhotonRecord as usize] = c.photon_cycles;
         let r = &world.config.reorder;
+        let k = &world.config.gather;
+        let i = &world.config.importance;
+        let cells = i.table_theta as u64 * i.table_phi as u64;
+        let context_bytes = [
+            GATHER_QUERY_BYTES + k.importance_k as u64 * KNN_ENTRY_BYTES + cells * 4 + 4,
+            GATHER_QUERY_BYTES + k.caustic_k as u64 * KNN_ENTRY_BYTES,
+            HASH_ENTRY_BYTES + k.k as u64 * KNN_ENTRY_BYTES,
+        ];
+        let contexts = (c.engines * c.gathers_per_engine) as u64;
+        let context_capacity = contexts * context_bytes.iter().max().expect("three");
+        let hash_capacity = r.storage_bytes();
+        let mut storage = Storage::new(Some(hash_capacity + context_capacity));
+        storage.add("hash_queues", Some(HASH_ENTRY_BYTES), Some(hash_capacity));
+        storage.add("gather_contexts", None, Some(context_capacity));
         Gatherer {
             chip,
             memory,
@@ -94,7 +147,10 @@ impl Gatherer {
             ),
             hash: HashQueues::new(r.queues(), r.depth()),
             head_queue: None,
-            inputs: Arbiter::new(Policy::RoundRobin, 2),
+            inputs: Arbiter::new(c.arbitration, 3),
+            live: [0; 3],
+            context_bytes,
+            storage,
             last_hash_full: false,
             step_cycles,
             setup_cycles: c.setup_cycles,
@@ -124,6 +180,7 @@ impl Gatherer {
         let value = match g.kind {
             HitGatherKind::Caustic => {
                 self.stats.caustic_gathers += 1;
+                self.live[INPUT_CAUSTIC] += 1;
                 GatherValue::Caustic(caustic_radiance(
                     map,
                     &g.at,
@@ -136,6 +193,7 @@ impl Gatherer {
             }
             HitGatherKind::Importance => {
                 self.stats.importance_gathers += 1;
+                self.live[INPUT_IMPORTANCE] += 1;
                 GatherValue::Importance(importance_gather(
                     map,
                     &g.at,
@@ -182,6 +240,7 @@ impl Gatherer {
             &mut recorder,
         );
         self.stats.indirect_gathers += 1;
+        self.live[INPUT_INDIRECT] += 1;
         let result = IndirectResult {
             id: hit.id,
             slot: hit.slot,
@@ -211,7 +270,7 @@ impl Unit for Gatherer {
 
     /// Memory responses and the engines; at most one result out per output
     /// FIFO; one secondary hit into its hash queue; then at most one gather
-    /// started.
+    /// started, from the queue the arbiter picks.
     fn tick(&mut self, now: u64, links: &mut Links, world: &World) -> Tick {
         let active = links.chip_active(self.chip);
         let ch = &mut links.chips[self.chip];
@@ -220,18 +279,30 @@ impl Unit for Gatherer {
             &mut ch.mem_requests[self.memory],
             &mut ch.mem_responses[self.memory],
         );
+        let mut sent_hit = None;
         let mut moved =
             self.engine
                 .send_done(now, CLASS_HIT, &mut ch.gather_results, |o| match o {
-                    GatherOut::Hit(r) => *r,
+                    GatherOut::Hit(r) => {
+                        sent_hit = Some(match r.value {
+                            GatherValue::Caustic(_) => INPUT_CAUSTIC,
+                            GatherValue::Importance(_) => INPUT_IMPORTANCE,
+                        });
+                        *r
+                    }
                     GatherOut::Indirect(_) => unreachable!("class of gather results"),
                 });
-        moved |=
+        if let Some(input) = sent_hit {
+            self.live[input] -= 1;
+        }
+        let sent_indirect =
             self.engine
                 .send_done(now, CLASS_INDIRECT, &mut ch.indirect_results, |o| match o {
                     GatherOut::Indirect(r) => r,
                     GatherOut::Hit(_) => unreachable!("class of indirect results"),
                 });
+        self.live[INPUT_INDIRECT] -= sent_indirect as u64;
+        moved |= sent_indirect;
 
         // Hashed reordering: one secondary hit into its queue per cycle.
         let mut hash_full = false;
@@ -257,10 +328,12 @@ impl Unit for Gatherer {
         self.last_hash_full = hash_full;
 
         if self.engine.has_free_context() {
-            let hit_ready = ch.hit_gathers.peek(now).is_some();
-            let quiet = ch.secondary_hits.peek(now).is_none() && !hit_ready;
+            let importance_ready = ch.importance_gathers.peek(now).is_some();
+            let caustic_ready = ch.caustic_gathers.peek(now).is_some();
+            let quiet =
+                ch.secondary_hits.peek(now).is_none() && !importance_ready && !caustic_ready;
             let indirect_ready = self.hash.select(quiet);
-            let ready = [hit_ready, indirect_ready];
+            let ready = [importance_ready, caustic_ready, indirect_ready];
             match self.inputs.grant(|i| ready[i]) {
                 Some(INPUT_INDIRECT) => {
                     let hit = self.hash.pop();
@@ -269,21 +342,40 @@ impl Unit for Gatherer {
                     self.start_indirect(world, hit);
                     moved = true;
                 }
-                Some(INPUT_HIT) => {
-                    let g = ch.hit_gathers.pop(now).expect("peeked");
-                    let what = match g.kind {
-                        HitGatherKind::Caustic => "caustic gather",
-                        HitGatherKind::Importance => "importance gather",
+                Some(input) => {
+                    let (queue, what) = if input == INPUT_IMPORTANCE {
+                        (&mut ch.importance_gathers, "importance gather")
+                    } else {
+                        (&mut ch.caustic_gathers, "caustic gather")
                     };
+                    let g = queue.pop(now).expect("peeked");
+                    debug_assert_eq!(
+                        g.kind == HitGatherKind::Importance,
+                        input == INPUT_IMPORTANCE,
+                        "a gather in the queue of its kind"
+                    );
                     self.flow.mark(now, g.pixel, g.id, FlowPhase::Step, what);
                     self.start_hit(world, g);
                     moved = true;
                 }
-                _ => {}
+                None => {}
             }
         }
 
-        let full = [ch.gather_results.is_full(), ch.indirect_results.is_full()];
+        self.storage
+            .set(HASH_BUFFER, now, self.hash.len() as u64 * HASH_ENTRY_BYTES);
+        let contexts = self
+            .live
+            .iter()
+            .zip(&self.context_bytes)
+            .map(|(n, b)| n * b)
+            .sum();
+        self.storage.set(CONTEXT_BUFFER, now, contexts);
+
+        let full = [
+            ch.gather_results.blocks(now),
+            ch.indirect_results.blocks(now),
+        ];
         let state = self
             .engine
             .state(activity, moved, &full, active || !self.hash.is_empty());
@@ -308,7 +400,8 @@ impl Unit for Gatherer {
         let ch = &links.chips[self.chip];
         Some(
             Watch::new(links.chip_active(self.chip))
-                .fifo(&ch.hit_gathers, now)
+                .fifo(&ch.caustic_gathers, now)
+                .fifo(&ch.importance_gathers, now)
                 .fifo(&ch.secondary_hits, now)
                 .fifo(&ch.gather_results, now)
                 .fifo(&ch.indirect_results, now)
@@ -326,6 +419,10 @@ impl Unit for Gatherer {
             }),
             ..self.engine.probe(self.stats.states.counts)
         }
+    }
+
+    fn storage(&self) -> Option<&Storage> {
+        Some(&self.storage)
     }
 
     fn flow_marks(&self) -> &[FlowMark] {
@@ -420,7 +517,7 @@ mod tests {
         let mut links = Links::single_chip(4, 1);
         let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
         links.chips[0]
-            .hit_gathers
+            .importance_gathers
             .push(
                 0,
                 HitGather {

@@ -2,8 +2,34 @@
 //! an `id` unique within its chip and link, so a trace can follow it.
 //!
 //! Messages carry the functional data the next stage needs (a shading point,
-//! an energy table); their size in the chip is [`ON_CHIP_BYTES`]-style
-//! accounting in the units, not the Rust size of the struct.
+//! an energy table). Their size on the chip is [`Message::bytes`]: the
+//! fields the receiving unit needs, packed as the hardware would send them
+//! (32-bit floats, RGB as three), not the Rust size of the struct. A link
+//! `fifos.link_bytes_per_cycle` wide carries a message of `b` bytes in
+//! `ceil(b / width)` cycles (see [`crate::chip::fifo`]).
+//!
+//! | message | link | bytes | fields |
+//! |---|---|---|---|
+//! | [`TileAssignment`] | host -> controller | 16 | header, tile corners (4 x 2) |
+//! | [`EyeRayRequest`] | `eye_requests` | 16 | header, pixel (4), sample (4) |
+//! | [`EyeHit`] | `eye_hits` | 96 (a miss: 24) | header, the hit record without its caustic radiance (84), two ray counts (4); a miss: its radiance (12) and the counts |
+//! | [`HitGather`] | `caustic_gathers`, `importance_gathers` | 32 | header, position (12), normal (12) |
+//! | [`GatherResult`] | `gather_results` | caustic 20, importance 12 + table | header, RGB (12); or header, `Ravg` (4), the energy table ([`EnergyTable::bytes`], 128 for 4 x 8 cells) |
+//! | [`FinalGatherRequest`] | `final_gather_rays` | 56 | header, origin, direction, weight (12 each), irradiance weight (4), sample (4), path id (4) |
+//! | [`SecondaryHit`] | `secondary_hits` | 64 | a hash-queue entry ([`HASH_ENTRY_BYTES`]), which it becomes |
+//! | [`FinalGatherMiss`] | `final_gather_misses` | 16 | header, sample (4), bounce count (4) |
+//! | [`IndirectResult`] | `indirect_results` | 36 | header, sample (4), radiance, irradiance (12 each) |
+//! | [`FinishedTile`] | controller -> host | 8 + 12 a pixel | tile id and count, RGB per pixel |
+//! | [`MemRequest`] | memory channels | 16 | address (8), id (4), size (2), kind and direction (2) |
+//! | [`MemResponse`] | memory channels | 8 | id (4) and status (4); a read's line travels on the cache's data path |
+//!
+//! The header ([`HEADER_BYTES`]) is the request id (4), the tile record (1)
+//! and the hit point in the tile (3). Fields a unit keeps only for the
+//! simulation (the pixel for the timeline's flows, work counts) are not
+//! counted.
+//!
+//! [`EnergyTable::bytes`]: crate::render::importance::EnergyTable::bytes
+//! [`HASH_ENTRY_BYTES`]: crate::render::reorder::HASH_ENTRY_BYTES
 
 use crate::math::Color;
 use crate::render::ShadingPoint;
@@ -14,6 +40,115 @@ use crate::render::gathers::ImportanceGather;
 
 /// Index of a tile record in the controller's tile memory.
 pub type Slot = u32;
+
+/// A message's size on its link.
+pub trait Message {
+    /// [bytes] The fields the receiving unit needs, packed (see the table
+    /// in the module's documentation).
+    fn bytes(&self) -> u32;
+}
+
+/// [bytes] What every message between units starts with: the request id
+/// (4), the tile record (1) and the hit point within the tile (3).
+pub const HEADER_BYTES: u32 = 8;
+/// [bytes] An RGB value: three 32-bit floats.
+const RGB: u32 = 12;
+/// [bytes] A point or a direction: three 32-bit floats.
+const VEC3: u32 = 12;
+
+/// [bytes] The largest message on a unit link under `config`: an eye hit,
+/// or an importance result with its energy table.
+pub fn largest_link_message_bytes(config: &crate::config::Config) -> u32 {
+    let cells = config.importance.table_theta * config.importance.table_phi;
+    let importance = HEADER_BYTES + 4 + cells * 4;
+    let eye_hit = HEADER_BYTES + crate::chip::controller::HIT_RECORD_BYTES as u32 - RGB + 2 * 2;
+    let secondary = crate::render::reorder::HASH_ENTRY_BYTES as u32;
+    importance.max(eye_hit).max(secondary)
+}
+
+impl Message for TileAssignment {
+    fn bytes(&self) -> u32 {
+        HEADER_BYTES + 4 * 2
+    }
+}
+
+impl Message for EyeRayRequest {
+    fn bytes(&self) -> u32 {
+        HEADER_BYTES + 4 + 4
+    }
+}
+
+impl Message for EyeHit {
+    fn bytes(&self) -> u32 {
+        let counts = 2 * 2;
+        match self.state.point {
+            Some(_) => {
+                HEADER_BYTES + crate::chip::controller::HIT_RECORD_BYTES as u32 - RGB + counts
+            }
+            None => HEADER_BYTES + RGB + counts,
+        }
+    }
+}
+
+impl Message for HitGather {
+    fn bytes(&self) -> u32 {
+        HEADER_BYTES + 2 * VEC3
+    }
+}
+
+impl Message for GatherResult {
+    fn bytes(&self) -> u32 {
+        match &self.value {
+            GatherValue::Caustic(_) => HEADER_BYTES + RGB,
+            GatherValue::Importance(g) => HEADER_BYTES + 4 + g.table.bytes() as u32,
+        }
+    }
+}
+
+impl Message for FinalGatherRequest {
+    fn bytes(&self) -> u32 {
+        HEADER_BYTES + 2 * VEC3 + RGB + 4 + 4 + 4
+    }
+}
+
+impl Message for SecondaryHit {
+    fn bytes(&self) -> u32 {
+        crate::render::reorder::HASH_ENTRY_BYTES as u32
+    }
+}
+
+impl Message for FinalGatherMiss {
+    fn bytes(&self) -> u32 {
+        HEADER_BYTES + 4 + 4
+    }
+}
+
+impl Message for IndirectResult {
+    fn bytes(&self) -> u32 {
+        HEADER_BYTES + 4 + 2 * RGB
+    }
+}
+
+impl Message for FinishedTile {
+    fn bytes(&self) -> u32 {
+        (RGB as usize)
+            .saturating_mul(self.pixels.len())
+            .saturating_add(8)
+            .min(u32::MAX as usize) as u32
+    }
+}
+
+impl Message for MemRequest {
+    fn bytes(&self) -> u32 {
+        16
+    }
+}
+
+impl Message for MemResponse {
+    fn bytes(&self) -> u32 {
+        8
+    }
+}
 
 /// Host -> controller: a tile to render.
 #[derive(Clone, Debug)]
@@ -54,7 +189,8 @@ pub enum HitGatherKind {
     Importance,
 }
 
-/// Controller -> photon gatherer: a caustic or importance gather at `x`.
+/// Controller -> photon gatherer: a caustic or importance gather at `x`, on
+/// the link of its kind (`caustic_gathers` or `importance_gathers`).
 #[derive(Clone, Copy, Debug)]
 pub struct HitGather {
     pub id: u64,

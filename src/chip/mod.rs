@@ -36,6 +36,7 @@ pub mod perfetto;
 pub mod ray_caster;
 pub mod report;
 pub mod state;
+pub mod storage;
 pub mod system;
 pub mod trace;
 pub mod unit;
@@ -119,7 +120,7 @@ pub fn trace_estimate(config: &Config) -> (u64, u64) {
         as u64;
     let cycles = compute.max(memory);
     // Units and FIFOs per chip: the most the wiring builds (with an L2).
-    let rows = trace::rows_per_interval(config.chips as u64, 7, 22);
+    let rows = trace::rows_per_interval(config.chips as u64, 7, 23);
     let intervals = cycles.div_ceil(config.sim.trace_interval_cycles) + 1;
     (
         cycles,
@@ -157,6 +158,21 @@ pub fn check_config(config: &Config) -> Result<(), Error> {
                 config.sim.deadlock_cycles
             ),
         });
+    }
+    // Nor may a message crossing a narrow link look like a stall.
+    let width = config.fifos.link_bytes_per_cycle;
+    if width > 0 {
+        let link = messages::largest_link_message_bytes(config).div_ceil(width) as u64;
+        if config.sim.deadlock_cycles <= 2 * link {
+            return Err(Error::Config {
+                key: "sim.deadlock_cycles".into(),
+                message: format!(
+                    "must exceed twice the cycles of the largest message on a link ({link} \
+                     cycles at fifos.link_bytes_per_cycle = {width}); got {}",
+                    config.sim.deadlock_cycles
+                ),
+            });
+        }
     }
     let (cycles, bytes) = trace_estimate(config);
     let limit = config.sim.max_trace_mib as u64 * 1024 * 1024;

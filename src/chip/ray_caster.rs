@@ -8,6 +8,8 @@
 //! setting up each ray segment and shadow ray cost `shade_cycles`. The two
 //! inputs are served round-robin when both have work.
 //!
+//! Its on-chip storage is its rays in flight, [`RAY_CONTEXT_BYTES`] each.
+//!
 //! Abstracted away: the traversal stack (its memory is on-chip and free),
 //! ray packets, and texture fetches (scenes have none).
 
@@ -19,12 +21,21 @@ use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, SecondaryHit,
 };
 use crate::chip::state::StateRecord;
+use crate::chip::storage::Storage;
 use crate::chip::unit::{
     Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, Watch, record,
 };
 use crate::memory::DataKind;
 use crate::render::final_gather::trace_final_gather;
 use crate::render::functional::eye_sample;
+
+/// [bytes] One ray in flight: the request it serves (at most a 56-byte
+/// final-gather request), its current segment (origin and direction, 24;
+/// `t_max`, 4), its throughput through mirrors and glass (12) and the
+/// closest hit so far (distance, triangle, two barycentrics: 16). The
+/// result is built in the request's place; the traversal stack is not
+/// counted (abstracted away).
+pub const RAY_CONTEXT_BYTES: u64 = 56 + 28 + 12 + 16;
 
 const CLASS_EYE: usize = 0;
 const CLASS_SECONDARY: usize = 1;
@@ -59,9 +70,14 @@ pub struct RayCaster {
     inputs: Arbiter,
     step_cycles: [u32; 5],
     shade_cycles: u32,
+    /// Its rays in flight, in bytes.
+    storage: Storage,
     flow: FlowLog,
     pub stats: RayCasterStats,
 }
+
+/// The buffer of [`RayCaster::storage`].
+const RAY_CONTEXTS: usize = 0;
 
 impl RayCaster {
     pub fn new(world: &World, chip: usize, memory: Channel) -> Self {
@@ -69,6 +85,10 @@ impl RayCaster {
         let mut step_cycles = [1; 5];
         step_cycles[DataKind::BvhNode as usize] = c.node_cycles;
         step_cycles[DataKind::Triangle as usize] = c.triangle_cycles;
+        let contexts = (c.pipelines * c.rays_per_pipeline) as u64;
+        let capacity = contexts * RAY_CONTEXT_BYTES;
+        let mut storage = Storage::new(Some(capacity));
+        storage.add("ray_contexts", Some(RAY_CONTEXT_BYTES), Some(capacity));
         RayCaster {
             chip,
             memory,
@@ -81,6 +101,7 @@ impl RayCaster {
             inputs: Arbiter::new(Policy::RoundRobin, 2),
             step_cycles,
             shade_cycles: c.shade_cycles,
+            storage,
             flow: FlowLog::new(
                 world
                     .config
@@ -237,10 +258,13 @@ impl Unit for RayCaster {
             }
         }
         let full = [
-            ch.eye_hits.is_full(),
-            ch.secondary_hits.is_full(),
-            ch.final_gather_misses.is_full(),
+            ch.eye_hits.blocks(now),
+            ch.secondary_hits.blocks(now),
+            ch.final_gather_misses.blocks(now),
         ];
+        let in_flight = self.engine.busy_contexts() as u64;
+        self.storage
+            .set(RAY_CONTEXTS, now, in_flight * RAY_CONTEXT_BYTES);
         let state = self.engine.state(activity, sent || accepted, &full, active);
         record(
             &mut self.stats.states,
@@ -277,6 +301,10 @@ impl Unit for RayCaster {
 
     fn probe(&self) -> Probe {
         self.engine.probe(self.stats.states.counts)
+    }
+
+    fn storage(&self) -> Option<&Storage> {
+        Some(&self.storage)
     }
 
     fn flow_marks(&self) -> &[FlowMark] {

@@ -41,10 +41,41 @@ pub struct FifoReport {
     pub chip: u32,
     pub name: &'static str,
     pub capacity: u64,
+    /// [bytes/cycle] The link's width; 0 = none.
+    pub width_bytes: u32,
     pub pushes: u64,
     pub mean_occupancy: f64,
     pub max_occupancy: u64,
+    /// [bytes] Mean and most bytes held.
+    pub mean_bytes: f64,
+    pub peak_bytes: u64,
     pub full_fraction: f64,
+}
+
+/// One buffer of a unit's on-chip storage.
+#[derive(Clone, Debug, Serialize)]
+pub struct BufferReport {
+    pub name: &'static str,
+    /// [bytes] Size of one entry, when all have one size.
+    pub entry_bytes: Option<u64>,
+    /// [bytes] What it can hold, when it has a bound of its own.
+    pub capacity_bytes: Option<u64>,
+    /// [bytes] Most held at the end of a cycle, and the mean over all cycles.
+    pub peak_bytes: u64,
+    pub mean_bytes: f64,
+}
+
+/// A unit's on-chip storage: its buffers and their total.
+#[derive(Clone, Debug, Serialize)]
+pub struct StorageReport {
+    pub chip: u32,
+    pub unit: &'static str,
+    /// [bytes] The unit's on-chip memory for these buffers, when known.
+    pub capacity_bytes: Option<u64>,
+    /// [bytes] Most the buffers held together at the end of a cycle, and the mean.
+    pub peak_bytes: u64,
+    pub mean_bytes: f64,
+    pub buffers: Vec<BufferReport>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -115,6 +146,8 @@ pub struct Report {
     pub caches: Vec<CacheReport>,
     pub dram: DramReport,
     pub reorder: ReorderReport,
+    /// On-chip storage of each unit that has buffers, per chip.
+    pub storage: Vec<StorageReport>,
     /// [bytes] What the algorithm asked of memory, by kind, before any
     /// cache (the papers' "raw bandwidth"); keyed like `dram.bytes_by_kind`.
     pub demand_bytes_by_kind: BTreeMap<&'static str, u64>,
@@ -170,7 +203,33 @@ impl Report {
             max_hash_entries: 0,
             hash_full_cycles: 0,
         };
+        let mut storage = Vec::new();
         for (chip, u) in system.units() {
+            if let Some(st) = u.storage() {
+                let mean = |sum: u64| ratio(sum, cycles);
+                let (peak, sum) = st.total.until(cycles);
+                storage.push(StorageReport {
+                    chip: chip.unwrap_or(0),
+                    unit: u.name(),
+                    capacity_bytes: st.capacity_bytes,
+                    peak_bytes: peak,
+                    mean_bytes: mean(sum),
+                    buffers: st
+                        .buffers
+                        .iter()
+                        .map(|b| {
+                            let (peak, sum) = b.meter.until(cycles);
+                            BufferReport {
+                                name: b.name,
+                                entry_bytes: b.entry_bytes,
+                                capacity_bytes: b.capacity_bytes,
+                                peak_bytes: peak,
+                                mean_bytes: mean(sum),
+                            }
+                        })
+                        .collect(),
+                });
+            }
             let p = u.probe();
             let mut report = unit_report(chip, u.name(), u.role().name(), &p.states, p.pipeline);
             report.records_read = p.records_read;
@@ -226,9 +285,12 @@ impl Report {
                     chip: chip.index,
                     name: f.name(),
                     capacity: f.capacity_messages() as u64,
+                    width_bytes: f.width(),
                     pushes: stats.pushes,
                     mean_occupancy: ratio(stats.occupancy_sum, cycles),
                     max_occupancy: stats.max_occupancy,
+                    mean_bytes: ratio(stats.bytes_sum, cycles),
+                    peak_bytes: stats.max_bytes,
                     full_fraction: ratio(stats.full_cycles, cycles),
                 });
             }
@@ -261,6 +323,7 @@ impl Report {
             caches,
             dram,
             reorder,
+            storage,
             demand_bytes_by_kind: crate::memory::bytes_by_kind(&demand),
             demand_bytes_per_gather: crate::memory::photon_bytes_per_gather(
                 &demand,
@@ -348,21 +411,63 @@ impl Report {
                 pct(c.hit_rate)
             );
         }
+        let _ = writeln!(s, "\n## On-chip storage\n");
+        let _ = writeln!(
+            s,
+            "Bytes are entries times the entry sizes of `docs/architecture.md`; peak and mean over the run.\n"
+        );
+        let _ = writeln!(
+            s,
+            "| chip | unit | buffer | entry bytes | capacity bytes | peak bytes | mean bytes |\n|---|---|---|---|---|---|---|"
+        );
+        let opt = |x: Option<u64>| x.map(|x| x.to_string()).unwrap_or_else(|| "-".into());
+        for u in &self.storage {
+            let buffers = u.buffers.iter().map(|b| {
+                (
+                    b.name,
+                    opt(b.entry_bytes),
+                    b.capacity_bytes,
+                    b.peak_bytes,
+                    b.mean_bytes,
+                )
+            });
+            let all = (
+                "**all**",
+                String::new(),
+                u.capacity_bytes,
+                u.peak_bytes,
+                u.mean_bytes,
+            );
+            for (name, entry, capacity, peak, mean) in buffers.chain([all]) {
+                let (chip, unit, capacity) = (u.chip, u.unit, opt(capacity));
+                let _ = writeln!(
+                    s,
+                    "| {chip} | {unit} | {name} | {entry} | {capacity} | {peak} | {mean:.0} |"
+                );
+            }
+        }
         let _ = writeln!(s, "\n## FIFOs\n");
         let _ = writeln!(
             s,
-            "| chip | FIFO | capacity | pushes | mean occupancy | max | full |\n|---|---|---|---|---|---|---|"
+            "| chip | FIFO | capacity | width [B/cycle] | pushes | mean occupancy | max | peak bytes | full |\n|---|---|---|---|---|---|---|---|---|"
         );
         for f in &self.fifos {
+            let width = if f.width_bytes == 0 {
+                "-".to_string()
+            } else {
+                f.width_bytes.to_string()
+            };
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {:.2} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {:.2} | {} | {} | {} |",
                 f.chip,
                 f.name,
                 f.capacity,
+                width,
                 f.pushes,
                 f.mean_occupancy,
                 f.max_occupancy,
+                f.peak_bytes,
                 pct(f.full_fraction)
             );
         }

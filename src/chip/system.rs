@@ -181,9 +181,11 @@ impl<'w> System<'w> {
             }
             // Cycles `now + 1 ..` repeat cycle `now` until the next event,
             // the next trace row, or the end of the deadlock window.
+            // A message still crossing a wide link arrives at its own time.
             let event = self
                 .units()
                 .filter_map(|(_, u)| u.next_event(now))
+                .chain(self.links.next_arrival(now))
                 .min()
                 .unwrap_or(u64::MAX);
             let boundary = (self.cycle / interval + 1) * interval;
@@ -388,6 +390,7 @@ fn wire_chip(world: &World, c: usize, depth: u32) -> (ChipLinks, Vec<Box<dyn Uni
         dram_ports,
         policy,
     )));
-    let links = ChipLinks::new(depth, ch.requests, ch.responses);
+    let width = config.fifos.link_bytes_per_cycle;
+    let links = ChipLinks::new(depth, width, ch.requests, ch.responses);
     (links, units)
 }

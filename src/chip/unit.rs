@@ -33,6 +33,7 @@ use crate::chip::fifo::Fifo;
 use crate::chip::memory::{CacheStats, DramStats};
 use crate::chip::messages::*;
 use crate::chip::state::{StateCounts, StateRecord, UnitState};
+use crate::chip::storage::Storage;
 
 /// What a unit did in one cycle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -124,6 +125,11 @@ pub trait Unit {
 
     fn probe(&self) -> Probe;
 
+    /// The unit's on-chip buffers and their bytes over time, if it has any.
+    fn storage(&self) -> Option<&Storage> {
+        None
+    }
+
     /// The steps of the followed pixel's requests this unit saw, in order.
     fn flow_marks(&self) -> &[FlowMark] {
         &[]
@@ -140,21 +146,25 @@ pub trait Unit {
 /// and no timer of the unit fires, a tick in which the unit did not move
 /// would repeat itself, so the system replays it with
 /// [`Unit::repeat_last`] instead.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Watch {
     /// Sum of the FIFOs' operation counts (each only grows, so the sum is
     /// equal only if no FIFO changed).
     ops: u64,
-    /// Some FIFO holds a message not yet visible.
-    unready: bool,
+    /// The first cycle after now in which a message not yet visible in
+    /// one of the FIFOs arrives (`u64::MAX`: none). Each arrival changes it
+    /// (to the next one's), so a FIFO whose message arrives while another
+    /// is still crossing its link changes the watch too.
+    arrival: u64,
     active: bool,
 }
 
 impl Watch {
     pub fn new(active: bool) -> Self {
         Watch {
+            ops: 0,
+            arrival: u64::MAX,
             active,
-            ..Watch::default()
         }
     }
 
@@ -162,7 +172,9 @@ impl Watch {
     #[inline]
     pub fn fifo<T>(mut self, f: &Fifo<T>, now: u64) -> Self {
         self.ops += f.ops();
-        self.unready |= f.has_unready(now);
+        if let Some(at) = f.arrival_after(now) {
+            self.arrival = self.arrival.min(at);
+        }
         self
     }
 
@@ -247,16 +259,22 @@ pub struct Links {
 }
 
 impl Links {
-    /// One chip's links of `depth` messages each, with `channels` memory
-    /// channels; the host link holds `depth` tiles. For tests that wire one
-    /// unit to mock neighbours.
+    /// One chip's links of `depth` messages each, without a width, with
+    /// `channels` memory channels; the host link holds `depth` tiles. For
+    /// tests that wire one unit to mock neighbours.
     pub fn single_chip(depth: u32, channels: usize) -> Links {
+        Links::single_chip_with_width(depth, 0, channels)
+    }
+
+    /// [`Links::single_chip`] with unit links `width` bytes per cycle wide.
+    pub fn single_chip_with_width(depth: u32, width: u32, channels: usize) -> Links {
         let names = ["mem_requests", "mem_responses"];
         Links {
             assign: vec![Fifo::new("tile_assignments", depth)],
             finished: vec![Fifo::new("finished_tiles", depth)],
             chips: vec![ChipLinks::new(
                 depth,
+                width,
                 (0..channels).map(|_| Fifo::new(names[0], depth)).collect(),
                 (0..channels).map(|_| Fifo::new(names[1], depth)).collect(),
             )],
@@ -268,13 +286,31 @@ impl Links {
     pub fn chip_active(&self, c: usize) -> bool {
         self.chips[c].tiles_in_flight > 0 || !self.assign[c].is_empty() || self.tiles_coming
     }
+
+    /// The first cycle after `now` in which a message still crossing a
+    /// link arrives (see [`Fifo::arrival_after`]): the system must tick it.
+    pub fn next_arrival(&self, now: u64) -> Option<u64> {
+        let host = self
+            .assign
+            .iter()
+            .map(|f| f.arrival_after(now))
+            .chain(self.finished.iter().map(|f| f.arrival_after(now)));
+        let chips = self
+            .chips
+            .iter()
+            .flat_map(|c| c.views().map(move |f| f.arrival_after(now)));
+        host.chain(chips).flatten().min()
+    }
 }
 
 /// The links of one chip.
 pub struct ChipLinks {
     pub eye_requests: Fifo<EyeRayRequest>,
     pub eye_hits: Fifo<EyeHit>,
-    pub hit_gathers: Fifo<HitGather>,
+    /// The photon gatherer's two queues of the controller's gathers at `x`
+    /// (the seed's "separated into two queues until processed").
+    pub caustic_gathers: Fifo<HitGather>,
+    pub importance_gathers: Fifo<HitGather>,
     pub gather_results: Fifo<GatherResult>,
     pub final_gather_rays: Fifo<FinalGatherRequest>,
     pub secondary_hits: Fifo<SecondaryHit>,
@@ -295,9 +331,13 @@ pub trait FifoView {
     fn capacity_messages(&self) -> usize;
     /// Counters over cycles `0..end`.
     fn fifo_stats(&self, end: u64) -> crate::chip::fifo::FifoStats;
+    /// See [`Fifo::arrival_after`].
+    fn arrival_after(&self, now: u64) -> Option<u64>;
+    /// [bytes/cycle] The link's width; 0 = none.
+    fn width(&self) -> u32;
 }
 
-impl<T> FifoView for Fifo<T> {
+impl<T: Message> FifoView for Fifo<T> {
     fn name(&self) -> &'static str {
         self.name
     }
@@ -310,24 +350,37 @@ impl<T> FifoView for Fifo<T> {
     fn fifo_stats(&self, end: u64) -> crate::chip::fifo::FifoStats {
         self.stats_until(end)
     }
+    fn arrival_after(&self, now: u64) -> Option<u64> {
+        Fifo::arrival_after(self, now)
+    }
+    fn width(&self) -> u32 {
+        Fifo::width(self)
+    }
 }
 
 impl ChipLinks {
-    /// A chip's unit links of `depth` messages each, and its memory channels.
+    /// A chip's unit links of `depth` messages each, `width` bytes per
+    /// cycle wide (0 = no width), and its memory channels (which keep
+    /// theirs: the caches' ports and the DRAM bus are their bandwidth).
     pub fn new(
         depth: u32,
+        width: u32,
         mem_requests: Vec<Fifo<MemRequest>>,
         mem_responses: Vec<Fifo<MemResponse>>,
     ) -> Self {
+        fn link<T>(name: &'static str, depth: u32, width: u32) -> Fifo<T> {
+            Fifo::new(name, depth).with_width(width)
+        }
         ChipLinks {
-            eye_requests: Fifo::new("eye_requests", depth),
-            eye_hits: Fifo::new("eye_hits", depth),
-            hit_gathers: Fifo::new("hit_gathers", depth),
-            gather_results: Fifo::new("gather_results", depth),
-            final_gather_rays: Fifo::new("final_gather_rays", depth),
-            secondary_hits: Fifo::new("secondary_hits", depth),
-            final_gather_misses: Fifo::new("final_gather_misses", depth),
-            indirect_results: Fifo::new("indirect_results", depth),
+            eye_requests: link("eye_requests", depth, width),
+            eye_hits: link("eye_hits", depth, width),
+            caustic_gathers: link("caustic_gathers", depth, width),
+            importance_gathers: link("importance_gathers", depth, width),
+            gather_results: link("gather_results", depth, width),
+            final_gather_rays: link("final_gather_rays", depth, width),
+            secondary_hits: link("secondary_hits", depth, width),
+            final_gather_misses: link("final_gather_misses", depth, width),
+            indirect_results: link("indirect_results", depth, width),
             mem_requests,
             mem_responses,
             tiles_in_flight: 0,
@@ -337,10 +390,11 @@ impl ChipLinks {
     /// Every FIFO of the chip: the unit links, then each memory channel's
     /// requests and responses in channel order.
     pub fn views(&self) -> impl Iterator<Item = &dyn FifoView> {
-        let links: [&dyn FifoView; 8] = [
+        let links: [&dyn FifoView; 9] = [
             &self.eye_requests,
             &self.eye_hits,
-            &self.hit_gathers,
+            &self.caustic_gathers,
+            &self.importance_gathers,
             &self.gather_results,
             &self.final_gather_rays,
             &self.secondary_hits,

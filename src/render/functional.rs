@@ -142,7 +142,8 @@ pub struct Rendered {
 
 /// The irradiance-cache decision of every hit point of a tile (in place);
 /// `ravg[i]` is hit point `i`'s `Ravg` (ignored for points without a hit).
-pub fn decide_tile(points: &mut [HitPointState], ravg: &[f32], config: &Config) {
+/// Returns the comparisons the decision made.
+pub fn decide_tile(points: &mut [HitPointState], ravg: &[f32], config: &Config) -> u64 {
     let with_point: Vec<u32> = (0..points.len() as u32)
         .filter(|&i| points[i as usize].point.is_some())
         .collect();
@@ -164,7 +165,7 @@ pub fn decide_tile(points: &mut [HitPointState], ravg: &[f32], config: &Config) 
         config.irradiance_cache.tolerance,
     );
     // The plan indexes candidates; translate to hit-point indices.
-    for (slot, decision) in plan.into_iter().enumerate() {
+    for (slot, decision) in plan.decisions.into_iter().enumerate() {
         points[with_point[slot] as usize].decision = match decision {
             CacheDecision::Record => CacheDecision::Record,
             CacheDecision::Interpolate(used) => CacheDecision::Interpolate(
@@ -174,6 +175,7 @@ pub fn decide_tile(points: &mut [HitPointState], ravg: &[f32], config: &Config) 
             ),
         };
     }
+    plan.comparisons
 }
 
 /// What one eye sample gave: the hit point (with its direct light) and
@@ -271,6 +273,8 @@ pub struct FinalGatherPlan {
     pub slots: Vec<RecordSlots>,
     /// Hit points that are irradiance records.
     pub records: u64,
+    /// Comparisons the irradiance-cache decision made.
+    pub comparisons: u64,
 }
 
 /// The controller's glue between the gathers at `x` and the final gathers:
@@ -286,7 +290,7 @@ pub fn plan_final_gathers(
     tables: &[Option<EnergyTable>],
     work: &mut Work,
 ) -> FinalGatherPlan {
-    decide_tile(points, ravg, config);
+    let comparisons = decide_tile(points, ravg, config);
     let mut rays: Vec<FinalGatherRay> = Vec::new();
     let mut slots: Vec<RecordSlots> = vec![RecordSlots::default(); points.len()];
     let mut records = 0;
@@ -311,6 +315,7 @@ pub fn plan_final_gathers(
         rays: order.iter().map(|&i| rays[i as usize]).collect(),
         slots,
         records,
+        comparisons,
     }
 }
 

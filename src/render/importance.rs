@@ -131,6 +131,38 @@ impl Distribution {
     }
 }
 
+/// How many of a point's `count` final-gather samples (the first ones)
+/// [`DirectionSampler`] draws from the BRDF; the others come from a cell
+/// distribution's cdf.
+pub fn brdf_sample_count(sampling: Sampling, config: &ImportanceConfig, count: u32) -> u32 {
+    match sampling {
+        Sampling::Brdf => count,
+        Sampling::Photon | Sampling::CisProduct => 0,
+        Sampling::CisMixture => (config.brdf_fraction * count as f32).round() as u32,
+    }
+}
+
+/// Cell distributions a record's directions need: none for `brdf` (no
+/// direction comes from a cdf, so the hardware builds none, though
+/// [`DirectionSampler`] does), the photon distribution, and for
+/// `cis-product` the product distribution too.
+pub fn distributions_built(sampling: Sampling) -> u32 {
+    match sampling {
+        Sampling::Brdf => 0,
+        Sampling::Photon | Sampling::CisMixture => 1,
+        Sampling::CisProduct => 2,
+    }
+}
+
+/// Steps of a binary search of a cdf over `cells` cells: `ceil(log2 cells)`.
+pub fn cdf_search_steps(cells: u32) -> u32 {
+    if cells <= 1 {
+        0
+    } else {
+        32 - (cells - 1).leading_zeros()
+    }
+}
+
 /// One final-gather direction and its weights.
 #[derive(Clone, Copy, Debug)]
 pub struct GatherDirection {
@@ -185,11 +217,7 @@ impl<'a> DirectionSampler<'a> {
                 .collect();
             Distribution::new(&weights)
         });
-        let brdf_samples = match sampling {
-            Sampling::Brdf => count,
-            Sampling::Photon | Sampling::CisProduct => 0,
-            Sampling::CisMixture => (config.brdf_fraction * count as f32).round() as u32,
-        };
+        let brdf_samples = brdf_sample_count(sampling, config, count);
         DirectionSampler {
             point,
             table,
@@ -257,6 +285,15 @@ mod tests {
     use super::*;
     use crate::material::Bsdf;
     use crate::rng::Domain;
+
+    #[test]
+    fn cdf_search_steps_are_the_ceiling_of_log2() {
+        let steps: Vec<u32> = [1, 2, 3, 4, 5, 32, 33, 65536]
+            .iter()
+            .map(|&c| cdf_search_steps(c))
+            .collect();
+        assert_eq!(steps, vec![0, 1, 2, 2, 3, 5, 6, 16]);
+    }
 
     fn point(bsdf: Bsdf) -> ShadingPoint {
         ShadingPoint {

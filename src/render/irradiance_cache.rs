@@ -38,17 +38,28 @@ pub fn ward_weight(x: Vec3, n: Vec3, xi: Vec3, ni: Vec3, ri: f32) -> f32 {
     if d <= 0.0 { f32::INFINITY } else { 1.0 / d }
 }
 
-/// Decide every hit point of a tile. With `enabled == false` all are records.
-pub fn plan_tile(
-    candidates: &[CacheCandidate],
-    enabled: bool,
-    tolerance: f32,
-) -> Vec<CacheDecision> {
+/// The decisions of a tile's hit points, and the work that made them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TilePlan {
+    pub decisions: Vec<CacheDecision>,
+    /// Ward's weights computed (each compared with `1/a`): the controller's
+    /// cost of the decision.
+    pub comparisons: u64,
+}
+
+/// Decide every hit point of a tile. With `enabled == false` all are
+/// records, with no comparison.
+pub fn plan_tile(candidates: &[CacheCandidate], enabled: bool, tolerance: f32) -> TilePlan {
     if !enabled {
-        return vec![CacheDecision::Record; candidates.len()];
+        return TilePlan {
+            decisions: vec![CacheDecision::Record; candidates.len()],
+            comparisons: 0,
+        };
     }
     let threshold = 1.0 / tolerance;
-    let weight = |c: &CacheCandidate, r: &CacheCandidate| {
+    let mut comparisons = 0u64;
+    let mut weight = |c: &CacheCandidate, r: &CacheCandidate| {
+        comparisons += 1;
         ward_weight(c.position, c.normal, r.position, r.normal, r.ravg)
     };
     let mut records: Vec<u32> = Vec::new();
@@ -78,7 +89,10 @@ pub fn plan_tile(
             .collect();
         decisions[i] = CacheDecision::Interpolate(used);
     }
-    decisions
+    TilePlan {
+        decisions,
+        comparisons,
+    }
 }
 
 #[cfg(test)]
@@ -116,7 +130,14 @@ mod tests {
     #[test]
     fn records_are_chosen_in_scanline_order() {
         // Spacing 1, R = 10, a = 0.25: a record covers points closer than 2.5.
-        let plan = plan_tile(&row(8, 1.0, 10.0), true, 0.25);
+        let TilePlan {
+            decisions: plan,
+            comparisons,
+        } = plan_tile(&row(8, 1.0, 10.0), true, 0.25);
+        // Choosing: point i is compared with the records before it until one
+        // covers it (0, 1, 1, 1, 2, 2, 2, 3); then each of the five points
+        // that interpolate with all three records.
+        assert_eq!(comparisons, 12 + 5 * 3);
         let records: Vec<usize> = (0..8)
             .filter(|&i| plan[i] == CacheDecision::Record)
             .collect();
@@ -134,12 +155,13 @@ mod tests {
     fn disabled_or_glossy_points_are_records() {
         assert!(
             plan_tile(&row(5, 0.01, 10.0), false, 0.25)
+                .decisions
                 .iter()
                 .all(|d| *d == CacheDecision::Record)
         );
         let mut glossy = row(3, 0.01, 10.0);
         glossy[1].must_record = true;
-        let plan = plan_tile(&glossy, true, 0.25);
+        let plan = plan_tile(&glossy, true, 0.25).decisions;
         assert_eq!(plan[1], CacheDecision::Record);
         assert!(matches!(plan[2], CacheDecision::Interpolate(_)));
     }
@@ -148,7 +170,7 @@ mod tests {
     fn a_turned_normal_needs_its_own_record() {
         let mut c = row(2, 0.0, 10.0);
         c[1].normal = Vec3::X;
-        let plan = plan_tile(&c, true, 0.25);
+        let plan = plan_tile(&c, true, 0.25).decisions;
         assert_eq!(plan, vec![CacheDecision::Record, CacheDecision::Record]);
     }
 }
