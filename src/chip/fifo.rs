@@ -38,6 +38,9 @@ pub struct FifoStats {
     pub bytes_sum: u64,
     /// [bytes] Most bytes held at once.
     pub max_bytes: u64,
+    /// [cycles] Cycles the link carried a message (each push's transfer
+    /// cycles; 0 without a width).
+    pub link_busy_cycles: u64,
 }
 
 pub struct Fifo<T> {
@@ -220,7 +223,11 @@ impl<T: Message> Fifo<T> {
         }
         self.account_until(now);
         let bytes = message.bytes();
-        let ready = now + self.transfer_cycles(bytes);
+        let cycles = self.transfer_cycles(bytes);
+        if self.width > 0 {
+            self.stats.link_busy_cycles += cycles;
+        }
+        let ready = now + cycles;
         self.items.push_back((ready, bytes, message));
         self.bytes += bytes as u64;
         self.stats.pushes += 1;
@@ -274,6 +281,7 @@ mod tests {
                 max_occupancy: 2,
                 bytes_sum: 20 + 10,
                 max_bytes: 20,
+                link_busy_cycles: 0,
             }
         );
     }
@@ -309,6 +317,7 @@ mod tests {
         assert_eq!(f.pop(15), Some(Msg(3, 8)));
         let s = f.stats_until(16);
         assert_eq!((s.pushes, s.refused_pushes, s.max_bytes), (3, 2, 48));
+        assert_eq!(s.link_busy_cycles, 3 + 1 + 1);
         // Cycles 10, 11 and 12 ended with 48 bytes, 13 with 16, 14 with 8.
         assert_eq!(s.bytes_sum, 3 * 48 + 16 + 8);
     }

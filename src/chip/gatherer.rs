@@ -561,4 +561,127 @@ mod tests {
         assert_eq!(g.stats.importance_gathers, 1);
         assert_eq!(g.engine_stats().steps, log.touches.len() as u64);
     }
+
+    /// The order in which a gatherer with one context serves two gathers
+    /// waiting in each of its three queues, under `policy`: results come
+    /// out in the order the gathers started.
+    fn service_order(policy: &str) -> Vec<&'static str> {
+        let arbitration = format!("gatherer.arbitration={policy}");
+        let bench = crate::chip::testing::Bench::new(&[
+            "gatherer.engines=1",
+            "gatherer.gathers_per_engine=1",
+            // One hash queue of one entry: each secondary hit fills it, so
+            // an indirect gather is ready whenever one has arrived.
+            "reorder.hash_queues=1",
+            "reorder.queue_depth=1",
+            &arbitration,
+        ]);
+        let world = bench.world();
+        let at = trace_eye(
+            &bench.scene,
+            8,
+            8,
+            4,
+            4,
+            0,
+            1,
+            8,
+            1,
+            &mut crate::memory::NoObserver,
+        )
+        .point
+        .expect("the centre of the Cornell box hits the back wall");
+        let mut links = Links::single_chip(4, 1);
+        let ch = &mut links.chips[0];
+        for id in 0..2 {
+            for kind in [HitGatherKind::Caustic, HitGatherKind::Importance] {
+                let g = HitGather {
+                    id: 10 * id + kind as u64,
+                    slot: 0,
+                    point: 0,
+                    pixel: 0,
+                    kind,
+                    at,
+                };
+                let queue = match kind {
+                    HitGatherKind::Caustic => &mut ch.caustic_gathers,
+                    HitGatherKind::Importance => &mut ch.importance_gathers,
+                };
+                queue.push(0, g).unwrap();
+            }
+            let hit = SecondaryHit {
+                id: 100 + id,
+                slot: 0,
+                pixel: 0,
+                point: 0,
+                sample: id as u32,
+                weight: crate::math::Color::ONE,
+                irradiance_weight: 1.0,
+                y: crate::render::final_gather::SecondaryPoint {
+                    point: at,
+                    throughput: crate::math::Color::ONE,
+                },
+                bounce_rays: 0,
+            };
+            ch.secondary_hits.push(0, hit).unwrap();
+        }
+        let mut g = Gatherer::new(&world, 0, 0);
+        let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
+        let mut order = Vec::new();
+        for now in 1..100_000 {
+            let ch = &mut links.chips[0];
+            while pending.front().is_some_and(|p| p.0 <= now) {
+                let (_, id) = pending.pop_front().unwrap();
+                ch.mem_responses[0].push(now, MemResponse { id }).unwrap();
+            }
+            g.tick(now, &mut links, &world);
+            let ch = &mut links.chips[0];
+            while let Some(r) = ch.mem_requests[0].pop(now) {
+                pending.push_back((now + LATENCY, r.id));
+            }
+            if let Some(r) = ch.gather_results.pop(now) {
+                order.push(match r.value {
+                    GatherValue::Caustic(_) => "caustic",
+                    GatherValue::Importance(_) => "importance",
+                });
+            }
+            if ch.indirect_results.pop(now).is_some() {
+                order.push("indirect");
+            }
+            if order.len() == 6 {
+                break;
+            }
+        }
+        order
+    }
+
+    #[test]
+    fn the_queue_rule_picks_the_next_queue() {
+        // Round-robin: the first ready queue after the one served last, in
+        // the order importance, caustic, indirect.
+        assert_eq!(
+            service_order("round-robin"),
+            [
+                "importance",
+                "caustic",
+                "indirect",
+                "importance",
+                "caustic",
+                "indirect"
+            ]
+        );
+        // Priority: importance gathers while any wait, then caustic ones,
+        // then the hashed queues.
+        assert_eq!(
+            service_order("priority"),
+            [
+                "importance",
+                "importance",
+                "caustic",
+                "caustic",
+                "indirect",
+                "indirect"
+            ]
+        );
+    }
 }

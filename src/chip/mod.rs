@@ -325,3 +325,48 @@ pub(crate) mod testing {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::testing::Bench;
+
+    /// The units' links get `fifos.link_bytes_per_cycle`; the memory
+    /// channels and the host's links have no width.
+    #[test]
+    fn links_carry_the_configured_width() {
+        let bench = Bench::new(&["fifos.link_bytes_per_cycle=24"]);
+        let world = bench.world();
+        let system = super::system::System::new(&world);
+        let widths: Vec<(&str, u32)> = system
+            .fifo_views(0)
+            .map(|f| (f.name(), f.width()))
+            .collect();
+        let unit_links = [
+            "eye_requests",
+            "eye_hits",
+            "caustic_gathers",
+            "importance_gathers",
+            "gather_results",
+            "final_gather_rays",
+            "secondary_hits",
+            "final_gather_misses",
+            "indirect_results",
+        ];
+        for (name, width) in widths {
+            let want = if unit_links.contains(&name) { 24 } else { 0 };
+            assert_eq!(width, want, "{name}");
+        }
+    }
+
+    /// A narrow link that would look like a stall is refused before the run.
+    #[test]
+    fn a_deadlock_window_shorter_than_a_message_is_refused() {
+        let bench = Bench::new(&["fifos.link_bytes_per_cycle=1", "sim.deadlock_cycles=250"]);
+        // An importance result of 4 x 8 cells: 8 + 4 + 128 bytes, 140 cycles.
+        let err = super::check_config(&bench.config).unwrap_err().to_string();
+        assert!(
+            err.contains("sim.deadlock_cycles") && err.contains("140 cycles"),
+            "{err}"
+        );
+    }
+}

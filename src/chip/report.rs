@@ -50,6 +50,10 @@ pub struct FifoReport {
     pub mean_bytes: f64,
     pub peak_bytes: u64,
     pub full_fraction: f64,
+    /// Fraction of the cycles in which the link carried a message (links
+    /// with a width only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link_busy: Option<f64>,
 }
 
 /// One buffer of a unit's on-chip storage.
@@ -291,6 +295,7 @@ impl Report {
                     max_occupancy: stats.max_occupancy,
                     mean_bytes: ratio(stats.bytes_sum, cycles),
                     peak_bytes: stats.max_bytes,
+                    link_busy: (f.width() > 0).then(|| ratio(stats.link_busy_cycles, cycles)),
                     full_fraction: ratio(stats.full_cycles, cycles),
                 });
             }
@@ -449,7 +454,7 @@ impl Report {
         let _ = writeln!(s, "\n## FIFOs\n");
         let _ = writeln!(
             s,
-            "| chip | FIFO | capacity | width [B/cycle] | pushes | mean occupancy | max | peak bytes | full |\n|---|---|---|---|---|---|---|---|---|"
+            "| chip | FIFO | capacity | width [B/cycle] | link busy | pushes | mean occupancy | max | peak bytes | full |\n|---|---|---|---|---|---|---|---|---|---|"
         );
         for f in &self.fifos {
             let width = if f.width_bytes == 0 {
@@ -459,11 +464,12 @@ impl Report {
             };
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {:.2} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} |",
                 f.chip,
                 f.name,
                 f.capacity,
                 width,
+                f.link_busy.map(pct).unwrap_or_else(|| "-".into()),
                 f.pushes,
                 f.mean_occupancy,
                 f.max_occupancy,

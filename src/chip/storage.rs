@@ -125,4 +125,57 @@ mod tests {
         assert_eq!(s.buffers[b].meter.until(10), (100, 7 * 100));
         assert_eq!(s.total.until(10), (130, 30 + 2 * 130 + 5 * 100));
     }
+
+    /// A tiny run of one 8x8 tile: each buffer's and each FIFO's peak is
+    /// its most entries times its entry size.
+    #[test]
+    fn peaks_on_a_tiny_run_are_entries_times_entry_size() {
+        let bench = crate::chip::testing::Bench::new(&[
+            "image.width=8",
+            "image.height=8",
+            "tile.size=8",
+            "final_gather.rays=8",
+            "controller.tiles_in_flight=1",
+            "reorder.hash_queues=4",
+            "reorder.queue_depth=16",
+        ]);
+        let sim = crate::chip::simulate(&bench.scene, &bench.maps, &bench.config, &|_, _| {})
+            .expect("the run finishes");
+        let r = &sim.report;
+        let buffer = |unit: &str, name: &str| {
+            let u = r.storage.iter().find(|u| u.unit == unit).expect("unit");
+            u.buffers
+                .iter()
+                .find(|b| b.name == name)
+                .expect("buffer")
+                .clone()
+        };
+        let hash = buffer("photon_gatherer", "hash_queues");
+        assert!(r.reorder.max_hash_entries > 0);
+        assert_eq!(hash.peak_bytes, r.reorder.max_hash_entries * 64);
+        assert_eq!(hash.capacity_bytes, Some(4 * 16 * 64));
+        // One tile, drawn at once: every final-gather ray waits in its bin.
+        let rays = buffer("controller", "binned_rays");
+        assert_eq!(rays.peak_bytes, sim.work.final_gather_rays * 16);
+        let contexts = buffer("ray_caster", "ray_contexts");
+        assert!(contexts.peak_bytes > 0 && contexts.peak_bytes % 112 == 0);
+        assert!(contexts.peak_bytes <= contexts.capacity_bytes.expect("bounded"));
+        // Links of one message size.
+        for (name, bytes) in [
+            ("caustic_gathers", 32),
+            ("importance_gathers", 32),
+            ("final_gather_rays", 56),
+            ("secondary_hits", 64),
+            ("indirect_results", 36),
+        ] {
+            let f = r.fifos.iter().find(|f| f.name == name).expect("FIFO");
+            assert!(f.max_occupancy > 0, "{name}");
+            assert_eq!(f.peak_bytes, f.max_occupancy * bytes, "{name}");
+        }
+        // A unit's peak is at most the sum of its buffers' peaks.
+        for u in &r.storage {
+            let sum: u64 = u.buffers.iter().map(|b| b.peak_bytes).sum();
+            assert!(u.peak_bytes <= sum && u.peak_bytes > 0, "{}", u.unit);
+        }
+    }
 }
