@@ -441,10 +441,8 @@ impl Unit for Gatherer {
 
 #[cfg(test)]
 mod tests {
-    use std::collections::VecDeque;
-
     use super::*;
-    use crate::chip::messages::MemResponse;
+    use crate::chip::testing::MockMemory;
     use crate::config::ConfigBuilder;
     use crate::memory::TouchLog;
     use crate::photon::trace_photon_maps;
@@ -515,7 +513,7 @@ mod tests {
 
         let mut g = Gatherer::new(&world, 0, 0);
         let mut links = Links::single_chip(4, 1);
-        let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
+        let mut memory = MockMemory::new(LATENCY);
         links.chips[0]
             .importance_gathers
             .push(
@@ -532,16 +530,8 @@ mod tests {
             .unwrap();
         let mut sent_at = None;
         for now in 1..100_000 {
+            memory.tick(&mut g, now, &mut links, &world);
             let ch = &mut links.chips[0];
-            while pending.front().is_some_and(|p| p.0 <= now) {
-                let (_, id) = pending.pop_front().unwrap();
-                ch.mem_responses[0].push(now, MemResponse { id }).unwrap();
-            }
-            g.tick(now, &mut links, &world);
-            let ch = &mut links.chips[0];
-            while let Some(r) = ch.mem_requests[0].pop(now) {
-                pending.push_back((now + LATENCY, r.id));
-            }
             if ch.gather_results.pop(now).is_some() {
                 sent_at = Some(now);
                 break;
@@ -626,19 +616,11 @@ mod tests {
             ch.secondary_hits.push(0, hit).unwrap();
         }
         let mut g = Gatherer::new(&world, 0, 0);
-        let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
+        let mut memory = MockMemory::new(LATENCY);
         let mut order = Vec::new();
         for now in 1..100_000 {
+            memory.tick(&mut g, now, &mut links, &world);
             let ch = &mut links.chips[0];
-            while pending.front().is_some_and(|p| p.0 <= now) {
-                let (_, id) = pending.pop_front().unwrap();
-                ch.mem_responses[0].push(now, MemResponse { id }).unwrap();
-            }
-            g.tick(now, &mut links, &world);
-            let ch = &mut links.chips[0];
-            while let Some(r) = ch.mem_requests[0].pop(now) {
-                pending.push_back((now + LATENCY, r.id));
-            }
             if let Some(r) = ch.gather_results.pop(now) {
                 order.push(match r.value {
                     GatherValue::Caustic(_) => "caustic",

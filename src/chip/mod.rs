@@ -324,6 +324,43 @@ pub(crate) mod testing {
             World::new(&self.scene, &self.maps, &self.config)
         }
     }
+
+    /// A memory on channel 0 of a single chip's links that answers every
+    /// request `latency` cycles after the cycle it reads it in.
+    pub struct MockMemory {
+        latency: u64,
+        pending: std::collections::VecDeque<(u64, u64)>,
+    }
+
+    impl MockMemory {
+        pub fn new(latency: u64) -> Self {
+            MockMemory {
+                latency,
+                pending: Default::default(),
+            }
+        }
+
+        /// Cycle `now`: the answers due, then `unit`'s tick, then the
+        /// memory reads the unit's requests.
+        pub fn tick(
+            &mut self,
+            unit: &mut dyn crate::chip::unit::Unit,
+            now: u64,
+            links: &mut crate::chip::unit::Links,
+            world: &World,
+        ) {
+            let ch = &mut links.chips[0];
+            while self.pending.front().is_some_and(|p| p.0 <= now) {
+                let (_, id) = self.pending.pop_front().expect("checked");
+                let answer = crate::chip::messages::MemResponse { id };
+                ch.mem_responses[0].push(now, answer).expect("room");
+            }
+            unit.tick(now, links, world);
+            while let Some(r) = links.chips[0].mem_requests[0].pop(now) {
+                self.pending.push_back((now + self.latency, r.id));
+            }
+        }
+    }
 }
 
 #[cfg(test)]

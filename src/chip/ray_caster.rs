@@ -322,11 +322,9 @@ impl Unit for RayCaster {
 
 #[cfg(test)]
 mod tests {
-    use std::collections::VecDeque;
-
     use super::*;
-    use crate::chip::messages::MemResponse;
     use crate::chip::testing::Bench;
+    use crate::chip::testing::MockMemory;
     use crate::memory::TouchLog;
 
     const LATENCY: u64 = 5;
@@ -379,19 +377,11 @@ mod tests {
                 },
             )
             .unwrap();
-        let mut pending: VecDeque<(u64, u64)> = VecDeque::new();
+        let mut memory = MockMemory::new(LATENCY);
         let mut sent_at = None;
         for now in 1..100_000 {
+            memory.tick(&mut rc, now, &mut links, &world);
             let ch = &mut links.chips[0];
-            while pending.front().is_some_and(|p| p.0 <= now) {
-                let (_, id) = pending.pop_front().unwrap();
-                ch.mem_responses[0].push(now, MemResponse { id }).unwrap();
-            }
-            rc.tick(now, &mut links, &world);
-            let ch = &mut links.chips[0];
-            while let Some(r) = ch.mem_requests[0].pop(now) {
-                pending.push_back((now + LATENCY, r.id));
-            }
             if let Some(hit) = ch.eye_hits.pop(now) {
                 assert_eq!(hit.shadow_rays, e.shadow_rays);
                 sent_at = Some(now);
