@@ -2,8 +2,8 @@
 //!
 //! One type serves every place in the chip that picks among requesters: the
 //! host among chips, the DRAM and the L2 among their ports, the ray caster
-//! between eye and final-gather rays, the photon gatherer between gathers
-//! at `x` and indirect gathers. Requesters are numbered `0..n` in the order
+//! between eye and final-gather rays, the photon gatherer among its queues
+//! of importance, caustic and indirect gathers. Requesters are numbered `0..n` in the order
 //! the wiring lists them.
 
 use serde::{Deserialize, Serialize};

@@ -14,14 +14,20 @@
 //!
 //! **Which queue an engine serves next** (one gather started per cycle,
 //! when a context is free), `gatherer.arbitration`:
-//! * `priority` (the default): importance gathers, then caustic gathers,
-//!   then the hashed queues. An importance result gates the controller's
-//!   decisions for its whole tile (the irradiance cache and the pdfs wait
-//!   for every `Ravg` and table of the tile), a caustic result gates them
-//!   too, and an indirect gather gates only its own pixel's resolve. On the
-//!   default 64x64 Cornell box it is 1.3% faster than round-robin (33.8 ms
-//!   against 34.3 ms per frame; `docs/architecture.md` has the commands).
-//! * `round-robin`: the first ready of the three after the one served last.
+//! * `round-robin` (the default): the first of importance, caustic, hashed
+//!   that has work, after the one served last.
+//! * `priority`: importance gathers, then caustic gathers, then the hashed
+//!   queues. The case for it: an importance result gates its tile's
+//!   irradiance-cache decision and pdfs, a caustic result the decision,
+//!   an indirect gather only its own pixel's resolve.
+//!
+//! Measured on the default scene, round-robin is the faster: 37.47 ms
+//! against 37.62 ms per frame at 64x64 (+0.4% for priority), 84.97 against
+//! 85.91 ms at 128x128 (+1.1%). Priority leaves the engines starved more
+//! often: a tile's gathers at `x` take the free contexts in a burst and
+//! pause the other tile's indirect gathers, while finishing them early
+//! gains little, since the tile then waits for the controller's datapath.
+//! `docs/architecture.md` has the commands and the table.
 //!
 //! The hashed queues are drained one at a time: a queue that fills is
 //! drained whole, in the order queues filled; when no queue is full and

@@ -9,7 +9,8 @@
 //!              ray caster ──eye_hits                        │
 //!                  │                                        │
 //!                  └──secondary_hits──▶ photon gatherer ────┘
-//!                                      ▲ hit_gathers (controller)
+//!                                      ▲ caustic_gathers, importance_gathers
+//!                                        (controller; two queues)
 //!   ray caster ⇄ ray cache ─┐                  photon gatherer ⇄ photon cache ─┐
 //!   controller (tile writes, uncached) ────────────────────────────────────────┤
 //!                                                                    DRAM (round-robin)
