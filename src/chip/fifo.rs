@@ -48,9 +48,10 @@ pub struct Fifo<T> {
     capacity: usize,
     /// [bytes/cycle] Link width; 0 = none (every message takes one cycle).
     width: u32,
-    /// `(first cycle it may be popped, bytes, message)`.
-    items: VecDeque<(u64, u32, T)>,
-    /// [bytes] Bytes of the messages held now.
+    /// `(first cycle it may be popped, message)`.
+    items: VecDeque<(u64, T)>,
+    /// [bytes] Bytes of the messages held now (counted only for messages
+    /// of different sizes; see [`Message::FIXED_BYTES`]).
     bytes: u64,
     /// Counters up to cycle `accounted` (exclusive); the occupancy has not
     /// changed since then. Accounting is lazy so idle FIFOs cost nothing.
@@ -139,6 +140,7 @@ impl<T> Fifo<T> {
     }
 
     /// Account cycles `accounted..now`, which ended with the current occupancy.
+    #[inline]
     fn account_until(&mut self, now: u64) {
         if now > self.accounted {
             let cycles = now - self.accounted;
@@ -153,22 +155,10 @@ impl<T> Fifo<T> {
     }
 
     /// The oldest message, if it may be popped in cycle `now`.
+    #[inline]
     pub fn peek(&self, now: u64) -> Option<&T> {
         match self.items.front() {
-            Some((ready, _, m)) if *ready <= now => Some(m),
-            _ => None,
-        }
-    }
-
-    pub fn pop(&mut self, now: u64) -> Option<T> {
-        match self.items.front() {
-            Some((ready, _, _)) if *ready <= now => {
-                self.account_until(now);
-                self.ops += 1;
-                let (_, bytes, m) = self.items.pop_front().expect("peeked");
-                self.bytes -= bytes as u64;
-                Some(m)
-            }
+            Some((ready, m)) if *ready <= now => Some(m),
             _ => None,
         }
     }
@@ -197,6 +187,36 @@ impl<T> Fifo<T> {
     pub fn arrival_after(&self, now: u64) -> Option<u64> {
         (self.last_ready > now).then_some(self.last_ready)
     }
+}
+
+impl<T: Message> Fifo<T> {
+    /// Push in cycle `now`; a full FIFO, or one whose link still carries a
+    /// message, refuses and returns the message.
+    #[inline]
+    pub fn push(&mut self, now: u64, message: T) -> Result<(), T> {
+        if !self.can_push(now) {
+            self.stats.refused_pushes += 1;
+            return Err(message);
+        }
+        self.account_until(now);
+        let bytes = message.bytes();
+        if T::FIXED_BYTES.is_none() {
+            self.bytes += bytes as u64;
+            self.stats.max_bytes = self.stats.max_bytes.max(self.bytes);
+        }
+        let cycles = self.transfer_cycles(bytes);
+        if self.width > 0 {
+            self.stats.link_busy_cycles += cycles;
+        }
+        let ready = now + cycles;
+        self.items.push_back((ready, message));
+        self.stats.pushes += 1;
+        self.ops += 1;
+        self.last_ready = ready;
+        self.last_push = now;
+        self.stats.max_occupancy = self.stats.max_occupancy.max(self.items.len() as u64);
+        Ok(())
+    }
 
     /// The counters for cycles `0..end` (`end` = cycles simulated so far).
     pub fn stats_until(&self, end: u64) -> FifoStats {
@@ -209,34 +229,28 @@ impl<T> Fifo<T> {
                 s.full_cycles += cycles;
             }
         }
+        // Messages of one size: the bytes follow from the occupancy.
+        if let Some(b) = T::FIXED_BYTES {
+            s.bytes_sum = s.occupancy_sum * b as u64;
+            s.max_bytes = s.max_occupancy * b as u64;
+        }
         s
     }
-}
 
-impl<T: Message> Fifo<T> {
-    /// Push in cycle `now`; a full FIFO, or one whose link still carries a
-    /// message, refuses and returns the message.
-    pub fn push(&mut self, now: u64, message: T) -> Result<(), T> {
-        if !self.can_push(now) {
-            self.stats.refused_pushes += 1;
-            return Err(message);
+    #[inline]
+    pub fn pop(&mut self, now: u64) -> Option<T> {
+        match self.items.front() {
+            Some((ready, _)) if *ready <= now => {
+                self.account_until(now);
+                self.ops += 1;
+                let (_, m) = self.items.pop_front().expect("peeked");
+                if T::FIXED_BYTES.is_none() {
+                    self.bytes -= m.bytes() as u64;
+                }
+                Some(m)
+            }
+            _ => None,
         }
-        self.account_until(now);
-        let bytes = message.bytes();
-        let cycles = self.transfer_cycles(bytes);
-        if self.width > 0 {
-            self.stats.link_busy_cycles += cycles;
-        }
-        let ready = now + cycles;
-        self.items.push_back((ready, bytes, message));
-        self.bytes += bytes as u64;
-        self.stats.pushes += 1;
-        self.ops += 1;
-        self.last_ready = ready;
-        self.last_push = now;
-        self.stats.max_occupancy = self.stats.max_occupancy.max(self.items.len() as u64);
-        self.stats.max_bytes = self.stats.max_bytes.max(self.bytes);
-        Ok(())
     }
 }
 

@@ -43,9 +43,16 @@ pub type Slot = u32;
 
 /// A message's size on its link.
 pub trait Message {
+    /// [bytes] The size of every message of the type, when they all have
+    /// one (a FIFO of them then counts its bytes from its occupancy).
+    const FIXED_BYTES: Option<u32> = None;
+
     /// [bytes] The fields the receiving unit needs, packed (see the table
     /// in the module's documentation).
-    fn bytes(&self) -> u32;
+    #[inline]
+    fn bytes(&self) -> u32 {
+        Self::FIXED_BYTES.expect("a message type sets FIXED_BYTES or bytes()")
+    }
 }
 
 /// [bytes] What every message between units starts with: the request id
@@ -60,73 +67,66 @@ const VEC3: u32 = 12;
 /// or an importance result with its energy table.
 pub fn largest_link_message_bytes(config: &crate::config::Config) -> u32 {
     let cells = config.importance.table_theta * config.importance.table_phi;
-    let importance = HEADER_BYTES + 4 + cells * 4;
-    let eye_hit = HEADER_BYTES + crate::chip::controller::HIT_RECORD_BYTES as u32 - RGB + 2 * 2;
-    let secondary = crate::render::reorder::HASH_ENTRY_BYTES as u32;
-    importance.max(eye_hit).max(secondary)
+    importance_result_bytes(cells)
+        .max(EYE_HIT_BYTES)
+        .max(<SecondaryHit as Message>::FIXED_BYTES.expect("fixed"))
 }
 
 impl Message for TileAssignment {
-    fn bytes(&self) -> u32 {
-        HEADER_BYTES + 4 * 2
-    }
+    const FIXED_BYTES: Option<u32> = Some(HEADER_BYTES + 4 * 2);
 }
 
 impl Message for EyeRayRequest {
-    fn bytes(&self) -> u32 {
-        HEADER_BYTES + 4 + 4
-    }
+    const FIXED_BYTES: Option<u32> = Some(HEADER_BYTES + 4 + 4);
+}
+
+/// [bytes] An eye hit at a surface: the header, the hit record without its
+/// caustic radiance (not known yet), the bounce and shadow ray counts (2 each).
+pub const EYE_HIT_BYTES: u32 =
+    HEADER_BYTES + crate::chip::controller::HIT_RECORD_BYTES as u32 - RGB + 2 * 2;
+
+/// [bytes] An importance result with a table of `cells` cells: the header,
+/// `Ravg` (4) and the table ([`crate::render::importance::EnergyTable::bytes`]).
+pub const fn importance_result_bytes(cells: u32) -> u32 {
+    HEADER_BYTES + 4 + cells * 4
 }
 
 impl Message for EyeHit {
     fn bytes(&self) -> u32 {
-        let counts = 2 * 2;
         match self.state.point {
-            Some(_) => {
-                HEADER_BYTES + crate::chip::controller::HIT_RECORD_BYTES as u32 - RGB + counts
-            }
-            None => HEADER_BYTES + RGB + counts,
+            Some(_) => EYE_HIT_BYTES,
+            None => HEADER_BYTES + RGB + 2 * 2,
         }
     }
 }
 
 impl Message for HitGather {
-    fn bytes(&self) -> u32 {
-        HEADER_BYTES + 2 * VEC3
-    }
+    const FIXED_BYTES: Option<u32> = Some(HEADER_BYTES + 2 * VEC3);
 }
 
 impl Message for GatherResult {
     fn bytes(&self) -> u32 {
         match &self.value {
             GatherValue::Caustic(_) => HEADER_BYTES + RGB,
-            GatherValue::Importance(g) => HEADER_BYTES + 4 + g.table.bytes() as u32,
+            GatherValue::Importance(g) => importance_result_bytes(g.table.cells().len() as u32),
         }
     }
 }
 
 impl Message for FinalGatherRequest {
-    fn bytes(&self) -> u32 {
-        HEADER_BYTES + 2 * VEC3 + RGB + 4 + 4 + 4
-    }
+    const FIXED_BYTES: Option<u32> = Some(HEADER_BYTES + 2 * VEC3 + RGB + 4 + 4 + 4);
 }
 
 impl Message for SecondaryHit {
-    fn bytes(&self) -> u32 {
-        crate::render::reorder::HASH_ENTRY_BYTES as u32
-    }
+    const FIXED_BYTES: Option<u32> = Some(crate::render::reorder::HASH_ENTRY_BYTES as u32);
 }
 
 impl Message for FinalGatherMiss {
-    fn bytes(&self) -> u32 {
-        HEADER_BYTES + 4 + 4
-    }
+    const FIXED_BYTES: Option<u32> = Some(HEADER_BYTES + 4 + 4);
 }
 
 impl Message for IndirectResult {
-    fn bytes(&self) -> u32 {
-        HEADER_BYTES + 4 + 2 * RGB
-    }
+    const FIXED_BYTES: Option<u32> = Some(HEADER_BYTES + 4 + 2 * RGB);
 }
 
 impl Message for FinishedTile {
@@ -139,15 +139,11 @@ impl Message for FinishedTile {
 }
 
 impl Message for MemRequest {
-    fn bytes(&self) -> u32 {
-        16
-    }
+    const FIXED_BYTES: Option<u32> = Some(16);
 }
 
 impl Message for MemResponse {
-    fn bytes(&self) -> u32 {
-        8
-    }
+    const FIXED_BYTES: Option<u32> = Some(8);
 }
 
 /// Host -> controller: a tile to render.
