@@ -132,6 +132,9 @@ enum Command {
     Sweep(SweepArgs),
     /// Rank the resources by the frame time saved when each is made twice as large.
     Sensitivity(SensitivityArgs),
+    /// Run one of the bandwidth experiments of docs/results.md: its runs,
+    /// a table (results.md) and a plot (NAME.svg) in --out.
+    Experiment(pmsim::explore::experiments::ExperimentArgs),
     /// List every configuration key: type, default, unit, allowed values, meaning.
     Keys {
         /// As the Markdown table of docs/config.md.
@@ -188,6 +191,7 @@ fn main() -> ExitCode {
         } => compare_paths(a, b, block, json, diff_image),
         Command::Sweep(args) => pmsim::explore::sweep::sweep(args),
         Command::Sensitivity(args) => pmsim::explore::sensitivity::sensitivity(args),
+        Command::Experiment(args) => pmsim::explore::experiments::experiment(args),
         Command::Keys { markdown } => keys(markdown),
         Command::Bench {
             workloads: _,

@@ -9,6 +9,7 @@
 
 pub mod balance;
 pub mod compare_runs;
+pub mod experiments;
 pub mod fields;
 pub mod plots;
 pub mod runner;

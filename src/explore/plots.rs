@@ -26,6 +26,8 @@ pub struct Chart<'a> {
     pub x_log: bool,
     /// Name the x values `0, 1, ...` with these instead of numbers.
     pub x_categories: Option<&'a [String]>,
+    /// Draw y on a log scale (every y must be above 0), labelled at powers of ten.
+    pub y_log: bool,
     pub series: &'a [Series],
 }
 
@@ -171,13 +173,18 @@ fn last_cycle(components: &[Component]) -> f64 {
 /// values (a sweep's grid), a linear one at round numbers.
 pub fn line_chart(chart: &Chart) -> Result<String, String> {
     let to_x = |x: f64| if chart.x_log { x.log10() } else { x };
+    let to_y = |y: f64| if chart.y_log { y.log10() } else { y };
     let all = || chart.series.iter().flat_map(|s| s.points.iter());
     let (x_lo, x_hi) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
         (lo.min(to_x(p.0)), hi.max(to_x(p.0)))
     });
-    let y_hi = all().fold(f64::NEG_INFINITY, |hi, p| hi.max(p.1));
-    let y_lo = all().fold(f64::INFINITY, |lo, p| lo.min(p.1)).min(0.0);
-    let y_range = padded(y_lo, y_hi, 0.08);
+    let y_hi = all().fold(f64::NEG_INFINITY, |hi, p| hi.max(to_y(p.1)));
+    let y_lo = all().fold(f64::INFINITY, |lo, p| lo.min(to_y(p.1)));
+    let y_range = if chart.y_log {
+        (y_lo.floor() - 0.05)..(y_hi.ceil() + 0.05)
+    } else {
+        padded(y_lo.min(0.0), y_hi, 0.08)
+    };
     let (x_range, ticks): (Range<f64>, Option<Vec<(f64, String)>>) = match chart.x_categories {
         Some(c) => (
             -0.5..(c.len() as f64 - 0.5),
@@ -209,7 +216,23 @@ pub fn line_chart(chart: &Chart) -> Result<String, String> {
         let root = SVGBackend::with_string(&mut svg, (800, 480)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
         let mut plot = chart_on(&root, chart.title, 20, x_range, y_range.clone())?;
-        draw_mesh(&mut plot, &x_desc, chart.y_label, ticks.is_none())?;
+        if chart.y_log {
+            let format = |v: &f64| tick(10f64.powf(*v));
+            let decades = (y_range.end - y_range.start).round() as usize + 1;
+            let mut mesh = plot.configure_mesh();
+            mesh.x_desc(x_desc.as_str())
+                .y_desc(format!("{} (log scale)", chart.y_label))
+                .y_labels(decades)
+                .y_label_formatter(&format);
+            if ticks.is_some() {
+                mesh.x_labels(0);
+            } else {
+                mesh.x_label_formatter(&|v: &f64| tick(*v));
+            }
+            mesh.draw().map_err(plot_error)?;
+        } else {
+            draw_mesh(&mut plot, &x_desc, chart.y_label, ticks.is_none())?;
+        }
         // Labels at the grid's own values: plotters' ticks would fall between them.
         for (x, label) in ticks.iter().flatten() {
             let grid = RGBColor(200, 200, 200);
@@ -225,7 +248,8 @@ pub fn line_chart(chart: &Chart) -> Result<String, String> {
         }
         for (i, s) in chart.series.iter().enumerate() {
             let c = color(i);
-            let points: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (to_x(x), y)).collect();
+            let points: Vec<(f64, f64)> =
+                s.points.iter().map(|&(x, y)| (to_x(x), to_y(y))).collect();
             draw_line(&mut plot, points.clone(), s.label.clone(), c, 2)?;
             plot.draw_series(points.iter().map(|&p| Circle::new(p, 3, c.filled())))
                 .map_err(plot_error)?;
@@ -542,6 +566,7 @@ mod tests {
             y_label: "ms",
             x_log: true,
             x_categories: None,
+            y_log: false,
             series: &series,
         })
         .unwrap();

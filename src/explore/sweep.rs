@@ -548,6 +548,7 @@ fn write_plots(
                 y_label,
                 x_log,
                 x_categories: categories.as_deref(),
+                y_log: false,
                 series: &series,
             })
             .map_err(|message| Error::Output {

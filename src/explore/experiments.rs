@@ -1,0 +1,569 @@
+//! The seed's bandwidth experiments (`docs/results.md`), each one command:
+//! `pmsim experiment NAME --out DIR`. An experiment is a grid of runs (one
+//! `pmsim run` per point, as a sweep runs them), a table of what the paper
+//! measured, and a plot. `--set` applies to every point after the
+//! experiment's own settings, so a smaller version is one flag away.
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use crate::error::Error;
+use crate::explore::plots::{self, Chart, Series};
+use crate::explore::read_report;
+use crate::explore::runner::{self, Outcome, Point, RunBase, point_name};
+use crate::output;
+
+#[derive(clap::Args)]
+pub struct ExperimentArgs {
+    /// Which experiment (see `docs/results.md`).
+    #[arg(value_parser = NAMES)]
+    pub name: String,
+    /// The experiment's folder: one subfolder per run, results.md, NAME.svg.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Runs at once (default: one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Override one key for every run, after the experiment's own (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+pub const NAMES: [&str; 9] = [
+    "orders",
+    "storage",
+    "cache",
+    "irradiance",
+    "sampling",
+    "glossy",
+    "scenes",
+    "chips",
+    "dram",
+];
+
+/// What a table column or the plotted value reads from a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Metric {
+    /// [bytes] Photon-map (kd nodes + records) bytes that reached DRAM.
+    PhotonDram,
+    /// [bytes] Photon-map bytes the algorithm asked for.
+    PhotonDemand,
+    /// [bytes/gather] Photon-map DRAM bytes per photon gather.
+    DramPerGather,
+    /// [bytes/gather] Photon-map demand bytes per photon gather.
+    DemandPerGather,
+    /// The first row's photon-map DRAM bytes over this row's.
+    ReductionVsFirst,
+    FrameTimeMs,
+    /// [GB/s] Achieved DRAM bandwidth (timing mode).
+    AchievedGbps,
+    /// Busy fraction of the photon gatherer (timing mode, chip 0).
+    GathererBusy,
+    IndirectGathers,
+    /// Relative L1 error of 8x8-block luminance against the scene's
+    /// 64x64 Mitsuba reference.
+    ImageError,
+}
+
+impl Metric {
+    fn label(self) -> &'static str {
+        match self {
+            Metric::PhotonDram => "photon-map DRAM bytes",
+            Metric::PhotonDemand => "photon-map demand bytes",
+            Metric::DramPerGather => "DRAM bytes per gather",
+            Metric::DemandPerGather => "demand bytes per gather",
+            Metric::ReductionVsFirst => "reduction vs first row",
+            Metric::FrameTimeMs => "frame time (ms)",
+            Metric::AchievedGbps => "achieved DRAM GB/s",
+            Metric::GathererBusy => "photon gatherer busy",
+            Metric::IndirectGathers => "indirect gathers",
+            Metric::ImageError => "image error (block L1)",
+        }
+    }
+}
+
+/// An axis of the grid: a configuration key and its values. The key
+/// `scene` names a scene folder under `scenes/` (`cornell` is the embedded one).
+struct Axis {
+    key: &'static str,
+    values: Vec<&'static str>,
+}
+
+struct Spec {
+    name: &'static str,
+    question: &'static str,
+    mode: &'static str,
+    /// Scene folder under `scenes/`, or `cornell` for the embedded box.
+    scene: &'static str,
+    sets: Vec<&'static str>,
+    x: Axis,
+    x_log: bool,
+    series: Option<Axis>,
+    y: Metric,
+    y_log: bool,
+    columns: Vec<Metric>,
+}
+
+const ORDERS: [&str; 6] = ["naive", "tiled", "bins", "hashed", "both", "hilbert"];
+
+fn spec(name: &str) -> Spec {
+    let axis = |key, values: &[&'static str]| Axis {
+        key,
+        values: values.to_vec(),
+    };
+    let bandwidth = vec![
+        Metric::PhotonDemand,
+        Metric::PhotonDram,
+        Metric::DemandPerGather,
+        Metric::DramPerGather,
+        Metric::ReductionVsFirst,
+    ];
+    match name {
+        "orders" => Spec {
+            name: "orders",
+            question: "How much photon-map traffic does each order of the queries need, \
+                       before and after the photon cache?",
+            mode: "memory",
+            scene: "cornell",
+            sets: vec!["image.width=512", "image.height=512"],
+            x: axis("reorder.order", &ORDERS),
+            x_log: false,
+            series: None,
+            y: Metric::PhotonDram,
+            y_log: true,
+            columns: bandwidth,
+        },
+        "storage" => Spec {
+            name: "storage",
+            question: "How does photon-map traffic fall with the hashed queues' storage?",
+            mode: "memory",
+            scene: "cornell",
+            sets: vec!["image.width=256", "image.height=256"],
+            x: axis(
+                "reorder.storage_kib",
+                &["4", "16", "64", "256", "1024", "4096"],
+            ),
+            x_log: true,
+            series: Some(axis("reorder.order", &["hashed", "both"])),
+            y: Metric::PhotonDram,
+            y_log: false,
+            columns: vec![Metric::PhotonDram, Metric::DramPerGather],
+        },
+        "cache" => Spec {
+            name: "cache",
+            question: "How does photon-map traffic fall with the photon cache, in each order?",
+            mode: "memory",
+            scene: "cornell",
+            sets: vec!["image.width=256", "image.height=256"],
+            x: axis(
+                "memory.photon_cache_kib",
+                &["16", "64", "256", "1024", "4096"],
+            ),
+            x_log: true,
+            series: Some(axis("reorder.order", &["naive", "both", "hilbert"])),
+            y: Metric::PhotonDram,
+            y_log: true,
+            columns: vec![Metric::PhotonDram, Metric::DramPerGather],
+        },
+        "irradiance" => Spec {
+            name: "irradiance",
+            question: "What does the irradiance cache save in gathers and bytes, with and \
+                       without reordering, and at what cost in image error?",
+            mode: "memory",
+            scene: "cornell",
+            sets: vec![
+                "image.width=64",
+                "image.height=64",
+                "eye.samples_per_pixel=8",
+            ],
+            x: axis("irradiance_cache.enabled", &["false", "true"]),
+            x_log: false,
+            series: Some(axis("reorder.order", &["tiled", "both"])),
+            y: Metric::PhotonDram,
+            y_log: false,
+            columns: vec![
+                Metric::IndirectGathers,
+                Metric::PhotonDemand,
+                Metric::PhotonDram,
+                Metric::ImageError,
+            ],
+        },
+        "sampling" => Spec {
+            name: "sampling",
+            question: "How does the image error fall with final-gather rays under each \
+                       sampling strategy, and what bandwidth does each need?",
+            mode: "memory",
+            scene: "cornell",
+            sets: vec![
+                "image.width=64",
+                "image.height=64",
+                "eye.samples_per_pixel=8",
+            ],
+            x: axis("final_gather.rays", &["8", "16", "32", "64", "128"]),
+            x_log: true,
+            series: Some(axis(
+                "sampling",
+                &["brdf", "photon", "cis-mixture", "cis-product"],
+            )),
+            y: Metric::ImageError,
+            y_log: false,
+            columns: vec![Metric::ImageError, Metric::PhotonDemand, Metric::PhotonDram],
+        },
+        "glossy" => Spec {
+            name: "glossy",
+            question: "Does importance sampling add coherence that reordering exploits, \
+                       on the glossy scene?",
+            mode: "memory",
+            scene: "glossy",
+            sets: vec!["image.width=128", "image.height=128"],
+            x: axis("reorder.order", &["tiled", "bins", "both"]),
+            x_log: false,
+            series: Some(axis("sampling", &["brdf", "cis-mixture"])),
+            y: Metric::PhotonDram,
+            y_log: false,
+            columns: vec![Metric::PhotonDram, Metric::DramPerGather],
+        },
+        "scenes" => Spec {
+            name: "scenes",
+            question: "Do scenes of different complexity show similar reductions?",
+            mode: "memory",
+            scene: "cornell",
+            sets: vec!["image.width=256", "image.height=256"],
+            x: axis("reorder.order", &ORDERS),
+            x_log: false,
+            series: Some(axis("scene", &["large", "glossy", "caustics"])),
+            y: Metric::PhotonDram,
+            y_log: true,
+            columns: bandwidth,
+        },
+        "chips" => Spec {
+            name: "chips",
+            question: "How does the chip's frame time scale with chips, without and with \
+                       reordering?",
+            mode: "timing",
+            scene: "cornell",
+            sets: vec!["image.width=128", "image.height=128"],
+            x: axis("chips", &["1", "2", "4", "8", "16"]),
+            x_log: true,
+            series: Some(axis("reorder.order", &["tiled", "both"])),
+            y: Metric::FrameTimeMs,
+            y_log: true,
+            columns: vec![
+                Metric::FrameTimeMs,
+                Metric::AchievedGbps,
+                Metric::GathererBusy,
+                Metric::PhotonDram,
+            ],
+        },
+        "dram" => Spec {
+            name: "dram",
+            question: "Where does the chip become memory-bound, without and with reordering?",
+            mode: "timing",
+            scene: "cornell",
+            sets: vec!["image.width=128", "image.height=128"],
+            x: axis("memory.dram_gbps", &["3.2", "6.4", "12.8", "25.6", "51.2"]),
+            x_log: true,
+            series: Some(axis("reorder.order", &["tiled", "both"])),
+            y: Metric::FrameTimeMs,
+            y_log: false,
+            columns: vec![
+                Metric::FrameTimeMs,
+                Metric::AchievedGbps,
+                Metric::GathererBusy,
+                Metric::PhotonDram,
+            ],
+        },
+        _ => unreachable!("clap checks the name"),
+    }
+}
+
+/// The scene.toml of a scene folder, or `None` for the embedded box.
+fn scene_path(scene: &str) -> Option<PathBuf> {
+    (scene != "cornell")
+        .then(|| crate::setup::absolute(&Path::new("scenes").join(scene).join("scene.toml")))
+}
+
+fn number(report: &Value, path: &[&str]) -> f64 {
+    let mut v = report;
+    for p in path {
+        v = &v[*p];
+    }
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+fn photon_bytes(report: &Value, section: &[&str]) -> f64 {
+    let at = |kind| {
+        let mut path = section.to_vec();
+        path.push(kind);
+        number(report, &path)
+    };
+    at("kd_node") + at("photon_record")
+}
+
+fn gathers(report: &Value) -> f64 {
+    ["caustic_gathers", "importance_gathers", "indirect_gathers"]
+        .iter()
+        .map(|k| number(report, &["work", k]))
+        .sum()
+}
+
+/// The block error of a run's image against its scene's 64x64 reference.
+fn image_error(dir: &Path, scene: &str) -> Result<f64, Error> {
+    let (w, h, image) = output::read_exr(&dir.join("image.exr"))?;
+    let reference = Path::new("scenes").join(scene).join("reference_64.exr");
+    let (rw, rh, r) = output::read_exr(&reference)?;
+    if (w, h) != (rw, rh) {
+        return Err(Error::Output {
+            path: dir.join("image.exr"),
+            message: format!("is {w}x{h}; the error needs the reference's {rw}x{rh}"),
+        });
+    }
+    Ok(crate::compare::compare(w, h, &image, &r, 8).block_relative_l1)
+}
+
+/// One finished point.
+struct Row {
+    x: String,
+    series: Option<String>,
+    scene: String,
+    report: Value,
+    dir: PathBuf,
+}
+
+fn value(m: Metric, row: &Row, first: &Row) -> Result<f64, Error> {
+    let r = &row.report;
+    Ok(match m {
+        Metric::PhotonDram => photon_bytes(r, &["dram", "bytes_by_kind"]),
+        Metric::PhotonDemand => photon_bytes(r, &["demand_bytes_by_kind"]),
+        Metric::DramPerGather => photon_bytes(r, &["dram", "bytes_by_kind"]) / gathers(r),
+        Metric::DemandPerGather => number(r, &["demand_bytes_per_gather"]),
+        Metric::ReductionVsFirst => {
+            photon_bytes(&first.report, &["dram", "bytes_by_kind"])
+                / photon_bytes(r, &["dram", "bytes_by_kind"])
+        }
+        Metric::FrameTimeMs => number(r, &["frame_time_ms"]),
+        Metric::AchievedGbps => number(r, &["dram", "achieved_gbps"]),
+        Metric::GathererBusy => r["units"]
+            .as_array()
+            .and_then(|u| {
+                u.iter()
+                    .find(|u| u["name"] == "photon_gatherer" && u["chip"].as_u64() == Some(0))
+            })
+            .and_then(|u| u["busy"].as_f64())
+            .unwrap_or(f64::NAN),
+        Metric::IndirectGathers => number(r, &["work", "indirect_gathers"]),
+        Metric::ImageError => {
+            let scene = if row.scene == "cornell" {
+                "cornell"
+            } else {
+                &row.scene
+            };
+            image_error(&row.dir, scene)?
+        }
+    })
+}
+
+fn cell(m: Metric, v: f64) -> String {
+    if !v.is_finite() {
+        return "-".into();
+    }
+    match m {
+        Metric::PhotonDram | Metric::PhotonDemand => format!("{:.1} MB", v / 1e6),
+        Metric::IndirectGathers => format!("{v:.0}"),
+        Metric::ReductionVsFirst => format!("{v:.2}x"),
+        Metric::GathererBusy => format!("{:.1}%", 100.0 * v),
+        Metric::ImageError => format!("{v:.4}"),
+        _ => format!("{v:.2}"),
+    }
+}
+
+/// Run experiment `args.name` and write its table and plot.
+pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
+    let spec = spec(&args.name);
+    let jobs = runner::jobs_or_cores(args.jobs)?;
+    output::create_dir(&args.out)?;
+    let out = crate::setup::absolute(&args.out);
+    let series: Vec<Option<&str>> = match &spec.series {
+        Some(s) => s.values.iter().map(|v| Some(*v)).collect(),
+        None => vec![None],
+    };
+    let scene_of = |s: Option<&str>| match (&spec.series, s) {
+        (Some(a), Some(v)) if a.key == "scene" => v.to_string(),
+        _ => spec.scene.to_string(),
+    };
+    // One base per scene; the points of each run together.
+    let mut rows: Vec<(String, Option<String>, String, String)> = Vec::new();
+    let mut scenes: Vec<String> = Vec::new();
+    for s in &series {
+        for x in &spec.x.values {
+            let mut assignments = vec![(spec.x.key.to_string(), x.to_string())];
+            if let (Some(a), Some(v)) = (&spec.series, s) {
+                assignments.push((a.key.to_string(), v.to_string()));
+            }
+            let scene = scene_of(*s);
+            if !scenes.contains(&scene) {
+                scenes.push(scene.clone());
+            }
+            rows.push((
+                x.to_string(),
+                s.map(str::to_string),
+                scene,
+                point_name(&assignments),
+            ));
+        }
+    }
+    let exe = runner::pmsim_exe()?;
+    let mut failed = Vec::new();
+    for scene in &scenes {
+        let base = RunBase {
+            mode: spec.mode.into(),
+            preset: None,
+            config: None,
+            scene: scene_path(scene),
+            sets: spec
+                .sets
+                .iter()
+                .map(|s| s.to_string())
+                .chain(args.sets.iter().cloned())
+                .collect(),
+        };
+        let points: Vec<Point> = rows
+            .iter()
+            .filter(|r| &r.2 == scene)
+            .map(|(x, s, _, name)| {
+                let mut sets = vec![format!("{}={x}", spec.x.key)];
+                if let (Some(a), Some(v)) = (&spec.series, s)
+                    && a.key != "scene"
+                {
+                    sets.push(format!("{}={v}", a.key));
+                }
+                Point {
+                    name: name.clone(),
+                    sets,
+                }
+            })
+            .collect();
+        for (p, o) in points
+            .iter()
+            .zip(runner::run_points(&exe, &base, &out, &points, jobs)?)
+        {
+            if let Outcome::Failed { message, .. } = o {
+                failed.push(format!("{}: {message}", p.name));
+            }
+        }
+    }
+    if !failed.is_empty() {
+        return Err(Error::Output {
+            path: out.clone(),
+            message: format!("{} runs failed: {}", failed.len(), failed.join("; ")),
+        });
+    }
+    let rows: Vec<Row> = rows
+        .into_iter()
+        .map(|(x, series, scene, name)| {
+            let dir = out.join(&name);
+            Ok(Row {
+                x,
+                series,
+                scene,
+                report: read_report(&dir)?,
+                dir,
+            })
+        })
+        .collect::<Result<_, Error>>()?;
+    let markdown = write_results(&spec, &rows, &args, &out)?;
+    output::write_atomic(&out.join("results.md"), markdown.as_bytes())?;
+    println!(
+        "{}: {} runs -> {}",
+        spec.name,
+        rows.len(),
+        out.join("results.md").display()
+    );
+    Ok(())
+}
+
+fn write_results(
+    spec: &Spec,
+    rows: &[Row],
+    args: &ExperimentArgs,
+    out: &Path,
+) -> Result<String, Error> {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Experiment `{}`\n\n{}\n", spec.name, spec.question);
+    let mut command = format!(
+        "pmsim experiment {} --out {}",
+        spec.name,
+        args.out.display()
+    );
+    for s in &args.sets {
+        let _ = write!(command, " --set {s}");
+    }
+    let _ = writeln!(
+        md,
+        "Command: `{command}` ({} mode, scene `{}`, settings {}).\n",
+        spec.mode,
+        spec.scene,
+        spec.sets
+            .iter()
+            .map(|s| format!("`{s}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let series_key = spec.series.as_ref().map(|a| a.key);
+    let mut header = vec![spec.x.key.to_string()];
+    header.extend(series_key.map(str::to_string));
+    header.extend(spec.columns.iter().map(|m| m.label().to_string()));
+    let _ = writeln!(md, "| {} |", header.join(" | "));
+    let _ = writeln!(md, "|{}", "---|".repeat(header.len()));
+    let mut lines: Vec<Series> = Vec::new();
+    let mut categories: Vec<String> = Vec::new();
+    for row in rows {
+        let first = rows
+            .iter()
+            .find(|r| r.series == row.series)
+            .expect("its own series");
+        let mut cells = vec![row.x.clone()];
+        cells.extend(row.series.clone());
+        for m in &spec.columns {
+            cells.push(cell(*m, value(*m, row, first)?));
+        }
+        let _ = writeln!(md, "| {} |", cells.join(" | "));
+        let x = match row.x.parse::<f64>() {
+            Ok(v) if !matches!(row.x.as_str(), "true" | "false") => v,
+            _ => {
+                if !categories.contains(&row.x) {
+                    categories.push(row.x.clone());
+                }
+                categories.iter().position(|c| *c == row.x).expect("added") as f64
+            }
+        };
+        let label = row.series.clone().unwrap_or_else(|| spec.y.label().into());
+        let y = value(spec.y, row, first)?;
+        match lines.iter_mut().find(|s| s.label == label) {
+            Some(s) => s.points.push((x, y)),
+            None => lines.push(Series {
+                label,
+                points: vec![(x, y)],
+            }),
+        }
+    }
+    let title = format!("{}: {}", spec.name, spec.y.label());
+    let svg = plots::line_chart(&Chart {
+        title: &title,
+        x_label: spec.x.key,
+        y_label: spec.y.label(),
+        x_log: spec.x_log,
+        x_categories: (!categories.is_empty()).then_some(categories.as_slice()),
+        y_log: spec.y_log && lines.iter().all(|s| s.points.iter().all(|p| p.1 > 0.0)),
+        series: &lines,
+    })
+    .map_err(|message| Error::Output {
+        path: out.join(format!("{}.svg", spec.name)),
+        message,
+    })?;
+    output::write_atomic(&out.join(format!("{}.svg", spec.name)), svg.as_bytes())?;
+    let _ = writeln!(md, "\n![{}]({}.svg)", spec.name, spec.name);
+    Ok(md)
+}
