@@ -142,3 +142,31 @@ fn the_chip_refuses_the_orders_it_cannot_issue() {
         }
     }
 }
+
+#[test]
+fn an_experiment_is_one_command_with_a_table_and_a_plot() {
+    let dir = crate::common::temp_dir("experiment-orders");
+    let out = dir.join("orders");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .args(["experiment", "orders", "--out"])
+        .arg(&out)
+        .args(["--jobs", "2"])
+        .args(["--set", "image.width=8", "--set", "image.height=8"])
+        .args(["--set", "photons.global=2000"])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    for order in Order::ALL {
+        assert!(
+            md.contains(&format!("| {} |", order.name())),
+            "{}: {md}",
+            order.name()
+        );
+    }
+    assert!(md.contains("![orders](orders.svg)"));
+    let svg = std::fs::read_to_string(out.join("orders.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("hilbert"));
+    // Every point is an ordinary run folder.
+    assert!(out.join("reorder.order=naive/report.json").exists());
+}
