@@ -36,6 +36,14 @@ pub enum Error {
     /// The chip model stopped moving with work outstanding.
     #[error("deadlock at cycle {cycle}: {message}")]
     Deadlock { cycle: u64, message: String },
+    /// A watchdog (`--max-cycles`, `--timeout`) stopped a run before its end;
+    /// the run's report says what was counted so far (`"complete": false`).
+    #[error("stopped at cycle {cycle}: {limit} reached; {what}")]
+    Stopped {
+        cycle: u64,
+        limit: String,
+        what: String,
+    },
 }
 
 impl Error {
@@ -52,13 +60,15 @@ impl Error {
     }
 
     /// Process exit code: 2 configuration, 3 scene, 4 output, 5 deadlock,
-    /// 6 some runs of a sweep or sensitivity failed.
+    /// 6 some runs of a sweep or sensitivity failed, 7 a watchdog stopped
+    /// the run.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Config { .. } | Error::ConfigFile { .. } => 2,
             Error::Scene { .. } => 3,
             Error::Output { .. } => 4,
             Error::Deadlock { .. } => 5,
+            Error::Stopped { .. } => 7,
             Error::RunsFailed { .. } => 6,
         }
     }

@@ -9,7 +9,7 @@ use std::time::Instant;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use pmsim::chip::{simulate, simulate_to};
+use pmsim::chip::simulate;
 use pmsim::error::Error;
 use pmsim::explore::sensitivity::SensitivityArgs;
 use pmsim::explore::sweep::SweepArgs;
@@ -72,6 +72,15 @@ enum Command {
         /// the cycles sim.perfetto_start_cycle + sim.perfetto_cycles (timing mode).
         #[arg(long)]
         perfetto: bool,
+        /// Stop the chip model at this cycle (timing mode): report.json then
+        /// holds what was counted so far, marked "complete": false; no image;
+        /// exit code 7.
+        #[arg(long, value_name = "N")]
+        max_cycles: Option<u64>,
+        /// Stop the chip model after this much host time (timing mode), as
+        /// --max-cycles does.
+        #[arg(long, value_name = "SECONDS")]
+        timeout: Option<f64>,
     },
     /// List the embedded chip presets, or show one's full configuration.
     Presets {
@@ -162,6 +171,8 @@ fn main() -> ExitCode {
             threads,
             quiet,
             perfetto,
+            max_cycles,
+            timeout,
         } => run(RunArgs {
             mode,
             preset,
@@ -172,6 +183,8 @@ fn main() -> ExitCode {
             threads,
             quiet,
             perfetto,
+            max_cycles,
+            timeout,
         }),
         Command::Presets { action: None } => {
             for p in pmsim::chip::config::PRESETS {
@@ -253,6 +266,8 @@ struct RunArgs {
     threads: Option<usize>,
     quiet: bool,
     perfetto: bool,
+    max_cycles: Option<u64>,
+    timeout: Option<f64>,
 }
 
 fn progress_bar(quiet: bool) -> ProgressBar {
@@ -272,6 +287,44 @@ fn progress_bar(quiet: bool) -> ProgressBar {
     bar
 }
 
+/// `--max-cycles` and `--timeout`, checked: timing mode only, positive.
+fn watchdogs(args: &RunArgs) -> Result<pmsim::chip::Limits, Error> {
+    let asked = args.max_cycles.is_some() || args.timeout.is_some();
+    if asked && args.mode != Mode::Timing {
+        return Err(Error::Config {
+            key: if args.max_cycles.is_some() {
+                "--max-cycles"
+            } else {
+                "--timeout"
+            }
+            .into(),
+            message: "a watchdog stops the chip model: use --mode timing".into(),
+        });
+    }
+    if args.max_cycles == Some(0) {
+        return Err(Error::Config {
+            key: "--max-cycles".into(),
+            message: "must be at least 1".into(),
+        });
+    }
+    let timeout = match args.timeout {
+        None => None,
+        Some(t) if t.is_finite() && t > 0.0 && t < 1e9 => {
+            Some(std::time::Duration::from_secs_f64(t))
+        }
+        Some(t) => {
+            return Err(Error::Config {
+                key: "--timeout".into(),
+                message: format!("must be a positive number of seconds; got {t}"),
+            });
+        }
+    };
+    Ok(pmsim::chip::Limits {
+        max_cycles: args.max_cycles,
+        timeout,
+    })
+}
+
 fn run(args: RunArgs) -> Result<(), Error> {
     let started = Instant::now();
     let scene = load_scene(args.scene_path.as_deref())?;
@@ -281,6 +334,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         args.config_path.as_deref(),
         &args.sets,
     )?;
+    let limits = watchdogs(&args)?;
     if args.mode == Mode::Timing {
         pmsim::chip::check_config(&config)?;
     } else if args.perfetto {
@@ -306,6 +360,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let mut trace = None;
     let mut timeline = None;
     let mut memory = None;
+    let mut stopped = None;
     let (width, height, pixels, work, timing) = match args.mode {
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
@@ -326,7 +381,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
                     &out.join("trace.perfetto.json"),
                 )?);
             }
-            let sim = simulate_to(
+            let sim = pmsim::chip::simulate_limited(
                 &scene,
                 &maps,
                 &config,
@@ -335,7 +390,9 @@ fn run(args: RunArgs) -> Result<(), Error> {
                 timeline
                     .as_mut()
                     .map(|t| t.file() as &mut dyn std::io::Write),
+                limits,
             )?;
+            stopped = sim.stopped;
             (
                 sim.width,
                 sim.height,
@@ -371,7 +428,11 @@ fn run(args: RunArgs) -> Result<(), Error> {
         },
         "work": work,
         "provenance": provenance.to_json(),
+        "complete": stopped.is_none(),
     });
+    if let Some(Error::Stopped { cycle, limit, .. }) = &stopped {
+        report["stopped"] = serde_json::Value::String(format!("{limit} reached at cycle {cycle}"));
+    }
     let extra = match (&timing, &memory) {
         (Some(t), _) => Some(serde_json::to_value(t).expect("report serialises")),
         (_, Some(m)) => Some(serde_json::to_value(m).expect("report serialises")),
@@ -386,6 +447,26 @@ fn run(args: RunArgs) -> Result<(), Error> {
         into.extend(from);
     }
     let report_text = serde_json::to_string_pretty(&report).expect("report serialises") + "\n";
+    if let Some(Error::Stopped { cycle, limit, .. }) = stopped {
+        // What was counted so far, marked incomplete; no image, no plots.
+        output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
+        let config_text = provenance.toml_header() + &config_toml;
+        output::write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
+        if let Some(trace) = trace {
+            trace.commit()?;
+        }
+        for name in ["image.exr", "image.png", "report.md"] {
+            let _ = std::fs::remove_file(out.join(name));
+        }
+        return Err(Error::Stopped {
+            cycle,
+            limit,
+            what: format!(
+                "{} holds what was counted so far (\"complete\": false) and the trace; no image",
+                out.join("report.json").display()
+            ),
+        });
+    }
     output::write_images(out, width, height, &pixels)?;
     output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
     let config_text = provenance.toml_header() + &config_toml;

@@ -87,6 +87,18 @@ pub struct Simulation {
     pub report: report::Report,
     /// `trace.csv` (empty when it was streamed to a writer).
     pub trace_csv: String,
+    /// Why a watchdog stopped the run before its end (`None`: it finished).
+    /// The report then holds what was counted so far.
+    pub stopped: Option<Error>,
+}
+
+/// Watchdogs of a timing run: `--max-cycles` and `--timeout`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Limits {
+    /// [cycles] Stop on reaching this cycle.
+    pub max_cycles: Option<u64>,
+    /// Stop once this much host time has passed since the run began.
+    pub timeout: Option<std::time::Duration>,
 }
 
 /// `(cycles, bytes)`: a generous estimate of a timing run's length and of
@@ -225,9 +237,34 @@ pub fn simulate_to(
     trace: &mut dyn std::io::Write,
     perfetto: Option<&mut dyn std::io::Write>,
 ) -> Result<Simulation, Error> {
+    simulate_limited(
+        scene,
+        maps,
+        config,
+        progress,
+        trace,
+        perfetto,
+        Limits::default(),
+    )
+}
+
+/// [`simulate_to`] under watchdogs: a run they stop returns its report so
+/// far, with [`Simulation::stopped`] saying why.
+pub fn simulate_limited(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    progress: &dyn Fn(u64, u64),
+    trace: &mut dyn std::io::Write,
+    perfetto: Option<&mut dyn std::io::Write>,
+    limits: Limits,
+) -> Result<Simulation, Error> {
     check_config(config)?;
     let world = World::new(scene, maps, config);
     let mut system = system::System::new(&world);
+    system.stop_at = limits.max_cycles.unwrap_or(u64::MAX);
+    let started = std::time::Instant::now();
+    let mut calls = 0u32;
     let interval = config.sim.trace_interval_cycles;
     let limit = config.sim.max_trace_mib as u64 * 1024 * 1024;
     let mut recorder = trace::TraceRecorder::new(interval, limit, std::io::BufWriter::new(trace));
@@ -235,7 +272,19 @@ pub fn simulate_to(
     let mut reported = 0;
     let mut timeline =
         perfetto.map(|out| perfetto::PerfettoRecorder::new(&system, std::io::BufWriter::new(out)));
-    system.run(interval, |s| {
+    let outcome = system.run(interval, |s| {
+        // Reading the clock every cycle would cost more than the cycle.
+        calls = calls.wrapping_add(1);
+        if let Some(timeout) = limits.timeout
+            && calls % 4096 == 0
+            && started.elapsed() >= timeout
+        {
+            return Err(Error::Stopped {
+                cycle: s.cycle,
+                limit: format!("--timeout {} s", timeout.as_secs_f64()),
+                what: String::new(),
+            });
+        }
         recorder.observe(s)?;
         if let Some(t) = timeline.as_mut() {
             t.observe(s)?;
@@ -246,7 +295,12 @@ pub fn simulate_to(
             progress(done, total);
         }
         Ok(())
-    })?;
+    });
+    let stopped = match outcome {
+        Ok(()) => None,
+        Err(e @ Error::Stopped { .. }) => Some(e),
+        Err(e) => return Err(e),
+    };
     recorder.finish(&system).map_err(|e| Error::Output {
         path: "trace.csv".into(),
         message: e.to_string(),
@@ -268,6 +322,7 @@ pub fn simulate_to(
         cycles: system.cycle,
         report,
         trace_csv: String::new(),
+        stopped,
     })
 }
 

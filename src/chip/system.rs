@@ -73,6 +73,9 @@ pub struct System<'w> {
     pub cycle: u64,
     stalled_cycles: u64,
     host_asleep: Option<(Watch, u64)>,
+    /// [cycles] The run stops with [`Error::Stopped`] on reaching this cycle
+    /// (`--max-cycles`; `u64::MAX` for none).
+    pub stop_at: u64,
 }
 
 /// The memory channels of a chip, as the wiring numbers them.
@@ -127,6 +130,7 @@ impl<'w> System<'w> {
             chips,
             cycle: 0,
             stalled_cycles: 0,
+            stop_at: u64::MAX,
             host_asleep: None,
         }
     }
@@ -164,6 +168,13 @@ impl<'w> System<'w> {
         let window = self.world.config.sim.deadlock_cycles;
         let skip = self.world.config.sim.skip_idle_cycles;
         while !self.host.done() {
+            if self.cycle >= self.stop_at {
+                return Err(Error::Stopped {
+                    cycle: self.cycle,
+                    limit: format!("--max-cycles {}", self.stop_at),
+                    what: String::new(),
+                });
+            }
             let now = self.cycle;
             let (progress, moved) = self.tick();
             self.cycle += 1;
@@ -187,7 +198,7 @@ impl<'w> System<'w> {
                 .min()
                 .unwrap_or(u64::MAX);
             let boundary = (self.cycle / interval + 1) * interval;
-            let mut until = event.min(boundary);
+            let mut until = event.min(boundary).min(self.stop_at);
             if !progress {
                 until = until.min(self.cycle + (window - self.stalled_cycles));
             }

@@ -208,7 +208,9 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
 pub struct PointResult {
     pub name: String,
     pub assignments: Vec<(String, String)>,
-    /// `ok`, `failed` (its folder has `error.txt`) or `missing` (no report and no error: not run yet).
+    /// `ok`, `failed` (its folder has `error.txt`), `stopped` (a watchdog
+    /// stopped it: `error.txt` and a report marked `"complete": false`) or
+    /// `missing` (no report and no error: not run yet).
     pub status: &'static str,
     pub error: String,
     pub report: Option<Value>,
@@ -226,6 +228,11 @@ pub fn read_point(dir: &Path, name: &str) -> PointResult {
     };
     if let Ok(text) = std::fs::read_to_string(point_dir.join(ERROR_FILE)) {
         let one_line = text.split_whitespace().collect::<Vec<_>>().join(" ");
+        if let Ok(report) = super::read_report(&point_dir)
+            && report["complete"] == Value::Bool(false)
+        {
+            return result("stopped", one_line, Some(report));
+        }
         return result("failed", one_line, None);
     }
     if !point_dir.join("report.json").exists() {
@@ -254,10 +261,11 @@ impl CollectSummary {
 
     fn describe(&self, dir: &Path) -> String {
         let mut s = format!(
-            "{} points: {} ok, {} failed, {} missing -> {}",
+            "{} points: {} ok, {} failed, {} stopped, {} missing -> {}",
             self.points.len(),
             self.count("ok"),
             self.count("failed"),
+            self.count("stopped"),
             self.count("missing"),
             dir.join("summary.md").display()
         );
@@ -353,6 +361,7 @@ pub fn collect(dir: &Path) -> Result<CollectSummary, Error> {
     let plots = write_plots(dir, &file, &points)?;
     let best = points
         .iter()
+        .filter(|p| p.status == "ok")
         .filter_map(|p| {
             let ms = metric(p, "frame_time_ms")?;
             Some((p.name.clone(), fields::as_f64(&ms)))
@@ -577,10 +586,11 @@ fn summary_markdown(
     let b = &file.base;
     let _ = writeln!(
         s,
-        "{} points ({} ok, {} failed, {} missing), {} mode, scene `{}`, preset `{}`{}{}.",
+        "{} points ({} ok, {} failed, {} stopped, {} missing), {} mode, scene `{}`, preset `{}`{}{}.",
         summary.points.len(),
         summary.count("ok"),
         summary.count("failed"),
+        summary.count("stopped"),
         summary.count("missing"),
         b.mode,
         b.scene
