@@ -14,6 +14,7 @@ use crate::chip::config::{
     SimConfig,
 };
 use crate::error::Error;
+use crate::input::line_of;
 
 /// Strategy that turns the energy table and the BRDF into final-gather directions.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
@@ -55,6 +56,7 @@ pub struct Config {
     pub memory: MemoryConfig,
     pub fifos: FifoConfig,
     pub sim: SimConfig,
+    pub limits: crate::limits::LimitsConfig,
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -191,6 +193,7 @@ impl Default for Config {
             memory: MemoryConfig::default(),
             fifos: FifoConfig::default(),
             sim: SimConfig::default(),
+            limits: crate::limits::LimitsConfig::default(),
         }
     }
 }
@@ -337,8 +340,12 @@ impl ConfigBuilder {
                 key,
                 message,
             };
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| file_error(None, None, format!("cannot read: {e}")))?;
+        let text = crate::input::read_text(path).map_err(|e| match e {
+            crate::input::ReadError::NotText { line } => {
+                file_error(Some(line), None, e.to_string())
+            }
+            crate::input::ReadError::Io(m) => file_error(None, None, format!("cannot read: {m}")),
+        })?;
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
             let line = e.span().map(|s| line_of(&text, s.start));
             file_error(line, None, e.message().trim_end().to_string())
@@ -460,12 +467,8 @@ pub fn unknown_key(key: &str) -> Error {
     }
 }
 
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].matches('\n').count() + 1
-}
-
 /// The line on which each leaf key of a TOML document is written.
-fn key_lines(text: &str) -> BTreeMap<String, usize> {
+pub(crate) fn key_lines(text: &str) -> BTreeMap<String, usize> {
     fn walk(
         prefix: &str,
         table: &toml::de::DeTable,
@@ -643,7 +646,8 @@ impl Config {
         in_range("reorder.hash_queues", self.reorder.hash_queues, 1, 1 << 20)?;
         in_range("reorder.queue_depth", self.reorder.queue_depth, 1, 1 << 20)?;
         positive("reorder.hash_cell_rel", self.reorder.hash_cell_rel)?;
-        self.validate_chip()
+        self.validate_chip()?;
+        crate::limits::check(self)
     }
 
     /// The chip model's keys.

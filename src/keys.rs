@@ -77,6 +77,8 @@ const TRACE_SIZE: &str =
     "the estimated trace.csv (see docs/trace-format.md) must fit in sim.max_trace_mib";
 const DEADLOCK_WINDOW: &str = "sim.deadlock_cycles > 2 × (DRAM latency in cycles + memory.hit_cycles) \
                                (checked when a timing run starts)";
+const MEMORY: &str = "the run's estimated memory must fit in limits.max_memory_mib, its image files in \
+                      limits.max_output_mib (see limits.max_memory_mib)";
 const U16: i64 = 1 << 16;
 const U20: i64 = 1 << 20;
 
@@ -90,14 +92,14 @@ pub const KEYS: &[KeyDoc] = &[
         "Final-gather direction sampling: BRDF, photon energy table, their mixture, or their tabulated product.",
     ),
     key("chips", "chips", Int(1, 1024), "Chips fed by the host, each with its own memory (timing mode)."),
-    key("image.width", "pixels", Int(1, 16_384), "Image width (a scene's `[image]` replaces the default)."),
-    key("image.height", "pixels", Int(1, 16_384), "Image height (a scene's `[image]` replaces the default)."),
+    key("image.width", "pixels", Int(1, 16_384), "Image width (a scene's `[image]` replaces the default).").also(MEMORY),
+    key("image.height", "pixels", Int(1, 16_384), "Image height (a scene's `[image]` replaces the default).").also(MEMORY),
     key("tile.size", "pixels", Int(1, 16_384), "Side of the square tiles the host hands out; irradiance caching and both reorderings work within a tile.").also(TILE_RAYS),
     key("eye.samples_per_pixel", "rays/pixel", Int(1, 4096), "Eye rays per pixel: 1 through the pixel centre, more stratified jittered.").also(TILE_RAYS),
     key("eye.max_specular_depth", "bounces", Int(0, 1024), "Mirror/glass bounces an eye or final-gather ray may follow before it is dropped."),
     key("direct.shadow_rays", "rays/hit point", Int(1, 65_536), "Shadow rays to the area lights per hit point."),
-    key("photons.global", "photons", Int(1, 100_000_000), "Records stored in the global (indirect) photon map."),
-    key("photons.caustic", "photons", Int(0, 100_000_000), "Records stored in the caustic map (scenes with mirrors or glass only)."),
+    key("photons.global", "photons", Int(1, 100_000_000), "Records stored in the global (indirect) photon map.").also(MEMORY),
+    key("photons.caustic", "photons", Int(0, 100_000_000), "Records stored in the caustic map (scenes with mirrors or glass only).").also(MEMORY),
     key("photons.max_bounces", "bounces", Int(1, 1024), "Longest photon path."),
     key("photons.max_emitted_factor", "", Int(1, 1_000_000), "Emission gives up after this many times the target number of photons were shot."),
     key("gather.k", "photons", Int(1, 65_536), "k of the indirect gathers at the secondary points y_i."),
@@ -161,6 +163,8 @@ pub const KEYS: &[KeyDoc] = &[
     key("sim.perfetto_sample_cycles", "cycles", IntAtLeast(1), "Interval of the FIFO-occupancy and DRAM-bandwidth counters in trace.perfetto.json."),
     key("sim.perfetto_flow_x", "pixels", IntAtLeast(0), "Column of the pixel whose requests trace.perfetto.json follows with flow arrows (outside the image: none)."),
     key("sim.perfetto_flow_y", "pixels", IntAtLeast(0), "Row of that pixel, from the top."),
+    key("limits.max_memory_mib", "MiB", Int(1, 1 << 24), "Largest memory a run may be estimated to need; a larger run is refused before anything is allocated, with the estimate. The estimate: 48 B per pixel, 80 B per photon of both maps, and max(controller.tiles_in_flight, 2) tiles of tile.size² × eye.samples_per_pixel hit points, each 256 B + 4 B per energy-table cell + 48 B per final-gather ray (the scene and trace.csv apart)."),
+    key("limits.max_output_mib", "MiB", Int(1, 1 << 24), "Largest image.exr plus image.png a run may be estimated to write (15 B per pixel); a larger run is refused before it starts (trace.csv has sim.max_trace_mib)."),
 ];
 
 /// Every leaf key of `table`, dotted, with its value, in the table's order.

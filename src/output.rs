@@ -163,7 +163,18 @@ pub fn write_images(dir: &Path, width: u32, height: u32, pixels: &[Color]) -> Re
 
 /// Create the output folder.
 pub fn create_dir(dir: &Path) -> Result<(), Error> {
-    fs::create_dir_all(dir).map_err(|e| output_error(dir, e))
+    if dir.exists() && !dir.is_dir() {
+        return Err(output_error(
+            dir,
+            "is a file; the output (--out) must be a folder, new or existing",
+        ));
+    }
+    fs::create_dir_all(dir).map_err(|e| {
+        output_error(
+            dir,
+            format!("cannot create the output folder (is a part of its path a file?): {e}"),
+        )
+    })
 }
 
 /// A 64-bit FNV-1a digest of the image's float bits (for reports and snapshots).

@@ -5,7 +5,7 @@
 //! non-finite number, an unknown material), so that every error names the
 //! file and the line.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
@@ -14,6 +14,7 @@ use serde::Deserialize;
 use super::{Camera, Scene, SceneTriangle};
 use crate::config::MAX_IMAGE_SIDE;
 use crate::error::Error;
+use crate::input::{ReadError, line_of, read_text};
 use crate::material::{Bsdf, Material};
 use crate::math::Color;
 
@@ -43,27 +44,36 @@ struct ImageFile {
 
 /// Where scene files come from: the disk, or the copy embedded in the binary.
 trait Source {
-    fn read(&self, path: &Path) -> Result<String, String>;
+    fn read(&self, path: &Path) -> Result<String, ReadError>;
 }
 
 struct Disk;
 
 impl Source for Disk {
-    fn read(&self, path: &Path) -> Result<String, String> {
-        std::fs::read_to_string(path).map_err(|e| e.to_string())
+    fn read(&self, path: &Path) -> Result<String, ReadError> {
+        read_text(path)
     }
 }
 
 struct Embedded(&'static [(&'static str, &'static str)]);
 
 impl Source for Embedded {
-    fn read(&self, path: &Path) -> Result<String, String> {
+    fn read(&self, path: &Path) -> Result<String, ReadError> {
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
         self.0
             .iter()
             .find(|(n, _)| *n == name)
             .map(|(_, text)| text.to_string())
-            .ok_or_else(|| "no such embedded file".to_string())
+            .ok_or_else(|| ReadError::Io("no such embedded file".into()))
+    }
+}
+
+/// A file that could not be read: a binary file at the line of its first
+/// bad byte, anything else as `what` (the line that named the file, if any).
+fn read_error(path: &Path, e: ReadError, what: impl FnOnce(String) -> Error) -> Error {
+    match e {
+        ReadError::NotText { line } => Error::scene(path, Some(line), e.to_string()),
+        ReadError::Io(message) => what(message),
     }
 }
 
@@ -95,26 +105,40 @@ pub fn load_embedded_cornell() -> Result<Scene, Error> {
     )
 }
 
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].matches('\n').count() + 1
+/// `scene.toml` as its struct; errors name the key (`camera.fov_y_deg`) and the line.
+fn parse_scene_toml(text: &str, path: &Path) -> Result<SceneFile, Error> {
+    let at = |e: &toml::de::Error| e.span().map(|s| line_of(text, s.start));
+    let document = toml::Deserializer::parse(text)
+        .map_err(|e| Error::scene(path, at(&e), e.message().trim_end().to_string()))?;
+    serde_path_to_error::deserialize(document).map_err(|e| {
+        let key = e.path().to_string();
+        let inner = e.into_inner();
+        let message = inner.message().trim_end();
+        let message = if key == "." || key.is_empty() {
+            message.to_string()
+        } else {
+            format!("{key}: {message}")
+        };
+        Error::scene(path, at(&inner), message)
+    })
 }
 
 fn load_from(source: &dyn Source, scene_toml: &Path) -> Result<Scene, Error> {
-    let text = source
-        .read(scene_toml)
-        .map_err(|e| Error::scene(scene_toml, None, format!("cannot read: {e}")))?;
-    let file: SceneFile = toml::from_str(&text).map_err(|e| {
-        let line = e.span().map(|s| line_of(&text, s.start));
-        Error::scene(scene_toml, line, e.message().to_string())
+    let text = source.read(scene_toml).map_err(|e| {
+        read_error(scene_toml, e, |m| {
+            Error::scene(scene_toml, None, format!("cannot read: {m}"))
+        })
     })?;
-    let camera = camera_from(&file.camera, scene_toml)?;
+    let file = parse_scene_toml(&text, scene_toml)?;
+    let lines = crate::config::key_lines(&text);
+    let camera = camera_from(&file.camera, scene_toml, &lines)?;
     let image = match &file.image {
         Some(img) => {
             for (key, side) in [("image.width", img.width), ("image.height", img.height)] {
                 if !(1..=MAX_IMAGE_SIDE).contains(&side) {
                     return Err(Error::scene(
                         scene_toml,
-                        None,
+                        lines.get(key).copied(),
                         format!("{key} must be between 1 and {MAX_IMAGE_SIDE} (got {side})"),
                     ));
                 }
@@ -125,9 +149,15 @@ fn load_from(source: &dyn Source, scene_toml: &Path) -> Result<Scene, Error> {
     };
     let folder = scene_toml.parent().unwrap_or(Path::new("."));
     let obj_path = folder.join(&file.obj);
-    let obj_text = source
-        .read(&obj_path)
-        .map_err(|e| Error::scene(&obj_path, None, format!("cannot read OBJ: {e}")))?;
+    let obj_text = source.read(&obj_path).map_err(|e| {
+        read_error(&obj_path, e, |m| {
+            Error::scene(
+                scene_toml,
+                lines.get("obj").copied(),
+                format!("obj: cannot read OBJ `{}`: {m}", obj_path.display()),
+            )
+        })
+    })?;
     let libraries = scan_obj(source, &obj_path, &obj_text)?;
     let (materials, triangles) = build_geometry(&obj_path, &obj_text, &libraries)?;
     let name = folder
@@ -138,42 +168,88 @@ fn load_from(source: &dyn Source, scene_toml: &Path) -> Result<Scene, Error> {
     Ok(Scene::build(name, camera, image, materials, triangles))
 }
 
-fn camera_from(c: &CameraFile, path: &Path) -> Result<Camera, Error> {
-    let finite = c
-        .position
-        .iter()
-        .chain(&c.look_at)
-        .chain(&c.up)
-        .chain(std::iter::once(&c.fov_y_deg))
-        .all(|v| v.is_finite());
-    if !finite {
-        return Err(Error::scene(
-            path,
-            None,
-            "camera: every number must be finite",
+/// Smallest sine of the angle between `camera.up` and the view direction:
+/// closer to parallel (about 0.06 degrees) leaves the image's right vector
+/// to rounding.
+const MIN_UP_SINE: f32 = 1e-3;
+
+/// `v` scaled so that its largest component is 1 (for directions whose
+/// length would overflow), or `None` if it is zero.
+fn unit(v: Vec3) -> Option<Vec3> {
+    let scale = v.abs().max_element();
+    (scale > 0.0).then(|| (v / scale).normalize())
+}
+
+fn camera_from(
+    c: &CameraFile,
+    path: &Path,
+    lines: &BTreeMap<String, usize>,
+) -> Result<Camera, Error> {
+    let err = |key: &str, message: String| {
+        Error::scene(path, lines.get(key).copied(), format!("{key} {message}"))
+    };
+    for (key, v) in [
+        ("camera.position", c.position),
+        ("camera.look_at", c.look_at),
+        ("camera.up", c.up),
+    ] {
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(err(
+                key,
+                format!("must be three finite numbers (got {v:?})"),
+            ));
+        }
+    }
+    let fov = c.fov_y_deg;
+    if !(fov.is_finite() && fov > 0.0 && fov < 180.0) {
+        return Err(err(
+            "camera.fov_y_deg",
+            format!("must be above 0 and below 180 degrees (got {fov})"),
         ));
     }
-    if !(c.fov_y_deg > 0.0 && c.fov_y_deg < 180.0) {
-        return Err(Error::scene(
-            path,
-            None,
-            format!(
-                "camera.fov_y_deg must be between 0 and 180 (got {})",
-                c.fov_y_deg
-            ),
-        ));
-    }
-    Camera::new(
+    let (position, look_at, up) = (
         Vec3::from(c.position),
         Vec3::from(c.look_at),
         Vec3::from(c.up),
-        c.fov_y_deg,
-    )
-    .ok_or_else(|| {
-        Error::scene(
-            path,
-            None,
-            "camera: position equals look_at, or up is parallel to the view direction",
+    );
+    let view = look_at - position;
+    if !view.is_finite() {
+        return Err(err(
+            "camera.look_at",
+            "is so far from camera.position that the view direction overflows".into(),
+        ));
+    }
+    let Some(forward) = unit(view) else {
+        return Err(err(
+            "camera.look_at",
+            format!(
+                "equals camera.position ({:?}): the camera has no view direction",
+                c.position
+            ),
+        ));
+    };
+    let Some(up_dir) = unit(up) else {
+        return Err(err(
+            "camera.up",
+            "is zero: it must give the image's up direction".into(),
+        ));
+    };
+    if forward.cross(up_dir).length() < MIN_UP_SINE {
+        return Err(err(
+            "camera.up",
+            format!(
+                "{:?} is parallel to the view direction (camera.look_at - camera.position = {:?}): \
+                 it cannot tell the image's up",
+                c.up,
+                view.to_array()
+            ),
+        ));
+    }
+    Camera::new(position, look_at, up, fov).ok_or_else(|| {
+        err(
+            "camera.look_at",
+            "- camera.position and camera.up do not make a camera frame (numbers this large overflow)"
+                .into(),
         )
     })
 }
@@ -239,10 +315,17 @@ fn normalize_for_tobj(text: &str) -> String {
     out
 }
 
+/// The MTL keywords that name a texture file; tobj refuses them without one.
+const TEXTURE_KEYWORDS: &[&str] = &[
+    "map_Ka", "map_Kd", "map_Ks", "map_Bump", "map_bump", "map_Ns", "map_ns", "map_NS", "bump",
+    "map_d",
+];
+
 fn scan_mtl(path: &Path, text: &str) -> Result<HashMap<String, usize>, Error> {
-    let mut names = HashMap::new();
+    let mut names: HashMap<String, usize> = HashMap::new();
     for (i, line) in text.lines().enumerate() {
         let line_no = i + 1;
+        let err = |message: String| Error::scene(path, Some(line_no), message);
         let words: Vec<&str> = line.split_whitespace().collect();
         let Some((&keyword, rest)) = words.split_first() else {
             continue;
@@ -251,34 +334,107 @@ fn scan_mtl(path: &Path, text: &str) -> Result<HashMap<String, usize>, Error> {
             "newmtl" => {
                 let name = rest_of_line(line, keyword).to_string();
                 if name.is_empty() {
-                    return Err(Error::scene(path, Some(line_no), "`newmtl` without a name"));
+                    return Err(err("`newmtl` without a name".into()));
+                }
+                if let Some(first) = names.get(&name) {
+                    return Err(err(format!(
+                        "material `{name}` is defined twice (first on line {first})"
+                    )));
                 }
                 names.insert(name, line_no);
             }
             "Kd" | "Ks" | "Ke" | "Ka" => {
                 let v = parse_numbers(path, line_no, keyword, rest, 3)?;
                 if v.iter().any(|&c| c < 0.0) {
-                    return Err(Error::scene(
-                        path,
-                        Some(line_no),
-                        format!("`{keyword}` must not be negative"),
-                    ));
+                    return Err(err(format!("`{keyword}` must not be negative")));
                 }
             }
-            "Ni" | "Ns" | "d" | "Tr" | "illum" => {
+            "Ni" | "Ns" | "d" | "Tr" => {
                 let v = parse_numbers(path, line_no, keyword, rest, 1)?;
                 if v[0] < 0.0 {
-                    return Err(Error::scene(
-                        path,
-                        Some(line_no),
-                        format!("`{keyword}` must not be negative"),
-                    ));
+                    return Err(err(format!("`{keyword}` must not be negative")));
                 }
+            }
+            "illum" => match rest.first().map(|w| w.parse::<u8>()) {
+                Some(Ok(0..=10)) => {}
+                _ => {
+                    return Err(err(format!(
+                        "`illum` must be a whole number from 0 to 10 (got `{}`)",
+                        rest.join(" ")
+                    )));
+                }
+            },
+            k if TEXTURE_KEYWORDS.contains(&k) && rest.is_empty() => {
+                return Err(err(format!("`{keyword}` without a file name")));
             }
             _ => {}
         }
     }
     Ok(names)
+}
+
+/// A `v` line: x, y, z, then nothing, a weight w (tobj divides by it) or an
+/// RGB colour.
+fn check_position(path: &Path, line_no: usize, rest: &[&str]) -> Result<(), Error> {
+    let xyz = parse_numbers(path, line_no, "v", rest, 3)?;
+    let err = |message: String| Err(Error::scene(path, Some(line_no), message));
+    match rest.len() {
+        3 => Ok(()),
+        4 => {
+            let w = parse_numbers(path, line_no, "v", &rest[3..], 1)?[0];
+            if w == 0.0 {
+                return err("`v`: the weight w must not be 0".into());
+            }
+            if xyz.iter().any(|c| !(c / w).is_finite()) {
+                return err(format!(
+                    "`v`: the coordinates divided by w = {w:e} are not finite"
+                ));
+            }
+            Ok(())
+        }
+        6 => parse_numbers(path, line_no, "v", &rest[3..], 3).map(|_| ()),
+        n => err(format!(
+            "`v` takes x y z, then a weight w or an RGB colour (got {n} numbers)"
+        )),
+    }
+}
+
+/// One vertex of an `f` or `l` line, `v`, `v/vt`, `v//vn` or `v/vt/vn`,
+/// against the counts of positions, texture coordinates and normals so far.
+fn check_vertex(vertex: &str, counts: [usize; 3]) -> Result<(), String> {
+    if vertex.split('/').count() > 3 {
+        return Err(format!(
+            "bad face vertex `{vertex}`: at most vertex/texture/normal"
+        ));
+    }
+    let mut parts = vertex.split('/');
+    for (count, what) in counts
+        .into_iter()
+        .zip(["vertex", "texture coordinate", "normal"])
+    {
+        let Some(s) = parts.next().filter(|s| !s.is_empty()) else {
+            if what == "vertex" {
+                return Err(format!("bad face vertex `{vertex}`"));
+            }
+            continue;
+        };
+        let index: i64 = s
+            .parse()
+            .map_err(|_| format!("bad {what} index `{s}` in `{vertex}`"))?;
+        let ok = (index > 0 && index as usize <= count)
+            || (index < 0 && index.unsigned_abs() as usize <= count);
+        if !ok {
+            return Err(format!(
+                "{what} index {index} out of range ({count} defined so far{})",
+                if index == 0 {
+                    "; OBJ counts from 1"
+                } else {
+                    ""
+                }
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Check every line of the OBJ; read and check the MTL files it names.
@@ -300,7 +456,7 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
         };
         match keyword {
             "v" => {
-                parse_numbers(obj_path, line_no, "v", rest, 3)?;
+                check_position(obj_path, line_no, rest)?;
                 positions += 1;
             }
             "vn" => {
@@ -308,15 +464,22 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                 normals += 1;
             }
             "vt" => {
-                parse_numbers(obj_path, line_no, "vt", rest, 1)?;
+                // tobj reads u and v; a w after them is ignored.
+                parse_numbers(obj_path, line_no, "vt", rest, 2)?;
                 texcoords += 1;
             }
             "mtllib" => {
                 // One file name, which may contain spaces (as tobj reads it).
-                let path = folder.join(rest_of_line(line, keyword));
-                let text = source
-                    .read(&path)
-                    .map_err(|e| err(format!("cannot read MTL `{}`: {e}", path.display())))?;
+                let name = rest_of_line(line, keyword);
+                if name.is_empty() {
+                    return Err(err("`mtllib` without a file name".into()));
+                }
+                let path = folder.join(name);
+                let text = source.read(&path).map_err(|e| {
+                    read_error(&path, e, |m| {
+                        err(format!("cannot read MTL `{}`: {m}", path.display()))
+                    })
+                })?;
                 let material_lines = scan_mtl(&path, &text)?;
                 libraries.push(Library {
                     path,
@@ -327,6 +490,9 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
             "o" | "g" => model_normals = None,
             "usemtl" => {
                 let name = rest_of_line(line, keyword).to_string();
+                if name.is_empty() {
+                    return Err(err("`usemtl` without a material name".into()));
+                }
                 if current_material.as_ref() != Some(&name) {
                     model_normals = None;
                 }
@@ -351,6 +517,9 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                     .iter()
                     .filter(|v| v.split('/').nth(2).is_some_and(|n| !n.is_empty()))
                     .count();
+                for vertex in rest {
+                    check_vertex(vertex, [positions, texcoords, normals]).map_err(err)?;
+                }
                 if with_normal != 0 && with_normal != rest.len() {
                     return Err(err(
                         "a face must give a normal for all of its vertices or none".into(),
@@ -368,32 +537,13 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                     None => model_normals = Some((has_normals, line_no)),
                     _ => {}
                 }
-                for vertex in rest {
-                    let mut parts = vertex.split('/');
-                    for (slot, count, what) in [
-                        (parts.next(), positions, "vertex"),
-                        (parts.next(), texcoords, "texture coordinate"),
-                        (parts.next(), normals, "normal"),
-                    ] {
-                        let Some(s) = slot.filter(|s| !s.is_empty()) else {
-                            if what == "vertex" {
-                                return Err(err(format!("bad face vertex `{vertex}`")));
-                            }
-                            continue;
-                        };
-                        let index: i64 = s
-                            .parse()
-                            .map_err(|_| err(format!("bad {what} index `{s}` in `{vertex}`")))?;
-                        let ok = (index > 0 && index as usize <= count)
-                            || (index < 0 && index.unsigned_abs() as usize <= count);
-                        if !ok {
-                            return Err(err(format!(
-                                "{what} index {index} out of range ({count} defined so far)"
-                            )));
-                        }
-                    }
-                }
                 faces += 1;
+            }
+            // Lines are not rendered, but tobj parses their indices.
+            "l" => {
+                for vertex in rest {
+                    check_vertex(vertex, [positions, texcoords, normals]).map_err(err)?;
+                }
             }
             _ => {}
         }
@@ -492,6 +642,9 @@ fn build_geometry(
     let mut triangles = Vec::new();
     for model in &models {
         let mesh = &model.mesh;
+        if mesh.indices.is_empty() {
+            continue; // only lines or points, which tobj was told to drop
+        }
         let Some(material) = mesh.material_id else {
             return Err(Error::scene(
                 obj_path,
@@ -554,6 +707,22 @@ fn build_geometry(
             obj_path,
             None,
             "empty scene: every face is degenerate",
+        ));
+    }
+    let (lo, hi) = triangles.iter().flat_map(|t| [t.v0, t.v1, t.v2]).fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(lo, hi), v| (lo.min(v), hi.max(v)),
+    );
+    // Radii and ray offsets are fractions of the diagonal.
+    if !(hi - lo).length().is_finite() {
+        return Err(Error::scene(
+            obj_path,
+            None,
+            format!(
+                "the scene's bounding box ({:?} to {:?}) is so large that its diagonal overflows",
+                lo.to_array(),
+                hi.to_array()
+            ),
         ));
     }
     // The same test as the light table's, so that a scene that passes has lights.
