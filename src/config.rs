@@ -347,8 +347,8 @@ impl ConfigBuilder {
             crate::input::ReadError::Io(m) => file_error(None, None, format!("cannot read: {m}")),
         })?;
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            let line = e.span().map(|s| line_of(&text, s.start));
-            file_error(line, None, e.message().trim_end().to_string())
+            let (line, message) = crate::input::toml_error(&text, &e);
+            file_error(line, None, message)
         })?;
         let lines = key_lines(&text);
         for (key, value) in crate::keys::flatten_toml(&table) {

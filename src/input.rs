@@ -69,6 +69,21 @@ pub fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
+/// A TOML error of `text`: its line, and its message with the key it
+/// names where TOML's own message leaves it out (a duplicate key).
+pub fn toml_error(text: &str, e: &toml::de::Error) -> (Option<usize>, String) {
+    let line = e.span().map(|s| line_of(text, s.start));
+    let mut message = e.message().trim_end().to_string();
+    if message == "duplicate key"
+        && let Some(key) = e.span().and_then(|s| text.get(s))
+        && !key.trim().is_empty()
+        && !key.contains('\n')
+    {
+        message = format!("duplicate key `{}`", key.trim());
+    }
+    (line, message)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -82,5 +97,15 @@ mod tests {
         assert_eq!(text(b"fine".to_vec()).unwrap(), "fine");
         assert_eq!(line_of("a\nb\nc", 4), 3);
         assert_eq!(line_of("a", 99), 1);
+    }
+
+    #[test]
+    fn a_duplicate_key_is_named() {
+        let text = "seed = 1\n[image]\nwidth = 2\nwidth = 3\n";
+        let e = text.parse::<toml::Table>().unwrap_err();
+        assert_eq!(
+            toml_error(text, &e),
+            (Some(4), "duplicate key `width`".to_string())
+        );
     }
 }

@@ -163,8 +163,8 @@ pub const KEYS: &[KeyDoc] = &[
     key("sim.perfetto_sample_cycles", "cycles", IntAtLeast(1), "Interval of the FIFO-occupancy and DRAM-bandwidth counters in trace.perfetto.json."),
     key("sim.perfetto_flow_x", "pixels", IntAtLeast(0), "Column of the pixel whose requests trace.perfetto.json follows with flow arrows (outside the image: none)."),
     key("sim.perfetto_flow_y", "pixels", IntAtLeast(0), "Row of that pixel, from the top."),
-    key("limits.max_memory_mib", "MiB", Int(1, 1 << 24), "Largest memory a run may be estimated to need; a larger run is refused before anything is allocated, with the estimate. The estimate: 48 B per pixel, 80 B per photon of both maps, and max(controller.tiles_in_flight, 2) tiles of tile.size² × eye.samples_per_pixel hit points, each 256 B + 4 B per energy-table cell + 48 B per final-gather ray (the scene and trace.csv apart)."),
-    key("limits.max_output_mib", "MiB", Int(1, 1 << 24), "Largest image.exr plus image.png a run may be estimated to write (15 B per pixel); a larger run is refused before it starts (trace.csv has sim.max_trace_mib)."),
+    key("limits.max_memory_mib", "MiB", Int(1, 1 << 24), "Largest memory a run may be estimated to need; a larger run is refused before anything is allocated, with the estimate. The estimate: 48 B per pixel, 80 B per photon of both maps, and max(controller.tiles_in_flight, 2) tiles of tile.size² × eye.samples_per_pixel hit points, each 256 B + 4 B per energy-table cell + 48 B per final-gather ray (the scene and trace.csv apart).").also("at least the run's estimate"),
+    key("limits.max_output_mib", "MiB", Int(1, 1 << 24), "Largest image.exr plus image.png a run may be estimated to write (15 B per pixel); a larger run is refused before it starts (trace.csv has sim.max_trace_mib).").also("at least the run's estimate"),
 ];
 
 /// Every leaf key of `table`, dotted, with its value, in the table's order.

@@ -114,7 +114,7 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Color>), Error> {
             pixels[position.y() * *width + position.x()] = Color::new(r, g, b);
         },
     )
-    .map_err(|e| output_error(path, e))?;
+    .map_err(|e| output_error(path, format!("cannot read as an EXR image: {e}")))?;
     let size = image.layer_data.size;
     let (_, pixels) = image.layer_data.channel_data.pixels;
     Ok((size.width() as u32, size.height() as u32, pixels))

@@ -4,6 +4,7 @@ mod analytic;
 mod chip;
 mod cli;
 mod common;
+mod corpus;
 mod determinism;
 mod explore;
 mod scene_errors;

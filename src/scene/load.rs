@@ -14,7 +14,7 @@ use serde::Deserialize;
 use super::{Camera, Scene, SceneTriangle};
 use crate::config::MAX_IMAGE_SIDE;
 use crate::error::Error;
-use crate::input::{ReadError, line_of, read_text};
+use crate::input::{ReadError, read_text};
 use crate::material::{Bsdf, Material};
 use crate::math::Color;
 
@@ -107,19 +107,19 @@ pub fn load_embedded_cornell() -> Result<Scene, Error> {
 
 /// `scene.toml` as its struct; errors name the key (`camera.fov_y_deg`) and the line.
 fn parse_scene_toml(text: &str, path: &Path) -> Result<SceneFile, Error> {
-    let at = |e: &toml::de::Error| e.span().map(|s| line_of(text, s.start));
-    let document = toml::Deserializer::parse(text)
-        .map_err(|e| Error::scene(path, at(&e), e.message().trim_end().to_string()))?;
+    let document = toml::Deserializer::parse(text).map_err(|e| {
+        let (line, message) = crate::input::toml_error(text, &e);
+        Error::scene(path, line, message)
+    })?;
     serde_path_to_error::deserialize(document).map_err(|e| {
         let key = e.path().to_string();
-        let inner = e.into_inner();
-        let message = inner.message().trim_end();
+        let (line, message) = crate::input::toml_error(text, &e.into_inner());
         let message = if key == "." || key.is_empty() {
             message.to_string()
         } else {
             format!("{key}: {message}")
         };
-        Error::scene(path, at(&inner), message)
+        Error::scene(path, line, message)
     })
 }
 
