@@ -7,6 +7,7 @@ mod common;
 mod corpus;
 mod determinism;
 mod explore;
+mod proptests;
 mod scene_errors;
 mod snapshots;
 mod switches;
