@@ -169,12 +169,8 @@ pub fn create_dir(dir: &Path) -> Result<(), Error> {
             "is a file; the output (--out) must be a folder, new or existing",
         ));
     }
-    fs::create_dir_all(dir).map_err(|e| {
-        output_error(
-            dir,
-            format!("cannot create the output folder (is a part of its path a file?): {e}"),
-        )
-    })
+    fs::create_dir_all(dir)
+        .map_err(|e| output_error(dir, format!("cannot create the output folder: {e}")))
 }
 
 /// A 64-bit FNV-1a digest of the image's float bits (for reports and snapshots).
