@@ -276,7 +276,7 @@ pub fn simulate_limited(
         // Reading the clock every cycle would cost more than the cycle.
         calls = calls.wrapping_add(1);
         if let Some(timeout) = limits.timeout
-            && calls % 4096 == 0
+            && calls.is_multiple_of(4096)
             && started.elapsed() >= timeout
         {
             return Err(Error::Stopped {
