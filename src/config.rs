@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::chip::config::{
-    ChipConfig, ControllerConfig, FifoConfig, GathererConfig, MemoryConfig, RayCasterConfig,
-    SimConfig,
+    ChipConfig, ControllerConfig, DramModel, FifoConfig, GathererConfig, MemoryConfig,
+    RayCasterConfig, SimConfig, dramsim3_unavailable,
 };
 use crate::error::Error;
 
@@ -743,6 +743,18 @@ impl Config {
                 self.chip.clock_ghz
             ),
         )?;
+        if m.dram_model == DramModel::Dramsim3 {
+            if !cfg!(feature = "dramsim3") {
+                return Err(dramsim3_unavailable());
+            }
+            m.dramsim3_part
+                .spec()
+                .channels(m.dram_gbps)
+                .map_err(|message| Error::Config {
+                    key: "memory.dram_gbps".into(),
+                    message,
+                })?;
+        }
         in_range("fifos.depth", self.fifos.depth, 1, 1 << 20)?;
         in_range("fifos.tile_queue", self.fifos.tile_queue, 1, 1 << 20)?;
         check(

@@ -73,6 +73,9 @@ const RAY_CONTEXTS: &str = "ray_caster.pipelines × ray_caster.rays_per_pipeline
 const GATHER_CONTEXTS: &str = "gatherer.engines × gatherer.gathers_per_engine ≤ 1048576";
 const CACHE_SET: &str = "at least memory.line_bytes × memory.ways bytes";
 const BUS_RATE: &str = "memory.dram_gbps / chip.clock_ghz ≤ 4096 bytes per cycle";
+const BUS_RATE_AND_CHANNELS: &str = "memory.dram_gbps / chip.clock_ghz ≤ 4096 bytes per cycle; \
+                                     with memory.dram_model = `dramsim3`, a power of two (1 to 64) \
+                                     times the channel rate of memory.dramsim3_part";
 const TRACE_SIZE: &str =
     "the estimated trace.csv (see docs/trace-format.md) must fit in sim.max_trace_mib";
 const DEADLOCK_WINDOW: &str = "sim.deadlock_cycles > 2 × (DRAM latency in cycles + memory.hit_cycles) \
@@ -143,9 +146,11 @@ pub const KEYS: &[KeyDoc] = &[
     key("memory.hit_cycles", "cycles", Int(1, U16), "Tag check and data return of a cache hit."),
     key("memory.mshrs", "misses", Int(1, U16), "Outstanding line fills per cache (MSHRs)."),
     key("memory.cache_ports", "requests/cycle", Int(1, 1024), "Requests each cache accepts per cycle (its banks)."),
-    key("memory.dram_gbps", "GB/s", Float(0.001, 1.0e6), "Peak DRAM bandwidth of one chip.").also(BUS_RATE),
-    key("memory.dram_latency_ns", "ns", Float(0.0, 1.0e6), "DRAM access latency, request to first data.").also(DEADLOCK_WINDOW),
-    key("memory.dram_queue", "requests", Int(1, U20), "DRAM request queue, all requesters together; a full queue refuses requests, which wait in their channels."),
+    key("memory.dram_gbps", "GB/s", Float(0.001, 1.0e6), "Peak DRAM bandwidth of one chip; with `dramsim3`, it sets the part's channel count.").also(BUS_RATE_AND_CHANNELS),
+    key("memory.dram_latency_ns", "ns", Float(0.0, 1.0e6), "DRAM access latency, request to first data (the `fixed` model).").also(DEADLOCK_WINDOW),
+    key("memory.dram_queue", "requests", Int(1, U20), "DRAM request queue, all requesters together; a full queue refuses requests, which wait in their channels. With `dramsim3`, each channel's transaction queue holds dram_queue / channels."),
+    key("memory.dram_model", "", OneOf(&["fixed", "dramsim3"]), "The DRAM's timing: `fixed` (a serial bus of dram_gbps, a fixed dram_latency_ns) or `dramsim3` (DRAMsim3 simulating memory.dramsim3_part: banks, rows, open-page scheduling, refresh).").also("`dramsim3` needs pmsim built with `--features dramsim3`"),
+    key("memory.dramsim3_part", "", OneOf(&["DDR3_1600", "HBM2"]), "The part DRAMsim3 simulates: 64-bit DDR3-1600 channels (12.8 GB/s each) or 128-bit HBM2 channels at 2 Gb/s per pin (32 GB/s each); pmsim writes its configuration (docs/architecture.md, DRAM models)."),
     key("memory.arbitration", "", OneOf(&["round-robin", "priority"]), "Arbitration among the requesters of the DRAM and the L2 (priority: ray cache, photon cache, then the controller's writes)."),
     key("memory.l2_kib", "KiB", Int(0, 1 << 22), "A second-level cache shared by the chip's caches, in front of the DRAM; 0 = none.").also(CACHE_SET),
     key("memory.l2_hit_cycles", "cycles", Int(1, U16), "Tag check and data return of an L2 hit."),

@@ -89,6 +89,13 @@ pub struct MemoryConfig {
     /// [requests] DRAM request queue, all requesters together; a full queue
     /// refuses requests, which wait in their channels. Default 64.
     pub dram_queue: u32,
+    /// Which model times the DRAM: `fixed` (the bus, latency and queue
+    /// above) or `dramsim3` (DRAMsim3 with `dramsim3_part`; needs the cargo
+    /// feature `dramsim3`). Default `fixed`.
+    pub dram_model: DramModel,
+    /// The DRAM part DRAMsim3 simulates; `dram_gbps` sets its channel count.
+    /// Default `DDR3_1600`.
+    pub dramsim3_part: DramPart,
     /// Arbitration among the requesters of the DRAM and of the L2:
     /// `round-robin` or `priority` (ray cache, then photon cache, then the
     /// controller's writes). Default `round-robin`.
@@ -98,6 +105,44 @@ pub struct MemoryConfig {
     pub l2_kib: u32,
     /// [cycles] Tag check and data return of an L2 hit. Default 8.
     pub l2_hit_cycles: u32,
+}
+
+/// Which model times a chip's DRAM (`memory.dram_model`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum DramModel {
+    /// A bounded queue in front of a serial bus of `dram_gbps` and a fixed
+    /// `dram_latency_ns` ([`crate::chip::memory::Dram`]).
+    #[default]
+    Fixed,
+    /// DRAMsim3: banks, rows, open-page scheduling and refresh of a real
+    /// part (`crate::chip::dramsim`, cargo feature `dramsim3`).
+    Dramsim3,
+}
+
+/// A DRAM part DRAMsim3 can simulate (`memory.dramsim3_part`); its numbers
+/// are in [`crate::chip::dram_parts`].
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DramPart {
+    /// 64-bit DDR3-1600 (11-11-11) channels of 4 Gb x8 devices.
+    #[default]
+    #[serde(rename = "DDR3_1600")]
+    Ddr3_1600,
+    /// 128-bit HBM2 channels at 2 Gb/s per pin (8 make one stack).
+    #[serde(rename = "HBM2")]
+    Hbm2,
+}
+
+/// The error for `memory.dram_model = "dramsim3"` in a build without it.
+pub fn dramsim3_unavailable() -> crate::error::Error {
+    crate::error::Error::Config {
+        key: "memory.dram_model".into(),
+        message: "\"dramsim3\" needs pmsim built with the cargo feature of that name: \
+                  cargo build --release --features dramsim3 (or cargo run --release \
+                  --features dramsim3 -- run ...); the build compiles DRAMsim3 from \
+                  source, which needs cmake and a C++ compiler"
+            .into(),
+    }
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -196,6 +241,8 @@ impl Default for MemoryConfig {
             dram_gbps: 25.6,
             dram_latency_ns: 80.0,
             dram_queue: 64,
+            dram_model: DramModel::Fixed,
+            dramsim3_part: DramPart::Ddr3_1600,
             arbitration: Policy::RoundRobin,
             l2_kib: 0,
             l2_hit_cycles: 8,

@@ -26,6 +26,9 @@
 pub mod arbiter;
 pub mod config;
 pub mod controller;
+pub mod dram_parts;
+#[cfg(feature = "dramsim3")]
+pub mod dramsim;
 pub mod engine;
 pub mod fifo;
 pub mod gatherer;
@@ -214,7 +217,7 @@ pub fn simulate_to(
 ) -> Result<Simulation, Error> {
     check_config(config)?;
     let world = World::new(scene, maps, config);
-    let mut system = system::System::new(&world);
+    let mut system = system::System::new(&world)?;
     let interval = config.sim.trace_interval_cycles;
     let limit = config.sim.max_trace_mib as u64 * 1024 * 1024;
     let mut recorder = trace::TraceRecorder::new(interval, limit, std::io::BufWriter::new(trace));

@@ -12,9 +12,14 @@
 //! cache, the controller's frame-buffer writes to the DRAM, each cache to
 //! the level below it, and the L2 to the DRAM.
 //!
+//! The DRAM is the fixed model ([`Dram`]) or, with `memory.dram_model =
+//! "dramsim3"` and the cargo feature `dramsim3`, DRAMsim3
+//! (`crate::chip::dramsim`): the same ports and channels either way.
+//!
 //! FIFOs account their occupancy lazily, at each push and pop.
 
 use crate::chip::World;
+use crate::chip::config::DramModel;
 use crate::chip::controller::Controller;
 use crate::chip::fifo::Fifo;
 use crate::chip::gatherer::Gatherer;
@@ -96,7 +101,7 @@ impl ChannelPlan {
 }
 
 impl<'w> System<'w> {
-    pub fn new(world: &'w World<'w>) -> Self {
+    pub fn new(world: &'w World<'w>) -> Result<Self, Error> {
         let config = world.config;
         let n = config.chips as usize;
         let all = tiles(config.image.width, config.image.height, config.tile.size);
@@ -105,7 +110,7 @@ impl<'w> System<'w> {
         let mut chip_links = Vec::with_capacity(n);
         let mut chips = Vec::with_capacity(n);
         for c in 0..n {
-            let (links, units) = wire_chip(world, c, depth);
+            let (links, units) = wire_chip(world, c, depth)?;
             chip_links.push(links);
             chips.push(Chip {
                 index: c as u32,
@@ -113,7 +118,7 @@ impl<'w> System<'w> {
                 units,
             });
         }
-        System {
+        Ok(System {
             world,
             host: Host::new(all, pixels, n),
             links: Links {
@@ -128,7 +133,7 @@ impl<'w> System<'w> {
             cycle: 0,
             stalled_cycles: 0,
             host_asleep: None,
-        }
+        })
     }
 
     /// Every unit with its chip (`None` for the host), in tick order.
@@ -282,8 +287,12 @@ impl<'w> System<'w> {
     }
 }
 
-/// The links and units of chip `c`.
-fn wire_chip(world: &World, c: usize, depth: u32) -> (ChipLinks, Vec<Box<dyn Unit + Send>>) {
+/// A chip's links and its units in tick order.
+type Wired = (ChipLinks, Vec<Box<dyn Unit + Send>>);
+
+/// The links and units of chip `c`; the DRAM is the model
+/// `memory.dram_model` names.
+fn wire_chip(world: &World, c: usize, depth: u32) -> Result<Wired, Error> {
     let config = world.config;
     let m = &config.memory;
     let rc = &config.ray_caster;
@@ -378,16 +387,55 @@ fn wire_chip(world: &World, c: usize, depth: u32) -> (ChipLinks, Vec<Box<dyn Uni
             tile_port,
         ]
     };
-    units.push(Box::new(Dram::new(
-        c,
-        DramParams {
-            bytes_per_cycle: m.dram_bytes_per_cycle(config.chip.clock_ghz),
-            latency_cycles: m.dram_latency_cycles(config.chip.clock_ghz),
-            queue: m.dram_queue,
-        },
-        dram_ports,
-        policy,
-    )));
+    units.push(match m.dram_model {
+        DramModel::Fixed => Box::new(Dram::new(
+            c,
+            DramParams {
+                bytes_per_cycle: m.dram_bytes_per_cycle(config.chip.clock_ghz),
+                latency_cycles: m.dram_latency_cycles(config.chip.clock_ghz),
+                queue: m.dram_queue,
+            },
+            dram_ports,
+            policy,
+        )),
+        DramModel::Dramsim3 => dramsim3(config, c, dram_ports)?,
+    });
     let links = ChipLinks::new(depth, ch.requests, ch.responses);
-    (links, units)
+    Ok((links, units))
+}
+
+/// DRAMsim3 as chip `c`'s DRAM: the part of `memory.dramsim3_part` with the
+/// channels that give `memory.dram_gbps`.
+#[cfg(feature = "dramsim3")]
+fn dramsim3(
+    config: &crate::config::Config,
+    c: usize,
+    ports: Vec<DramPort>,
+) -> Result<Box<dyn Unit + Send>, Error> {
+    let m = &config.memory;
+    let part = m.dramsim3_part.spec();
+    let channels = part
+        .channels(m.dram_gbps)
+        .map_err(|message| Error::Config {
+            key: "memory.dram_gbps".into(),
+            message,
+        })?;
+    let params = crate::chip::dramsim::DramsimParams {
+        part,
+        channels,
+        queue_per_channel: (m.dram_queue / channels).max(1),
+        clock_ghz: config.chip.clock_ghz,
+    };
+    let dram = crate::chip::dramsim::Dramsim::new(c, params, ports, m.arbitration)?;
+    Ok(Box::new(dram))
+}
+
+/// Without the feature there is no DRAMsim3 (the validation says so first).
+#[cfg(not(feature = "dramsim3"))]
+fn dramsim3(
+    _config: &crate::config::Config,
+    _c: usize,
+    _ports: Vec<DramPort>,
+) -> Result<Box<dyn Unit + Send>, Error> {
+    Err(crate::chip::config::dramsim3_unavailable())
 }
