@@ -5,6 +5,7 @@ mod chip;
 mod cli;
 mod common;
 mod determinism;
+mod dramsim;
 mod explore;
 mod scene_errors;
 mod snapshots;
