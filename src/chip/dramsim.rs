@@ -14,8 +14,10 @@
 //! **Clocks.** DRAMsim3 ticks at its part's clock (`tck()`); each chip cycle
 //! `t` runs the DRAM clocks `k` with `k * tck` in `[t, t + 1)` chip periods,
 //! counted in 32.32 fixed point so the ratio is exact and deterministic.
-//! While nothing is inside DRAMsim3 the unit sleeps; the clocks it missed
-//! (refreshes only) are run when the next request comes, before it enters.
+//! While no request is inside DRAMsim3 or waits to enter it, the unit
+//! sleeps; the clocks it missed (refreshes, draining posted writes) are run
+//! when the next request comes, before it enters, so DRAMsim3 sees the same
+//! clocks as if it had ticked every cycle.
 //!
 //! **Bursts.** DRAMsim3 moves one burst per transaction (64 bytes for both
 //! parts). A request covers the bursts from its address rounded down to a
@@ -393,10 +395,12 @@ impl Unit for Dramsim {
         self.stats.queue_full_cycles += self.last_queue_full as u64 * cycles;
     }
 
-    /// Every next cycle while anything is inside (DRAMsim3 may finish a
-    /// burst in any clock); none when empty, so an idle DRAM sleeps.
+    /// Every next cycle while a request is inside (DRAMsim3 may finish a
+    /// burst in any clock) or waits for room (DRAMsim3 frees it in its own
+    /// time: a full write buffer drains with no answer); none otherwise, so
+    /// an idle DRAM sleeps, and its missed clocks are run when it wakes.
     fn next_event(&self, now: u64) -> Option<u64> {
-        (self.pending() > 0).then_some(now + 1)
+        (self.pending() > 0 || self.last_queue_full).then_some(now + 1)
     }
 
     fn states(&self) -> &StateRecord {
@@ -471,7 +475,9 @@ mod tests {
     /// Tick `d` alone, from cycle `start`, keeping its one channel fed with
     /// `requests` in order (as many per cycle as the channel has room for)
     /// until each is answered; returns `(cycle, id)` of each answer in the
-    /// cycle a requester could first read it.
+    /// cycle a requester could first read it. As in the system, a tick in
+    /// which nothing moved puts the unit to sleep until its next event or a
+    /// change in its channel.
     fn run(
         d: &mut Dramsim,
         links: &mut Links,
@@ -481,7 +487,8 @@ mod tests {
         let bench = Bench::new(&[]);
         let world = bench.world();
         let (mut next, mut answers) = (0, Vec::new());
-        for now in start..start + 10_000_000 {
+        let mut asleep = None;
+        for now in start..start + 1_000_000 {
             while let Some(r) = links.chips[0].mem_responses[0].pop(now) {
                 answers.push((now, r.id));
             }
@@ -495,7 +502,18 @@ mod tests {
             {
                 next += 1;
             }
-            d.tick(now, links, &world);
+            if let Some((watch, wake)) = asleep
+                && now < wake
+                && d.watch(now, links) == Some(watch)
+            {
+                d.repeat_last(1);
+                continue;
+            }
+            asleep = None;
+            if !d.tick(now, links, &world).moved {
+                let watch = d.watch(now, links).expect("the DRAM watches its channels");
+                asleep = Some((watch, d.next_event(now).unwrap_or(u64::MAX)));
+            }
         }
         panic!("{} of {} answered", answers.len(), requests.len());
     }
@@ -605,6 +623,27 @@ mod tests {
         );
         assert_eq!(d.stats.max_queued, 5);
         assert_eq!(d.stats.busy_cycles, 5 * 4);
+    }
+
+    #[test]
+    fn writes_beyond_the_write_buffer_wait_for_it_to_drain() {
+        // 32 writes fill a channel's write buffer; the others wait in the
+        // channel while DRAMsim3 drains it, which no answer announces.
+        let mut d = dram(DramPart::Ddr3_1600, 1, 0.8);
+        let mut links = Links::single_chip(64, 1);
+        let writes: Vec<MemRequest> = (0..48)
+            .map(|i| MemRequest {
+                id: i,
+                address: i * 64,
+                bytes: 64,
+                kind: DataKind::TileData,
+                write: true,
+            })
+            .collect();
+        let got = run(&mut d, &mut links, &writes, 0);
+        assert_eq!(got.len(), 48);
+        assert_eq!(d.stats.bytes_written, 48 * 64);
+        assert!(d.stats.queue_full_cycles > 0);
     }
 
     #[test]
