@@ -558,6 +558,20 @@ mod tests {
         assert_eq!(d.stats.bytes_read, 3 * 64);
         // Three bursts of 4 clocks each on the data bus.
         assert_eq!(d.stats.busy_cycles, 12);
+        // HBM2 at a 1 GHz chip clock, the same three reads: tRCDRD 14, CL
+        // 14, 2 burst clocks, tRP 14; another row of bank 0 of channel 0
+        // is 256 KiB on (2 KiB rows, 8 channels, 16 banks).
+        let mut d = dram(DramPart::Hbm2, 8, 1.0);
+        let mut links = Links::single_chip(64, 1);
+        assert_eq!(run(&mut d, &mut links, &[read(1, 0, 64)], 0), [(33, 1)]);
+        assert_eq!(
+            run(&mut d, &mut links, &[read(2, 64, 64)], 1000),
+            [(1019, 2)]
+        );
+        assert_eq!(
+            run(&mut d, &mut links, &[read(3, 256 << 10, 64)], 2000),
+            [(2047, 3)]
+        );
     }
 
     #[test]
