@@ -50,9 +50,9 @@ use dramsim3::MemorySystem;
 use crate::chip::World;
 use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::dram_parts::{PartSpec, dramsim3_ini};
-use crate::chip::memory::{DramPort, DramStats};
+use crate::chip::memory::{DramPort, DramStats, dram_state, dram_watch};
 use crate::chip::messages::MemResponse;
-use crate::chip::state::{StateRecord, UnitState};
+use crate::chip::state::StateRecord;
 use crate::chip::unit::{Links, Probe, Role, Tick, Unit, Watch, record};
 use crate::error::Error;
 use crate::memory::DataKind;
@@ -376,17 +376,7 @@ impl Unit for Dramsim {
                 moved = true;
             }
         }
-        let state = if moved {
-            UnitState::Busy
-        } else if blocked {
-            UnitState::Blocked
-        } else if self.pending() > 0 {
-            UnitState::MemWait
-        } else if active {
-            UnitState::Starved
-        } else {
-            UnitState::Idle
-        };
+        let state = dram_state(moved, blocked, self.pending() > 0, active);
         record(&mut self.states, state, moved)
     }
 
@@ -408,14 +398,7 @@ impl Unit for Dramsim {
     }
 
     fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        let ch = &links.chips[self.chip];
-        Some(
-            self.ports
-                .iter()
-                .fold(Watch::new(links.chip_active(self.chip)), |w, p| {
-                    w.channel(ch, p.channel, now)
-                }),
-        )
+        Some(dram_watch(self.chip, &self.ports, now, links))
     }
 
     fn probe(&self) -> Probe {

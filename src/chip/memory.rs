@@ -400,6 +400,34 @@ pub struct DramPort {
     pub channel: Channel,
 }
 
+/// What a DRAM of chip `chip` on `ports` watches ([`Unit::watch`]): its
+/// channels and its chip's activity (either DRAM model).
+pub fn dram_watch(chip: usize, ports: &[DramPort], now: u64, links: &Links) -> Watch {
+    let ch = &links.chips[chip];
+    ports
+        .iter()
+        .fold(Watch::new(links.chip_active(chip)), |w, p| {
+            w.channel(ch, p.channel, now)
+        })
+}
+
+/// A DRAM's state in a cycle (either DRAM model): `busy` if it moved or
+/// carried data, `blocked` if an answer waited for room, `mem_wait` while
+/// requests are inside it.
+pub fn dram_state(busy: bool, blocked: bool, inside: bool, active: bool) -> UnitState {
+    if busy {
+        UnitState::Busy
+    } else if blocked {
+        UnitState::Blocked
+    } else if inside {
+        UnitState::MemWait
+    } else if active {
+        UnitState::Starved
+    } else {
+        UnitState::Idle
+    }
+}
+
 /// Bus rate, latency and queue of a DRAM.
 #[derive(Clone, Copy, Debug)]
 pub struct DramParams {
@@ -553,17 +581,7 @@ impl Unit for Dram {
         self.stats.queue_full_cycles += queue_full as u64;
         self.last_bus_busy = bus_busy;
         self.last_queue_full = queue_full;
-        let state = if bus_busy || moved {
-            UnitState::Busy
-        } else if blocked {
-            UnitState::Blocked
-        } else if self.pending() > 0 {
-            UnitState::MemWait
-        } else if active {
-            UnitState::Starved
-        } else {
-            UnitState::Idle
-        };
+        let state = dram_state(bus_busy || moved, blocked, self.pending() > 0, active);
         record(&mut self.states, state, moved)
     }
 
@@ -590,14 +608,7 @@ impl Unit for Dram {
     }
 
     fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        let ch = &links.chips[self.chip];
-        Some(
-            self.ports
-                .iter()
-                .fold(Watch::new(links.chip_active(self.chip)), |w, p| {
-                    w.channel(ch, p.channel, now)
-                }),
-        )
+        Some(dram_watch(self.chip, &self.ports, now, links))
     }
 
     fn probe(&self) -> Probe {
