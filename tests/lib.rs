@@ -7,6 +7,7 @@ mod cli;
 mod common;
 mod corpus;
 mod determinism;
+mod dramsim;
 mod explore;
 mod proptests;
 mod scene_errors;

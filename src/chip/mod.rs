@@ -26,6 +26,9 @@
 pub mod arbiter;
 pub mod config;
 pub mod controller;
+pub mod dram_parts;
+#[cfg(feature = "dramsim3")]
+pub mod dramsim;
 pub mod engine;
 pub mod fifo;
 pub mod gatherer;
@@ -261,7 +264,7 @@ pub fn simulate_limited(
 ) -> Result<Simulation, Error> {
     check_config(config)?;
     let world = World::new(scene, maps, config);
-    let mut system = system::System::new(&world);
+    let mut system = system::System::new(&world)?;
     system.stop_at = limits.max_cycles.unwrap_or(u64::MAX);
     let started = std::time::Instant::now();
     let mut calls = 0u32;
