@@ -14,3 +14,4 @@ mod scene_errors;
 mod snapshots;
 mod switches;
 mod validation;
+mod watchdogs;
