@@ -73,12 +73,17 @@ const RAY_CONTEXTS: &str = "ray_caster.pipelines × ray_caster.rays_per_pipeline
 const GATHER_CONTEXTS: &str = "gatherer.engines × gatherer.gathers_per_engine ≤ 1048576";
 const CACHE_SET: &str = "at least memory.line_bytes × memory.ways bytes";
 const BUS_RATE: &str = "memory.dram_gbps / chip.clock_ghz ≤ 4096 bytes per cycle";
+const BUS_RATE_AND_CHANNELS: &str = "memory.dram_gbps / chip.clock_ghz ≤ 4096 bytes per cycle; \
+                                     with memory.dram_model = `dramsim3`, a power of two (1 to 64) \
+                                     times the channel rate of memory.dramsim3_part";
 const TRACE_SIZE: &str =
     "the estimated trace.csv (see docs/trace-format.md) must fit in sim.max_trace_mib";
 const DEADLOCK_WINDOW: &str = "sim.deadlock_cycles > 2 × (DRAM latency in cycles + memory.hit_cycles) \
                                (checked when a timing run starts)";
 const LINK_TIME: &str = "sim.deadlock_cycles > 2 × the cycles of the largest message on its link \
                          (checked when a timing run starts)";
+const MEMORY: &str = "the run's estimated memory must fit in limits.max_memory_mib, its image files in \
+                      limits.max_output_mib (see limits.max_memory_mib)";
 const U16: i64 = 1 << 16;
 const U20: i64 = 1 << 20;
 
@@ -92,14 +97,14 @@ pub const KEYS: &[KeyDoc] = &[
         "Final-gather direction sampling: BRDF, photon energy table, their mixture, or their tabulated product.",
     ),
     key("chips", "chips", Int(1, 1024), "Chips fed by the host, each with its own memory (timing mode)."),
-    key("image.width", "pixels", Int(1, 16_384), "Image width (a scene's `[image]` replaces the default)."),
-    key("image.height", "pixels", Int(1, 16_384), "Image height (a scene's `[image]` replaces the default)."),
+    key("image.width", "pixels", Int(1, 16_384), "Image width (a scene's `[image]` replaces the default).").also(MEMORY),
+    key("image.height", "pixels", Int(1, 16_384), "Image height (a scene's `[image]` replaces the default).").also(MEMORY),
     key("tile.size", "pixels", Int(1, 16_384), "Side of the square tiles the host hands out; irradiance caching and both reorderings work within a tile.").also(TILE_RAYS),
     key("eye.samples_per_pixel", "rays/pixel", Int(1, 4096), "Eye rays per pixel: 1 through the pixel centre, more stratified jittered.").also(TILE_RAYS),
     key("eye.max_specular_depth", "bounces", Int(0, 1024), "Mirror/glass bounces an eye or final-gather ray may follow before it is dropped."),
     key("direct.shadow_rays", "rays/hit point", Int(1, 65_536), "Shadow rays to the area lights per hit point."),
-    key("photons.global", "photons", Int(1, 100_000_000), "Records stored in the global (indirect) photon map."),
-    key("photons.caustic", "photons", Int(0, 100_000_000), "Records stored in the caustic map (scenes with mirrors or glass only)."),
+    key("photons.global", "photons", Int(1, 100_000_000), "Records stored in the global (indirect) photon map.").also(MEMORY),
+    key("photons.caustic", "photons", Int(0, 100_000_000), "Records stored in the caustic map (scenes with mirrors or glass only).").also(MEMORY),
     key("photons.max_bounces", "bounces", Int(1, 1024), "Longest photon path."),
     key("photons.max_emitted_factor", "", Int(1, 1_000_000), "Emission gives up after this many times the target number of photons were shot."),
     key("gather.k", "photons", Int(1, 65_536), "k of the indirect gathers at the secondary points y_i."),
@@ -150,9 +155,11 @@ pub const KEYS: &[KeyDoc] = &[
     key("memory.hit_cycles", "cycles", Int(1, U16), "Tag check and data return of a cache hit."),
     key("memory.mshrs", "misses", Int(1, U16), "Outstanding line fills per cache (MSHRs)."),
     key("memory.cache_ports", "requests/cycle", Int(1, 1024), "Requests each cache accepts per cycle (its banks)."),
-    key("memory.dram_gbps", "GB/s", Float(0.001, 1.0e6), "Peak DRAM bandwidth of one chip.").also(BUS_RATE),
-    key("memory.dram_latency_ns", "ns", Float(0.0, 1.0e6), "DRAM access latency, request to first data.").also(DEADLOCK_WINDOW),
-    key("memory.dram_queue", "requests", Int(1, U20), "DRAM request queue, all requesters together; a full queue refuses requests, which wait in their channels."),
+    key("memory.dram_gbps", "GB/s", Float(0.001, 1.0e6), "Peak DRAM bandwidth of one chip; with `dramsim3`, it sets the part's channel count.").also(BUS_RATE_AND_CHANNELS),
+    key("memory.dram_latency_ns", "ns", Float(0.0, 1.0e6), "DRAM access latency, request to first data (the `fixed` model).").also(DEADLOCK_WINDOW),
+    key("memory.dram_queue", "requests", Int(1, U20), "DRAM request queue, all requesters together; a full queue refuses requests, which wait in their channels. With `dramsim3`, each channel's transaction queue holds dram_queue / channels."),
+    key("memory.dram_model", "", OneOf(&["fixed", "dramsim3"]), "The DRAM's timing: `fixed` (a serial bus of dram_gbps, a fixed dram_latency_ns) or `dramsim3` (DRAMsim3 simulating memory.dramsim3_part: banks, rows, open-page scheduling, refresh).").also("`dramsim3` needs pmsim built with `--features dramsim3`"),
+    key("memory.dramsim3_part", "", OneOf(&["DDR3_1600", "HBM2"]), "The part DRAMsim3 simulates: 64-bit DDR3-1600 channels (12.8 GB/s each) or 128-bit HBM2 channels at 2 Gb/s per pin (32 GB/s each); pmsim writes its configuration (docs/architecture.md, DRAM models)."),
     key("memory.arbitration", "", OneOf(&["round-robin", "priority"]), "Arbitration among the requesters of the DRAM and the L2 (priority: ray cache, photon cache, then the controller's writes)."),
     key("memory.l2_kib", "KiB", Int(0, 1 << 22), "A second-level cache shared by the chip's caches, in front of the DRAM; 0 = none.").also(CACHE_SET),
     key("memory.l2_hit_cycles", "cycles", Int(1, U16), "Tag check and data return of an L2 hit."),
@@ -169,6 +176,8 @@ pub const KEYS: &[KeyDoc] = &[
     key("sim.perfetto_sample_cycles", "cycles", IntAtLeast(1), "Interval of the FIFO-occupancy and DRAM-bandwidth counters in trace.perfetto.json."),
     key("sim.perfetto_flow_x", "pixels", IntAtLeast(0), "Column of the pixel whose requests trace.perfetto.json follows with flow arrows (outside the image: none)."),
     key("sim.perfetto_flow_y", "pixels", IntAtLeast(0), "Row of that pixel, from the top."),
+    key("limits.max_memory_mib", "MiB", Int(1, 1 << 24), "Largest memory a run may be estimated to need; a larger run is refused before anything is allocated, with the estimate. The estimate: 48 B per pixel, 80 B per photon of both maps, and max(controller.tiles_in_flight, 2) tiles of tile.size² × eye.samples_per_pixel hit points, each 256 B + 4 B per energy-table cell + 48 B per final-gather ray (the scene and trace.csv apart).").also("at least the run's estimate"),
+    key("limits.max_output_mib", "MiB", Int(1, 1 << 24), "Largest image.exr plus image.png a run may be estimated to write (15 B per pixel); a larger run is refused before it starts (trace.csv has sim.max_trace_mib).").also("at least the run's estimate"),
 ];
 
 /// Every leaf key of `table`, dotted, with its value, in the table's order.

@@ -114,7 +114,7 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Color>), Error> {
             pixels[position.y() * *width + position.x()] = Color::new(r, g, b);
         },
     )
-    .map_err(|e| output_error(path, e))?;
+    .map_err(|e| output_error(path, format!("cannot read as an EXR image: {e}")))?;
     let size = image.layer_data.size;
     let (_, pixels) = image.layer_data.channel_data.pixels;
     Ok((size.width() as u32, size.height() as u32, pixels))
@@ -163,7 +163,14 @@ pub fn write_images(dir: &Path, width: u32, height: u32, pixels: &[Color]) -> Re
 
 /// Create the output folder.
 pub fn create_dir(dir: &Path) -> Result<(), Error> {
-    fs::create_dir_all(dir).map_err(|e| output_error(dir, e))
+    if dir.exists() && !dir.is_dir() {
+        return Err(output_error(
+            dir,
+            "is a file; the output (--out) must be a folder, new or existing",
+        ));
+    }
+    fs::create_dir_all(dir)
+        .map_err(|e| output_error(dir, format!("cannot create the output folder: {e}")))
 }
 
 /// A 64-bit FNV-1a digest of the image's float bits (for reports and snapshots).

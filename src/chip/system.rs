@@ -12,9 +12,14 @@
 //! cache, the controller's frame-buffer writes to the DRAM, each cache to
 //! the level below it, and the L2 to the DRAM.
 //!
+//! The DRAM is the fixed model ([`Dram`]) or, with `memory.dram_model =
+//! "dramsim3"` and the cargo feature `dramsim3`, DRAMsim3
+//! (`crate::chip::dramsim`): the same ports and channels either way.
+//!
 //! FIFOs account their occupancy lazily, at each push and pop.
 
 use crate::chip::World;
+use crate::chip::config::DramModel;
 use crate::chip::controller::Controller;
 use crate::chip::fifo::Fifo;
 use crate::chip::gatherer::Gatherer;
@@ -73,6 +78,9 @@ pub struct System<'w> {
     pub cycle: u64,
     stalled_cycles: u64,
     host_asleep: Option<(Watch, u64)>,
+    /// [cycles] The run stops with [`Error::Stopped`] on reaching this cycle
+    /// (`--max-cycles`; `u64::MAX` for none).
+    pub stop_at: u64,
 }
 
 /// The memory channels of a chip, as the wiring numbers them.
@@ -96,7 +104,7 @@ impl ChannelPlan {
 }
 
 impl<'w> System<'w> {
-    pub fn new(world: &'w World<'w>) -> Self {
+    pub fn new(world: &'w World<'w>) -> Result<Self, Error> {
         let config = world.config;
         let n = config.chips as usize;
         let all = tiles(config.image.width, config.image.height, config.tile.size);
@@ -105,7 +113,7 @@ impl<'w> System<'w> {
         let mut chip_links = Vec::with_capacity(n);
         let mut chips = Vec::with_capacity(n);
         for c in 0..n {
-            let (links, units) = wire_chip(world, c, depth);
+            let (links, units) = wire_chip(world, c, depth)?;
             chip_links.push(links);
             chips.push(Chip {
                 index: c as u32,
@@ -113,7 +121,7 @@ impl<'w> System<'w> {
                 units,
             });
         }
-        System {
+        Ok(System {
             world,
             host: Host::new(all, pixels, n),
             links: Links {
@@ -127,8 +135,9 @@ impl<'w> System<'w> {
             chips,
             cycle: 0,
             stalled_cycles: 0,
+            stop_at: u64::MAX,
             host_asleep: None,
-        }
+        })
     }
 
     /// Every unit with its chip (`None` for the host), in tick order.
@@ -164,6 +173,13 @@ impl<'w> System<'w> {
         let window = self.world.config.sim.deadlock_cycles;
         let skip = self.world.config.sim.skip_idle_cycles;
         while !self.host.done() {
+            if self.cycle >= self.stop_at {
+                return Err(Error::Stopped {
+                    cycle: self.cycle,
+                    limit: format!("--max-cycles {}", self.stop_at),
+                    what: String::new(),
+                });
+            }
             let now = self.cycle;
             let (progress, moved) = self.tick();
             self.cycle += 1;
@@ -189,7 +205,7 @@ impl<'w> System<'w> {
                 .min()
                 .unwrap_or(u64::MAX);
             let boundary = (self.cycle / interval + 1) * interval;
-            let mut until = event.min(boundary);
+            let mut until = event.min(boundary).min(self.stop_at);
             if !progress {
                 until = until.min(self.cycle + (window - self.stalled_cycles));
             }
@@ -284,8 +300,12 @@ impl<'w> System<'w> {
     }
 }
 
-/// The links and units of chip `c`.
-fn wire_chip(world: &World, c: usize, depth: u32) -> (ChipLinks, Vec<Box<dyn Unit + Send>>) {
+/// A chip's links and its units in tick order.
+type Wired = (ChipLinks, Vec<Box<dyn Unit + Send>>);
+
+/// The links and units of chip `c`; the DRAM is the model
+/// `memory.dram_model` names.
+fn wire_chip(world: &World, c: usize, depth: u32) -> Result<Wired, Error> {
     let config = world.config;
     let m = &config.memory;
     let rc = &config.ray_caster;
@@ -380,17 +400,56 @@ fn wire_chip(world: &World, c: usize, depth: u32) -> (ChipLinks, Vec<Box<dyn Uni
             tile_port,
         ]
     };
-    units.push(Box::new(Dram::new(
-        c,
-        DramParams {
-            bytes_per_cycle: m.dram_bytes_per_cycle(config.chip.clock_ghz),
-            latency_cycles: m.dram_latency_cycles(config.chip.clock_ghz),
-            queue: m.dram_queue,
-        },
-        dram_ports,
-        policy,
-    )));
+    units.push(match m.dram_model {
+        DramModel::Fixed => Box::new(Dram::new(
+            c,
+            DramParams {
+                bytes_per_cycle: m.dram_bytes_per_cycle(config.chip.clock_ghz),
+                latency_cycles: m.dram_latency_cycles(config.chip.clock_ghz),
+                queue: m.dram_queue,
+            },
+            dram_ports,
+            policy,
+        )),
+        DramModel::Dramsim3 => dramsim3(config, c, dram_ports)?,
+    });
     let width = config.fifos.link_bytes_per_cycle;
     let links = ChipLinks::new(depth, width, ch.requests, ch.responses);
-    (links, units)
+    Ok((links, units))
+}
+
+/// DRAMsim3 as chip `c`'s DRAM: the part of `memory.dramsim3_part` with the
+/// channels that give `memory.dram_gbps`.
+#[cfg(feature = "dramsim3")]
+fn dramsim3(
+    config: &crate::config::Config,
+    c: usize,
+    ports: Vec<DramPort>,
+) -> Result<Box<dyn Unit + Send>, Error> {
+    let m = &config.memory;
+    let part = m.dramsim3_part.spec();
+    let channels = part
+        .channels(m.dram_gbps)
+        .map_err(|message| Error::Config {
+            key: "memory.dram_gbps".into(),
+            message,
+        })?;
+    let params = crate::chip::dramsim::DramsimParams {
+        part,
+        channels,
+        queue_per_channel: (m.dram_queue / channels).max(1),
+        clock_ghz: config.chip.clock_ghz,
+    };
+    let dram = crate::chip::dramsim::Dramsim::new(c, params, ports, m.arbitration)?;
+    Ok(Box::new(dram))
+}
+
+/// Without the feature there is no DRAMsim3 (the validation says so first).
+#[cfg(not(feature = "dramsim3"))]
+fn dramsim3(
+    _config: &crate::config::Config,
+    _c: usize,
+    _ports: Vec<DramPort>,
+) -> Result<Box<dyn Unit + Send>, Error> {
+    Err(crate::chip::config::dramsim3_unavailable())
 }
