@@ -447,14 +447,18 @@ fn run(args: RunArgs) -> Result<(), Error> {
         into.extend(from);
     }
     let report_text = serde_json::to_string_pretty(&report).expect("report serialises") + "\n";
+    // A stopped run keeps what was counted so far, marked incomplete, and
+    // its trace; no image, no plots.
+    if stopped.is_none() {
+        output::write_images(out, width, height, &pixels)?;
+    }
+    output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
+    let config_text = provenance.toml_header() + &config_toml;
+    output::write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
+    if let Some(trace) = trace {
+        trace.commit()?;
+    }
     if let Some(Error::Stopped { cycle, limit, .. }) = stopped {
-        // What was counted so far, marked incomplete; no image, no plots.
-        output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
-        let config_text = provenance.toml_header() + &config_toml;
-        output::write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
-        if let Some(trace) = trace {
-            trace.commit()?;
-        }
         for name in ["image.exr", "image.png", "report.md"] {
             let _ = std::fs::remove_file(out.join(name));
         }
@@ -466,13 +470,6 @@ fn run(args: RunArgs) -> Result<(), Error> {
                 out.join("report.json").display()
             ),
         });
-    }
-    output::write_images(out, width, height, &pixels)?;
-    output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
-    let config_text = provenance.toml_header() + &config_toml;
-    output::write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
-    if let Some(trace) = trace {
-        trace.commit()?;
     }
     if let Some(timeline) = timeline {
         timeline.commit()?;

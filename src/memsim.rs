@@ -35,7 +35,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::chip::memory::{Layout, LayoutCounts, TagStore};
+use crate::chip::memory::{Layout, TagStore};
 use crate::config::{Config, Order};
 use crate::error::Error;
 use crate::math::Color;
@@ -177,6 +177,21 @@ struct ReadLog<'a> {
     hold_gathers: bool,
     in_gather: bool,
     held: Vec<GatherQuery>,
+}
+
+impl<'a> ReadLog<'a> {
+    fn new(layout: &'a Layout, keep_queries: bool, hold_gathers: bool) -> Self {
+        ReadLog {
+            layout,
+            map: MapRegion::Global,
+            reads: Vec::new(),
+            queries: Vec::new(),
+            keep_queries,
+            hold_gathers,
+            in_gather: false,
+            held: Vec::new(),
+        }
+    }
 }
 
 impl MemoryObserver for ReadLog<'_> {
@@ -324,16 +339,6 @@ pub struct MemoryRun {
     pub report: MemoryReport,
 }
 
-fn layout(scene: &Scene, maps: &PhotonMaps, config: &Config) -> Layout {
-    Layout::new(&LayoutCounts {
-        bvh_nodes: scene.bvh_nodes().len() as u64,
-        triangles: scene.triangles.len() as u64,
-        global_photons: maps.global.len() as u64,
-        caustic_photons: maps.caustic.len() as u64,
-        pixels: config.image.width as u64 * config.image.height as u64,
-    })
-}
-
 /// The Hilbert index of `p` over the box `lo..hi`, 16 bits per axis.
 fn hilbert_key(p: glam::Vec3, lo: glam::Vec3, hi: glam::Vec3) -> u64 {
     let extent = (hi - lo).max(glam::Vec3::splat(f32::MIN_POSITIVE));
@@ -351,7 +356,7 @@ pub fn simulate_memory(
 ) -> Result<MemoryRun, Error> {
     let (width, height) = (config.image.width, config.image.height);
     let order = config.reorder.order;
-    let layout = layout(scene, maps, config);
+    let layout = Layout::for_frame(scene, maps, config);
     if layout.end > MAX_LAYOUT_BYTES {
         return Err(Error::Config {
             key: "--mode memory".into(),
@@ -367,16 +372,7 @@ pub fn simulate_memory(
     let total = all.len() as u64;
     let done = AtomicU64::new(0);
     let run_tile = |tile: &Tile| {
-        let mut log = ReadLog {
-            layout: &layout,
-            map: MapRegion::Global,
-            reads: Vec::new(),
-            queries: Vec::new(),
-            keep_queries: order == Order::Naive,
-            hold_gathers: order == Order::Hilbert,
-            in_gather: false,
-            held: Vec::new(),
-        };
+        let mut log = ReadLog::new(&layout, order == Order::Naive, order == Order::Hilbert);
         let (pixels, work) = render_tile_observed(scene, maps, config, tile, &mut log);
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
         TileRun {
@@ -531,16 +527,8 @@ fn hilbert_gathers(
     sorted.sort_unstable_by_key(|g| (g.key, g.sequence));
     let max_radius = Resolved::new(scene, config).max_radius;
     let search = |chunk: &[HeldGather]| {
-        let mut log = ReadLog {
-            layout,
-            map: MapRegion::Global,
-            reads: Vec::new(),
-            queries: Vec::new(),
-            keep_queries: false,
-            hold_gathers: false,
-            in_gather: true,
-            held: Vec::new(),
-        };
+        // Not holding gathers: every read is logged.
+        let mut log = ReadLog::new(layout, false, false);
         let mut scratch = KnnScratch::default();
         for g in chunk {
             let map = match g.query.map {
@@ -585,6 +573,7 @@ fn hilbert_gathers(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::chip::memory::LayoutCounts;
 
     fn layout() -> Layout {
         Layout::new(&LayoutCounts {

@@ -677,6 +677,22 @@ pub struct Layout {
 pub use crate::memory::MapRegion;
 
 impl Layout {
+    /// The layout of a frame: `scene`'s BVH and triangles, the photon
+    /// `maps` and the frame buffer of `config`'s image.
+    pub fn for_frame(
+        scene: &crate::scene::Scene,
+        maps: &crate::photon::PhotonMaps,
+        config: &crate::config::Config,
+    ) -> Self {
+        Layout::new(&LayoutCounts {
+            bvh_nodes: scene.bvh_nodes().len() as u64,
+            triangles: scene.triangles.len() as u64,
+            global_photons: maps.global.len() as u64,
+            caustic_photons: maps.caustic.len() as u64,
+            pixels: config.image.width as u64 * config.image.height as u64,
+        })
+    }
+
     /// Regions one after another, each aligned to 4 KiB (a DRAM page).
     pub fn new(counts: &LayoutCounts) -> Self {
         let align = |x: u64| x.div_ceil(4096) * 4096;

@@ -51,7 +51,7 @@ use crate::math::Color;
 use crate::photon::PhotonMaps;
 use crate::render::functional::{Resolved, Work};
 use crate::scene::Scene;
-use memory::{Layout, LayoutCounts};
+use memory::Layout;
 
 /// What every unit reads and nobody writes: the scene, the photon maps, the
 /// configuration, and where the data lives in each chip's DRAM.
@@ -65,13 +65,7 @@ pub struct World<'a> {
 
 impl<'a> World<'a> {
     pub fn new(scene: &'a Scene, maps: &'a PhotonMaps, config: &'a Config) -> Self {
-        let layout = Layout::new(&LayoutCounts {
-            bvh_nodes: scene.bvh_nodes().len() as u64,
-            triangles: scene.triangles.len() as u64,
-            global_photons: maps.global.len() as u64,
-            caustic_photons: maps.caustic.len() as u64,
-            pixels: config.image.width as u64 * config.image.height as u64,
-        });
+        let layout = Layout::for_frame(scene, maps, config);
         World {
             scene,
             maps,

@@ -113,6 +113,12 @@ fn spec(name: &str) -> Spec {
         key,
         values: values.to_vec(),
     };
+    let chip = vec![
+        Metric::FrameTimeMs,
+        Metric::AchievedGbps,
+        Metric::GathererBusy,
+        Metric::PhotonDram,
+    ];
     let bandwidth = vec![
         Metric::PhotonDemand,
         Metric::PhotonDram,
@@ -250,12 +256,7 @@ fn spec(name: &str) -> Spec {
             series: Some(axis("reorder.order", &["tiled", "both"])),
             y: Metric::FrameTimeMs,
             y_log: true,
-            columns: vec![
-                Metric::FrameTimeMs,
-                Metric::AchievedGbps,
-                Metric::GathererBusy,
-                Metric::PhotonDram,
-            ],
+            columns: chip,
         },
         "dram" => Spec {
             name: "dram",
@@ -268,12 +269,7 @@ fn spec(name: &str) -> Spec {
             series: Some(axis("reorder.order", &["tiled", "both"])),
             y: Metric::FrameTimeMs,
             y_log: false,
-            columns: vec![
-                Metric::FrameTimeMs,
-                Metric::AchievedGbps,
-                Metric::GathererBusy,
-                Metric::PhotonDram,
-            ],
+            columns: chip,
         },
         _ => unreachable!("clap checks the name"),
     }
@@ -354,14 +350,7 @@ fn value(m: Metric, row: &Row, first: &Row) -> Result<f64, Error> {
             .and_then(|u| u["busy"].as_f64())
             .unwrap_or(f64::NAN),
         Metric::IndirectGathers => number(r, &["work", "indirect_gathers"]),
-        Metric::ImageError => {
-            let scene = if row.scene == "cornell" {
-                "cornell"
-            } else {
-                &row.scene
-            };
-            image_error(&row.dir, scene)?
-        }
+        Metric::ImageError => image_error(&row.dir, &row.scene)?,
     })
 }
 
