@@ -44,6 +44,13 @@ pub enum Error {
         limit: String,
         what: String,
     },
+    /// A run broke an invariant of the model (`docs/architecture.md`,
+    /// "Invariants"): its outputs cannot be trusted.
+    #[error("invariants failed: {failed}{what}")]
+    Invariant { failed: String, what: String },
+    /// Ctrl-C or SIGTERM stopped the command; `what` says what finished.
+    #[error("interrupted: {what}")]
+    Interrupted { what: String },
 }
 
 impl Error {
@@ -61,7 +68,7 @@ impl Error {
 
     /// Process exit code: 2 configuration, 3 scene, 4 output, 5 deadlock,
     /// 6 some runs of a sweep or sensitivity failed, 7 a watchdog stopped
-    /// the run.
+    /// the run, 8 an invariant failed, 130 interrupted (Ctrl-C).
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Config { .. } | Error::ConfigFile { .. } => 2,
@@ -70,6 +77,8 @@ impl Error {
             Error::Deadlock { .. } => 5,
             Error::Stopped { .. } => 7,
             Error::RunsFailed { .. } => 6,
+            Error::Invariant { .. } => 8,
+            Error::Interrupted { .. } => crate::interrupt::EXIT_CODE,
         }
     }
 }

@@ -35,6 +35,8 @@ pub mod config;
 pub mod error;
 pub mod explore;
 pub mod input;
+pub mod interrupt;
+pub mod invariants;
 pub mod keys;
 pub mod limits;
 pub mod material;

@@ -160,6 +160,7 @@ enum PresetsAction {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    pmsim::interrupt::install();
     let result = match cli.command {
         Command::Run {
             mode,
@@ -357,20 +358,42 @@ fn run(args: RunArgs) -> Result<(), Error> {
     };
     let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
     let maps_s = started.elapsed().as_secs_f64();
+    let interrupted = |when: &str| Error::Interrupted {
+        what: format!("{when}; nothing written to {}", out.display()),
+    };
+    if pmsim::interrupt::interrupted() {
+        return Err(interrupted("while tracing the photon maps"));
+    }
     let mut trace = None;
     let mut timeline = None;
     let mut memory = None;
     let mut stopped = None;
-    let (width, height, pixels, work, timing) = match args.mode {
+    let (width, height, pixels, mut pixel_writes, work, timing, mut checks) = match args.mode {
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
-            (r.width, r.height, r.pixels, r.work, None)
+            (
+                r.width,
+                r.height,
+                r.pixels,
+                r.pixel_writes,
+                r.work,
+                None,
+                Vec::new(),
+            )
         }
         Mode::Memory => {
             let r =
                 pool.install(|| pmsim::memsim::simulate_memory(&scene, &maps, &config, &progress))?;
             memory = Some(r.report);
-            (r.width, r.height, r.pixels, r.work, None)
+            (
+                r.width,
+                r.height,
+                r.pixels,
+                r.pixel_writes,
+                r.work,
+                None,
+                r.invariants,
+            )
         }
         Mode::Timing => {
             bar.set_message("simulating");
@@ -397,11 +420,34 @@ fn run(args: RunArgs) -> Result<(), Error> {
                 sim.width,
                 sim.height,
                 sim.pixels,
+                sim.pixel_writes,
                 sim.work,
                 Some(sim.report),
+                sim.invariants,
             )
         }
     };
+    if stopped.is_none() && pmsim::interrupt::interrupted() {
+        bar.finish_and_clear();
+        return Err(interrupted("while rendering the tiles"));
+    }
+    if pmsim::invariants::injected_fault().as_deref() == Some("pixel") {
+        pixel_writes.record(0);
+    }
+    let tiles = pmsim::render::functional::tiles(width, height, config.tile.size).len();
+    let pixel_check = pixel_writes.check(tiles as u64);
+    checks.insert(
+        0,
+        if stopped.is_none() {
+            pixel_check
+        } else {
+            pixel_check.skipped()
+        },
+    );
+    let invariants = pmsim::invariants::Invariants::new(checks);
+    // A run that broke an invariant is kept like a stopped one: its
+    // counts for diagnosis, no image.
+    let failure = stopped.or_else(|| invariants.error());
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
 
@@ -428,10 +474,15 @@ fn run(args: RunArgs) -> Result<(), Error> {
         },
         "work": work,
         "provenance": provenance.to_json(),
-        "complete": stopped.is_none(),
+        "complete": failure.is_none(),
+        "invariants": invariants,
     });
-    if let Some(Error::Stopped { cycle, limit, .. }) = &stopped {
-        report["stopped"] = serde_json::Value::String(format!("{limit} reached at cycle {cycle}"));
+    if let Some(Error::Stopped { cycle, limit, .. }) = &failure {
+        report["stopped"] = serde_json::Value::String(if limit == pmsim::interrupt::LIMIT {
+            format!("interrupted at cycle {cycle}")
+        } else {
+            format!("{limit} reached at cycle {cycle}")
+        });
     }
     let extra = match (&timing, &memory) {
         (Some(t), _) => Some(serde_json::to_value(t).expect("report serialises")),
@@ -449,7 +500,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let report_text = serde_json::to_string_pretty(&report).expect("report serialises") + "\n";
     // A stopped run keeps what was counted so far, marked incomplete, and
     // its trace; no image, no plots.
-    if stopped.is_none() {
+    if failure.is_none() {
         output::write_images(out, width, height, &pixels)?;
     }
     output::write_atomic(&out.join("report.json"), report_text.as_bytes())?;
@@ -458,17 +509,34 @@ fn run(args: RunArgs) -> Result<(), Error> {
     if let Some(trace) = trace {
         trace.commit()?;
     }
-    if let Some(Error::Stopped { cycle, limit, .. }) = stopped {
+    if let Some(failure) = failure {
         for name in ["image.exr", "image.png", "report.md"] {
             let _ = std::fs::remove_file(out.join(name));
         }
-        return Err(Error::Stopped {
-            cycle,
-            limit,
-            what: format!(
-                "{} holds what was counted so far (\"complete\": false) and the trace; no image",
-                out.join("report.json").display()
-            ),
+        let report_path = out.join("report.json");
+        let partial = format!(
+            "{} holds what was counted so far (\"complete\": false) and the trace; no image",
+            report_path.display()
+        );
+        return Err(match failure {
+            Error::Stopped { cycle, limit, .. } if limit == pmsim::interrupt::LIMIT => {
+                Error::Interrupted {
+                    what: format!("at cycle {cycle}; {partial}"),
+                }
+            }
+            Error::Stopped { cycle, limit, .. } => Error::Stopped {
+                cycle,
+                limit,
+                what: partial,
+            },
+            Error::Invariant { failed, .. } => Error::Invariant {
+                failed,
+                what: format!(
+                    "; {} lists the checks (\"complete\": false); no image",
+                    report_path.display()
+                ),
+            },
+            other => other,
         });
     }
     if let Some(timeline) = timeline {

@@ -38,6 +38,7 @@ use serde::Serialize;
 use crate::chip::memory::{Layout, TagStore};
 use crate::config::{Config, Order};
 use crate::error::Error;
+use crate::invariants::{Check, PixelWrites};
 use crate::math::Color;
 use crate::memory::{
     DataKind, GatherQuery, MapRegion, MemoryObserver, NaiveKey, Query, QueryObserver,
@@ -65,6 +66,8 @@ fn pack(address: u64) -> u32 {
 /// One cache's counters.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct CacheCounts {
+    /// Lines looked up (every line a read spans, or a miss above).
+    lookups: u64,
     hits: u64,
     misses: u64,
 }
@@ -125,6 +128,7 @@ impl<'a> Hierarchy<'a> {
             } else {
                 &mut self.photon
             };
+            self.counts[level].lookups += 1;
             if cache.lookup(line) {
                 self.counts[level].hits += 1;
                 continue;
@@ -132,6 +136,7 @@ impl<'a> Hierarchy<'a> {
             self.counts[level].misses += 1;
             cache.install(line);
             if let Some(l2) = &mut self.l2 {
+                self.counts[L2].lookups += 1;
                 if l2.lookup(line) {
                     self.counts[L2].hits += 1;
                     continue;
@@ -141,6 +146,72 @@ impl<'a> Hierarchy<'a> {
             }
             self.dram[kind] += self.line_bytes;
         }
+    }
+
+    /// Each cache's hits and misses against its lookups, and the bytes it
+    /// missed against those the level below was asked for.
+    fn invariants(&self) -> Vec<Check> {
+        let names = ["ray_cache", "photon_cache", "l2"];
+        let levels = if self.l2.is_some() { 3 } else { 2 };
+        let mut out = Vec::new();
+        for (level, name) in names.iter().enumerate().take(levels) {
+            let c = self.counts[level];
+            out.push(
+                Check::new(
+                    "cache_lookups",
+                    &[
+                        ("requests", c.lookups),
+                        ("hits", c.hits),
+                        ("misses", c.misses),
+                    ],
+                    if c.hits + c.misses == c.lookups {
+                        Vec::new()
+                    } else {
+                        vec![format!(
+                            "hits {} + misses {} != requests {}",
+                            c.hits, c.misses, c.lookups
+                        )]
+                    },
+                )
+                .of(*name),
+            );
+        }
+        let dram = |kinds: &[DataKind]| kinds.iter().map(|&k| self.dram[k as usize]).sum::<u64>();
+        let ray_kinds = [DataKind::BvhNode, DataKind::Triangle];
+        let photon_kinds = [DataKind::KdNode, DataKind::PhotonRecord];
+        let below = |name: &'static str, misses: u64, served: u64| {
+            Check::equal(
+                "cache_bytes_below",
+                ("misses_x_line", misses * self.line_bytes),
+                ("bytes_served_below", served),
+            )
+            .of(name)
+        };
+        if self.l2.is_some() {
+            let l1 = self.counts[RAY].misses + self.counts[PHOTON].misses;
+            out.push(below(
+                "ray_cache+photon_cache",
+                l1,
+                self.counts[L2].lookups * self.line_bytes,
+            ));
+            out.push(below(
+                "l2",
+                self.counts[L2].misses,
+                dram(&ray_kinds) + dram(&photon_kinds),
+            ));
+        } else {
+            out.push(below(
+                "ray_cache",
+                self.counts[RAY].misses,
+                dram(&ray_kinds),
+            ));
+            out.push(below(
+                "photon_cache",
+                self.counts[PHOTON].misses,
+                dram(&photon_kinds),
+            ));
+        }
+        out
     }
 
     fn read_all(&mut self, reads: &[u32]) {
@@ -335,8 +406,11 @@ pub struct MemoryRun {
     pub height: u32,
     /// The functional renderer's image (the order changes no pixel).
     pub pixels: Vec<Color>,
+    pub pixel_writes: PixelWrites,
     pub work: Work,
     pub report: MemoryReport,
+    /// The caches' invariants (the pixels' check is the caller's).
+    pub invariants: Vec<Check>,
 }
 
 /// The Hilbert index of `p` over the box `lo..hi`, 16 bits per axis.
@@ -373,6 +447,16 @@ pub fn simulate_memory(
     let done = AtomicU64::new(0);
     let run_tile = |tile: &Tile| {
         let mut log = ReadLog::new(&layout, order == Order::Naive, order == Order::Hilbert);
+        // Interrupted: the caller discards the run; finish quickly.
+        if crate::interrupt::interrupted() {
+            return TileRun {
+                pixels: Vec::new(),
+                work: Work::default(),
+                reads: Vec::new(),
+                queries: Vec::new(),
+                held: Vec::new(),
+            };
+        }
         let (pixels, work) = render_tile_observed(scene, maps, config, tile, &mut log);
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
         TileRun {
@@ -395,6 +479,7 @@ pub fn simulate_memory(
     };
     let mut memory = Hierarchy::new(config, &layout);
     let mut image = vec![Color::ZERO; (width * height) as usize];
+    let mut pixel_writes = PixelWrites::new(image.len());
     let mut work = Work::default();
     work.add_photons(maps);
     let mut held: Vec<GatherQuery> = Vec::new();
@@ -405,7 +490,9 @@ pub fn simulate_memory(
             memory.write_tile(run.pixels.len() as u64);
             for (p, c) in run.pixels {
                 image[p as usize] = c;
+                pixel_writes.record(p);
             }
+            pixel_writes.record_tile();
             work.add(&run.work);
             held.extend(run.held);
         }
@@ -472,8 +559,10 @@ pub fn simulate_memory(
         width,
         height,
         pixels: image,
+        pixel_writes,
         work,
         report,
+        invariants: memory.invariants(),
     })
 }
 
@@ -604,7 +693,14 @@ mod tests {
         let at = layout.global_kd_nodes + 64 - 4;
         h.read(pack(at));
         h.read(pack(at));
-        assert_eq!(h.counts[PHOTON], CacheCounts { hits: 2, misses: 2 });
+        assert_eq!(
+            h.counts[PHOTON],
+            CacheCounts {
+                lookups: 4,
+                hits: 2,
+                misses: 2
+            }
+        );
         assert_eq!(h.demand[DataKind::KdNode as usize], 2 * kd);
         assert_eq!(h.dram[DataKind::KdNode as usize], 128);
         assert_eq!(h.counts[RAY], CacheCounts::default());
@@ -618,9 +714,32 @@ mod tests {
         for line in [0u64, 16, 0, 16] {
             h.read(pack(layout.triangles + line * 64));
         }
-        assert_eq!(h.counts[RAY], CacheCounts { hits: 0, misses: 4 });
-        assert_eq!(h.counts[L2], CacheCounts { hits: 2, misses: 2 });
+        let counts = |lookups, hits, misses| CacheCounts {
+            lookups,
+            hits,
+            misses,
+        };
+        assert_eq!(h.counts[RAY], counts(4, 0, 4));
+        assert_eq!(h.counts[L2], counts(4, 2, 2));
         assert_eq!(h.dram[DataKind::Triangle as usize], 2 * 64);
         assert_eq!(h.demand[DataKind::Triangle as usize], 4 * 48);
+        let checks = h.invariants();
+        assert_eq!(checks.len(), 5);
+        assert!(checks.iter().all(|c| c.failures.is_empty()), "{checks:?}");
+        // A miss the level below never saw.
+        h.counts[L2].misses += 1;
+        let broken: Vec<_> = h
+            .invariants()
+            .into_iter()
+            .filter(|c| !c.failures.is_empty())
+            .map(|c| (c.name, c.of.unwrap()))
+            .collect();
+        assert_eq!(
+            broken,
+            [
+                ("cache_lookups", "l2".to_string()),
+                ("cache_bytes_below", "l2".to_string())
+            ]
+        );
     }
 }

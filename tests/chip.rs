@@ -168,6 +168,10 @@ fn a_controller_that_stops_reading_when_blocked_deadlocks_and_is_named() {
     assert!(msg.contains("nothing moved for 2000 cycles"), "{msg}");
     assert!(msg.contains("chip0.controller (blocked,"), "{msg}");
     assert!(msg.contains("full FIFOs: chip0."), "{msg}");
+    assert!(
+        msg.contains("cause: controller.stall_inputs_when_blocked = true"),
+        "{msg}"
+    );
     // The same chip with a controller that keeps reading finishes.
     let ok = small(&[
         "fifos.depth=1",

@@ -12,7 +12,8 @@ fn pmsim(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
-const TINY: [&str; 6] = [
+/// `--set`s of a 16x16 run with few photons.
+pub const TINY: [&str; 6] = [
     "--set",
     "image.width=16",
     "--set",

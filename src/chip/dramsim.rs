@@ -404,10 +404,7 @@ impl Unit for Dramsim {
     fn probe(&self) -> Probe {
         Probe {
             states: self.states.counts,
-            dram: Some((
-                self.stats.clone(),
-                self.ports.iter().map(|p| p.name).collect(),
-            )),
+            dram: Some((self.stats.clone(), self.ports.clone())),
             ..Probe::default()
         }
     }

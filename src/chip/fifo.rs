@@ -27,6 +27,7 @@ use crate::chip::messages::Message;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct FifoStats {
     pub pushes: u64,
+    pub pops: u64,
     /// Pushes refused because the FIFO was full or its link busy.
     pub refused_pushes: u64,
     /// [cycles] Cycles that ended with the FIFO full.
@@ -243,6 +244,7 @@ impl<T: Message> Fifo<T> {
             Some((ready, _)) if *ready <= now => {
                 self.account_until(now);
                 self.ops += 1;
+                self.stats.pops += 1;
                 let (_, m) = self.items.pop_front().expect("peeked");
                 if T::FIXED_BYTES.is_none() {
                     self.bytes -= m.bytes() as u64;
@@ -289,6 +291,7 @@ mod tests {
             f.stats_until(5),
             FifoStats {
                 pushes: 3,
+                pops: 3,
                 refused_pushes: 1,
                 full_cycles: 1,
                 occupancy_sum: 2 + 1,

@@ -10,6 +10,7 @@ use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::messages::TileAssignment;
 use crate::chip::state::{StateRecord, UnitState};
 use crate::chip::unit::{Links, Probe, Role, Tick, Unit, Watch, record};
+use crate::invariants::PixelWrites;
 use crate::math::Color;
 use crate::render::functional::{Tile, Work};
 
@@ -26,6 +27,7 @@ pub struct Host {
     /// Among the chips whose tile queue has room.
     chips: Arbiter,
     pub pixels: Vec<Color>,
+    pub pixel_writes: PixelWrites,
     pub work: Work,
     /// Tiles finished per chip.
     pub tiles_by_chip: Vec<u64>,
@@ -44,6 +46,7 @@ impl Host {
             next_tile: 0,
             chips: Arbiter::new(Policy::RoundRobin, chips),
             pixels: vec![Color::ZERO; pixels],
+            pixel_writes: PixelWrites::new(pixels),
             work: Work::default(),
             tiles_by_chip: vec![0; chips],
             tile_chip: vec![None; n],
@@ -101,7 +104,9 @@ impl Unit for Host {
             if let Some(t) = fifo.pop(now) {
                 for (p, c) in t.pixels {
                     self.pixels[p as usize] = c;
+                    self.pixel_writes.record(p);
                 }
+                self.pixel_writes.record_tile();
                 self.work.add(&t.work);
                 self.finished_order.push(t.tile.index);
                 self.tiles_by_chip[chip] += 1;

@@ -369,6 +369,7 @@ impl Unit for Cache {
         Probe {
             states: self.states.counts,
             cache: Some((self.stats, self.params.size_bytes)),
+            cache_channels: Some((self.up.iter().map(|p| p.channel).collect(), self.down)),
             ..Probe::default()
         }
     }
@@ -520,10 +521,6 @@ impl Dram {
     pub fn pending(&self) -> usize {
         self.queued + self.in_flight.iter().map(VecDeque::len).sum::<usize>()
     }
-
-    pub fn port_names(&self) -> Vec<&'static str> {
-        self.ports.iter().map(|p| p.name).collect()
-    }
 }
 
 impl Unit for Dram {
@@ -644,7 +641,7 @@ impl Unit for Dram {
     fn probe(&self) -> Probe {
         Probe {
             states: self.states.counts,
-            dram: Some((self.stats.clone(), self.port_names())),
+            dram: Some((self.stats.clone(), self.ports.clone())),
             ..Probe::default()
         }
     }

@@ -34,6 +34,7 @@ pub mod engine;
 pub mod fifo;
 pub mod gatherer;
 pub mod host;
+pub mod invariants;
 pub mod memory;
 pub mod messages;
 pub mod perfetto;
@@ -81,6 +82,7 @@ pub struct Simulation {
     pub width: u32,
     pub height: u32,
     pub pixels: Vec<Color>,
+    pub pixel_writes: crate::invariants::PixelWrites,
     pub work: Work,
     pub cycles: u64,
     pub report: report::Report,
@@ -89,6 +91,9 @@ pub struct Simulation {
     /// Why a watchdog stopped the run before its end (`None`: it finished).
     /// The report then holds what was counted so far.
     pub stopped: Option<Error>,
+    /// The chip model's invariants (the pixels' check is the caller's,
+    /// from [`Simulation::pixel_writes`]).
+    pub invariants: Vec<crate::invariants::Check>,
 }
 
 /// Watchdogs of a timing run: `--max-cycles` and `--timeout`.
@@ -289,15 +294,20 @@ pub fn simulate_limited(
     let outcome = system.run(interval, |s| {
         // Reading the clock every cycle would cost more than the cycle.
         calls = calls.wrapping_add(1);
-        if let Some(timeout) = limits.timeout
-            && calls.is_multiple_of(4096)
-            && started.elapsed() >= timeout
-        {
-            return Err(Error::Stopped {
+        if calls.is_multiple_of(4096) {
+            let stop = |limit: String| Error::Stopped {
                 cycle: s.cycle,
-                limit: format!("--timeout {} s", timeout.as_secs_f64()),
+                limit,
                 what: String::new(),
-            });
+            };
+            if crate::interrupt::interrupted() {
+                return Err(stop(crate::interrupt::LIMIT.into()));
+            }
+            if let Some(timeout) = limits.timeout
+                && started.elapsed() >= timeout
+            {
+                return Err(stop(format!("--timeout {} s", timeout.as_secs_f64())));
+            }
         }
         recorder.observe(s)?;
         if let Some(t) = timeline.as_mut() {
@@ -328,11 +338,14 @@ pub fn simulate_limited(
     let mut work = system.host.work.clone();
     work.add_photons(maps);
     let report = report::Report::new(&system, &work);
+    let invariants = invariants::checks(&system, stopped.is_none());
     Ok(Simulation {
         width: config.image.width,
         height: config.image.height,
         pixels: system.host.pixels.clone(),
+        pixel_writes: system.host.pixel_writes.clone(),
         work,
+        invariants,
         cycles: system.cycle,
         report,
         trace_csv: String::new(),

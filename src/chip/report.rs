@@ -270,7 +270,7 @@ impl Report {
                     for kind in DataKind::ALL {
                         let b = kinds[kind as usize];
                         *bytes_by_kind.entry(kind.name()).or_default() += b;
-                        *bytes_by_unit.entry(ports[port]).or_default() += b;
+                        *bytes_by_unit.entry(ports[port].name).or_default() += b;
                     }
                 }
             }

@@ -286,10 +286,18 @@ impl<'w> System<'w> {
                 v.join(", ")
             }
         };
+        // The one configuration known to deadlock says so.
+        let cause = if self.world.config.controller.stall_inputs_when_blocked {
+            "; cause: controller.stall_inputs_when_blocked = true stops the controller reading \
+             its inputs while a send is blocked, which closes the loop controller -> ray caster \
+             -> photon gatherer -> controller (docs/architecture.md, \"Deadlock\")"
+        } else {
+            ""
+        };
         Error::Deadlock {
             cycle: self.cycle,
             message: format!(
-                "nothing moved for {} cycles with {} of {} tiles unfinished; units waiting: {}; full FIFOs: {}",
+                "nothing moved for {} cycles with {} of {} tiles unfinished; units waiting: {}; full FIFOs: {}{cause}",
                 self.stalled_cycles,
                 self.host.tiles_total() - self.host.stats.tiles_finished as usize,
                 self.host.tiles_total(),

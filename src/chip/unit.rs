@@ -30,7 +30,7 @@
 
 use crate::chip::World;
 use crate::chip::fifo::Fifo;
-use crate::chip::memory::{CacheStats, DramStats};
+use crate::chip::memory::{CacheStats, DramPort, DramStats};
 use crate::chip::messages::*;
 use crate::chip::state::{StateCounts, StateRecord, UnitState};
 use crate::chip::storage::Storage;
@@ -80,8 +80,10 @@ pub struct Probe {
     pub demand_bytes: Option<[u64; 5]>,
     /// `(counters, size in bytes)` of a cache.
     pub cache: Option<(CacheStats, u64)>,
-    /// A DRAM's counters, with the name of the unit on each of its ports.
-    pub dram: Option<(DramStats, Vec<&'static str>)>,
+    /// A cache's channels: those it serves, and the one it misses into.
+    pub cache_channels: Option<(Vec<Channel>, Channel)>,
+    /// A DRAM's counters, with its ports (`bytes_by_port_kind` is in their order).
+    pub dram: Option<(DramStats, Vec<DramPort>)>,
     /// The photon gatherer's hashed-reordering counters.
     pub reorder: Option<ReorderStats>,
 }

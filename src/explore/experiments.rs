@@ -31,7 +31,7 @@ pub struct ExperimentArgs {
     pub sets: Vec<String>,
 }
 
-pub const NAMES: [&str; 9] = [
+pub const NAMES: [&str; 10] = [
     "orders",
     "storage",
     "cache",
@@ -41,6 +41,7 @@ pub const NAMES: [&str; 9] = [
     "scenes",
     "chips",
     "dram",
+    "dram-models",
 ];
 
 /// What a table column or the plotted value reads from a run.
@@ -271,6 +272,20 @@ fn spec(name: &str) -> Spec {
             y_log: false,
             columns: chip,
         },
+        "dram-models" => Spec {
+            name: "dram-models",
+            question: "How far is the fixed DRAM model from DRAMsim3's banks and rows, \
+                       without and with reordering? (needs `--features dramsim3`)",
+            mode: "timing",
+            scene: "cornell",
+            sets: vec!["image.width=128", "image.height=128"],
+            x: axis("reorder.order", &["tiled", "bins", "hashed", "both"]),
+            x_log: false,
+            series: Some(axis("memory.dram_model", &["fixed", "dramsim3"])),
+            y: Metric::FrameTimeMs,
+            y_log: false,
+            columns: chip,
+        },
         _ => unreachable!("clap checks the name"),
     }
 }
@@ -405,6 +420,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     }
     let exe = runner::pmsim_exe()?;
     let mut failed = Vec::new();
+    let mut outcomes = Vec::new();
     for scene in &scenes {
         let base = RunBase {
             mode: spec.mode.into(),
@@ -438,10 +454,19 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             .iter()
             .zip(runner::run_points(&exe, &base, &out, &points, jobs)?)
         {
-            if let Outcome::Failed { message, .. } = o {
+            if let Outcome::Failed { message, .. } = &o {
                 failed.push(format!("{}: {message}", p.name));
             }
+            outcomes.push(o);
         }
+    }
+    if crate::interrupt::interrupted() {
+        // Count the scenes' points never reached as not started.
+        outcomes.resize(rows.len(), Outcome::NotRun);
+        return Err(runner::interrupted(
+            &outcomes,
+            &format!("no results.md written; the runs are in {}", out.display()),
+        ));
     }
     if !failed.is_empty() {
         return Err(Error::Output {

@@ -6,15 +6,16 @@
 //! from oversubscribing the cores. The command of a point is also what
 //! `pmsim sweep --emit-jobs` writes, so both ways give the same folders.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::error::Error;
-use crate::output;
+use crate::{interrupt, output};
 
 /// Why a point has no report: written by the runner into the point's folder.
 pub const ERROR_FILE: &str = "error.txt";
@@ -95,6 +96,22 @@ pub enum Outcome {
         exit_code: Option<i32>,
         message: String,
     },
+    /// Not started: the command was interrupted first.
+    NotRun,
+}
+
+/// The error of a command interrupted after running `points`: how many
+/// finished, and where the rest are accounted for.
+pub fn interrupted(outcomes: &[Outcome], where_: &str) -> Error {
+    let done = outcomes.iter().filter(|o| **o == Outcome::Ok).count();
+    let not_run = outcomes.iter().filter(|o| **o == Outcome::NotRun).count();
+    Error::Interrupted {
+        what: format!(
+            "{done} of {} runs finished, {} stopped or failed, {not_run} not started; {where_}",
+            outcomes.len(),
+            outcomes.len() - done - not_run
+        ),
+    }
 }
 
 /// Characters kept in a point's folder name; any other becomes `_`.
@@ -194,7 +211,8 @@ fn run_one(exe: &Path, base: &RunBase, dir: &Path, point: &Point) -> Result<Outc
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
-        .output();
+        .spawn()
+        .and_then(wait_passing_interrupts);
     let (exit_code, message) = match result {
         Ok(o) if o.status.success() => return Ok(Outcome::Ok),
         Ok(o) => {
@@ -216,8 +234,38 @@ fn run_one(exe: &Path, base: &RunBase, dir: &Path, point: &Point) -> Result<Outc
     Ok(Outcome::Failed { exit_code, message })
 }
 
+/// Wait for a point's run, passing an interrupt of this process on to it
+/// (a terminal's Ctrl-C reaches both; a `kill -INT` of the sweep only it).
+fn wait_passing_interrupts(mut child: Child) -> std::io::Result<std::process::Output> {
+    let mut stderr = child.stderr.take().expect("piped");
+    // Read on the side, so a talkative run cannot fill the pipe and stall.
+    let reader = std::thread::spawn(move || {
+        let mut bytes = Vec::new();
+        let _ = stderr.read_to_end(&mut bytes);
+        bytes
+    });
+    let mut passed = false;
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break status;
+        }
+        if !passed && interrupt::interrupted() {
+            interrupt::forward(child.id());
+            passed = true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    Ok(std::process::Output {
+        status,
+        stdout: Vec::new(),
+        stderr: reader.join().unwrap_or_default(),
+    })
+}
+
 /// Run every point into `dir/<name>/`, `jobs` at a time; the outcomes are
-/// in the order of `points`, whatever order the runs finish in.
+/// in the order of `points`, whatever order the runs finish in. Once
+/// interrupted ([`interrupt::interrupted`]), no new point starts; those
+/// not started are [`Outcome::NotRun`].
 pub fn run_points(
     exe: &Path,
     base: &RunBase,
@@ -241,6 +289,9 @@ pub fn run_points(
         for _ in 0..jobs.min(points.len()) {
             scope.spawn(|| {
                 loop {
+                    if interrupt::interrupted() {
+                        break;
+                    }
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(point) = points.get(i) else { break };
                     let outcome = run_one(exe, base, dir, point);
@@ -256,7 +307,7 @@ pub fn run_points(
         .into_inner()
         .expect("no worker panics")
         .into_iter()
-        .map(|r| r.expect("every point ran"))
+        .map(|r| r.unwrap_or(Ok(Outcome::NotRun)))
         .collect()
 }
 

@@ -122,6 +122,12 @@ pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
     let base = args.base.run_base("timing");
     let jobs = runner::jobs_or_cores(args.jobs)?;
     let outcomes = runner::run_points(&runner::pmsim_exe()?, &base, &out, &points, jobs)?;
+    if crate::interrupt::interrupted() {
+        return Err(runner::interrupted(
+            &outcomes,
+            &format!("no ranking written; the runs are in {}", out.display()),
+        ));
+    }
     let base_point = read_point(&out, "base");
     let Some(base_report) = base_point.report.filter(|_| outcomes[0] == Outcome::Ok) else {
         return Err(Error::RunsFailed {

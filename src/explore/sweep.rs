@@ -197,9 +197,19 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         );
         return Ok(());
     }
-    runner::run_points(&exe, &file.base, &out, &points, jobs)?;
+    let outcomes = runner::run_points(&exe, &file.base, &out, &points, jobs)?;
     let summary = collect(&out)?;
     println!("{}", summary.describe(&out));
+    if crate::interrupt::interrupted() {
+        return Err(runner::interrupted(
+            &outcomes,
+            &format!(
+                "{} marks each point's status (stopped: interrupted; missing: not started); \
+                 run the same command again to finish",
+                out.join("sweep.csv").display()
+            ),
+        ));
+    }
     summary.into_result(&out)
 }
 

@@ -137,6 +137,7 @@ pub struct Rendered {
     pub height: u32,
     /// Linear RGB, row 0 at the top.
     pub pixels: Vec<Color>,
+    pub pixel_writes: crate::invariants::PixelWrites,
     pub work: Work,
 }
 
@@ -556,24 +557,32 @@ pub fn render_with_maps(
     let results: Vec<(Vec<(u32, Color)>, Work)> = all
         .par_iter()
         .map(|tile| {
+            // Interrupted: the caller discards the image; finish quickly.
+            if crate::interrupt::interrupted() {
+                return (Vec::new(), Work::default());
+            }
             let r = render_tile(scene, maps, config, tile);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             r
         })
         .collect();
     let mut pixels = vec![Color::ZERO; (width * height) as usize];
+    let mut pixel_writes = crate::invariants::PixelWrites::new(pixels.len());
     let mut work = Work::default();
     work.add_photons(maps);
     for (tile_pixels, tile_work) in &results {
         for &(p, c) in tile_pixels {
             pixels[p as usize] = c;
+            pixel_writes.record(p);
         }
+        pixel_writes.record_tile();
         work.add(tile_work);
     }
     Rendered {
         width,
         height,
         pixels,
+        pixel_writes,
         work,
     }
 }

@@ -1,0 +1,254 @@
+//! The invariants every run checks at its end and records in `report.json`
+//! under `"invariants"`: conservation laws of the model that no
+//! configuration may break. Each [`Check`] keeps the counts it compared, so
+//! a reader can see what held and by how much a failure missed. A failed
+//! check is an error with its own exit code ([`Error::Invariant`]).
+//!
+//! The checks of each mode: every mode writes every pixel exactly once
+//! ([`PixelWrites`]); memory mode adds its caches ([`crate::memsim`]); the
+//! chip model adds its FIFOs, memory channels, caches, DRAM and unit states
+//! ([`crate::chip::invariants`]).
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::error::Error;
+
+/// Whether a check held.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    Holds,
+    Fails,
+    /// Not checked: it holds only at the end of a run, and the run was
+    /// stopped before its end.
+    Skipped,
+}
+
+/// One invariant, checked.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Check {
+    pub name: &'static str,
+    /// The chip it is about (chip-model checks of one chip).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chip: Option<u32>,
+    /// The cache, channel or unit it is about, when there are several.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub of: Option<String>,
+    pub status: Status,
+    /// The counts it compared.
+    pub counts: BTreeMap<&'static str, u64>,
+    /// What broke it, one line each (empty when it holds).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub failures: Vec<String>,
+}
+
+impl Check {
+    /// A check of `counts` that holds unless `failures` has a line.
+    pub fn new(name: &'static str, counts: &[(&'static str, u64)], failures: Vec<String>) -> Self {
+        Check {
+            name,
+            chip: None,
+            of: None,
+            status: if failures.is_empty() {
+                Status::Holds
+            } else {
+                Status::Fails
+            },
+            counts: counts.iter().copied().collect(),
+            failures,
+        }
+    }
+
+    /// `left == right`, with both counts named.
+    pub fn equal(
+        name: &'static str,
+        left: (&'static str, u64),
+        right: (&'static str, u64),
+    ) -> Self {
+        let failures = if left.1 == right.1 {
+            Vec::new()
+        } else {
+            vec![format!("{} {} != {} {}", left.0, left.1, right.0, right.1)]
+        };
+        Check::new(name, &[left, right], failures)
+    }
+
+    pub fn on_chip(mut self, chip: u32) -> Self {
+        self.chip = Some(chip);
+        self
+    }
+
+    pub fn of(mut self, what: impl Into<String>) -> Self {
+        self.of = Some(what.into());
+        self
+    }
+
+    /// The same check marked not checked (the run stopped before its end).
+    pub fn skipped(mut self) -> Self {
+        self.status = Status::Skipped;
+        self.failures.clear();
+        self
+    }
+
+    /// `name[chip]/of`, for messages.
+    pub fn label(&self) -> String {
+        let mut s = self.name.to_string();
+        if let Some(c) = self.chip {
+            s += &format!(" (chip {c}");
+            if let Some(of) = &self.of {
+                s += &format!(", {of}");
+            }
+            s += ")";
+        } else if let Some(of) = &self.of {
+            s += &format!(" ({of})");
+        }
+        s
+    }
+}
+
+/// The checks of a run, as `report.json` holds them.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Invariants {
+    /// No check failed.
+    pub hold: bool,
+    pub checks: Vec<Check>,
+}
+
+impl Invariants {
+    pub fn new(checks: Vec<Check>) -> Self {
+        Invariants {
+            hold: checks.iter().all(|c| c.status != Status::Fails),
+            checks,
+        }
+    }
+
+    /// The failed checks as one error, if any failed.
+    pub fn error(&self) -> Option<Error> {
+        let failed: Vec<String> = self
+            .checks
+            .iter()
+            .filter(|c| c.status == Status::Fails)
+            .map(|c| format!("{}: {}", c.label(), c.failures.join("; ")))
+            .collect();
+        (!failed.is_empty()).then(|| Error::Invariant {
+            failed: failed.join(" | "),
+            what: String::new(),
+        })
+    }
+}
+
+/// How often each pixel of the image was written when the tiles were put
+/// together: exactly once each, or the tiles overlap or leave holes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PixelWrites {
+    /// Per pixel, saturating at 255.
+    counts: Vec<u8>,
+    tiles: u64,
+}
+
+impl PixelWrites {
+    pub fn new(pixels: usize) -> Self {
+        PixelWrites {
+            counts: vec![0; pixels],
+            tiles: 0,
+        }
+    }
+
+    /// Pixel `p` was written.
+    #[inline]
+    pub fn record(&mut self, p: u32) {
+        let c = &mut self.counts[p as usize];
+        *c = c.saturating_add(1);
+    }
+
+    /// A tile was put into the image.
+    pub fn record_tile(&mut self) {
+        self.tiles += 1;
+    }
+
+    /// `pixels_written_once`: every pixel written exactly once, by `tiles`
+    /// tiles in all (the image's tile count).
+    pub fn check(&self, tiles: u64) -> Check {
+        let once = self.counts.iter().filter(|&&c| c == 1).count() as u64;
+        let never = self.counts.iter().filter(|&&c| c == 0).count() as u64;
+        let more = self.counts.len() as u64 - once - never;
+        let mut failures = Vec::new();
+        if never > 0 {
+            failures.push(format!("{never} pixels never written"));
+        }
+        if more > 0 {
+            failures.push(format!("{more} pixels written more than once"));
+        }
+        if self.tiles != tiles {
+            failures.push(format!("{} tiles put in, of {tiles}", self.tiles));
+        }
+        Check::new(
+            "pixels_written_once",
+            &[
+                ("pixels", self.counts.len() as u64),
+                ("written_once", once),
+                ("never_written", never),
+                ("written_more_than_once", more),
+                ("tiles", tiles),
+                ("tiles_put_in", self.tiles),
+            ],
+            failures,
+        )
+    }
+}
+
+/// `PMSIM_INJECT_FAULT`: a fault to inject for the tests of the checks
+/// themselves (`pixel`: write pixel 0 twice). Not a user setting.
+pub fn injected_fault() -> Option<String> {
+    std::env::var("PMSIM_INJECT_FAULT").ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pixels_written_once_holds_and_names_holes_and_overlaps() {
+        let mut w = PixelWrites::new(4);
+        for p in 0..4 {
+            w.record(p);
+        }
+        w.record_tile();
+        let c = w.check(1);
+        assert_eq!(c.status, Status::Holds);
+        assert_eq!(c.counts["written_once"], 4);
+        w.record(2);
+        let mut holes = PixelWrites::new(4);
+        holes.record(0);
+        holes.record_tile();
+        assert_eq!(
+            w.check(1).failures,
+            ["1 pixels written more than once".to_string()]
+        );
+        assert_eq!(
+            holes.check(2).failures,
+            [
+                "3 pixels never written".to_string(),
+                "1 tiles put in, of 2".to_string()
+            ]
+        );
+    }
+
+    #[test]
+    fn a_failed_check_is_an_error_with_its_own_exit_code() {
+        let ok = Check::equal("a", ("x", 1), ("y", 1));
+        let bad = Check::equal("b", ("x", 1), ("y", 2)).on_chip(3).of("fifo");
+        let skipped = Check::equal("c", ("x", 1), ("y", 2)).skipped();
+        assert!(Invariants::new(vec![ok.clone(), skipped]).error().is_none());
+        let all = Invariants::new(vec![ok, bad]);
+        assert!(!all.hold);
+        let e = all.error().expect("one failed");
+        assert_eq!(e.exit_code(), 8);
+        assert!(
+            e.to_string().contains("b (chip 3, fifo): x 1 != y 2"),
+            "{e}"
+        );
+    }
+}
