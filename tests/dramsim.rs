@@ -73,6 +73,11 @@ mod with_the_feature {
             assert_eq!(by_unit, r.dram.bytes_read + r.dram.bytes_written);
             assert!(r.dram.bus_utilization > 0.0 && r.dram.bus_utilization < 1.0);
             assert!(sim.trace_csv.lines().any(|l| l.contains(",dram,dram,")));
+            // The invariants hold with DRAMsim3 as the DRAM, too.
+            for c in &sim.invariants {
+                assert_eq!(c.status, pmsim::invariants::Status::Holds, "{what}: {c:?}");
+            }
+            assert!(sim.invariants.len() > 4, "{what}");
         }
     }
 

@@ -50,7 +50,8 @@ fn hostile() -> Vec<(&'static str, Vec<&'static str>)> {
             "tile.size=1",
         ])
         .collect();
-    vec![
+    #[allow(unused_mut)]
+    let mut cases = vec![
         ("FIFO depth 1 everywhere", DEPTH_ONE.to_vec()),
         (
             "one ray pipeline of one ray",
@@ -81,8 +82,23 @@ fn hostile() -> Vec<(&'static str, Vec<&'static str>)> {
             vec!["controller.tiles_in_flight=1", "fifos.tile_queue=1"],
         ),
         ("links one byte wide", vec!["fifos.link_bytes_per_cycle=1"]),
-        ("all of them at once", all),
-    ]
+        ("all of them at once", all.clone()),
+    ];
+    #[cfg(feature = "dramsim3")]
+    cases.extend([
+        (
+            "DRAMsim3 with a DRAM queue of 1",
+            vec!["memory.dram_model=dramsim3", "memory.dram_queue=1"],
+        ),
+        (
+            "DRAMsim3 under all of them at once",
+            all.into_iter()
+                .filter(|s| !s.starts_with("memory.dram_gbps"))
+                .chain(["memory.dram_model=dramsim3"])
+                .collect(),
+        ),
+    ]);
+    cases
 }
 
 #[test]

@@ -55,9 +55,9 @@ fn every_mode_records_its_invariants_and_they_hold() {
     for (mode, extra, want) in [
         ("functional", &[][..], 1),
         ("memory", &["--set", "memory.l2_kib=64"][..], 6),
-        // Per chip: FIFOs, channels, three caches twice; then the frame
-        // buffer and the unit states; and the pixels.
-        ("timing", &timing[..], 1 + 2 * (2 + 3 * 2) + 2),
+        // Per chip: FIFOs, six memory channels, three caches twice; then
+        // the frame buffer and the unit states; and the pixels.
+        ("timing", &timing[..], 1 + 2 * (1 + 6 + 3 * 2) + 2),
     ] {
         let out = dir.join(mode);
         let mut args = vec!["--mode", mode];

@@ -22,7 +22,11 @@ pub fn checks(system: &System, complete: bool) -> Vec<Check> {
     for chip in &system.chips {
         let c = chip.index as usize;
         out.push(fifos_conserve_messages(system, c).on_chip(chip.index));
-        out.push(end(memory_requests_answered_once(system, c)).on_chip(chip.index));
+        out.extend(
+            memory_requests_answered_once(system, c)
+                .into_iter()
+                .map(|check| end(check).on_chip(chip.index)),
+        );
         for u in &chip.units {
             let p = u.probe();
             let (Some((stats, _)), Some((up, down))) = (p.cache, p.cache_channels) else {
@@ -143,34 +147,38 @@ fn fifos_conserve_messages(system: &System, c: usize) -> Check {
     )
 }
 
-/// Every memory channel of chip `c`: as many answers as requests, every
-/// request taken and every answer taken by its requester.
-fn memory_requests_answered_once(system: &System, c: usize) -> Check {
+/// Each memory channel of chip `c` (named by its request FIFO): as many
+/// answers as requests, every request taken and every answer taken by its
+/// requester.
+fn memory_requests_answered_once(system: &System, c: usize) -> Vec<Check> {
     let links = &system.links.chips[c];
-    let (mut requests, mut answers, mut taken) = (0, 0, 0);
-    let mut failures = Vec::new();
-    for (q, r) in links.mem_requests.iter().zip(&links.mem_responses) {
-        let (q, rs) = (q.stats_until(system.cycle), r.stats_until(system.cycle));
-        if !(q.pushes == q.pops && q.pops == rs.pushes && rs.pushes == rs.pops) {
-            failures.push(format!(
-                "{}: {} requests, {} taken, {} answers, {} answers taken",
-                r.name, q.pushes, q.pops, rs.pushes, rs.pops
-            ));
-        }
-        requests += q.pushes;
-        answers += rs.pushes;
-        taken += rs.pops;
-    }
-    Check::new(
-        "memory_requests_answered_once",
-        &[
-            ("channels", links.mem_requests.len() as u64),
-            ("requests", requests),
-            ("answers", answers),
-            ("answers_taken", taken),
-        ],
-        failures,
-    )
+    links
+        .mem_requests
+        .iter()
+        .zip(&links.mem_responses)
+        .map(|(q, r)| {
+            let (qs, rs) = (q.stats_until(system.cycle), r.stats_until(system.cycle));
+            let failures = if qs.pushes == qs.pops && qs.pops == rs.pushes && rs.pushes == rs.pops {
+                Vec::new()
+            } else {
+                vec![format!(
+                    "{} requests, {} taken, {} answers, {} answers taken",
+                    qs.pushes, qs.pops, rs.pushes, rs.pops
+                )]
+            };
+            Check::new(
+                "memory_requests_answered_once",
+                &[
+                    ("requests", qs.pushes),
+                    ("requests_taken", qs.pops),
+                    ("answers", rs.pushes),
+                    ("answers_taken", rs.pops),
+                ],
+                failures,
+            )
+            .of(q.name)
+        })
+        .collect()
 }
 
 /// Every unit (the host too) was in exactly one of the five states in each
@@ -236,8 +244,20 @@ mod tests {
         ray.push(now, request).expect("room");
         let lost = checks(&system, true);
         assert_eq!(
-            status(&lost, "memory_requests_answered_once", None),
+            status(
+                &lost,
+                "memory_requests_answered_once",
+                Some("ray_mem_requests")
+            ),
             Status::Fails
+        );
+        assert_eq!(
+            status(
+                &lost,
+                "memory_requests_answered_once",
+                Some("photon_mem_requests")
+            ),
+            Status::Holds
         );
         assert_eq!(
             status(&lost, "cache_lookups", Some("ray_cache")),
@@ -254,7 +274,11 @@ mod tests {
         // A stopped run does not ask for what holds only at the end.
         let stopped = checks(&system, false);
         assert_eq!(
-            status(&stopped, "memory_requests_answered_once", None),
+            status(
+                &stopped,
+                "memory_requests_answered_once",
+                Some("ray_mem_requests")
+            ),
             Status::Skipped
         );
     }
