@@ -199,12 +199,6 @@ impl PixelWrites {
     }
 }
 
-/// `PMSIM_INJECT_FAULT`: a fault to inject for the tests of the checks
-/// themselves (`pixel`: write pixel 0 twice). Not a user setting.
-pub fn injected_fault() -> Option<String> {
-    std::env::var("PMSIM_INJECT_FAULT").ok()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -136,7 +136,6 @@ pub const KEYS: &[KeyDoc] = &[
     key("controller.cdf_cycles_per_step", "cycles/step", Int(0, U16), "One step of the binary search of the cdf: ceil(log2 cells) steps for each ray drawn from the table."),
     key("controller.resolve_cycles_per_point", "cycles/hit point", Int(0, U16), "Resolving one hit point of a finished tile."),
     key("controller.resolve_cycles_per_term", "cycles/term", Int(0, U16), "Resolving: one record's irradiance added, weighted, into a point that interpolates from it."),
-    key("controller.stall_inputs_when_blocked", "", Bool, "A naive controller that stops reading its inputs while a send is blocked; it deadlocks (exists to test deadlock detection)."),
     key("ray_caster.pipelines", "pipelines", Int(1, 1024), "Ray pipelines, each with one traversal/intersection datapath.").also(RAY_CONTEXTS),
     key("ray_caster.rays_per_pipeline", "rays", Int(1, 1024), "Rays in flight per pipeline, to hide memory latency.").also(RAY_CONTEXTS),
     key("ray_caster.node_cycles", "cycles", Int(1, U16), "Pipeline occupancy of one 8-wide BVH node test."),

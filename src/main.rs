@@ -431,7 +431,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         bar.finish_and_clear();
         return Err(interrupted("while rendering the tiles"));
     }
-    if pmsim::invariants::injected_fault().as_deref() == Some("pixel") {
+    if pmsim::fault::injected("pixel") {
         pixel_writes.record(0);
     }
     let tiles = pmsim::render::functional::tiles(width, height, config.tile.size).len();

@@ -146,39 +146,50 @@ fn modern_preset_gives_the_same_image() {
     );
 }
 
+/// The one known way to deadlock the chip is an injected fault (no setting
+/// can): a controller that stops reading its inputs while a send is
+/// blocked. The detector stops it quickly, names the units, the full FIFOs
+/// and the cause, exits 5 and writes nothing.
 #[test]
 fn a_controller_that_stops_reading_when_blocked_deadlocks_and_is_named() {
-    let scene = cornell();
-    let c = small(&[
-        "controller.stall_inputs_when_blocked=true",
+    let out = crate::common::temp_dir("chip-deadlock");
+    let mut args = vec!["run", "--quiet", "--out", out.to_str().unwrap()];
+    let tight = [
         "fifos.depth=1",
         "reorder.hash_queues=1",
         "reorder.queue_depth=1",
-        "sim.deadlock_cycles=2000",
-    ]);
+    ];
+    for s in SMALL
+        .iter()
+        .chain(&tight)
+        .chain(&["sim.deadlock_cycles=2000"])
+    {
+        args.extend(["--set", s]);
+    }
     let t = std::time::Instant::now();
-    let err = match simulate_quiet(&scene, &c) {
-        Err(e) => e,
-        Ok(_) => panic!("must deadlock"),
-    };
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .args(&args)
+        .env("PMSIM_INJECT_FAULT", "stalling-controller")
+        .output()
+        .unwrap();
     assert!(t.elapsed().as_secs() < 30, "reported quickly");
-    let msg = err.to_string();
-    assert!(matches!(err, Error::Deadlock { .. }), "{msg}");
-    assert_eq!(err.exit_code(), 5);
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(5), "{msg}");
+    assert!(msg.contains("deadlock at cycle"), "{msg}");
     assert!(msg.contains("nothing moved for 2000 cycles"), "{msg}");
     assert!(msg.contains("chip0.controller (blocked,"), "{msg}");
     assert!(msg.contains("full FIFOs: chip0."), "{msg}");
     assert!(
-        msg.contains("cause: controller.stall_inputs_when_blocked = true"),
+        msg.contains("cause: the injected fault stalling-controller"),
         "{msg}"
     );
+    assert!(
+        std::fs::read_dir(&out).unwrap().next().is_none(),
+        "wrote output"
+    );
+    std::fs::remove_dir_all(&out).unwrap();
     // The same chip with a controller that keeps reading finishes.
-    let ok = small(&[
-        "fifos.depth=1",
-        "reorder.hash_queues=1",
-        "reorder.queue_depth=1",
-    ]);
-    assert!(simulate_quiet(&scene, &ok).is_ok());
+    assert!(simulate_quiet(&cornell(), &small(&tight)).is_ok());
 }
 
 fn fifo_pushes(sim: &Simulation, chip: u32, name: &str) -> u64 {

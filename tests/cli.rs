@@ -252,27 +252,3 @@ fn presets_are_listed_and_unknown_ones_refused() {
         );
     }
 }
-
-#[test]
-fn a_deadlock_exits_5_and_writes_nothing() {
-    let out = temp_dir("cli-deadlock");
-    let mut args = vec!["run", "--out", out.to_str().unwrap(), "--quiet"];
-    for s in crate::chip::SMALL {
-        args.extend(["--set", s]);
-    }
-    for s in [
-        "controller.stall_inputs_when_blocked=true",
-        "fifos.depth=1",
-        "sim.deadlock_cycles=1000",
-    ] {
-        args.extend(["--set", s]);
-    }
-    let r = pmsim(&args);
-    assert_eq!(r.status.code(), Some(5));
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(
-        err.contains("deadlock at cycle") && err.contains("full FIFOs"),
-        "{err}"
-    );
-    assert!(std::fs::read_dir(&out).unwrap().next().is_none());
-}

@@ -695,8 +695,6 @@ fn run_assignment() -> impl Strategy<Value = String> {
         int("sim.perfetto_flow_y", 0, 8),
         int("sim.deadlock_cycles", 1, 100_000),
         flag("sim.skip_idle_cycles"),
-        prop::bool::weighted(0.05)
-            .prop_map(|v| format!("controller.stall_inputs_when_blocked={v}")),
     ]
 }
 

@@ -40,10 +40,6 @@ pub struct ControllerConfig {
     /// [cycles/term] Resolving: one record's irradiance added, weighted,
     /// into a point that interpolates. Default 1.
     pub resolve_cycles_per_term: u32,
-    /// A naive controller that stops reading its inputs while one of its
-    /// sends is blocked. It deadlocks on any real tile; it exists to exercise
-    /// deadlock detection. Default false.
-    pub stall_inputs_when_blocked: bool,
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -222,7 +218,6 @@ impl Default for ControllerConfig {
             cdf_cycles_per_step: 1,
             resolve_cycles_per_point: 4,
             resolve_cycles_per_term: 1,
-            stall_inputs_when_blocked: false,
         }
     }
 }

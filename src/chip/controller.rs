@@ -230,6 +230,7 @@ pub struct Controller {
     next_id: u64,
     line_bytes: u32,
     frame_buffer_base: u64,
+    /// The injected fault `stalling-controller` ([`crate::fault`]).
     stall_inputs_when_blocked: bool,
     spp: u32,
     width: u32,
@@ -266,7 +267,7 @@ impl Controller {
             next_id: 0,
             line_bytes: world.config.memory.line_bytes,
             frame_buffer_base: world.layout.frame_buffer,
-            stall_inputs_when_blocked: c.stall_inputs_when_blocked,
+            stall_inputs_when_blocked: crate::fault::injected("stalling-controller"),
             spp: world.config.eye.samples_per_pixel,
             width: world.config.image.width,
             last_datapath_busy: false,

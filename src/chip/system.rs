@@ -286,9 +286,9 @@ impl<'w> System<'w> {
                 v.join(", ")
             }
         };
-        // The one configuration known to deadlock says so.
-        let cause = if self.world.config.controller.stall_inputs_when_blocked {
-            "; cause: controller.stall_inputs_when_blocked = true stops the controller reading \
+        // The one way known to deadlock the chip says so.
+        let cause = if crate::fault::injected("stalling-controller") {
+            "; cause: the injected fault stalling-controller stops the controller reading \
              its inputs while a send is blocked, which closes the loop controller -> ray caster \
              -> photon gatherer -> controller (docs/architecture.md, \"Deadlock\")"
         } else {
