@@ -671,6 +671,7 @@ mod tests {
             global_photons: 1000,
             caustic_photons: 0,
             pixels: 0,
+            kd_layout: Default::default(),
         })
     }
 

@@ -170,3 +170,84 @@ fn an_experiment_is_one_command_with_a_table_and_a_plot() {
     // Every point is an ordinary run folder.
     assert!(out.join("reorder.order=naive/report.json").exists());
 }
+
+/// The kd tree's storage order moves addresses only: the image and the
+/// demand stay, and in Hilbert order the van Emde Boas order, which keeps a
+/// root-to-leaf path in few lines, reads less of the map than the heap's
+/// level-by-level order (at 512x512: `docs/results.md`, `kd-layout`).
+#[test]
+fn the_kd_layout_changes_addresses_not_the_image_and_veb_cuts_hilbert_traffic() {
+    let scene = load_embedded_cornell().unwrap();
+    let run = |order: Order, layout: &str| {
+        let key = format!("memory.kd_layout={layout}");
+        memory_run(&scene, &small(order, &[&key]))
+    };
+    let heap = run(Order::Hilbert, "heap");
+    for layout in ["depth-first", "veb"] {
+        let other = run(Order::Hilbert, layout);
+        assert_eq!(other.pixels, heap.pixels, "{layout}");
+        assert_eq!(
+            other.report.demand_bytes_by_kind, heap.report.demand_bytes_by_kind,
+            "{layout}"
+        );
+        assert!(other.invariants.iter().all(|c| c.failures.is_empty()));
+    }
+    let veb = run(Order::Hilbert, "veb");
+    assert!(
+        photon_dram(&veb) < photon_dram(&heap),
+        "veb {} >= heap {}",
+        photon_dram(&veb),
+        photon_dram(&heap)
+    );
+    // The chip reads the same addresses the layout gives, and its image stays.
+    let c = config(&[
+        "image.width=8",
+        "image.height=8",
+        "photons.global=5000",
+        "memory.kd_layout=veb",
+    ]);
+    let maps = trace_photon_maps(&scene, &c.photons, c.seed);
+    let timing = pmsim::chip::simulate(&scene, &maps, &c, &|_, _| {}).unwrap();
+    let memory = simulate_memory(&scene, &maps, &c, &|_, _| {}).unwrap();
+    assert_eq!(timing.pixels, memory.pixels);
+}
+
+/// The noise experiment measures against its own converged run, and
+/// `--scene` moves an experiment to another scene.
+#[test]
+fn the_noise_experiment_runs_its_reference_and_takes_a_scene() {
+    let dir = crate::common::temp_dir("experiment-noise");
+    let out = dir.join("noise");
+    let run = |scene: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+            .args(["experiment", "sampling-noise", "--scene", scene, "--out"])
+            .arg(&out)
+            .args(["--jobs", "2"])
+            .args(["--set", "image.width=8", "--set", "image.height=8"])
+            .args(["--set", "photons.global=2000", "--set", "photons.caustic=0"])
+            .args(["--set", "eye.samples_per_pixel=1"])
+            .output()
+            .unwrap()
+    };
+    let o = run("indirect");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(md.contains("--scene indirect"), "{md}");
+    assert!(md.contains("against the run `reference/`"), "{md}");
+    let reference: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("reference/report.json")).unwrap()).unwrap();
+    assert_eq!(reference["scene"], "indirect");
+    // Noise falls with rays for BRDF sampling: 8 rays are noisier than 128.
+    let noise = |rays: &str| -> f64 {
+        let row = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {rays} | brdf |")))
+            .unwrap_or_else(|| panic!("{md}"));
+        row.split('|').nth(3).unwrap().trim().parse().unwrap()
+    };
+    assert!(noise("8") > noise("128"), "{md}");
+    let bad = run("no-such-scene");
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("no scene `no-such-scene`"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -117,6 +117,10 @@ pub struct MemoryConfig {
     pub l2_kib: u32,
     /// [cycles] Tag check and data return of an L2 hit. Default 8.
     pub l2_hit_cycles: u32,
+    /// The order of the photon maps' nodes (and records) in DRAM: `heap`
+    /// (level by level), `depth-first` or `veb` (van Emde Boas); see
+    /// [`crate::photon::order`]. Default `heap`.
+    pub kd_layout: crate::photon::order::KdLayout,
 }
 
 /// Which model times a chip's DRAM (`memory.dram_model`).
@@ -261,6 +265,7 @@ impl Default for MemoryConfig {
             dram_latency_ns: 80.0,
             dram_queue: 64,
             dram_model: DramModel::Fixed,
+            kd_layout: crate::photon::order::KdLayout::Heap,
             dramsim3_part: DramPart::Ddr3_1600,
             arbitration: Policy::RoundRobin,
             l2_kib: 0,

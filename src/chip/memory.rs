@@ -669,6 +669,9 @@ pub struct Layout {
     pub frame_buffer: u64,
     /// [bytes] End of the last region.
     pub end: u64,
+    /// The slot of each photon of the global and the caustic map
+    /// (`memory.kd_layout`; `None`: the heap order, slot = index).
+    kd_slots: [Option<std::sync::Arc<[u32]>>; 2],
 }
 
 pub use crate::memory::MapRegion;
@@ -687,6 +690,7 @@ impl Layout {
             global_photons: maps.global.len() as u64,
             caustic_photons: maps.caustic.len() as u64,
             pixels: config.image.width as u64 * config.image.height as u64,
+            kd_layout: config.memory.kd_layout,
         })
     }
 
@@ -715,6 +719,8 @@ impl Layout {
             caustic_records,
             frame_buffer,
             end: at,
+            kd_slots: [counts.global_photons, counts.caustic_photons]
+                .map(|n| crate::photon::order::slots(n as usize, counts.kd_layout).map(Into::into)),
         }
     }
 
@@ -739,7 +745,13 @@ impl Layout {
     }
 
     /// [bytes] Address of record `index` of `kind` (photon kinds in `map`).
+    #[inline]
     pub fn address(&self, kind: DataKind, index: u32, map: MapRegion) -> u64 {
+        let photon = matches!(kind, DataKind::KdNode | DataKind::PhotonRecord);
+        let index = match &self.kd_slots[map as usize] {
+            Some(slots) if photon => slots[index as usize],
+            _ => index,
+        };
         let base = match (kind, map) {
             (DataKind::BvhNode, _) => self.bvh_nodes,
             (DataKind::Triangle, _) => self.triangles,
@@ -760,6 +772,8 @@ pub struct LayoutCounts {
     pub global_photons: u64,
     pub caustic_photons: u64,
     pub pixels: u64,
+    /// The order of the photon maps' nodes and records.
+    pub kd_layout: crate::photon::order::KdLayout,
 }
 
 #[cfg(test)]

@@ -29,14 +29,20 @@ pub struct ExperimentArgs {
     /// Override one key for every run, after the experiment's own (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// Run on this scene folder under `scenes/` (or `cornell`, the embedded
+    /// box) instead of the experiment's own (not for `scenes`).
+    #[arg(long)]
+    pub scene: Option<String>,
 }
 
-pub const NAMES: [&str; 10] = [
+pub const NAMES: [&str; 12] = [
     "orders",
     "storage",
     "cache",
+    "kd-layout",
     "irradiance",
     "sampling",
+    "sampling-noise",
     "glossy",
     "scenes",
     "chips",
@@ -66,6 +72,10 @@ enum Metric {
     /// Relative L1 error of 8x8-block luminance against the scene's
     /// 64x64 Mitsuba reference.
     ImageError,
+    /// Relative L1 of pixel luminance against the experiment's own
+    /// converged run ([`Spec::reference`]): the estimator's noise, without
+    /// the photon map's bias, which both share.
+    Noise,
 }
 
 impl Metric {
@@ -81,6 +91,7 @@ impl Metric {
             Metric::GathererBusy => "photon gatherer busy",
             Metric::IndirectGathers => "indirect gathers",
             Metric::ImageError => "image error (block L1)",
+            Metric::Noise => "noise (pixel L1 vs converged)",
         }
     }
 }
@@ -97,7 +108,7 @@ struct Spec {
     question: &'static str,
     mode: &'static str,
     /// Scene folder under `scenes/`, or `cornell` for the embedded box.
-    scene: &'static str,
+    scene: String,
     sets: Vec<&'static str>,
     x: Axis,
     x_log: bool,
@@ -105,7 +116,13 @@ struct Spec {
     y: Metric,
     y_log: bool,
     columns: Vec<Metric>,
+    /// The settings of one more run, `reference/`, that [`Metric::Noise`]
+    /// measures against.
+    reference: Option<Vec<&'static str>>,
 }
+
+/// The folder of an experiment's reference run ([`Spec::reference`]).
+const REFERENCE: &str = "reference";
 
 const ORDERS: [&str; 6] = ["naive", "tiled", "bins", "hashed", "both", "hilbert"];
 
@@ -133,7 +150,7 @@ fn spec(name: &str) -> Spec {
             question: "How much photon-map traffic does each order of the queries need, \
                        before and after the photon cache?",
             mode: "memory",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec!["image.width=512", "image.height=512"],
             x: axis("reorder.order", &ORDERS),
             x_log: false,
@@ -141,12 +158,13 @@ fn spec(name: &str) -> Spec {
             y: Metric::PhotonDram,
             y_log: true,
             columns: bandwidth,
+            reference: None,
         },
         "storage" => Spec {
             name: "storage",
             question: "How does photon-map traffic fall with the hashed queues' storage?",
             mode: "memory",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
                 "reorder.storage_kib",
@@ -157,12 +175,13 @@ fn spec(name: &str) -> Spec {
             y: Metric::PhotonDram,
             y_log: false,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
+            reference: None,
         },
         "cache" => Spec {
             name: "cache",
             question: "How does photon-map traffic fall with the photon cache, in each order?",
             mode: "memory",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
                 "memory.photon_cache_kib",
@@ -173,13 +192,33 @@ fn spec(name: &str) -> Spec {
             y: Metric::PhotonDram,
             y_log: true,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
+            reference: None,
+        },
+        "kd-layout" => Spec {
+            name: "kd-layout",
+            question: "How much of the photon-map traffic is the kd tree's storage order, \
+                       in the naive, both and Hilbert orders of the queries?",
+            mode: "memory",
+            scene: "cornell".into(),
+            sets: vec!["image.width=512", "image.height=512"],
+            x: axis("memory.kd_layout", &["heap", "depth-first", "veb"]),
+            x_log: false,
+            series: Some(axis("reorder.order", &["naive", "both", "hilbert"])),
+            y: Metric::PhotonDram,
+            y_log: true,
+            columns: vec![
+                Metric::PhotonDram,
+                Metric::DramPerGather,
+                Metric::ReductionVsFirst,
+            ],
+            reference: None,
         },
         "irradiance" => Spec {
             name: "irradiance",
             question: "What does the irradiance cache save in gathers and bytes, with and \
                        without reordering, and at what cost in image error?",
             mode: "memory",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec![
                 "image.width=64",
                 "image.height=64",
@@ -196,13 +235,14 @@ fn spec(name: &str) -> Spec {
                 Metric::PhotonDram,
                 Metric::ImageError,
             ],
+            reference: None,
         },
         "sampling" => Spec {
             name: "sampling",
             question: "How does the image error fall with final-gather rays under each \
                        sampling strategy, and what bandwidth does each need?",
             mode: "memory",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec![
                 "image.width=64",
                 "image.height=64",
@@ -217,13 +257,37 @@ fn spec(name: &str) -> Spec {
             y: Metric::ImageError,
             y_log: false,
             columns: vec![Metric::ImageError, Metric::PhotonDemand, Metric::PhotonDram],
+            reference: None,
+        },
+        "sampling-noise" => Spec {
+            name: "sampling-noise",
+            question: "How fast does each sampling strategy's noise fall with final-gather \
+                       rays, measured against a converged run of the same photon map, and \
+                       what bandwidth does each need for a given noise?",
+            mode: "memory",
+            scene: "cornell".into(),
+            sets: vec![
+                "image.width=64",
+                "image.height=64",
+                "eye.samples_per_pixel=8",
+            ],
+            x: axis("final_gather.rays", &["8", "16", "32", "64", "128"]),
+            x_log: true,
+            series: Some(axis(
+                "sampling",
+                &["brdf", "photon", "cis-mixture", "cis-product"],
+            )),
+            y: Metric::Noise,
+            y_log: true,
+            columns: vec![Metric::Noise, Metric::PhotonDemand, Metric::PhotonDram],
+            reference: Some(vec!["final_gather.rays=2048", "sampling=cis-mixture"]),
         },
         "glossy" => Spec {
             name: "glossy",
             question: "Does importance sampling add coherence that reordering exploits, \
                        on the glossy scene?",
             mode: "memory",
-            scene: "glossy",
+            scene: "glossy".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("reorder.order", &["tiled", "bins", "both"]),
             x_log: false,
@@ -231,12 +295,13 @@ fn spec(name: &str) -> Spec {
             y: Metric::PhotonDram,
             y_log: false,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
+            reference: None,
         },
         "scenes" => Spec {
             name: "scenes",
             question: "Do scenes of different complexity show similar reductions?",
             mode: "memory",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis("reorder.order", &ORDERS),
             x_log: false,
@@ -244,13 +309,14 @@ fn spec(name: &str) -> Spec {
             y: Metric::PhotonDram,
             y_log: true,
             columns: bandwidth,
+            reference: None,
         },
         "chips" => Spec {
             name: "chips",
             question: "How does the chip's frame time scale with chips, without and with \
                        reordering?",
             mode: "timing",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("chips", &["1", "2", "4", "8", "16"]),
             x_log: true,
@@ -258,12 +324,13 @@ fn spec(name: &str) -> Spec {
             y: Metric::FrameTimeMs,
             y_log: true,
             columns: chip,
+            reference: None,
         },
         "dram" => Spec {
             name: "dram",
             question: "Where does the chip become memory-bound, without and with reordering?",
             mode: "timing",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("memory.dram_gbps", &["3.2", "6.4", "12.8", "25.6", "51.2"]),
             x_log: true,
@@ -271,13 +338,14 @@ fn spec(name: &str) -> Spec {
             y: Metric::FrameTimeMs,
             y_log: false,
             columns: chip,
+            reference: None,
         },
         "dram-models" => Spec {
             name: "dram-models",
             question: "How far is the fixed DRAM model from DRAMsim3's banks and rows, \
                        without and with reordering? (needs `--features dramsim3`)",
             mode: "timing",
-            scene: "cornell",
+            scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("reorder.order", &["tiled", "bins", "hashed", "both"]),
             x_log: false,
@@ -285,6 +353,7 @@ fn spec(name: &str) -> Spec {
             y: Metric::FrameTimeMs,
             y_log: false,
             columns: chip,
+            reference: None,
         },
         _ => unreachable!("clap checks the name"),
     }
@@ -343,7 +412,14 @@ struct Row {
     dir: PathBuf,
 }
 
-fn value(m: Metric, row: &Row, first: &Row) -> Result<f64, Error> {
+/// Pixel-luminance L1 of a run's image against the reference run's.
+fn noise(dir: &Path, reference: &Path) -> Result<f64, Error> {
+    let (w, h, image) = output::read_exr(&dir.join("image.exr"))?;
+    let (_, _, r) = output::read_exr(&reference.join("image.exr"))?;
+    Ok(crate::compare::compare(w, h, &image, &r, 1).block_relative_l1)
+}
+
+fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Error> {
     let r = &row.report;
     Ok(match m {
         Metric::PhotonDram => photon_bytes(r, &["dram", "bytes_by_kind"]),
@@ -366,6 +442,7 @@ fn value(m: Metric, row: &Row, first: &Row) -> Result<f64, Error> {
             .unwrap_or(f64::NAN),
         Metric::IndirectGathers => number(r, &["work", "indirect_gathers"]),
         Metric::ImageError => image_error(&row.dir, &row.scene)?,
+        Metric::Noise => noise(&row.dir, reference)?,
     })
 }
 
@@ -378,14 +455,32 @@ fn cell(m: Metric, v: f64) -> String {
         Metric::IndirectGathers => format!("{v:.0}"),
         Metric::ReductionVsFirst => format!("{v:.2}x"),
         Metric::GathererBusy => format!("{:.1}%", 100.0 * v),
-        Metric::ImageError => format!("{v:.4}"),
+        Metric::ImageError | Metric::Noise => format!("{v:.4}"),
         _ => format!("{v:.2}"),
     }
 }
 
 /// Run experiment `args.name` and write its table and plot.
 pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
-    let spec = spec(&args.name);
+    let mut spec = spec(&args.name);
+    if let Some(scene) = &args.scene {
+        let error = |message: String| Error::Config {
+            key: "--scene".into(),
+            message,
+        };
+        if spec.series.as_ref().is_some_and(|a| a.key == "scene") {
+            return Err(error(format!("`{}` runs its own scenes", spec.name)));
+        }
+        if let Some(path) = scene_path(scene)
+            && !path.is_file()
+        {
+            return Err(error(format!(
+                "no scene `{scene}`: {} does not exist (a folder name under scenes/, or cornell)",
+                path.display()
+            )));
+        }
+        spec.scene = scene.clone();
+    }
     let jobs = runner::jobs_or_cores(args.jobs)?;
     output::create_dir(&args.out)?;
     let out = crate::setup::absolute(&args.out);
@@ -395,7 +490,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     };
     let scene_of = |s: Option<&str>| match (&spec.series, s) {
         (Some(a), Some(v)) if a.key == "scene" => v.to_string(),
-        _ => spec.scene.to_string(),
+        _ => spec.scene.clone(),
     };
     // One base per scene; the points of each run together.
     let mut rows: Vec<(String, Option<String>, String, String)> = Vec::new();
@@ -434,7 +529,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
                 .chain(args.sets.iter().cloned())
                 .collect(),
         };
-        let points: Vec<Point> = rows
+        let mut points: Vec<Point> = rows
             .iter()
             .filter(|r| &r.2 == scene)
             .map(|(x, s, _, name)| {
@@ -450,6 +545,15 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
                 }
             })
             .collect();
+        if let Some(sets) = spec.reference.as_ref().filter(|_| **scene == spec.scene) {
+            points.insert(
+                0,
+                Point {
+                    name: REFERENCE.into(),
+                    sets: sets.iter().map(|s| s.to_string()).collect(),
+                },
+            );
+        }
         for (p, o) in points
             .iter()
             .zip(runner::run_points(&exe, &base, &out, &points, jobs)?)
@@ -462,7 +566,10 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     }
     if crate::interrupt::interrupted() {
         // Count the scenes' points never reached as not started.
-        outcomes.resize(rows.len(), Outcome::NotRun);
+        outcomes.resize(
+            rows.len() + spec.reference.is_some() as usize,
+            Outcome::NotRun,
+        );
         return Err(runner::interrupted(
             &outcomes,
             &format!("no results.md written; the runs are in {}", out.display()),
@@ -504,6 +611,7 @@ fn write_results(
     args: &ExperimentArgs,
     out: &Path,
 ) -> Result<String, Error> {
+    let reference = out.join(REFERENCE);
     let mut md = String::new();
     let _ = writeln!(md, "# Experiment `{}`\n\n{}\n", spec.name, spec.question);
     let mut command = format!(
@@ -511,6 +619,9 @@ fn write_results(
         spec.name,
         args.out.display()
     );
+    if let Some(scene) = &args.scene {
+        let _ = write!(command, " --scene {scene}");
+    }
     for s in &args.sets {
         let _ = write!(command, " --set {s}");
     }
@@ -525,6 +636,16 @@ fn write_results(
             .collect::<Vec<_>>()
             .join(", ")
     );
+    if let Some(sets) = &spec.reference {
+        let _ = writeln!(
+            md,
+            "Noise is measured against the run `{REFERENCE}/` ({}).\n",
+            sets.iter()
+                .map(|s| format!("`{s}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let series_key = spec.series.as_ref().map(|a| a.key);
     let mut header = vec![spec.x.key.to_string()];
     header.extend(series_key.map(str::to_string));
@@ -541,7 +662,7 @@ fn write_results(
         let mut cells = vec![row.x.clone()];
         cells.extend(row.series.clone());
         for m in &spec.columns {
-            cells.push(cell(*m, value(*m, row, first)?));
+            cells.push(cell(*m, value(*m, row, first, &reference)?));
         }
         let _ = writeln!(md, "| {} |", cells.join(" | "));
         let x = match row.x.parse::<f64>() {
@@ -554,7 +675,7 @@ fn write_results(
             }
         };
         let label = row.series.clone().unwrap_or_else(|| spec.y.label().into());
-        let y = value(spec.y, row, first)?;
+        let y = value(spec.y, row, first, &reference)?;
         match lines.iter_mut().find(|s| s.label == label) {
             Some(s) => s.points.push((x, y)),
             None => lines.push(Series {

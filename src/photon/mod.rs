@@ -2,6 +2,7 @@
 //! left-balanced kd-trees, and k-nearest-neighbour gathers over them.
 
 pub mod kdtree;
+pub mod order;
 pub mod tracing;
 
 pub use kdtree::{GatheredPhoton, KnnScratch, Photon, PhotonMap};
