@@ -264,23 +264,12 @@ fn spec(name: &str) -> Spec {
             question: "How fast does each sampling strategy's noise fall with final-gather \
                        rays, measured against a converged run of the same photon map, and \
                        what bandwidth does each need for a given noise?",
-            mode: "memory",
-            scene: "cornell".into(),
-            sets: vec![
-                "image.width=64",
-                "image.height=64",
-                "eye.samples_per_pixel=8",
-            ],
-            x: axis("final_gather.rays", &["8", "16", "32", "64", "128"]),
-            x_log: true,
-            series: Some(axis(
-                "sampling",
-                &["brdf", "photon", "cis-mixture", "cis-product"],
-            )),
             y: Metric::Noise,
             y_log: true,
             columns: vec![Metric::Noise, Metric::PhotonDemand, Metric::PhotonDram],
             reference: Some(vec!["final_gather.rays=2048", "sampling=cis-mixture"]),
+            // The grid of `sampling`.
+            ..spec("sampling")
         },
         "glossy" => Spec {
             name: "glossy",
