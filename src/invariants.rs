@@ -124,6 +124,14 @@ impl Invariants {
         }
     }
 
+    /// A run's checks: whether every pixel of its `tiles` was written once
+    /// (skipped unless `complete`), then its mode's `checks`.
+    pub fn of_run(pixels: &PixelWrites, tiles: usize, complete: bool, checks: Vec<Check>) -> Self {
+        let first = pixels.check(tiles as u64);
+        let first = if complete { first } else { first.skipped() };
+        Invariants::new(std::iter::once(first).chain(checks).collect())
+    }
+
     /// The failed checks as one error, if any failed.
     pub fn error(&self) -> Option<Error> {
         let failed: Vec<String> = self

@@ -368,7 +368,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let mut timeline = None;
     let mut memory = None;
     let mut stopped = None;
-    let (width, height, pixels, mut pixel_writes, work, timing, mut checks) = match args.mode {
+    let (width, height, pixels, mut pixel_writes, work, timing, checks) = match args.mode {
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
             (
@@ -435,16 +435,8 @@ fn run(args: RunArgs) -> Result<(), Error> {
         pixel_writes.record(0);
     }
     let tiles = pmsim::render::functional::tiles(width, height, config.tile.size).len();
-    let pixel_check = pixel_writes.check(tiles as u64);
-    checks.insert(
-        0,
-        if stopped.is_none() {
-            pixel_check
-        } else {
-            pixel_check.skipped()
-        },
-    );
-    let invariants = pmsim::invariants::Invariants::new(checks);
+    let invariants =
+        pmsim::invariants::Invariants::of_run(&pixel_writes, tiles, stopped.is_none(), checks);
     // A run that broke an invariant is kept like a stopped one: its
     // counts for diagnosis, no image.
     let failure = stopped.or_else(|| invariants.error());

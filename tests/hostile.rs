@@ -5,7 +5,7 @@
 use std::time::{Duration, Instant};
 
 use pmsim::chip::{Limits, simulate_limited};
-use pmsim::invariants::Status;
+use pmsim::invariants::{Invariants, Status};
 use pmsim::output::image_digest;
 use pmsim::photon::trace_photon_maps;
 use pmsim::scene;
@@ -146,10 +146,9 @@ fn hostile_configurations_finish_with_the_functional_image() {
             image_digest(&functional.pixels),
             "{what}: the image differs"
         );
-        let tiles = pmsim::render::functional::tiles(16, 16, config.tile.size).len() as u64;
-        let mut checks = sim.invariants.clone();
-        checks.push(sim.pixel_writes.check(tiles));
-        for c in &checks {
+        let tiles = pmsim::render::functional::tiles(16, 16, config.tile.size).len();
+        let invariants = Invariants::of_run(&sim.pixel_writes, tiles, true, sim.invariants);
+        for c in &invariants.checks {
             assert_eq!(c.status, Status::Holds, "{what}: {c:?}");
         }
         println!("{what}: {} cycles in {seconds:.1} s", sim.cycles);
