@@ -136,6 +136,11 @@ fn an_interrupted_sweep_says_what_finished_and_marks_the_rest() {
         .collect();
     assert_eq!(statuses, ["stopped", "missing", "missing"], "{csv}");
     assert_eq!(read_json(&first.join("report.json"))["complete"], false);
+    let error = std::fs::read_to_string(first.join("error.txt")).unwrap();
+    assert!(
+        error.starts_with("exit code 130\ninterrupted: at cycle"),
+        "{error}"
+    );
     assert!(!first.join("image.exr").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }

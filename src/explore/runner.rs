@@ -217,9 +217,11 @@ fn run_one(exe: &Path, base: &RunBase, dir: &Path, point: &Point) -> Result<Outc
         Ok(o) if o.status.success() => return Ok(Outcome::Ok),
         Ok(o) => {
             let stderr = String::from_utf8_lossy(&o.stderr);
+            // The error line, without notes such as an interrupt's.
             let message = stderr
-                .trim()
-                .trim_start_matches("pmsim: error: ")
+                .lines()
+                .find_map(|l| l.strip_prefix("pmsim: error: "))
+                .unwrap_or(stderr.trim())
                 .to_string();
             (o.status.code(), message)
         }
