@@ -150,3 +150,25 @@ fn a_stopped_run_skips_the_checks_of_a_finished_one() {
     assert_eq!(r["invariants"]["hold"], true);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn in_a_sweep_a_broken_invariant_is_a_failed_point() {
+    let dir = temp_dir("invariants-sweep");
+    let out = dir.join("sweep");
+    let o = Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .args(["sweep", "--out", out.to_str().unwrap(), "--jobs", "1"])
+        .args(TINY)
+        .args(["--grid", "memory.photon_cache_kib=16"])
+        .env("PMSIM_INJECT_FAULT", "pixel")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(6));
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let row = csv.lines().nth(1).unwrap();
+    assert!(row.starts_with("16,failed,"), "{csv}");
+    assert!(
+        row.contains("exit code 8 invariants failed: pixels_written_once"),
+        "{row}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -218,8 +218,9 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
 pub struct PointResult {
     pub name: String,
     pub assignments: Vec<(String, String)>,
-    /// `ok`, `failed` (its folder has `error.txt`), `stopped` (a watchdog
-    /// stopped it: `error.txt` and a report marked `"complete": false`) or
+    /// `ok`, `failed` (its folder has `error.txt`; a broken invariant too),
+    /// `stopped` (a watchdog or an interrupt stopped it: `error.txt` and a
+    /// report marked `"complete": false` with `"stopped"`) or
     /// `missing` (no report and no error: not run yet).
     pub status: &'static str,
     pub error: String,
@@ -238,8 +239,11 @@ pub fn read_point(dir: &Path, name: &str) -> PointResult {
     };
     if let Ok(text) = std::fs::read_to_string(point_dir.join(ERROR_FILE)) {
         let one_line = text.split_whitespace().collect::<Vec<_>>().join(" ");
+        // Stopped by a watchdog or an interrupt: its counts so far are a row.
+        // (A run that broke an invariant is incomplete too, but failed.)
         if let Ok(report) = super::read_report(&point_dir)
             && report["complete"] == Value::Bool(false)
+            && report["stopped"].is_string()
         {
             return result("stopped", one_line, Some(report));
         }
