@@ -4,7 +4,9 @@
 //!
 //! Objects give `parent.key`; an array of objects that have a `name` gives
 //! one entry per element named `chip<N>.<name>` (or `<name>` without a
-//! chip), e.g. `units.chip0.ray_caster.busy`; other arrays use the index,
+//! chip; `.<of>` appended where the element says what it is about, as an
+//! invariant does), e.g. `units.chip0.ray_caster.busy`,
+//! `invariants.checks.chip0.cache_lookups.ray_cache.counts.hits`; other arrays use the index,
 //! e.g. `image.mean_rgb.0`. The provenance is left out: it says where a run
 //! came from, not what it measured.
 
@@ -39,13 +41,18 @@ fn join(prefix: &str, key: &str) -> String {
     }
 }
 
-/// The label of an array element: its chip and name, if it has a name.
+/// The label of an array element: its chip and name, if it has a name,
+/// and what it is about (`of`: an invariant's cache or channel), if it says.
 fn element_label(index: usize, v: &Value) -> String {
     let name = v.get("name").and_then(Value::as_str);
     let chip = v.get("chip").and_then(Value::as_u64);
+    let of = v
+        .get("of")
+        .and_then(Value::as_str)
+        .map_or(String::new(), |o| format!(".{o}"));
     match (name, chip) {
-        (Some(n), Some(c)) => format!("chip{c}.{n}"),
-        (Some(n), None) => n.to_string(),
+        (Some(n), Some(c)) => format!("chip{c}.{n}{of}"),
+        (Some(n), None) => format!("{n}{of}"),
         _ => index.to_string(),
     }
 }
@@ -59,7 +66,7 @@ fn walk(prefix: &str, v: &Value, visit: &mut dyn FnMut(&str, &Value)) {
                 }
                 // A labelled element's name and chip are its key, not fields.
                 let labelled = v.get("name").is_some_and(Value::is_string);
-                if labelled && (k == "name" || k == "chip") {
+                if labelled && (k == "name" || k == "chip" || k == "of") {
                     continue;
                 }
                 walk(&join(prefix, k), child, visit);
@@ -93,7 +100,11 @@ mod tests {
             ],
             "image": {"mean_rgb": [1.0, 2.0, 3.0]},
             "provenance": {"pmsim_version": "x", "n": 3},
-            "bottleneck": {"unit": "ray_caster", "chip": 1, "fraction": 0.5}
+            "bottleneck": {"unit": "ray_caster", "chip": 1, "fraction": 0.5},
+            "invariants": {"checks": [
+                {"name": "cache_lookups", "chip": 0, "of": "ray_cache", "counts": {"hits": 4}},
+                {"name": "cache_lookups", "chip": 0, "of": "l2", "counts": {"hits": 2}}
+            ]}
         });
         let keys: Vec<String> = numbers(&report).into_iter().map(|(k, _)| k).collect();
         assert_eq!(
@@ -105,6 +116,8 @@ mod tests {
                 "image.mean_rgb.0",
                 "image.mean_rgb.1",
                 "image.mean_rgb.2",
+                "invariants.checks.chip0.cache_lookups.ray_cache.counts.hits",
+                "invariants.checks.chip0.cache_lookups.l2.counts.hits",
                 "units.host.busy",
                 "units.chip1.ray_caster.busy"
             ]
