@@ -72,6 +72,20 @@ struct CacheCounts {
     misses: u64,
 }
 
+/// Look `line` up in `cache`, counting the lookup and its outcome; a miss
+/// installs the line. Whether it hit.
+#[inline]
+fn access(cache: &mut TagStore, counts: &mut CacheCounts, line: u64) -> bool {
+    counts.lookups += 1;
+    if cache.lookup(line) {
+        counts.hits += 1;
+        return true;
+    }
+    counts.misses += 1;
+    cache.install(line);
+    false
+}
+
 /// The caches and what passed them.
 struct Hierarchy<'a> {
     layout: &'a Layout,
@@ -122,27 +136,20 @@ impl<'a> Hierarchy<'a> {
         };
         let first = address >> self.line_shift;
         let last = (address + bytes - 1) >> self.line_shift;
+        let [ray, photon, l2_counts] = &mut self.counts;
+        let (cache, counts) = if level == RAY {
+            (&mut self.ray, ray)
+        } else {
+            (&mut self.photon, photon)
+        };
         for line in first..=last {
-            let cache = if level == RAY {
-                &mut self.ray
-            } else {
-                &mut self.photon
-            };
-            self.counts[level].lookups += 1;
-            if cache.lookup(line) {
-                self.counts[level].hits += 1;
+            if access(cache, counts, line) {
                 continue;
             }
-            self.counts[level].misses += 1;
-            cache.install(line);
-            if let Some(l2) = &mut self.l2 {
-                self.counts[L2].lookups += 1;
-                if l2.lookup(line) {
-                    self.counts[L2].hits += 1;
-                    continue;
-                }
-                self.counts[L2].misses += 1;
-                l2.install(line);
+            if let Some(l2) = &mut self.l2
+                && access(l2, l2_counts, line)
+            {
+                continue;
             }
             self.dram[kind] += self.line_bytes;
         }
@@ -293,6 +300,7 @@ impl QueryObserver for ReadLog<'_> {
 }
 
 /// What one tile gave: its pixels, its work, and its reads.
+#[derive(Default)]
 struct TileRun {
     pixels: Vec<(u32, Color)>,
     work: Work,
@@ -449,13 +457,7 @@ pub fn simulate_memory(
         let mut log = ReadLog::new(&layout, order == Order::Naive, order == Order::Hilbert);
         // Interrupted: the caller discards the run; finish quickly.
         if crate::interrupt::interrupted() {
-            return TileRun {
-                pixels: Vec::new(),
-                work: Work::default(),
-                reads: Vec::new(),
-                queries: Vec::new(),
-                held: Vec::new(),
-            };
+            return TileRun::default();
         }
         let (pixels, work) = render_tile_observed(scene, maps, config, tile, &mut log);
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);

@@ -559,7 +559,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             rows.len() + spec.reference.is_some() as usize,
             Outcome::NotRun,
         );
-        return Err(runner::interrupted(
+        return Err(runner::interrupted_error(
             &outcomes,
             &format!("no results.md written; the runs are in {}", out.display()),
         ));

@@ -102,7 +102,7 @@ pub enum Outcome {
 
 /// The error of a command interrupted after running `points`: how many
 /// finished, and where the rest are accounted for.
-pub fn interrupted(outcomes: &[Outcome], where_: &str) -> Error {
+pub fn interrupted_error(outcomes: &[Outcome], where_: &str) -> Error {
     let done = outcomes.iter().filter(|o| **o == Outcome::Ok).count();
     let not_run = outcomes.iter().filter(|o| **o == Outcome::NotRun).count();
     Error::Interrupted {

@@ -123,7 +123,7 @@ pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
     let jobs = runner::jobs_or_cores(args.jobs)?;
     let outcomes = runner::run_points(&runner::pmsim_exe()?, &base, &out, &points, jobs)?;
     if crate::interrupt::interrupted() {
-        return Err(runner::interrupted(
+        return Err(runner::interrupted_error(
             &outcomes,
             &format!("no ranking written; the runs are in {}", out.display()),
         ));

@@ -201,7 +201,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     let summary = collect(&out)?;
     println!("{}", summary.describe(&out));
     if crate::interrupt::interrupted() {
-        return Err(runner::interrupted(
+        return Err(runner::interrupted_error(
             &outcomes,
             &format!(
                 "{} marks each point's status (stopped: interrupted; missing: not started); \
