@@ -29,7 +29,7 @@ pub fn checks(system: &System, complete: bool) -> Vec<Check> {
         );
         for u in &chip.units {
             let p = u.probe();
-            let (Some((stats, _)), Some((up, down))) = (p.cache, p.cache_channels) else {
+            let (Some((stats, _)), Some((up, down))) = (p.cache, u.cache_channels()) else {
                 continue;
             };
             let links = &system.links.chips[c];

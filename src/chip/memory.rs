@@ -369,9 +369,12 @@ impl Unit for Cache {
         Probe {
             states: self.states.counts,
             cache: Some((self.stats, self.params.size_bytes)),
-            cache_channels: Some((self.up.iter().map(|p| p.channel).collect(), self.down)),
             ..Probe::default()
         }
+    }
+
+    fn cache_channels(&self) -> Option<(Vec<Channel>, Channel)> {
+        Some((self.up.iter().map(|p| p.channel).collect(), self.down))
     }
 
     fn describe(&self) -> String {

@@ -80,8 +80,6 @@ pub struct Probe {
     pub demand_bytes: Option<[u64; 5]>,
     /// `(counters, size in bytes)` of a cache.
     pub cache: Option<(CacheStats, u64)>,
-    /// A cache's channels: those it serves, and the one it misses into.
-    pub cache_channels: Option<(Vec<Channel>, Channel)>,
     /// A DRAM's counters, with its ports (`bytes_by_port_kind` is in their order).
     pub dram: Option<(DramStats, Vec<DramPort>)>,
     /// The photon gatherer's hashed-reordering counters.
@@ -126,6 +124,12 @@ pub trait Unit {
     }
 
     fn probe(&self) -> Probe;
+
+    /// A cache's channels: those it serves, and the one it misses into
+    /// (for the invariants; wiring, not a counter, so not in the probe).
+    fn cache_channels(&self) -> Option<(Vec<Channel>, Channel)> {
+        None
+    }
 
     /// The unit's on-chip buffers and their bytes over time, if it has any.
     fn storage(&self) -> Option<&Storage> {
