@@ -35,7 +35,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::chip::memory::{Layout, TagStore};
 use crate::config::{Config, Order};
 use crate::error::Error;
 use crate::invariants::{Check, PixelWrites};
@@ -44,6 +43,7 @@ use crate::memory::{
     DataKind, GatherQuery, MapRegion, MemoryObserver, NaiveKey, Query, QueryObserver,
     bytes_by_kind, photon_bytes_per_gather,
 };
+use crate::memory::{Layout, TagStore};
 use crate::photon::{KnnScratch, PhotonMaps};
 use crate::render::functional::{Resolved, Tile, Work, render_tile_observed, tiles};
 use crate::scene::Scene;
@@ -664,7 +664,7 @@ fn hilbert_gathers(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::chip::memory::LayoutCounts;
+    use crate::memory::LayoutCounts;
 
     fn layout() -> Layout {
         Layout::new(&LayoutCounts {

@@ -17,11 +17,11 @@
 use std::collections::VecDeque;
 
 use crate::chip::fifo::Fifo;
-use crate::chip::memory::{Layout, MapRegion};
 use crate::chip::messages::{MemRequest, MemResponse};
 use crate::chip::state::{StateCounts, UnitState};
 use crate::chip::unit::Probe;
 use crate::memory::{DataKind, MemoryObserver};
+use crate::memory::{Layout, MapRegion};
 
 /// One record read, then `cycles` of work on it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -44,7 +44,6 @@
 use crate::chip::World;
 use crate::chip::arbiter::Arbiter;
 use crate::chip::engine::{Engine, EngineStats, StepRecorder};
-use crate::chip::memory::MapRegion;
 use crate::chip::messages::{
     GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, SecondaryHit,
 };
@@ -55,6 +54,7 @@ use crate::chip::unit::{
     record,
 };
 use crate::memory::DataKind;
+use crate::memory::MapRegion;
 use crate::photon::KnnScratch;
 use crate::render::functional::indirect_contribution;
 use crate::render::gathers::{caustic_radiance, importance_gather};

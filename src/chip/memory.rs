@@ -28,7 +28,7 @@ use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::messages::{MemRequest, MemResponse};
 use crate::chip::state::{StateRecord, UnitState};
 use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, Watch, record};
-use crate::memory::DataKind;
+use crate::memory::{DataKind, TagStore};
 
 /// Sub-cycle resolution of the DRAM bus clock (so fractional bytes per
 /// cycle are exact enough and deterministic).
@@ -78,82 +78,6 @@ struct Mshr {
 enum Refusal {
     NoMshr,
     BelowFull,
-}
-
-/// The tags of a set-associative cache with least-recently-used
-/// replacement: which lines it holds, nothing of timing. The chip's caches
-/// and the order-only memory model share it.
-#[derive(Clone, Debug)]
-pub struct TagStore {
-    ways: usize,
-    sets: u64,
-    /// `sets - 1` when `sets` is a power of two (the set index is then a mask).
-    set_mask: Option<u64>,
-    /// `tags[set * ways + way]`: line address + 1 (0 = empty).
-    tags: Vec<u64>,
-    /// Last-use stamps, parallel to `tags`.
-    used: Vec<u64>,
-    stamp: u64,
-    /// The line last looked up or installed, + 1 (0 = none). It is the most
-    /// recently used of its set, so a repeat lookup is a hit that changes
-    /// no order: answered without a search.
-    last: u64,
-}
-
-impl TagStore {
-    /// `size_bytes / line_bytes` lines in sets of `ways` (at least one set).
-    pub fn new(size_bytes: u64, line_bytes: u32, ways: u32) -> Self {
-        let lines = (size_bytes / line_bytes as u64).max(1);
-        let sets = (lines / ways as u64).max(1);
-        let n = (sets * ways as u64) as usize;
-        TagStore {
-            ways: ways as usize,
-            sets,
-            set_mask: sets.is_power_of_two().then_some(sets - 1),
-            tags: vec![0; n],
-            used: vec![0; n],
-            stamp: 0,
-            last: 0,
-        }
-    }
-
-    fn set_base(&self, line: u64) -> usize {
-        let set = match self.set_mask {
-            Some(mask) => line & mask,
-            None => line % self.sets,
-        };
-        set as usize * self.ways
-    }
-
-    /// Whether `line` is held; a hit makes it the most recently used.
-    #[inline]
-    pub fn lookup(&mut self, line: u64) -> bool {
-        if self.last == line + 1 {
-            return true;
-        }
-        let base = self.set_base(line);
-        self.stamp += 1;
-        for w in base..base + self.ways {
-            if self.tags[w] == line + 1 {
-                self.used[w] = self.stamp;
-                self.last = line + 1;
-                return true;
-            }
-        }
-        false
-    }
-
-    /// Put `line` in its set, in an empty way or over the least recently used.
-    pub fn install(&mut self, line: u64) {
-        let base = self.set_base(line);
-        let victim = (base..base + self.ways)
-            .min_by_key(|&w| (self.tags[w] != 0, self.used[w]))
-            .expect("at least one way");
-        self.stamp += 1;
-        self.tags[victim] = line + 1;
-        self.used[victim] = self.stamp;
-        self.last = line + 1;
-    }
 }
 
 pub struct Cache {
@@ -658,125 +582,6 @@ impl Unit for Dram {
             self.pending() - self.queued
         )
     }
-}
-
-/// Where each kind of record lives in a chip's DRAM.
-#[derive(Clone, Debug)]
-pub struct Layout {
-    pub bvh_nodes: u64,
-    pub triangles: u64,
-    pub global_kd_nodes: u64,
-    pub global_records: u64,
-    pub caustic_kd_nodes: u64,
-    pub caustic_records: u64,
-    pub frame_buffer: u64,
-    /// [bytes] End of the last region.
-    pub end: u64,
-    /// The slot of each photon of the global and the caustic map
-    /// (`memory.kd_layout`; `None`: the heap order, slot = index).
-    kd_slots: [Option<std::sync::Arc<[u32]>>; 2],
-}
-
-pub use crate::memory::MapRegion;
-
-impl Layout {
-    /// The layout of a frame: `scene`'s BVH and triangles, the photon
-    /// `maps` and the frame buffer of `config`'s image.
-    pub fn for_frame(
-        scene: &crate::scene::Scene,
-        maps: &crate::photon::PhotonMaps,
-        config: &crate::config::Config,
-    ) -> Self {
-        Layout::new(&LayoutCounts {
-            bvh_nodes: scene.bvh_nodes().len() as u64,
-            triangles: scene.triangles.len() as u64,
-            global_photons: maps.global.len() as u64,
-            caustic_photons: maps.caustic.len() as u64,
-            pixels: config.image.width as u64 * config.image.height as u64,
-            kd_layout: config.memory.kd_layout,
-        })
-    }
-
-    /// Regions one after another, each aligned to 4 KiB (a DRAM page).
-    pub fn new(counts: &LayoutCounts) -> Self {
-        let align = |x: u64| x.div_ceil(4096) * 4096;
-        let mut at = 0u64;
-        let mut region = |records: u64, kind: DataKind| {
-            let start = at;
-            at = align(at + records * kind.record_bytes() as u64);
-            start
-        };
-        let bvh_nodes = region(counts.bvh_nodes, DataKind::BvhNode);
-        let triangles = region(counts.triangles, DataKind::Triangle);
-        let global_kd_nodes = region(counts.global_photons, DataKind::KdNode);
-        let global_records = region(counts.global_photons, DataKind::PhotonRecord);
-        let caustic_kd_nodes = region(counts.caustic_photons, DataKind::KdNode);
-        let caustic_records = region(counts.caustic_photons, DataKind::PhotonRecord);
-        let frame_buffer = region(counts.pixels, DataKind::TileData);
-        Layout {
-            bvh_nodes,
-            triangles,
-            global_kd_nodes,
-            global_records,
-            caustic_kd_nodes,
-            caustic_records,
-            frame_buffer,
-            end: at,
-            kd_slots: [counts.global_photons, counts.caustic_photons]
-                .map(|n| crate::photon::order::slots(n as usize, counts.kd_layout).map(Into::into)),
-        }
-    }
-
-    /// The kind of the record at `address` (any byte of it).
-    #[inline]
-    pub fn kind_at(&self, address: u64) -> DataKind {
-        if address < self.triangles {
-            DataKind::BvhNode
-        } else if address < self.global_kd_nodes {
-            DataKind::Triangle
-        } else if address < self.global_records {
-            DataKind::KdNode
-        } else if address < self.caustic_kd_nodes {
-            DataKind::PhotonRecord
-        } else if address < self.caustic_records {
-            DataKind::KdNode
-        } else if address < self.frame_buffer {
-            DataKind::PhotonRecord
-        } else {
-            DataKind::TileData
-        }
-    }
-
-    /// [bytes] Address of record `index` of `kind` (photon kinds in `map`).
-    #[inline]
-    pub fn address(&self, kind: DataKind, index: u32, map: MapRegion) -> u64 {
-        let photon = matches!(kind, DataKind::KdNode | DataKind::PhotonRecord);
-        let index = match &self.kd_slots[map as usize] {
-            Some(slots) if photon => slots[index as usize],
-            _ => index,
-        };
-        let base = match (kind, map) {
-            (DataKind::BvhNode, _) => self.bvh_nodes,
-            (DataKind::Triangle, _) => self.triangles,
-            (DataKind::KdNode, MapRegion::Global) => self.global_kd_nodes,
-            (DataKind::KdNode, MapRegion::Caustic) => self.caustic_kd_nodes,
-            (DataKind::PhotonRecord, MapRegion::Global) => self.global_records,
-            (DataKind::PhotonRecord, MapRegion::Caustic) => self.caustic_records,
-            (DataKind::TileData, _) => self.frame_buffer,
-        };
-        base + index as u64 * kind.record_bytes() as u64
-    }
-}
-
-/// Record counts that size the [`Layout`].
-pub struct LayoutCounts {
-    pub bvh_nodes: u64,
-    pub triangles: u64,
-    pub global_photons: u64,
-    pub caustic_photons: u64,
-    pub pixels: u64,
-    /// The order of the photon maps' nodes and records.
-    pub kd_layout: crate::photon::order::KdLayout,
 }
 
 #[cfg(test)]

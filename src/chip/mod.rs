@@ -49,10 +49,10 @@ pub mod unit;
 use crate::config::Config;
 use crate::error::Error;
 use crate::math::Color;
+use crate::memory::Layout;
 use crate::photon::PhotonMaps;
 use crate::render::functional::{Resolved, Work};
 use crate::scene::Scene;
-use memory::Layout;
 
 /// What every unit reads and nobody writes: the scene, the photon maps, the
 /// configuration, and where the data lives in each chip's DRAM.

@@ -16,7 +16,6 @@
 use crate::chip::World;
 use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::engine::{Engine, EngineStats, StepRecorder};
-use crate::chip::memory::MapRegion;
 use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, SecondaryHit,
 };
@@ -26,6 +25,7 @@ use crate::chip::unit::{
     Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, Watch, record,
 };
 use crate::memory::DataKind;
+use crate::memory::MapRegion;
 use crate::render::final_gather::trace_final_gather;
 use crate::render::functional::eye_sample;
 

@@ -6,6 +6,12 @@
 //! observer that turns each index into a DRAM address through the layouts
 //! below and charges the time.
 
+pub mod layout;
+pub mod tags;
+
+pub use layout::{Layout, LayoutCounts};
+pub use tags::TagStore;
+
 /// The kinds of data in a chip's DRAM.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum DataKind {
