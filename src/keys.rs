@@ -168,6 +168,7 @@ pub const KEYS: &[KeyDoc] = &[
     key("fifos.link_bytes_per_cycle", "bytes/cycle", Int(0, U16), "Width of every link between units: a message of b bytes occupies its link ceil(b / width) cycles and arrives at their end; 0 = one cycle a message. Memory channels and the host's links have none.").also(LINK_TIME),
     key("sim.trace_interval_cycles", "cycles", IntAtLeast(1), "trace.csv gets one row per component every this many cycles."),
     key("sim.deadlock_cycles", "cycles", IntAtLeast(1), "A run in which nothing moves this long with work outstanding stops with a deadlock error.").also(DEADLOCK_WINDOW),
+    key("sim.kernel", "", OneOf(&["event", "reference"]), "The loop that runs the clock: `event` ticks a unit only when one of its FIFOs changed, its chip's activity changed or its own timer fires; `reference` compares every unit's inputs every cycle (the test oracle). The outputs are the same either way."),
     key("sim.skip_idle_cycles", "", Bool, "Account runs of cycles in which nothing moves at once instead of ticking each; the outputs are the same either way."),
     key("sim.max_trace_mib", "MiB", Int(1, U20), "Largest trace.csv a run may write; a run whose trace would be larger is refused before it starts.").also(TRACE_SIZE),
     key("sim.perfetto_start_cycle", "cycles", IntAtLeast(0), "First cycle `--perfetto` records in trace.perfetto.json."),

@@ -31,7 +31,7 @@ const DEPTH_ONE: [&str; 4] = [
 /// [seconds] Host time each configuration may take.
 const BOUND: u64 = 60;
 
-fn hostile() -> Vec<(&'static str, Vec<&'static str>)> {
+pub fn hostile() -> Vec<(&'static str, Vec<&'static str>)> {
     let all: Vec<&str> = DEPTH_ONE
         .iter()
         .chain(&ONE_LINE)

@@ -123,6 +123,19 @@ pub struct MemoryConfig {
     pub kd_layout: crate::photon::order::KdLayout,
 }
 
+/// Which loop runs the chip's clock (`sim.kernel`); both give the same
+/// outputs, byte for byte (see [`crate::chip::system`]).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Kernel {
+    /// Units wake on a change of their FIFOs, of their chip's activity, or
+    /// at their own timers; a sleeping unit costs nothing.
+    #[default]
+    Event,
+    /// Every unit's watched inputs are compared every cycle (the test oracle).
+    Reference,
+}
+
 /// Which model times a chip's DRAM (`memory.dram_model`).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
@@ -186,6 +199,12 @@ pub struct SimConfig {
     /// Account runs of cycles in which nothing moves at once instead of
     /// ticking each (the outputs are the same either way). Default true.
     pub skip_idle_cycles: bool,
+    /// Which loop runs the clock: `event` (a unit is ticked only when one of
+    /// its FIFOs changed, its chip's activity changed or a timer of its own
+    /// fires; the default) or `reference` (every unit's inputs are compared
+    /// every cycle: the simpler loop, kept as the test oracle the event
+    /// kernel is held to byte for byte). Default `event`.
+    pub kernel: Kernel,
     /// [MiB] Largest `trace.csv` a run may write; a run whose trace would be
     /// larger is refused before it starts. Default 256.
     pub max_trace_mib: u32,
@@ -290,6 +309,7 @@ impl Default for SimConfig {
             trace_interval_cycles: 10_000,
             deadlock_cycles: 100_000,
             skip_idle_cycles: true,
+            kernel: Kernel::Event,
             max_trace_mib: 256,
             perfetto_start_cycle: 0,
             perfetto_cycles: 200_000,

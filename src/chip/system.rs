@@ -19,9 +19,11 @@
 //! FIFOs account their occupancy lazily, at each push and pop.
 
 use crate::chip::World;
-use crate::chip::config::DramModel;
+use std::sync::Arc;
+
+use crate::chip::config::{DramModel, Kernel};
 use crate::chip::controller::Controller;
-use crate::chip::fifo::Fifo;
+use crate::chip::fifo::{Ends, Fifo, Marks};
 use crate::chip::gatherer::Gatherer;
 use crate::chip::host::Host;
 use crate::chip::memory::{Cache, CacheParams, CachePort, Dram, DramParams, DramPort};
@@ -78,6 +80,10 @@ pub struct System<'w> {
     pub cycle: u64,
     stalled_cycles: u64,
     host_asleep: Option<(Watch, u64)>,
+    kernel: Kernel,
+    scheduler: Scheduler,
+    /// Units per chip (every chip is wired alike).
+    units_per_chip: usize,
     /// [cycles] The run stops with [`Error::Stopped`] on reaching this cycle
     /// (`--max-cycles`; `u64::MAX` for none).
     pub stop_at: u64,
@@ -87,6 +93,8 @@ pub struct System<'w> {
 struct ChannelPlan {
     requests: Vec<Fifo<crate::chip::messages::MemRequest>>,
     responses: Vec<Fifo<crate::chip::messages::MemResponse>>,
+    /// Per channel: the requester and the server, by [`place`].
+    ends: Vec<[usize; 2]>,
 }
 
 impl ChannelPlan {
@@ -96,10 +104,140 @@ impl ChannelPlan {
         responses: &'static str,
         depth: u32,
         answers: u32,
+        ends: [usize; 2],
     ) -> Channel {
         self.requests.push(Fifo::new(requests, depth));
         self.responses.push(Fifo::new(responses, answers));
+        self.ends.push(ends);
         self.requests.len() - 1
+    }
+}
+
+/// A chip's units by their place in its tick order (the L2, when there is
+/// one, comes before the DRAM, which is last).
+pub mod place {
+    pub const CONTROLLER: usize = 0;
+    pub const RAY_CASTER: usize = 1;
+    pub const GATHERER: usize = 2;
+    pub const RAY_CACHE: usize = 3;
+    pub const PHOTON_CACHE: usize = 4;
+    pub const L2: usize = 5;
+}
+
+/// The links between a chip's units, in [`ChipLinks::views`] order: the
+/// name, the writer and the reader, by [`place`]. The event kernel marks
+/// both ends of a link on every change (a test holds the names to the
+/// wiring's).
+pub const UNIT_LINKS: [(&str, usize, usize); 9] = {
+    use place::*;
+    [
+        ("eye_requests", CONTROLLER, RAY_CASTER),
+        ("eye_hits", RAY_CASTER, CONTROLLER),
+        ("caustic_gathers", CONTROLLER, GATHERER),
+        ("importance_gathers", CONTROLLER, GATHERER),
+        ("gather_results", GATHERER, CONTROLLER),
+        ("final_gather_rays", CONTROLLER, RAY_CASTER),
+        ("secondary_hits", RAY_CASTER, GATHERER),
+        ("final_gather_misses", RAY_CASTER, CONTROLLER),
+        ("indirect_results", GATHERER, CONTROLLER),
+    ]
+};
+
+/// Where a FIFO sits in [`Links`].
+#[derive(Clone, Copy, Debug)]
+enum FifoAt {
+    Assign(usize),
+    Finished(usize),
+    /// Chip, index in [`ChipLinks::views`].
+    Chip(usize, usize),
+}
+
+impl FifoAt {
+    fn get(self, links: &mut Links) -> &mut dyn FifoView {
+        match self {
+            FifoAt::Assign(c) => &mut links.assign[c],
+            FifoAt::Finished(c) => &mut links.finished[c],
+            FifoAt::Chip(c, i) => links.chips[c].view_mut(i),
+        }
+    }
+}
+
+/// What the event kernel keeps per unit (indexed as [`System::units`]
+/// lists them: the host, then each chip's units in tick order).
+struct Scheduler {
+    /// Set by a change of a FIFO the unit reads or writes.
+    marks: Arc<Marks>,
+    /// The unit did not move in its last tick and its inputs have not
+    /// changed since: it is not ticked until marked or `wake`.
+    asleep: Vec<bool>,
+    /// While asleep: the first cycle not yet accounted by `repeat_last`.
+    since: Vec<u64>,
+    /// While asleep: its next timer, or the next arrival on one of its links.
+    wake: Vec<u64>,
+    /// Sleeping units whose last state was busy (each cycle counts as
+    /// progress for the deadlock detector, as the reference's replays do).
+    sleeping_busy: usize,
+    /// Per chip: [`Links::chip_active`] when last looked at.
+    active: Vec<bool>,
+    /// Per unit: its FIFOs and which end of each it is (0 writes, 1 reads).
+    fifos_of: Vec<Vec<(FifoAt, usize)>>,
+}
+
+impl Scheduler {
+    /// Tick unit `g` in cycle `now` unless it sleeps unmarked with no timer
+    /// due; returns `Some((state, moved))` if it ticked.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        g: usize,
+        unit: &mut dyn Unit,
+        now: u64,
+        links: &mut Links,
+        world: &World,
+        sleep: bool,
+    ) -> Option<(UnitState, bool)> {
+        if self.asleep[g] {
+            if !self.marks.is_set(g) && now < self.wake[g] {
+                return None;
+            }
+            unit.repeat_last(now - self.since[g]);
+            self.asleep[g] = false;
+            self.sleeping_busy -= (unit.states().last == UnitState::Busy) as usize;
+            self.arm(g, links, false);
+        }
+        let t = unit.tick(now, links, world);
+        self.marks.clear(g);
+        if sleep
+            && !t.moved
+            && let Some(watch) = unit.watch(now, links)
+        {
+            self.asleep[g] = true;
+            self.since[g] = now + 1;
+            self.wake[g] = unit
+                .next_event(now)
+                .unwrap_or(u64::MAX)
+                .min(watch.arrival());
+            self.sleeping_busy += (t.state == UnitState::Busy) as usize;
+            self.arm(g, links, true);
+        }
+        Some((t.state, t.moved))
+    }
+
+    /// Ask unit `g`'s FIFOs to mark it on a change (it falls asleep), or
+    /// not (it woke).
+    fn arm(&self, g: usize, links: &mut Links, sleeping: bool) {
+        for &(at, end) in &self.fifos_of[g] {
+            at.get(links).arm(end, sleeping);
+        }
+    }
+
+    /// Account the cycles a sleeping unit `g` slept up to `now`.
+    fn settle(&mut self, g: usize, unit: &mut dyn Unit, now: u64) {
+        if self.asleep[g] && now > self.since[g] {
+            unit.repeat_last(now - self.since[g]);
+            self.since[g] = now;
+        }
     }
 }
 
@@ -112,31 +250,78 @@ impl<'w> System<'w> {
         let depth = config.fifos.depth;
         let mut chip_links = Vec::with_capacity(n);
         let mut chips = Vec::with_capacity(n);
+        let mut channel_ends = Vec::new();
         for c in 0..n {
-            let (links, units) = wire_chip(world, c, depth)?;
+            let (links, units, ends) = wire_chip(world, c, depth)?;
             chip_links.push(links);
+            channel_ends = ends;
             chips.push(Chip {
                 index: c as u32,
                 asleep: vec![None; units.len()],
                 units,
             });
         }
+        let units_per_chip = chips.first().map_or(0, |c| c.units.len());
+        let total = 1 + n * units_per_chip;
+        let marks = Arc::new(Marks::new(total));
+        let mut links = Links {
+            assign: (0..n)
+                .map(|_| Fifo::new("tile_assignments", config.fifos.tile_queue))
+                .collect(),
+            finished: (0..n).map(|_| Fifo::new("finished_tiles", depth)).collect(),
+            chips: chip_links,
+            tiles_coming: true,
+        };
+        // Both ends of every FIFO, as global unit indices (the host is 0).
+        let global = |c: usize, place: usize| (1 + c * units_per_chip + place) as u32;
+        let ends = |units: [u32; 2]| Ends {
+            marks: marks.clone(),
+            units,
+        };
+        let mut fifos_of = vec![Vec::new(); total];
+        let mut connect = |links: &mut Links, at: FifoAt, units: [u32; 2]| {
+            at.get(links).connect(ends(units));
+            for (end, &unit) in units.iter().enumerate() {
+                fifos_of[unit as usize].push((at, end));
+            }
+        };
+        for c in 0..n {
+            let controller = global(c, place::CONTROLLER);
+            connect(&mut links, FifoAt::Assign(c), [0, controller]);
+            connect(&mut links, FifoAt::Finished(c), [controller, 0]);
+            let unit_links = UNIT_LINKS.iter().map(|&(_, from, to)| [from, to]);
+            let channels = channel_ends
+                .iter()
+                .flat_map(|&[requester, server]| [[requester, server], [server, requester]]);
+            for (i, [from, to]) in unit_links.chain(channels).enumerate() {
+                connect(
+                    &mut links,
+                    FifoAt::Chip(c, i),
+                    [global(c, from), global(c, to)],
+                );
+            }
+        }
+        let active = (0..n).map(|c| links.chip_active(c)).collect();
         Ok(System {
             world,
             host: Host::new(all, pixels, n),
-            links: Links {
-                assign: (0..n)
-                    .map(|_| Fifo::new("tile_assignments", config.fifos.tile_queue))
-                    .collect(),
-                finished: (0..n).map(|_| Fifo::new("finished_tiles", depth)).collect(),
-                chips: chip_links,
-                tiles_coming: true,
-            },
+            links,
             chips,
             cycle: 0,
             stalled_cycles: 0,
             stop_at: u64::MAX,
             host_asleep: None,
+            kernel: config.sim.kernel,
+            scheduler: Scheduler {
+                marks,
+                asleep: vec![false; total],
+                since: vec![0; total],
+                wake: vec![0; total],
+                sleeping_busy: 0,
+                active,
+                fifos_of,
+            },
+            units_per_chip,
         })
     }
 
@@ -168,6 +353,30 @@ impl<'w> System<'w> {
     pub fn run(
         &mut self,
         interval: u64,
+        observe: impl FnMut(&System) -> Result<(), Error>,
+    ) -> Result<(), Error> {
+        let outcome = self.run_clock(interval, observe);
+        self.settle();
+        outcome
+    }
+
+    /// Bring the counters of sleeping units up to the current cycle (the
+    /// event kernel accounts their sleep lazily); [`System::run`] does it
+    /// before every trace row and at its end.
+    pub fn settle(&mut self) {
+        let now = self.cycle;
+        let per_chip = self.units_per_chip;
+        self.scheduler.settle(0, &mut self.host, now);
+        for (c, chip) in self.chips.iter_mut().enumerate() {
+            for (j, u) in chip.units.iter_mut().enumerate() {
+                self.scheduler.settle(1 + c * per_chip + j, u.as_mut(), now);
+            }
+        }
+    }
+
+    fn run_clock(
+        &mut self,
+        interval: u64,
         mut observe: impl FnMut(&System) -> Result<(), Error>,
     ) -> Result<(), Error> {
         let window = self.world.config.sim.deadlock_cycles;
@@ -183,6 +392,9 @@ impl<'w> System<'w> {
             let now = self.cycle;
             let (progress, moved) = self.tick();
             self.cycle += 1;
+            if self.cycle.is_multiple_of(interval) {
+                self.settle();
+            }
             observe(self)?;
             if progress {
                 self.stalled_cycles = 0;
@@ -213,13 +425,11 @@ impl<'w> System<'w> {
                 continue;
             }
             let cycles = until - self.cycle;
-            self.host.repeat_last(cycles);
-            for chip in &mut self.chips {
-                for u in &mut chip.units {
-                    u.repeat_last(cycles);
-                }
-            }
+            self.repeat_awake(cycles);
             self.cycle = until;
+            if self.cycle.is_multiple_of(interval) {
+                self.settle();
+            }
             observe(self)?;
             if !progress {
                 self.stalled_cycles += cycles;
@@ -231,9 +441,34 @@ impl<'w> System<'w> {
         Ok(())
     }
 
+    /// Account `cycles` skipped cycles, in which nothing moved, to every
+    /// unit not asleep (a sleeping one accounts them when it wakes).
+    fn repeat_awake(&mut self, cycles: u64) {
+        let per_chip = self.units_per_chip;
+        let asleep = |g: usize| self.kernel == Kernel::Event && self.scheduler.asleep[g];
+        if !asleep(0) {
+            self.host.repeat_last(cycles);
+        }
+        for (c, chip) in self.chips.iter_mut().enumerate() {
+            for (j, u) in chip.units.iter_mut().enumerate() {
+                if !asleep(1 + c * per_chip + j) {
+                    u.repeat_last(cycles);
+                }
+            }
+        }
+    }
+
     /// One cycle; returns `(progress, moved)`: whether some unit was busy or
     /// moved (the deadlock detector's progress), and whether anything moved.
     pub fn tick(&mut self) -> (bool, bool) {
+        match self.kernel {
+            Kernel::Event => self.tick_event(),
+            Kernel::Reference => self.tick_reference(),
+        }
+    }
+
+    /// The reference kernel: every unit's watch compared every cycle.
+    fn tick_reference(&mut self) -> (bool, bool) {
         let now = self.cycle;
         let world = self.world;
         let sleep = world.config.sim.skip_idle_cycles;
@@ -255,6 +490,43 @@ impl<'w> System<'w> {
             }
         }
         (progress, any_moved)
+    }
+
+    /// The event kernel: a unit is ticked when marked by a change of one of
+    /// its FIFOs, when its chip's activity changed, or at its timer.
+    fn tick_event(&mut self) -> (bool, bool) {
+        let now = self.cycle;
+        let world = self.world;
+        let sleep = world.config.sim.skip_idle_cycles;
+        let per_chip = self.units_per_chip;
+        let s = &mut self.scheduler;
+        let (mut progress, mut any_moved) = (false, false);
+        if let Some((state, moved)) = s.step(0, &mut self.host, now, &mut self.links, world, sleep)
+        {
+            progress |= state == UnitState::Busy || moved;
+            any_moved |= moved;
+        }
+        for (c, chip) in self.chips.iter_mut().enumerate() {
+            let base = 1 + c * per_chip;
+            for (j, u) in chip.units.iter_mut().enumerate() {
+                // The host and the controller change a chip's activity,
+                // which every unit of the chip watches.
+                let active = self.links.chip_active(c);
+                if active != s.active[c] {
+                    s.active[c] = active;
+                    for g in base..base + per_chip {
+                        s.marks.set(g as u32);
+                    }
+                }
+                if let Some((state, moved)) =
+                    s.step(base + j, u.as_mut(), now, &mut self.links, world, sleep)
+                {
+                    progress |= state == UnitState::Busy || moved;
+                    any_moved |= moved;
+                }
+            }
+        }
+        (progress || s.sleeping_busy > 0, any_moved)
     }
 
     fn deadlock(&self) -> Error {
@@ -308,8 +580,9 @@ impl<'w> System<'w> {
     }
 }
 
-/// A chip's links and its units in tick order.
-type Wired = (ChipLinks, Vec<Box<dyn Unit + Send>>);
+/// A chip's links, its units in tick order, and each memory channel's
+/// requester and server (by [`place`]).
+type Wired = (ChipLinks, Vec<Box<dyn Unit + Send>>, Vec<[usize; 2]>);
 
 /// The links and units of chip `c`; the DRAM is the model
 /// `memory.dram_model` names.
@@ -325,22 +598,45 @@ fn wire_chip(world: &World, c: usize, depth: u32) -> Result<Wired, Error> {
     let mut ch = ChannelPlan {
         requests: Vec::new(),
         responses: Vec::new(),
+        ends: Vec::new(),
     };
+    use place::*;
+    let (below_l1, dram) = if m.l2_kib > 0 { (L2, L2 + 1) } else { (L2, L2) };
     let ray_mem = ch.add(
         "ray_mem_requests",
         "ray_mem_responses",
         depth,
         depth.max(ray_contexts),
+        [RAY_CASTER, RAY_CACHE],
     );
     let photon_mem = ch.add(
         "photon_mem_requests",
         "photon_mem_responses",
         depth,
         depth.max(gather_contexts),
+        [GATHERER, PHOTON_CACHE],
     );
-    let tile_mem = ch.add("tile_mem_requests", "tile_mem_responses", depth, depth);
-    let ray_below = ch.add("ray_cache_misses", "ray_cache_fills", depth, depth);
-    let photon_below = ch.add("photon_cache_misses", "photon_cache_fills", depth, depth);
+    let tile_mem = ch.add(
+        "tile_mem_requests",
+        "tile_mem_responses",
+        depth,
+        depth,
+        [CONTROLLER, dram],
+    );
+    let ray_below = ch.add(
+        "ray_cache_misses",
+        "ray_cache_fills",
+        depth,
+        depth,
+        [RAY_CACHE, below_l1],
+    );
+    let photon_below = ch.add(
+        "photon_cache_misses",
+        "photon_cache_fills",
+        depth,
+        depth,
+        [PHOTON_CACHE, below_l1],
+    );
     let cache = |kib: u32, hit_cycles: u32, mshrs: u32| CacheParams {
         size_bytes: kib as u64 * 1024,
         line_bytes: m.line_bytes,
@@ -378,7 +674,7 @@ fn wire_chip(world: &World, c: usize, depth: u32) -> Result<Wired, Error> {
         channel: tile_mem,
     };
     let dram_ports = if m.l2_kib > 0 {
-        let l2_below = ch.add("l2_misses", "l2_fills", depth, depth);
+        let l2_below = ch.add("l2_misses", "l2_fills", depth, depth, [L2, dram]);
         let above = [ray_below, photon_below];
         units.push(Box::new(Cache::new(
             "l2",
@@ -421,9 +717,10 @@ fn wire_chip(world: &World, c: usize, depth: u32) -> Result<Wired, Error> {
         )),
         DramModel::Dramsim3 => dramsim3(config, c, dram_ports)?,
     });
+    debug_assert_eq!(units.len(), dram + 1, "the DRAM ticks last");
     let width = config.fifos.link_bytes_per_cycle;
     let links = ChipLinks::new(depth, width, ch.requests, ch.responses);
-    Ok((links, units))
+    Ok((links, units, ch.ends))
 }
 
 /// DRAMsim3 as chip `c`'s DRAM: the part of `memory.dramsim3_part` with the

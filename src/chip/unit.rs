@@ -184,6 +184,12 @@ impl Watch {
         self
     }
 
+    /// The first cycle after the watch was taken in which a message not yet
+    /// visible in one of the FIFOs arrives (`u64::MAX`: none).
+    pub fn arrival(&self) -> u64 {
+        self.arrival
+    }
+
     /// Add both FIFOs of a memory channel of `links`.
     #[inline]
     pub fn channel(self, links: &ChipLinks, channel: Channel, now: u64) -> Self {
@@ -341,6 +347,10 @@ pub trait FifoView {
     fn arrival_after(&self, now: u64) -> Option<u64>;
     /// [bytes/cycle] The link's width; 0 = none.
     fn width(&self) -> u32;
+    /// Mark `ends` on every change (see [`Fifo::connect`]).
+    fn connect(&mut self, ends: crate::chip::fifo::Ends);
+    /// See [`Fifo::arm`].
+    fn arm(&mut self, end: usize, sleeping: bool);
 }
 
 impl<T: Message> FifoView for Fifo<T> {
@@ -361,6 +371,12 @@ impl<T: Message> FifoView for Fifo<T> {
     }
     fn width(&self) -> u32 {
         Fifo::width(self)
+    }
+    fn connect(&mut self, ends: crate::chip::fifo::Ends) {
+        Fifo::connect(self, ends)
+    }
+    fn arm(&mut self, end: usize, sleeping: bool) {
+        Fifo::arm(self, end, sleeping)
     }
 }
 
@@ -391,6 +407,44 @@ impl ChipLinks {
             mem_responses,
             tiles_in_flight: 0,
         }
+    }
+
+    /// FIFO `i` of [`ChipLinks::views`].
+    pub fn view_mut(&mut self, i: usize) -> &mut dyn FifoView {
+        match i {
+            0 => &mut self.eye_requests,
+            1 => &mut self.eye_hits,
+            2 => &mut self.caustic_gathers,
+            3 => &mut self.importance_gathers,
+            4 => &mut self.gather_results,
+            5 => &mut self.final_gather_rays,
+            6 => &mut self.secondary_hits,
+            7 => &mut self.final_gather_misses,
+            8 => &mut self.indirect_results,
+            _ if (i - 9) % 2 == 0 => &mut self.mem_requests[(i - 9) / 2],
+            _ => &mut self.mem_responses[(i - 9) / 2],
+        }
+    }
+
+    /// The unit links in [`ChipLinks::views`] order (then the channels), to wire.
+    pub fn views_mut(&mut self) -> impl Iterator<Item = &mut dyn FifoView> {
+        let links: [&mut dyn FifoView; 9] = [
+            &mut self.eye_requests,
+            &mut self.eye_hits,
+            &mut self.caustic_gathers,
+            &mut self.importance_gathers,
+            &mut self.gather_results,
+            &mut self.final_gather_rays,
+            &mut self.secondary_hits,
+            &mut self.final_gather_misses,
+            &mut self.indirect_results,
+        ];
+        let memory = self
+            .mem_requests
+            .iter_mut()
+            .zip(self.mem_responses.iter_mut())
+            .flat_map(|(q, r)| [q as &mut dyn FifoView, r as &mut dyn FifoView]);
+        links.into_iter().chain(memory)
     }
 
     /// Every FIFO of the chip: the unit links, then each memory channel's
