@@ -421,7 +421,7 @@ impl ChipLinks {
             6 => &mut self.secondary_hits,
             7 => &mut self.final_gather_misses,
             8 => &mut self.indirect_results,
-            _ if (i - 9) % 2 == 0 => &mut self.mem_requests[(i - 9) / 2],
+            _ if (i - 9).is_multiple_of(2) => &mut self.mem_requests[(i - 9) / 2],
             _ => &mut self.mem_responses[(i - 9) / 2],
         }
     }
