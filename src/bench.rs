@@ -186,3 +186,129 @@ pub fn run(names: &[String], threads: Option<usize>, extra: &[String]) -> Result
     let _ = std::fs::remove_dir_all(&scratch);
     Ok(())
 }
+
+/// The arguments of the instruction-count workload: 32x32 pixels on one
+/// thread, so the count does not depend on the machine's cores.
+const INSTRUCTION_WORKLOAD: &[&str] = &[
+    "--set",
+    "image.width=32",
+    "--set",
+    "image.height=32",
+    "--threads",
+    "1",
+];
+
+/// How instructions are counted: `perf stat` where the machine's counters
+/// answer, else callgrind (exact and repeatable, about 50 times slower).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Counter {
+    Perf,
+    Callgrind,
+}
+
+fn counter() -> Option<Counter> {
+    let works = |cmd: &mut Command| {
+        cmd.output().is_ok_and(|o| {
+            o.status.success() && !String::from_utf8_lossy(&o.stderr).contains("not supported")
+        })
+    };
+    if works(Command::new("perf").args(["stat", "-x,", "-e", "instructions:u", "true"])) {
+        Some(Counter::Perf)
+    } else if works(Command::new("valgrind").arg("--version")) {
+        Some(Counter::Callgrind)
+    } else {
+        None
+    }
+}
+
+/// [instructions] User-space instructions of `pmsim run <args> --out out --quiet`.
+fn count_instructions(
+    counter: Counter,
+    exe: &Path,
+    args: &[String],
+    out: &Path,
+) -> Result<u64, Error> {
+    let run_args: Vec<String> = ["run".to_string()]
+        .into_iter()
+        .chain(args.iter().cloned())
+        .chain(["--out".into(), out.display().to_string(), "--quiet".into()])
+        .collect();
+    let failed = |what: String| bench_error(format!("counting instructions: {what}"));
+    match counter {
+        Counter::Perf => {
+            let o = Command::new("perf")
+                .args(["stat", "-x,", "-e", "instructions:u", "--"])
+                .arg(exe)
+                .args(&run_args)
+                .output()
+                .map_err(|e| failed(e.to_string()))?;
+            // `perf stat -x,` prints `COUNT,,instructions:u,...` on stderr.
+            String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .find(|l| l.contains("instructions"))
+                .and_then(|l| l.split(',').next()?.trim().parse().ok())
+                .ok_or_else(|| failed("perf stat printed no count".into()))
+        }
+        Counter::Callgrind => {
+            std::fs::create_dir_all(out).map_err(|e| failed(e.to_string()))?;
+            let file = out.join("callgrind.out");
+            let o = Command::new("valgrind")
+                .arg("--tool=callgrind")
+                .arg(format!("--callgrind-out-file={}", file.display()))
+                .arg(exe)
+                .args(&run_args)
+                .output()
+                .map_err(|e| failed(e.to_string()))?;
+            if !o.status.success() {
+                return Err(failed(String::from_utf8_lossy(&o.stderr).into_owned()));
+            }
+            // The profile's `summary: N` line is the total of event Ir.
+            let text = std::fs::read_to_string(&file).map_err(|e| failed(e.to_string()))?;
+            text.lines()
+                .find_map(|l| l.strip_prefix("summary:"))
+                .and_then(|n| n.trim().parse().ok())
+                .ok_or_else(|| failed("no summary in the callgrind profile".into()))
+        }
+    }
+}
+
+/// The chip kernel's cost per memory line request: the instructions of a
+/// timing run minus those of the functional run of the same frame (which
+/// does the same functional stages), over the memory requests the units
+/// sent. Printed after the table.
+pub fn instructions(extra: &[String]) -> Result<(), Error> {
+    let exe = std::env::current_exe().map_err(|e| bench_error(e.to_string()))?;
+    let Some(counter) = counter() else {
+        println!();
+        println!("instructions: neither `perf stat` nor valgrind works here; not measured");
+        return Ok(());
+    };
+    let scratch = std::env::temp_dir().join(format!("pmsim-instructions-{}", std::process::id()));
+    let mut args: Vec<String> = INSTRUCTION_WORKLOAD.iter().map(|s| s.to_string()).collect();
+    args.extend(extra.iter().cloned());
+    let mut functional = args.clone();
+    functional.extend(["--mode".to_string(), "functional".to_string()]);
+    let f = count_instructions(counter, &exe, &functional, &scratch.join("functional"))?;
+    let t = count_instructions(counter, &exe, &args, &scratch.join("timing"))?;
+    let text = std::fs::read_to_string(scratch.join("timing").join("report.json"))
+        .map_err(|e| bench_error(e.to_string()))?;
+    let report: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bench_error(e.to_string()))?;
+    let requests = memory_requests(&report).max(1);
+    println!();
+    println!(
+        "kernel instructions per memory line request (cornell 32x32, --threads 1, {}): {:.0} \
+         ({} timing - {} functional instructions, {} requests, {} cycles)",
+        match counter {
+            Counter::Perf => "perf stat",
+            Counter::Callgrind => "callgrind",
+        },
+        t.saturating_sub(f) as f64 / requests as f64,
+        t,
+        f,
+        requests,
+        report["cycles"].as_u64().unwrap_or(0)
+    );
+    let _ = std::fs::remove_dir_all(&scratch);
+    Ok(())
+}

@@ -108,6 +108,11 @@ enum Command {
         /// with rays and gathers per second.
         #[arg(long)]
         frame: bool,
+        /// After the table: the chip kernel's instructions per memory line
+        /// request on a 32x32 frame (`perf stat` where the machine counts
+        /// instructions, else callgrind: about 5 minutes).
+        #[arg(long)]
+        instructions: bool,
         /// With --frame: scene.toml of a scene folder (default: the embedded Cornell box).
         #[arg(long, requires = "frame")]
         scene: Option<PathBuf>,
@@ -216,12 +221,14 @@ fn main() -> ExitCode {
             scene,
             repeat,
             timing,
+            ..
         } => bench(scene, sets, repeat, threads, timing.then_some(preset)),
         Command::Bench {
             workloads,
             sets,
             threads,
             preset,
+            instructions,
             ..
         } => {
             let mut extra = Vec::new();
@@ -231,7 +238,13 @@ fn main() -> ExitCode {
             for s in sets {
                 extra.extend(["--set".to_string(), s]);
             }
-            bench::run(&workloads, threads, &extra)
+            bench::run(&workloads, threads, &extra).and_then(|()| {
+                if instructions {
+                    bench::instructions(&extra)
+                } else {
+                    Ok(())
+                }
+            })
         }
     };
     match result {

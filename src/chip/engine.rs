@@ -14,10 +14,9 @@
 //! record and the test of the previous one within a job (the traversals are
 //! pointer chases).
 
-use std::collections::VecDeque;
-
 use crate::chip::fifo::Fifo;
 use crate::chip::messages::{MemRequest, MemResponse};
+use crate::chip::ring::IdRing;
 use crate::chip::state::{StateCounts, UnitState};
 use crate::chip::unit::Probe;
 use crate::memory::{DataKind, MemoryObserver};
@@ -122,14 +121,14 @@ pub struct Engine<R> {
     contexts: Vec<Context<R>>,
     per_pipeline: usize,
     /// Free contexts, taken from the front (interleaved across pipelines).
-    free: VecDeque<u32>,
+    free: IdRing,
     /// Contexts with lines to request, oldest first.
-    issuing: VecDeque<u32>,
+    issuing: IdRing,
     /// Per pipeline: contexts ready to compute, and the one computing until a cycle.
-    ready: Vec<VecDeque<u32>>,
+    ready: Vec<IdRing>,
     computing: Vec<Option<(u32, u64)>>,
     /// Per output class: contexts whose result waits to be sent, oldest first.
-    done: Vec<VecDeque<u32>>,
+    done: Vec<IdRing>,
     /// Output class of each context's job.
     class: Vec<u8>,
     line_bytes: u64,
@@ -167,17 +166,20 @@ impl<R> Engine<R> {
             .collect();
         // Context i of pipeline j is `j * c + i`; hand them out round-robin
         // over pipelines so light load spreads.
-        let free = (0..c)
-            .flat_map(|i| (0..p).map(move |j| (j * c + i) as u32))
-            .collect();
+        let mut free = IdRing::with_capacity(p * c);
+        for i in 0..c {
+            for j in 0..p {
+                free.push_back((j * c + i) as u32);
+            }
+        }
         Engine {
             contexts,
             per_pipeline: c,
             free,
-            issuing: VecDeque::new(),
-            ready: vec![VecDeque::new(); p],
+            issuing: IdRing::with_capacity(p * c),
+            ready: vec![IdRing::with_capacity(c); p],
             computing: vec![None; p],
-            done: vec![VecDeque::new(); classes],
+            done: vec![IdRing::with_capacity(p * c); classes],
             class: vec![0; p * c],
             line_bytes: line_bytes as u64,
             request_sequence: 0,
@@ -198,7 +200,7 @@ impl<R> Engine<R> {
 
     /// A recycled step buffer for the next job (keeps allocations down).
     pub fn step_buffer(&mut self) -> Vec<Step> {
-        let i = *self.free.front().expect("caller checked has_free_context");
+        let i = self.free.front().expect("caller checked has_free_context");
         let mut v = std::mem::take(&mut self.contexts[i as usize].steps);
         v.clear();
         v
@@ -390,7 +392,7 @@ impl<R> Engine<R> {
         self.stats.pipeline_busy_cycles += busy_pipelines;
         self.last_busy_pipelines = busy_pipelines;
         for _ in 0..self.computing.len() {
-            let Some(&i) = self.issuing.front() else {
+            let Some(i) = self.issuing.front() else {
                 break;
             };
             if requests.is_full() {
@@ -447,6 +449,7 @@ impl<R> Engine<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::VecDeque;
 
     fn step(address: u64, bytes: u32, cycles: u32) -> Step {
         Step {

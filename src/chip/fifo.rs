@@ -25,41 +25,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::chip::messages::Message;
 
-/// One flag per unit of the system, set when a FIFO the unit reads or
-/// writes changes: how the event kernel learns that a sleeping unit must be
-/// ticked again (see [`crate::chip::system`]). The flags are atomics only so
-/// that the links stay `Send`; every access is a plain load or store.
-#[derive(Debug, Default)]
-pub struct Marks(Box<[AtomicBool]>);
+/// A unit's flag, set when a FIFO it reads or writes changes: how the
+/// event kernel learns that a sleeping unit must be ticked again (see
+/// [`crate::chip::system`]). Atomic only so that the links stay `Send`;
+/// every access is a plain load or store. Each FIFO holds its two ends'
+/// flags, so a change costs two stores and no lookup.
+pub type Mark = Arc<AtomicBool>;
 
-impl Marks {
-    pub fn new(units: usize) -> Self {
-        Marks((0..units).map(|_| AtomicBool::new(false)).collect())
-    }
-
-    #[inline]
-    pub fn set(&self, unit: u32) {
-        self.0[unit as usize].store(true, Ordering::Relaxed);
-    }
-
-    #[inline]
-    pub fn is_set(&self, unit: usize) -> bool {
-        self.0[unit].load(Ordering::Relaxed)
-    }
-
-    #[inline]
-    pub fn clear(&self, unit: usize) {
-        self.0[unit].store(false, Ordering::Relaxed);
-    }
-}
-
-/// The two units at the ends of a FIFO, marked on each of its changes.
-#[derive(Clone, Debug)]
-pub struct Ends {
-    pub marks: Arc<Marks>,
-    /// [unit indices] The writer and the reader.
-    pub units: [u32; 2],
-}
+/// The flags of a FIFO's writer and reader.
+pub type Ends = [Mark; 2];
 
 /// Counters of one FIFO; ratios are computed at report time.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -105,9 +79,6 @@ pub struct Fifo<T> {
     last_push: u64,
     /// Who to mark on a change (the event kernel; `None` in unit tests).
     ends: Option<Ends>,
-    /// Which ends sleep and want a mark (bit 0 the writer, bit 1 the
-    /// reader): a FIFO between two awake units pays one test per change.
-    armed: u8,
 }
 
 impl<T> Fifo<T> {
@@ -126,7 +97,6 @@ impl<T> Fifo<T> {
             last_ready: 0,
             last_push: 0,
             ends: None,
-            armed: 0,
         }
     }
 
@@ -135,32 +105,11 @@ impl<T> Fifo<T> {
         self.ends = Some(ends);
     }
 
-    /// End `end` (0 the writer, 1 the reader) sleeps, and wants a mark on
-    /// the next change (`true`), or is awake again (`false`).
-    pub fn arm(&mut self, end: usize, sleeping: bool) {
-        let bit = 1 << end;
-        if sleeping {
-            self.armed |= bit;
-        } else {
-            self.armed &= !bit;
-        }
-    }
-
     #[inline]
     fn mark_ends(&self) {
-        if self.armed != 0 {
-            self.mark_sleepers();
-        }
-    }
-
-    #[cold]
-    fn mark_sleepers(&self) {
-        if let Some(e) = &self.ends {
-            for end in 0..2 {
-                if self.armed & (1 << end) != 0 {
-                    e.marks.set(e.units[end]);
-                }
-            }
+        if let Some([writer, reader]) = &self.ends {
+            writer.store(true, Ordering::Relaxed);
+            reader.store(true, Ordering::Relaxed);
         }
     }
 

@@ -40,6 +40,7 @@ pub mod messages;
 pub mod perfetto;
 pub mod ray_caster;
 pub mod report;
+pub mod ring;
 pub mod state;
 pub mod storage;
 pub mod system;

@@ -19,11 +19,9 @@
 //! FIFOs account their occupancy lazily, at each push and pop.
 
 use crate::chip::World;
-use std::sync::Arc;
-
 use crate::chip::config::{DramModel, Kernel};
 use crate::chip::controller::Controller;
-use crate::chip::fifo::{Ends, Fifo, Marks};
+use crate::chip::fifo::{Fifo, Mark};
 use crate::chip::gatherer::Gatherer;
 use crate::chip::host::Host;
 use crate::chip::memory::{Cache, CacheParams, CachePort, Dram, DramParams, DramPort};
@@ -32,6 +30,7 @@ use crate::chip::state::UnitState;
 use crate::chip::unit::{Channel, ChipLinks, FifoView, Links, Unit, Watch};
 use crate::error::Error;
 use crate::render::functional::tiles;
+use std::sync::atomic::Ordering;
 
 /// One chip: its units, in tick order.
 pub struct Chip {
@@ -166,7 +165,7 @@ impl FifoAt {
 /// lists them: the host, then each chip's units in tick order).
 struct Scheduler {
     /// Set by a change of a FIFO the unit reads or writes.
-    marks: Arc<Marks>,
+    marks: Vec<Mark>,
     /// The unit did not move in its last tick and its inputs have not
     /// changed since: it is not ticked until marked or `wake`.
     asleep: Vec<bool>,
@@ -179,15 +178,19 @@ struct Scheduler {
     sleeping_busy: usize,
     /// Per chip: [`Links::chip_active`] when last looked at.
     active: Vec<bool>,
-    /// Per unit: its FIFOs and which end of each it is (0 writes, 1 reads).
-    fifos_of: Vec<Vec<(FifoAt, usize)>>,
 }
 
 impl Scheduler {
-    /// Tick unit `g` in cycle `now` unless it sleeps unmarked with no timer
-    /// due; returns `Some((state, moved))` if it ticked.
+    /// Unit `g` sleeps in cycle `now`: not marked, and no timer due.
+    #[inline(always)]
+    fn sleeps(&self, g: usize, now: u64) -> bool {
+        self.asleep[g] && now < self.wake[g] && !self.marks[g].load(Ordering::Relaxed)
+    }
+
+    /// Tick unit `g` in cycle `now` (it does not sleep, see
+    /// [`Scheduler::sleeps`]), first accounting the cycles it slept;
+    /// returns `(state, moved)`.
     #[inline]
-    #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
         g: usize,
@@ -196,18 +199,14 @@ impl Scheduler {
         links: &mut Links,
         world: &World,
         sleep: bool,
-    ) -> Option<(UnitState, bool)> {
+    ) -> (UnitState, bool) {
         if self.asleep[g] {
-            if !self.marks.is_set(g) && now < self.wake[g] {
-                return None;
-            }
             unit.repeat_last(now - self.since[g]);
             self.asleep[g] = false;
             self.sleeping_busy -= (unit.states().last == UnitState::Busy) as usize;
-            self.arm(g, links, false);
         }
         let t = unit.tick(now, links, world);
-        self.marks.clear(g);
+        self.marks[g].store(false, Ordering::Relaxed);
         if sleep
             && !t.moved
             && let Some(watch) = unit.watch(now, links)
@@ -219,16 +218,21 @@ impl Scheduler {
                 .unwrap_or(u64::MAX)
                 .min(watch.arrival());
             self.sleeping_busy += (t.state == UnitState::Busy) as usize;
-            self.arm(g, links, true);
         }
-        Some((t.state, t.moved))
+        (t.state, t.moved)
     }
 
-    /// Ask unit `g`'s FIFOs to mark it on a change (it falls asleep), or
-    /// not (it woke).
-    fn arm(&self, g: usize, links: &mut Links, sleeping: bool) {
-        for &(at, end) in &self.fifos_of[g] {
-            at.get(links).arm(end, sleeping);
+    /// Mark every unit of a chip whose activity ([`Links::chip_active`])
+    /// changed: each watches it.
+    #[inline]
+    fn notice_activity(&mut self, links: &Links, c: usize, per_chip: usize) {
+        let active = links.chip_active(c);
+        if active != self.active[c] {
+            self.active[c] = active;
+            let base = 1 + c * per_chip;
+            for mark in &self.marks[base..base + per_chip] {
+                mark.store(true, Ordering::Relaxed);
+            }
         }
     }
 
@@ -263,7 +267,7 @@ impl<'w> System<'w> {
         }
         let units_per_chip = chips.first().map_or(0, |c| c.units.len());
         let total = 1 + n * units_per_chip;
-        let marks = Arc::new(Marks::new(total));
+        let marks: Vec<Mark> = (0..total).map(|_| Mark::default()).collect();
         let mut links = Links {
             assign: (0..n)
                 .map(|_| Fifo::new("tile_assignments", config.fifos.tile_queue))
@@ -274,16 +278,9 @@ impl<'w> System<'w> {
         };
         // Both ends of every FIFO, as global unit indices (the host is 0).
         let global = |c: usize, place: usize| (1 + c * units_per_chip + place) as u32;
-        let ends = |units: [u32; 2]| Ends {
-            marks: marks.clone(),
-            units,
-        };
-        let mut fifos_of = vec![Vec::new(); total];
-        let mut connect = |links: &mut Links, at: FifoAt, units: [u32; 2]| {
-            at.get(links).connect(ends(units));
-            for (end, &unit) in units.iter().enumerate() {
-                fifos_of[unit as usize].push((at, end));
-            }
+        let connect = |links: &mut Links, at: FifoAt, [writer, reader]: [u32; 2]| {
+            let mark = |u: u32| marks[u as usize].clone();
+            at.get(links).connect([mark(writer), mark(reader)]);
         };
         for c in 0..n {
             let controller = global(c, place::CONTROLLER);
@@ -319,7 +316,6 @@ impl<'w> System<'w> {
                 wake: vec![0; total],
                 sleeping_busy: 0,
                 active,
-                fifos_of,
             },
             units_per_chip,
         })
@@ -493,7 +489,10 @@ impl<'w> System<'w> {
     }
 
     /// The event kernel: a unit is ticked when marked by a change of one of
-    /// its FIFOs, when its chip's activity changed, or at its timer.
+    /// its FIFOs, when its chip's activity changed, or at its timer. Only
+    /// the host (tiles coming, assignments) and a chip's controller (tiles
+    /// in flight, assignments taken) change a chip's activity, so it is
+    /// looked at after their ticks.
     fn tick_event(&mut self) -> (bool, bool) {
         let now = self.cycle;
         let world = self.world;
@@ -501,28 +500,26 @@ impl<'w> System<'w> {
         let per_chip = self.units_per_chip;
         let s = &mut self.scheduler;
         let (mut progress, mut any_moved) = (false, false);
-        if let Some((state, moved)) = s.step(0, &mut self.host, now, &mut self.links, world, sleep)
-        {
+        if !s.sleeps(0, now) {
+            let (state, moved) = s.step(0, &mut self.host, now, &mut self.links, world, sleep);
             progress |= state == UnitState::Busy || moved;
             any_moved |= moved;
+            for c in 0..self.chips.len() {
+                s.notice_activity(&self.links, c, per_chip);
+            }
         }
         for (c, chip) in self.chips.iter_mut().enumerate() {
             let base = 1 + c * per_chip;
             for (j, u) in chip.units.iter_mut().enumerate() {
-                // The host and the controller change a chip's activity,
-                // which every unit of the chip watches.
-                let active = self.links.chip_active(c);
-                if active != s.active[c] {
-                    s.active[c] = active;
-                    for g in base..base + per_chip {
-                        s.marks.set(g as u32);
-                    }
+                if s.sleeps(base + j, now) {
+                    continue;
                 }
-                if let Some((state, moved)) =
-                    s.step(base + j, u.as_mut(), now, &mut self.links, world, sleep)
-                {
-                    progress |= state == UnitState::Busy || moved;
-                    any_moved |= moved;
+                let (state, moved) =
+                    s.step(base + j, u.as_mut(), now, &mut self.links, world, sleep);
+                progress |= state == UnitState::Busy || moved;
+                any_moved |= moved;
+                if j == place::CONTROLLER {
+                    s.notice_activity(&self.links, c, per_chip);
                 }
             }
         }

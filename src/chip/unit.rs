@@ -349,8 +349,6 @@ pub trait FifoView {
     fn width(&self) -> u32;
     /// Mark `ends` on every change (see [`Fifo::connect`]).
     fn connect(&mut self, ends: crate::chip::fifo::Ends);
-    /// See [`Fifo::arm`].
-    fn arm(&mut self, end: usize, sleeping: bool);
 }
 
 impl<T: Message> FifoView for Fifo<T> {
@@ -374,9 +372,6 @@ impl<T: Message> FifoView for Fifo<T> {
     }
     fn connect(&mut self, ends: crate::chip::fifo::Ends) {
         Fifo::connect(self, ends)
-    }
-    fn arm(&mut self, end: usize, sleeping: bool) {
-        Fifo::arm(self, end, sleeping)
     }
 }
 
