@@ -119,7 +119,8 @@ pub struct Activity {
 
 pub struct Engine<R> {
     contexts: Vec<Context<R>>,
-    per_pipeline: usize,
+    /// The pipeline of each context (a table, so the hot path divides nothing).
+    pipeline_of: Vec<u16>,
     /// Free contexts, taken from the front (interleaved across pipelines).
     free: IdRing,
     /// Contexts with lines to request, oldest first.
@@ -174,7 +175,7 @@ impl<R> Engine<R> {
         }
         Engine {
             contexts,
-            per_pipeline: c,
+            pipeline_of: (0..p * c).map(|i| (i / c) as u16).collect(),
             free,
             issuing: IdRing::with_capacity(p * c),
             ready: vec![IdRing::with_capacity(c); p],
@@ -228,11 +229,12 @@ impl<R> Engine<R> {
 
     /// Move context `i` on to its next step, its final work, or done.
     fn advance(&mut self, i: u32) {
-        let pipeline = i as usize / self.per_pipeline;
+        let pipeline = self.pipeline_of[i as usize] as usize;
         let line = self.line_bytes;
         let c = &mut self.contexts[i as usize];
         if let Some(step) = c.steps.get(c.next) {
-            c.issue_at = step.address / line * line;
+            // Lines are a power of two (validated): the line's start by mask.
+            c.issue_at = step.address & !(line - 1);
             c.issue_end = step.address + step.bytes as u64;
             c.outstanding = 0;
             c.phase = Phase::Issuing;
@@ -258,6 +260,7 @@ impl<R> Engine<R> {
     /// Send the oldest finished result of `class` into `out`, if it has room
     /// and its link is free (one per output per cycle). `message` unwraps
     /// the result, which is of the class's kind. Returns whether one went.
+    #[inline]
     pub fn send_done<M: crate::chip::messages::Message>(
         &mut self,
         now: u64,
@@ -265,7 +268,7 @@ impl<R> Engine<R> {
         out: &mut Fifo<M>,
         message: impl FnOnce(R) -> M,
     ) -> bool {
-        if !out.can_push(now) {
+        if self.done[class].is_empty() || !out.can_push(now) {
             return false;
         }
         let Some(result) = self.take_done(class) else {
@@ -349,7 +352,7 @@ impl<R> Engine<R> {
         while let Some(r) = responses.pop(now) {
             activity.moved = true;
             let i = (r.id & ((1 << CONTEXT_BITS) - 1)) as u32;
-            let pipeline = i as usize / self.per_pipeline;
+            let pipeline = self.pipeline_of[i as usize] as usize;
             let c = &mut self.contexts[i as usize];
             c.outstanding -= 1;
             if c.outstanding == 0 && c.issue_at >= c.issue_end {

@@ -168,20 +168,6 @@ impl<T> Fifo<T> {
         }
     }
 
-    /// Account cycles `accounted..now`, which ended with the current occupancy.
-    #[inline]
-    fn account_until(&mut self, now: u64) {
-        if now > self.accounted {
-            let cycles = now - self.accounted;
-            let n = self.items.len() as u64;
-            self.stats.occupancy_sum += n * cycles;
-            self.stats.bytes_sum += self.bytes * cycles;
-            if self.items.len() >= self.capacity {
-                self.stats.full_cycles += cycles;
-            }
-            self.accounted = now;
-        }
-    }
 
     /// The oldest message, if it may be popped in cycle `now`.
     #[inline]
@@ -219,6 +205,24 @@ impl<T> Fifo<T> {
 }
 
 impl<T: Message> Fifo<T> {
+    /// Account cycles `accounted..now`, which ended with the current occupancy.
+    #[inline]
+    fn account_until(&mut self, now: u64) {
+        if now > self.accounted {
+            let cycles = now - self.accounted;
+            let n = self.items.len() as u64;
+            self.stats.occupancy_sum += n * cycles;
+            // Messages of one size: their bytes follow from the occupancy.
+            if T::FIXED_BYTES.is_none() {
+                self.stats.bytes_sum += self.bytes * cycles;
+            }
+            if self.items.len() >= self.capacity {
+                self.stats.full_cycles += cycles;
+            }
+            self.accounted = now;
+        }
+    }
+
     /// Push in cycle `now`; a full FIFO, or one whose link still carries a
     /// message, refuses and returns the message.
     #[inline]

@@ -377,6 +377,8 @@ impl<'w> System<'w> {
     ) -> Result<(), Error> {
         let window = self.world.config.sim.deadlock_cycles;
         let skip = self.world.config.sim.skip_idle_cycles;
+        // The next trace row's cycle (kept, so no cycle divides).
+        let mut row = (self.cycle / interval + 1) * interval;
         while !self.host.done() {
             if self.cycle >= self.stop_at {
                 return Err(Error::Stopped {
@@ -388,8 +390,9 @@ impl<'w> System<'w> {
             let now = self.cycle;
             let (progress, moved) = self.tick();
             self.cycle += 1;
-            if self.cycle.is_multiple_of(interval) {
+            if self.cycle == row {
                 self.settle();
+                row += interval;
             }
             observe(self)?;
             if progress {
@@ -412,8 +415,7 @@ impl<'w> System<'w> {
                 .chain(self.links.next_arrival(now))
                 .min()
                 .unwrap_or(u64::MAX);
-            let boundary = (self.cycle / interval + 1) * interval;
-            let mut until = event.min(boundary).min(self.stop_at);
+            let mut until = event.min(row).min(self.stop_at);
             if !progress {
                 until = until.min(self.cycle + (window - self.stalled_cycles));
             }
@@ -423,8 +425,9 @@ impl<'w> System<'w> {
             let cycles = until - self.cycle;
             self.repeat_awake(cycles);
             self.cycle = until;
-            if self.cycle.is_multiple_of(interval) {
+            if self.cycle == row {
                 self.settle();
+                row += interval;
             }
             observe(self)?;
             if !progress {

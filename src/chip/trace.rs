@@ -131,6 +131,8 @@ pub struct TraceRecorder<W: Write> {
     limit_bytes: u64,
     last: Option<Vec<Row>>,
     last_cycle: u64,
+    /// The cycle of the next row.
+    next_row: u64,
     csv: csv::Writer<Counting<W>>,
     error: Option<std::io::Error>,
 }
@@ -147,6 +149,7 @@ impl<W: Write> TraceRecorder<W> {
             limit_bytes,
             last: None,
             last_cycle: 0,
+            next_row: interval,
             csv,
             error,
         }
@@ -156,7 +159,9 @@ impl<W: Write> TraceRecorder<W> {
     /// the run if the trace outgrew its limit (the estimate made before the
     /// run was too low) or could not be written.
     pub fn observe(&mut self, system: &System) -> Result<(), Error> {
-        if system.cycle.is_multiple_of(self.interval) && system.cycle != self.last_cycle {
+        // Rows fall on multiples of the interval; the run never jumps one.
+        if system.cycle >= self.next_row {
+            self.next_row += self.interval;
             self.write(system);
             if self.csv.get_ref().bytes > self.limit_bytes {
                 return Err(Error::Config {
