@@ -25,11 +25,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::chip::messages::Message;
 
-/// A unit's flag, set when a FIFO it reads or writes changes: how the
-/// event kernel learns that a sleeping unit must be ticked again (see
-/// [`crate::chip::system`]). Atomic only so that the links stay `Send`;
-/// every access is a plain load or store. Each FIFO holds its two ends'
-/// flags, so a change costs two stores and no lookup.
+/// A unit's flag, set when a FIFO it reads or writes changes in a way the
+/// unit can see: how the event kernel learns that a sleeping unit must be
+/// ticked again (see [`crate::chip::system`]). Atomic only so that the
+/// links stay `Send`; every access is a plain load or store. Each FIFO
+/// holds its two ends' flags, so a change costs a store and no lookup.
 pub type Mark = Arc<AtomicBool>;
 
 /// The flags of a FIFO's writer and reader.
@@ -105,11 +105,22 @@ impl<T> Fifo<T> {
         self.ends = Some(ends);
     }
 
+    /// A push changes what the reader sees: flag it.
     #[inline]
-    fn mark_ends(&self) {
-        if let Some([writer, reader]) = &self.ends {
-            writer.store(true, Ordering::Relaxed);
+    fn mark_reader(&self) {
+        if let Some([_, reader]) = &self.ends {
             reader.store(true, Ordering::Relaxed);
+        }
+    }
+
+    /// A pop changes what the writer sees only if the FIFO was full: a
+    /// writer looks at its outputs only through [`Fifo::can_push`] and
+    /// [`Fifo::blocks`], which a pop from a FIFO with room leaves as they
+    /// were. So a full FIFO's pop flags the writer, and no other does.
+    #[inline]
+    fn mark_writer_if(&self, was_full: bool) {
+        if was_full && let Some([writer, _]) = &self.ends {
+            writer.store(true, Ordering::Relaxed);
         }
     }
 
@@ -247,7 +258,7 @@ impl<T: Message> Fifo<T> {
         self.ops += 1;
         self.last_ready = ready;
         self.last_push = now;
-        self.mark_ends();
+        self.mark_reader();
         self.stats.max_occupancy = self.stats.max_occupancy.max(self.items.len() as u64);
         Ok(())
     }
@@ -278,8 +289,9 @@ impl<T: Message> Fifo<T> {
                 self.account_until(now);
                 self.ops += 1;
                 self.stats.pops += 1;
+                let was_full = self.items.len() >= self.capacity;
                 let (_, m) = self.items.pop_front().expect("peeked");
-                self.mark_ends();
+                self.mark_writer_if(was_full);
                 if T::FIXED_BYTES.is_none() {
                     self.bytes -= m.bytes() as u64;
                 }
