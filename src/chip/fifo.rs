@@ -179,7 +179,6 @@ impl<T> Fifo<T> {
         }
     }
 
-
     /// The oldest message, if it may be popped in cycle `now`.
     #[inline]
     pub fn peek(&self, now: u64) -> Option<&T> {

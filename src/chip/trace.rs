@@ -158,7 +158,12 @@ impl<W: Write> TraceRecorder<W> {
     /// Called after cycles; writes rows at the end of each interval. Stops
     /// the run if the trace outgrew its limit (the estimate made before the
     /// run was too low) or could not be written.
+    #[inline]
     pub fn observe(&mut self, system: &System) -> Result<(), Error> {
+        // Called every cycle: between rows there is nothing to do.
+        if system.cycle < self.next_row && self.error.is_none() {
+            return Ok(());
+        }
         // Rows fall on multiples of the interval; the run never jumps one.
         if system.cycle >= self.next_row {
             self.next_row += self.interval;
