@@ -456,7 +456,7 @@ impl ConfigBuilder {
                 message,
             };
         let text = crate::input::read_text(path).map_err(|e| match e {
-            crate::input::ReadError::NotText { line } => {
+            crate::input::ReadError::NotText { line, .. } => {
                 file_error(Some(line), None, e.to_string())
             }
             crate::input::ReadError::Io(m) => file_error(None, None, format!("cannot read: {m}")),

@@ -251,6 +251,12 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Error> {
     if threads == Some(0) {
         return Err(error("must be at least 1".into()));
     }
+    if let Some(n) = threads.filter(|&n| n > pmsim::setup::MAX_THREADS) {
+        return Err(error(format!(
+            "must be at most {} (got {n}); the image does not depend on it",
+            pmsim::setup::MAX_THREADS
+        )));
+    }
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .build()
@@ -316,7 +322,9 @@ fn watchdogs(args: &RunArgs) -> Result<pmsim::chip::Limits, Error> {
         Some(t) => {
             return Err(Error::Config {
                 key: "--timeout".into(),
-                message: format!("must be a positive number of seconds; got {t}"),
+                message: format!(
+                    "must be a positive number of seconds below 1e9 (31 years); got {t}"
+                ),
             });
         }
     };
@@ -328,7 +336,14 @@ fn watchdogs(args: &RunArgs) -> Result<pmsim::chip::Limits, Error> {
 
 fn run(args: RunArgs) -> Result<(), Error> {
     let started = Instant::now();
+    // Nothing is written before the chip model or the renderer starts.
+    let nothing_written = |when: &str| format!("{when}; nothing written to {}", args.out.display());
+    let abandon = pmsim::interrupt::Abandon::new(nothing_written("while loading the scene"));
     let scene = load_scene(args.scene_path.as_deref())?;
+    if let Some(note) = scene.dropped_triangles.note().filter(|_| !args.quiet) {
+        eprintln!("pmsim: note: {}: {note}", scene.name);
+    }
+    abandon.now(nothing_written("while checking the configuration"));
     let config = build_config(
         &scene,
         args.preset.as_deref(),
@@ -345,8 +360,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         });
     }
     let pool = thread_pool(args.threads)?;
-    output::create_dir(&args.out)?;
-    let out = &args.out;
+    output::check_run_dir(&args.out)?;
 
     let bar = progress_bar(args.quiet);
     let progress = |done: u64, total: u64| {
@@ -356,14 +370,19 @@ fn run(args: RunArgs) -> Result<(), Error> {
         }
         bar.set_position(done);
     };
+    abandon.now(nothing_written("while tracing the photon maps"));
     let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
+    drop(abandon);
     let maps_s = started.elapsed().as_secs_f64();
     let interrupted = |when: &str| Error::Interrupted {
-        what: format!("{when}; nothing written to {}", out.display()),
+        what: nothing_written(when),
     };
     if pmsim::interrupt::interrupted() {
         return Err(interrupted("while tracing the photon maps"));
     }
+    // Every file goes into the staging folder, and into --out at the end.
+    let staging = output::Staging::new(&args.out)?;
+    let out = staging.dir();
     let mut trace = None;
     let mut timeline = None;
     let mut memory = None;
@@ -502,10 +521,9 @@ fn run(args: RunArgs) -> Result<(), Error> {
         trace.commit()?;
     }
     if let Some(failure) = failure {
-        for name in ["image.exr", "image.png", "report.md"] {
-            let _ = std::fs::remove_file(out.join(name));
-        }
-        let report_path = out.join("report.json");
+        // What was counted so far replaces the earlier run's files whole.
+        staging.publish()?;
+        let report_path = args.out.join("report.json");
         let partial = format!(
             "{} holds what was counted so far (\"complete\": false) and the trace; no image",
             report_path.display()
@@ -551,6 +569,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
             &config,
         )?;
     }
+    staging.publish()?;
     if !args.quiet {
         let w = &work;
         println!(
@@ -560,7 +579,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
             height,
             elapsed,
             maps_s,
-            out.display()
+            args.out.display()
         );
         println!(
             "  photons {} global / {} caustic; eye rays {}, shadow rays {}, final-gather rays {}",

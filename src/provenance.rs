@@ -93,7 +93,8 @@ pub fn shell_join<S: AsRef<str>>(args: impl IntoIterator<Item = S>) -> String {
 /// `mtllib`s, by name relative to the scene folder.
 fn scene_files(scene_toml: &Path) -> Result<Vec<(String, Vec<u8>)>, Error> {
     let read = |path: &Path| {
-        std::fs::read(path).map_err(|e| Error::scene(path, None, format!("cannot read: {e}")))
+        crate::input::read_bytes(path, crate::input::MAX_INPUT_FILE_BYTES)
+            .map_err(|e| Error::scene(path, None, format!("cannot read: {e}")))
     };
     let folder = scene_toml.parent().unwrap_or(Path::new("."));
     let relative = |path: &Path| {

@@ -9,6 +9,11 @@ use crate::config::{Config, ConfigBuilder};
 use crate::error::Error;
 use crate::scene::{self, Scene};
 
+/// The most worker threads `--threads` may ask for: far more than a
+/// machine this simulator runs on has cores, far fewer than would exhaust
+/// its memory or its process limit (each thread reserves its stack).
+pub const MAX_THREADS: usize = 256;
+
 /// The scene at `path` (a `scene.toml`), or the embedded Cornell box.
 pub fn load_scene(path: Option<&Path>) -> Result<Scene, Error> {
     match path {

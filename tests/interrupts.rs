@@ -53,8 +53,10 @@ fn an_interrupted_timing_run_keeps_its_counts_marked_incomplete() {
         "--set",
         "image.height=64",
     ]);
-    // The trace streams to its temporary name once the chip model runs.
-    signal_when(&child, &out.join(".trace.csv.partial"), libc::SIGINT);
+    // The trace streams to its temporary name in the run's staging folder
+    // (beside --out) once the chip model runs.
+    let staged = pmsim::output::staging_dir(&out);
+    signal_when(&child, &staged.join(".trace.csv.partial"), libc::SIGINT);
     let (code, stderr) = finish(child);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(stderr.contains("error: interrupted: at cycle"), "{stderr}");
@@ -73,6 +75,7 @@ fn an_interrupted_timing_run_keeps_its_counts_marked_incomplete() {
         assert!(!out.join(f).exists(), "{f}");
     }
     assert!(out.join("trace.csv").is_file());
+    assert!(!staged.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -121,7 +124,8 @@ fn an_interrupted_sweep_says_what_finished_and_marks_the_rest() {
     ]);
     // Only the sweep gets the signal (as from `kill -INT`): it passes it on.
     let first = out.join("memory.photon_cache_kib=16");
-    signal_when(&child, &first.join(".trace.csv.partial"), libc::SIGINT);
+    let staged = pmsim::output::staging_dir(&first);
+    signal_when(&child, &staged.join(".trace.csv.partial"), libc::SIGINT);
     let (code, stderr) = finish(child);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(

@@ -20,17 +20,56 @@ use std::path::Path;
 
 use crate::error::Error;
 
-/// Read and parse `dir/report.json`.
+/// Read and parse `dir/report.json`, and check it has a report's shape.
 pub fn read_report(dir: &Path) -> Result<serde_json::Value, Error> {
     let path = dir.join("report.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::Output {
+    let text = crate::input::read_text(&path).map_err(|e| Error::Output {
         path: path.clone(),
         message: format!("cannot read: {e}"),
     })?;
-    serde_json::from_str(&text).map_err(|e| Error::Output {
-        path,
+    let report: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Output {
+        path: path.clone(),
         message: format!("is not a pmsim report: {e}"),
-    })
+    })?;
+    report_shape(&report).map_err(|missing| Error::Output {
+        path,
+        message: format!("is not a pmsim report: {missing}"),
+    })?;
+    Ok(report)
+}
+
+/// What every `report.json` a run writes has, finished or stopped: an
+/// object with its mode, its image, whether it is complete and its
+/// invariants. Anything else (`[]`, `{}`, another program's JSON) is not
+/// a run's report and must not be read as one with every number missing.
+fn report_shape(report: &serde_json::Value) -> Result<(), String> {
+    let Some(object) = report.as_object() else {
+        return Err("it is not a JSON object".into());
+    };
+    let expected = [
+        (
+            "mode",
+            "a string",
+            serde_json::Value::is_string as fn(&_) -> bool,
+        ),
+        ("complete", "true or false", serde_json::Value::is_boolean),
+        ("image", "an object", serde_json::Value::is_object),
+        ("invariants", "an object", serde_json::Value::is_object),
+    ];
+    for (key, what, is) in expected {
+        match object.get(key) {
+            None => return Err(format!("it has no `{key}`")),
+            Some(v) if !is(v) => return Err(format!("its `{key}` is not {what}")),
+            _ => {}
+        }
+    }
+    let image = &object["image"];
+    for key in ["width", "height"] {
+        if !image.get(key).is_some_and(serde_json::Value::is_u64) {
+            return Err(format!("its `image.{key}` is not a whole number"));
+        }
+    }
+    Ok(())
 }
 
 /// The bottleneck of a timing report in a few words, e.g. `chip 0 photon_gatherer mem_wait 61%`.

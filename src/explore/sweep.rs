@@ -89,7 +89,7 @@ impl SweepFile {
 
     fn read(dir: &Path) -> Result<SweepFile, Error> {
         let path = dir.join(SWEEP_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::Output {
+        let text = crate::input::read_text(&path).map_err(|e| Error::Output {
             path: path.clone(),
             message: format!("cannot read ({e}); is this a folder `pmsim sweep` wrote?"),
         })?;
@@ -237,7 +237,7 @@ pub fn read_point(dir: &Path, name: &str) -> PointResult {
         error,
         report,
     };
-    if let Ok(text) = std::fs::read_to_string(point_dir.join(ERROR_FILE)) {
+    if let Ok(text) = crate::input::read_text(&point_dir.join(ERROR_FILE)) {
         let one_line = text.split_whitespace().collect::<Vec<_>>().join(" ");
         // Stopped by a watchdog or an interrupt: its counts so far are a row.
         // (A run that broke an invariant is incomplete too, but failed.)

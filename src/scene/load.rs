@@ -5,16 +5,16 @@
 //! non-finite number, an unknown material), so that every error names the
 //! file and the line.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use serde::Deserialize;
 
-use super::{Camera, Scene, SceneTriangle};
+use super::{Camera, DroppedTriangles, Scene, SceneTriangle};
 use crate::config::MAX_IMAGE_SIDE;
 use crate::error::Error;
-use crate::input::{ReadError, read_text};
+use crate::input::{MAX_INPUT_FILE_BYTES, ReadError, human_bytes, read_text};
 use crate::material::{Bsdf, Material};
 use crate::math::Color;
 
@@ -72,7 +72,7 @@ impl Source for Embedded {
 /// bad byte, anything else as `what` (the line that named the file, if any).
 fn read_error(path: &Path, e: ReadError, what: impl FnOnce(String) -> Error) -> Error {
     match e {
-        ReadError::NotText { line } => Error::scene(path, Some(line), e.to_string()),
+        ReadError::NotText { line, .. } => Error::scene(path, Some(line), e.to_string()),
         ReadError::Io(message) => what(message),
     }
 }
@@ -159,13 +159,15 @@ fn load_from(source: &dyn Source, scene_toml: &Path) -> Result<Scene, Error> {
         })
     })?;
     let libraries = scan_obj(source, &obj_path, &obj_text)?;
-    let (materials, triangles) = build_geometry(&obj_path, &obj_text, &libraries)?;
+    let (materials, triangles, dropped) = build_geometry(&obj_path, &obj_text, &libraries)?;
     let name = folder
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or("scene")
         .to_string();
-    Ok(Scene::build(name, camera, image, materials, triangles))
+    let mut scene = Scene::build(name, camera, image, materials, triangles);
+    scene.dropped_triangles = dropped;
+    Ok(scene)
 }
 
 /// Smallest sine of the angle between `camera.up` and the view direction:
@@ -248,7 +250,8 @@ fn camera_from(
     Camera::new(position, look_at, up, fov).ok_or_else(|| {
         err(
             "camera.look_at",
-            "- camera.position and camera.up do not make a camera frame (numbers this large overflow)"
+            "- camera.position and camera.up do not make a camera frame (their differences \
+             overflow or underflow 32-bit floats)"
                 .into(),
         )
     })
@@ -259,6 +262,28 @@ struct Library {
     path: PathBuf,
     text: String,
     material_lines: HashMap<String, usize>,
+}
+
+/// The MTL files an OBJ names, each once, with maps from a path and from
+/// a material name to its library, so every check is one lookup.
+#[derive(Default)]
+struct Libraries {
+    list: Vec<Library>,
+    by_path: HashMap<PathBuf, usize>,
+    /// Each material defined, with the first library defining it.
+    by_material: HashMap<String, usize>,
+    /// [bytes] Of every library read.
+    bytes: u64,
+}
+
+impl Libraries {
+    fn by_path(&self, path: &Path) -> Option<&Library> {
+        self.by_path.get(path).map(|&i| &self.list[i])
+    }
+
+    fn defining(&self, material: &str) -> Option<&Library> {
+        self.by_material.get(material).map(|&i| &self.list[i])
+    }
 }
 
 fn parse_numbers(
@@ -296,23 +321,63 @@ fn rest_of_line<'a>(line: &'a str, keyword: &str) -> &'a str {
 
 /// The text as tobj should see it: lines trimmed, and one space between a
 /// naming keyword and its name (tobj takes names after the first space of
-/// the raw line), so that tobj reads exactly what the scan checked. The
-/// number of lines is kept, so line numbers still match.
+/// the raw line), so that tobj reads exactly what the scan checked. A
+/// `mtllib` naming a library already named is dropped (tobj would parse
+/// the library again for each), and a face of five or more vertices is
+/// given as triangles ([`zigzag`]). The line count does not matter to
+/// tobj, whose errors have no line: every error with a line is the scan's.
 fn normalize_for_tobj(text: &str) -> String {
     let mut out = String::with_capacity(text.len() + 16);
+    // By path as the scan joins it: `s.mtl` and `./s.mtl` are one library.
+    let mut libraries: HashSet<PathBuf> = HashSet::new();
     for line in text.lines() {
         let t = line.trim();
         let keyword = t.split_whitespace().next().unwrap_or("");
-        if matches!(keyword, "usemtl" | "mtllib" | "newmtl" | "o" | "g") {
+        if keyword == "mtllib"
+            && !libraries.insert(Path::new(rest_of_line(t, keyword)).components().collect())
+        {
+            // already named
+        } else if matches!(keyword, "usemtl" | "mtllib" | "newmtl" | "o" | "g") {
             out.push_str(keyword);
             out.push(' ');
             out.push_str(rest_of_line(t, keyword));
+        } else if keyword == "f" && t.split_whitespace().count() > 5 {
+            let vertices: Vec<&str> = t.split_whitespace().skip(1).collect();
+            for [a, b, c] in zigzag(vertices.len()) {
+                out.push_str(&format!(
+                    "f {} {} {}\n",
+                    vertices[a], vertices[b], vertices[c]
+                ));
+            }
+            continue;
         } else {
             out.push_str(t);
         }
         out.push('\n');
     }
     out
+}
+
+/// The triangles of a convex polygon of `n` vertices, taken alternately
+/// from its two ends, each in the polygon's winding. Unlike a fan from
+/// one vertex (tobj's), whose triangles all overlap at that vertex and
+/// make the BVH build quadratic in `n`, each of these overlaps only its
+/// neighbours. Linear in `n`.
+fn zigzag(n: usize) -> Vec<[usize; 3]> {
+    let mut triangles = Vec::with_capacity(n.saturating_sub(2));
+    let (mut left, mut right) = (0, n.saturating_sub(1));
+    let mut from_left = true;
+    while right >= left + 2 {
+        if from_left {
+            triangles.push([left, left + 1, right]);
+            left += 1;
+        } else {
+            triangles.push([left, right - 1, right]);
+            right -= 1;
+        }
+        from_left = !from_left;
+    }
+    triangles
 }
 
 /// The MTL keywords that name a texture file; tobj refuses them without one.
@@ -438,9 +503,9 @@ fn check_vertex(vertex: &str, counts: [usize; 3]) -> Result<(), String> {
 }
 
 /// Check every line of the OBJ; read and check the MTL files it names.
-fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Library>, Error> {
+fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Libraries, Error> {
     let folder = obj_path.parent().unwrap_or(Path::new("."));
-    let mut libraries: Vec<Library> = Vec::new();
+    let mut libraries = Libraries::default();
     let (mut positions, mut normals, mut texcoords) = (0usize, 0usize, 0usize);
     let mut current_material: Option<String> = None;
     let mut faces = 0usize;
@@ -475,13 +540,30 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                     return Err(err("`mtllib` without a file name".into()));
                 }
                 let path = folder.join(name);
+                // Each library is read and scanned once, however often it is named.
+                if libraries.by_path.contains_key(&path) {
+                    continue;
+                }
                 let text = source.read(&path).map_err(|e| {
                     read_error(&path, e, |m| {
                         err(format!("cannot read MTL `{}`: {m}", path.display()))
                     })
                 })?;
+                libraries.bytes += text.len() as u64;
+                if libraries.bytes > MAX_INPUT_FILE_BYTES {
+                    return Err(err(format!(
+                        "the MTL files named so far add up to more than {}, the most a scene \
+                         may read",
+                        human_bytes(MAX_INPUT_FILE_BYTES)
+                    )));
+                }
                 let material_lines = scan_mtl(&path, &text)?;
-                libraries.push(Library {
+                let index = libraries.list.len();
+                for name in material_lines.keys() {
+                    libraries.by_material.entry(name.clone()).or_insert(index);
+                }
+                libraries.by_path.insert(path.clone(), index);
+                libraries.list.push(Library {
                     path,
                     text,
                     material_lines,
@@ -496,10 +578,7 @@ fn scan_obj(source: &dyn Source, obj_path: &Path, text: &str) -> Result<Vec<Libr
                 if current_material.as_ref() != Some(&name) {
                     model_normals = None;
                 }
-                if !libraries
-                    .iter()
-                    .any(|l| l.material_lines.contains_key(&name))
-                {
+                if !libraries.by_material.contains_key(&name) {
                     return Err(err(format!(
                         "material `{name}` is not defined by any mtllib before this line"
                     )));
@@ -604,8 +683,8 @@ fn material_from(m: &tobj::Material, library: &Library) -> Result<Material, Erro
 fn build_geometry(
     obj_path: &Path,
     obj_text: &str,
-    libraries: &[Library],
-) -> Result<(Vec<Material>, Vec<SceneTriangle>), Error> {
+    libraries: &Libraries,
+) -> Result<(Vec<Material>, Vec<SceneTriangle>, DroppedTriangles), Error> {
     let options = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
@@ -617,8 +696,7 @@ fn build_geometry(
     let (models, materials) = tobj::load_obj_buf(&mut obj_text.as_bytes(), &options, |p| {
         let wanted = folder.join(p);
         let lib = libraries
-            .iter()
-            .find(|l| l.path == wanted)
+            .by_path(&wanted)
             .ok_or(tobj::LoadError::OpenFileFailed)?;
         tobj::load_mtl_buf(&mut normalize_for_tobj(&lib.text).as_bytes())
     })
@@ -627,10 +705,7 @@ fn build_geometry(
         materials.map_err(|e| Error::scene(obj_path, None, format!("MTL parse error: {e}")))?;
     let mut out_materials = Vec::with_capacity(tobj_materials.len());
     for m in &tobj_materials {
-        let Some(library) = libraries
-            .iter()
-            .find(|l| l.material_lines.contains_key(&m.name))
-        else {
+        let Some(library) = libraries.defining(&m.name) else {
             return Err(Error::scene(
                 obj_path,
                 None,
@@ -640,6 +715,8 @@ fn build_geometry(
         out_materials.push(material_from(m, library)?);
     }
     let mut triangles = Vec::new();
+    let mut dropped = DroppedTriangles::default();
+    let mut seen: HashSet<[[u32; 3]; 3]> = HashSet::new();
     for model in &models {
         let mesh = &model.mesh;
         if mesh.indices.is_empty() {
@@ -681,7 +758,26 @@ fn build_geometry(
                 ));
             }
             if area <= 0.0 {
-                continue; // degenerate: no surface to hit or emit from
+                dropped.degenerate += 1; // no surface to hit or emit from
+                continue;
+            }
+            // A triangle where another already is adds nothing to see,
+            // and a pile of them defeats the BVH build (each split leaves
+            // them all on one side).
+            if !seen.insert(coincidence_key([v0, v1, v2])) {
+                dropped.coincident += 1;
+                continue;
+            }
+            if triangles.len() >= MAX_TRIANGLES {
+                return Err(Error::scene(
+                    obj_path,
+                    None,
+                    format!(
+                        "more than {MAX_TRIANGLES} triangles (after dropping degenerate and \
+                         coincident ones): the largest scene pmsim loads (docs: README, \
+                         \"Limits\")"
+                    ),
+                ));
             }
             let vertex_normals = if mesh.normals.len() != mesh.positions.len() {
                 None
@@ -706,7 +802,16 @@ fn build_geometry(
         return Err(Error::scene(
             obj_path,
             None,
-            "empty scene: every face is degenerate",
+            format!(
+                "empty scene: every face is degenerate ({} of zero area in 32-bit floats: \
+                 corners on a line, or so close together that the area underflows{})",
+                dropped.degenerate,
+                if dropped.coincident > 0 {
+                    format!(", and {} where another is", dropped.coincident)
+                } else {
+                    String::new()
+                }
+            ),
         ));
     }
     let (lo, hi) = triangles.iter().flat_map(|t| [t.v0, t.v1, t.v2]).fold(
@@ -747,5 +852,21 @@ fn build_geometry(
             "no emitter: no face uses a material with Ke above 0",
         ));
     }
-    Ok((out_materials, triangles))
+    Ok((out_materials, triangles, dropped))
+}
+
+/// [triangles] The most a scene may have: 16 million, about 4 GiB of
+/// scene, BVH and loader memory, and a minute or so to load on a 2-core
+/// machine (README, "Limits").
+pub const MAX_TRIANGLES: usize = 1 << 24;
+
+/// A triangle's corners as bits, from its smallest corner on: equal for
+/// two triangles on the same three points winding the same way, whichever
+/// corner each starts from (0.0 and -0.0 are one coordinate). Two facing
+/// opposite ways are both kept: one side may emit and the other not.
+fn coincidence_key(corners: [Vec3; 3]) -> [[u32; 3]; 3] {
+    let mut key = corners.map(|v| (v + Vec3::ZERO).to_array().map(f32::to_bits));
+    let smallest = (0..3).min_by_key(|&i| key[i]).unwrap_or(0);
+    key.rotate_left(smallest);
+    key
 }

@@ -4,17 +4,14 @@
 //! `docs/algorithm.md`, "Scene format"). [`load`] reads one from disk;
 //! [`Scene::embedded_cornell`] is the Cornell box compiled into the binary.
 
+mod bvh;
 mod load;
 
-use std::time::Duration;
-
 use glam::{UVec2, Vec3, Vec3A};
-use obvhs::{
-    BvhBuildParams, cwbvh::CwBvh, cwbvh::builder::build_cwbvh_from_tris, cwbvh::node::CwBvhNode,
-    ray::Ray, traverse, triangle::Triangle,
-};
+use obvhs::{cwbvh::CwBvh, cwbvh::node::CwBvhNode, ray::Ray, traverse, triangle::Triangle};
 
-pub use load::{load, load_embedded_cornell};
+pub use bvh::{Builder as BvhBuilder, MIN_ROUND_MERGES, smallest_round_merges};
+pub use load::{MAX_TRIANGLES, load, load_embedded_cornell};
 
 use crate::material::Material;
 use crate::math::{Color, luminance};
@@ -33,8 +30,20 @@ pub struct Camera {
 
 impl Camera {
     pub fn new(position: Vec3, look_at: Vec3, up: Vec3, fov_y_deg: f32) -> Option<Camera> {
-        let forward = (look_at - position).try_normalize()?;
-        let right = forward.cross(up).try_normalize()?;
+        // A vector whose squared length underflows or overflows (a scene at
+        // 1e-30 or 1e30) is scaled to a largest component of 1 first; any
+        // other is normalised as is, so ordinary scenes keep their bits.
+        let direction = |v: Vec3| {
+            v.try_normalize().or_else(|| {
+                let scale = v.abs().max_element();
+                (scale > 0.0 && scale.is_finite())
+                    .then(|| (v / scale).try_normalize())
+                    .flatten()
+            })
+        };
+        let forward = direction(look_at - position)?;
+        let right =
+            direction(forward.cross(up)).or_else(|| direction(forward.cross(direction(up)?)))?;
         let up = right.cross(forward);
         Some(Camera {
             position,
@@ -89,8 +98,34 @@ pub struct SurfaceHit {
     pub shading_normal: Vec3,
 }
 
+/// Faces of the OBJ that are not in the scene, counted when it is loaded.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DroppedTriangles {
+    /// Of zero area (in 32-bit floats).
+    pub degenerate: u64,
+    /// On the same three points as a triangle kept.
+    pub coincident: u64,
+}
+
+impl DroppedTriangles {
+    /// A line for the user, if any triangle was dropped.
+    pub fn note(&self) -> Option<String> {
+        (self.degenerate + self.coincident > 0).then(|| {
+            format!(
+                "dropped {} degenerate triangles (zero area) and {} coincident ones (on the \
+                 same three points as another)",
+                self.degenerate, self.coincident
+            )
+        })
+    }
+}
+
 pub struct Scene {
     pub name: String,
+    /// What the loader dropped from the OBJ.
+    pub dropped_triangles: DroppedTriangles,
+    /// Which builder made the BVH (PLOC but for input it would be slow on).
+    pub bvh_builder: BvhBuilder,
     pub camera: Camera,
     /// The scene's `[image]` size, if it gives one.
     pub image: Option<(u32, u32)>,
@@ -123,11 +158,7 @@ impl Scene {
                 v2: t.v2.into(),
             })
             .collect();
-        let bvh = build_cwbvh_from_tris(
-            &prims,
-            BvhBuildParams::medium_build(),
-            &mut Duration::default(),
-        );
+        let (bvh, builder) = bvh::build(&prims);
         let triangles: Vec<SceneTriangle> = bvh
             .primitive_indices
             .iter()
@@ -167,6 +198,8 @@ impl Scene {
             .collect();
         Scene {
             name,
+            dropped_triangles: DroppedTriangles::default(),
+            bvh_builder: builder,
             camera,
             image,
             materials,
