@@ -691,7 +691,14 @@ impl Config {
         in_range("gather.k", self.gather.k, 1, 65_536)?;
         in_range("gather.importance_k", self.gather.importance_k, 1, 65_536)?;
         in_range("gather.caustic_k", self.gather.caustic_k, 1, 65_536)?;
-        positive("gather.max_radius_rel", self.gather.max_radius_rel)?;
+        // Below, the radius of a scene at the smallest scale pmsim renders
+        // squares to nothing in 32-bit floats and every gather is NaN.
+        finite_in(
+            "gather.max_radius_rel",
+            self.gather.max_radius_rel as f64,
+            1e-6,
+            1e6,
+        )?;
         check(
             self.gather.cone_filter_k.is_finite() && self.gather.cone_filter_k >= 1.0,
             "gather.cone_filter_k",

@@ -4,6 +4,8 @@
 //!
 //! * `pixel`: `pmsim run` writes pixel 0 of the image twice, which the
 //!   `pixels_written_once` invariant must catch (exit code 8).
+//! * `nan-pixel`: `pmsim run` makes pixel 1 (x 1, y 0) of the image NaN,
+//!   which the `image_finite` invariant must catch (exit code 8).
 //! * `stalling-controller`: the controller stops reading its inputs while a
 //!   send is blocked, which deadlocks the chip through the loop controller
 //!   -> ray caster -> photon gatherer -> controller; the deadlock detector

@@ -5,7 +5,7 @@
 //! check is an error with its own exit code ([`Error::Invariant`]).
 //!
 //! The checks of each mode: every mode writes every pixel exactly once
-//! ([`PixelWrites`]); memory mode adds its caches ([`crate::memsim`]); the
+//! ([`PixelWrites`]) and only finite pixels ([`finite_image`]); memory mode adds its caches ([`crate::memsim`]); the
 //! chip model adds its FIFOs, memory channels, caches, DRAM and unit states
 //! ([`crate::chip::invariants`]).
 
@@ -147,6 +147,52 @@ impl Invariants {
     }
 }
 
+/// Pixels a failed `image_finite` check names, at most.
+const NAMED_PIXELS: usize = 8;
+
+/// `image_finite`: every pixel of the image is a finite colour. A NaN or
+/// an infinity is no radiance: an image holding one is not a result,
+/// whatever else held. Skipped unless `complete` (a stopped run has no
+/// image). The failure names the first pixels, as `(x, y)` from the top
+/// left.
+pub fn finite_image(width: u32, pixels: &[crate::math::Color], complete: bool) -> Check {
+    let bad: Vec<usize> = pixels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| !c.is_finite())
+        .map(|(i, _)| i)
+        .collect();
+    let mut failures = Vec::new();
+    if !bad.is_empty() {
+        let width = width.max(1) as usize;
+        let named: Vec<String> = bad
+            .iter()
+            .take(NAMED_PIXELS)
+            .map(|&i| format!("({}, {})", i % width, i / width))
+            .collect();
+        failures.push(format!(
+            "{} of {} pixels are not finite (NaN or infinite), at (x, y) {}{}",
+            bad.len(),
+            pixels.len(),
+            named.join(", "),
+            if bad.len() > NAMED_PIXELS {
+                ", ..."
+            } else {
+                ""
+            }
+        ));
+    }
+    let check = Check::new(
+        "image_finite",
+        &[
+            ("pixels", pixels.len() as u64),
+            ("not_finite", bad.len() as u64),
+        ],
+        failures,
+    );
+    if complete { check } else { check.skipped() }
+}
+
 /// How often each pixel of the image was written when the tiles were put
 /// together: exactly once each, or the tiles overlap or leave holes.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -236,6 +282,23 @@ mod tests {
                 "1 tiles put in, of 2".to_string()
             ]
         );
+    }
+
+    #[test]
+    fn a_non_finite_pixel_fails_the_image_and_is_named() {
+        use crate::math::Color;
+        let mut image = vec![Color::splat(0.5); 6];
+        assert_eq!(finite_image(3, &image, true).status, Status::Holds);
+        image[4] = Color::new(0.0, f32::NAN, 0.0);
+        image[5] = Color::splat(f32::INFINITY);
+        let c = finite_image(3, &image, true);
+        assert_eq!(c.status, Status::Fails);
+        assert_eq!(c.counts["not_finite"], 2);
+        assert_eq!(
+            c.failures,
+            ["2 of 6 pixels are not finite (NaN or infinite), at (x, y) (1, 1), (2, 1)"]
+        );
+        assert_eq!(finite_image(3, &image, false).status, Status::Skipped);
     }
 
     #[test]

@@ -110,7 +110,7 @@ pub const KEYS: &[KeyDoc] = &[
     key("gather.k", "photons", Int(1, 65_536), "k of the indirect gathers at the secondary points y_i."),
     key("gather.importance_k", "photons", Int(1, 65_536), "k of the importance gather at x (Ravg and the energy table)."),
     key("gather.caustic_k", "photons", Int(1, 65_536), "k of the caustic gather at x."),
-    key("gather.max_radius_rel", "fraction of the scene's diagonal", FloatAbove(0.0), "Largest gather radius."),
+    key("gather.max_radius_rel", "fraction of the scene's diagonal", Float(1e-6, 1e6), "Largest gather radius (below 1e-6 its square underflows 32-bit floats in a scene of the smallest size pmsim renders)."),
     key("gather.cone_filter_k", "", FloatAtLeast(1.0), "Cone-filter constant of the caustic estimate (Jensen's k)."),
     key("final_gather.rays", "rays/record", Int(1, 65_536), "N_FG, final-gather rays per record hit point.").also(TILE_RAYS),
     key("irradiance_cache.enabled", "", Bool, "Decide per tile which hit points interpolate; off, every hit point final-gathers."),
@@ -177,6 +177,7 @@ pub const KEYS: &[KeyDoc] = &[
     key("sim.perfetto_flow_x", "pixels", IntAtLeast(0), "Column of the pixel whose requests trace.perfetto.json follows with flow arrows (outside the image: none)."),
     key("sim.perfetto_flow_y", "pixels", IntAtLeast(0), "Row of that pixel, from the top."),
     key("limits.max_memory_mib", "MiB", Int(1, 1 << 24), "Largest memory a run may be estimated to need; a larger run is refused before anything is allocated, with the estimate. The estimate: 48 B per pixel, 80 B per photon of both maps, and max(controller.tiles_in_flight, 2) tiles of tile.size² × eye.samples_per_pixel hit points, each 256 B + 4 B per energy-table cell + 48 B per final-gather ray (the scene and trace.csv apart).").also("at least the run's estimate"),
+    key("limits.max_points", "points", Int(1, 1_000_000), "Most points a sweep may have (the product of its --grid value counts), checked before any is planned; a larger sweep is refused with its count.").also("at least the sweep's points"),
     key("limits.max_output_mib", "MiB", Int(1, 1 << 24), "Largest image.exr plus image.png a run may be estimated to write (15 B per pixel); a larger run is refused before it starts (trace.csv has sim.max_trace_mib).").also("at least the run's estimate"),
 ];
 

@@ -26,13 +26,28 @@ pub struct LimitsConfig {
     /// [MiB] Largest `image.exr` plus `image.png` a run may be estimated
     /// to write; a larger run is refused before it starts. Default 1024.
     pub max_output_mib: u32,
+    /// [points] Most points a sweep may have, checked from its `--grid`
+    /// value counts before any point is planned. Default 10000 (at the
+    /// default run's 30 s, four days on 2 cores); at most
+    /// [`MAX_POINTS_CEILING`].
+    pub max_points: u32,
 }
+
+/// [pixels] The largest image `compare` reads (8192 x 8192): the image,
+/// the reference and their difference take 12 bytes a pixel each, 2.25
+/// GiB at most.
+pub const MAX_COMPARED_PIXELS: u64 = 1 << 26;
+
+/// [points] The largest `limits.max_points` accepted, and the most points
+/// `sweep --collect` reads from a `sweep.toml`.
+pub const MAX_POINTS_CEILING: u32 = 1_000_000;
 
 impl Default for LimitsConfig {
     fn default() -> Self {
         LimitsConfig {
             max_memory_mib: 4096,
             max_output_mib: 1024,
+            max_points: 10_000,
         }
     }
 }
@@ -101,6 +116,106 @@ impl Estimate {
     }
 }
 
+/// [bytes/line] A cache line's tag and its last-use stamp (two `u64`s of
+/// [`crate::memory::TagStore`]), allocated for every line of every cache.
+pub const TAG_BYTES_PER_LINE: u64 = 16;
+/// [reads/ray] Reads (BVH nodes and triangles) memory mode logs per ray,
+/// generously (the `large` scene averages under 40).
+pub const READS_PER_RAY: u64 = 64;
+/// [reads/photon] Reads memory mode logs per photon a gather visits (its
+/// record and about one kd-tree node).
+pub const READS_PER_GATHERED_PHOTON: u64 = 2;
+/// [bytes/read] A logged read (its address in 4-byte words, a `u32`).
+pub const BYTES_PER_READ: u64 = 4;
+/// [bytes/gather] A gather held for the Hilbert sort, as held and as
+/// sorted ([`crate::memsim::HELD_GATHER_BYTES`] each, and the sort key).
+pub const BYTES_PER_HELD_GATHER: u64 = 2 * crate::memsim::HELD_GATHER_BYTES + 16;
+
+/// [bytes] The tag arrays of the caches of one chip (or of memory mode's
+/// one hierarchy): the ray and photon caches and the L2.
+pub fn tag_bytes(config: &Config) -> u64 {
+    let m = &config.memory;
+    let lines = |kib: u32| (kib as u64 * 1024 / m.line_bytes.max(1) as u64).max(1);
+    let l2 = if m.l2_kib > 0 { lines(m.l2_kib) } else { 0 };
+    (lines(m.ray_cache_kib) + lines(m.photon_cache_kib) + l2).saturating_mul(TAG_BYTES_PER_LINE)
+}
+
+/// What `--mode memory` holds besides a functional run: its tag arrays,
+/// the reads of the tiles in flight (a window rendering while the one
+/// before goes through the caches: a row of tiles under `naive`, two tiles
+/// a thread otherwise) and, under `hilbert`, every gather of the frame.
+pub fn memory_mode_bytes(config: &Config, threads: usize) -> u64 {
+    use crate::config::Order;
+    let (w, h) = (config.image.width as u64, config.image.height as u64);
+    let spp = config.eye.samples_per_pixel as u64;
+    let side = config.tile.size as u64;
+    let rays = config.final_gather.rays as u64;
+    let g = &config.gather;
+    let per_point_reads = (1 + rays) * READS_PER_RAY
+        + (g.caustic_k as u64 + g.importance_k as u64 + rays * g.k as u64)
+            * READS_PER_GATHERED_PHOTON;
+    let window_points = match config.reorder.order {
+        Order::Naive => w * side.min(h) * spp,
+        _ => 2 * threads.max(1) as u64 * side.min(w) * side.min(h) * spp,
+    }
+    .min(w * h * spp);
+    let logs = (2 * window_points)
+        .saturating_mul(per_point_reads)
+        .saturating_mul(BYTES_PER_READ);
+    let held = if config.reorder.order == Order::Hilbert {
+        (w * h * spp)
+            .saturating_mul(rays + 2)
+            .saturating_mul(BYTES_PER_HELD_GATHER)
+    } else {
+        0
+    };
+    tag_bytes(config).saturating_add(logs).saturating_add(held)
+}
+
+/// Refuse a timing run whose caches' tag arrays, on every chip, with the
+/// rest of the estimate, exceed `limits.max_memory_mib`.
+pub fn check_timing(config: &Config) -> Result<(), Error> {
+    let tags = tag_bytes(config).saturating_mul(config.chips as u64);
+    check_with(
+        config,
+        tags,
+        "the caches' tag arrays (16 B a line of every cache, on every chip)",
+        "memory.ray_cache_kib",
+    )
+}
+
+/// Refuse a memory-mode run whose tag arrays, read logs and held gathers,
+/// with the rest of the estimate, exceed `limits.max_memory_mib`.
+pub fn check_memory_mode(config: &Config, threads: usize) -> Result<(), Error> {
+    check_with(
+        config,
+        memory_mode_bytes(config, threads),
+        "memory mode's tag arrays, the reads of the tiles in flight and (hilbert) the gathers held",
+        "final_gather.rays",
+    )
+}
+
+fn check_with(config: &Config, extra: u64, what: &str, key: &str) -> Result<(), Error> {
+    let e = Estimate::new(config);
+    let total = e.memory().saturating_add(extra);
+    let limit = config.limits.max_memory_mib as u64 * (1 << 20);
+    if total <= limit {
+        return Ok(());
+    }
+    Err(Error::Config {
+        key: key.into(),
+        message: format!(
+            "the run would need about {} MiB of memory ({} MiB for {what}, {} MiB for the \
+             pixels, photons and tiles), more than limits.max_memory_mib = {}; make the caches \
+             or the run smaller, or raise limits.max_memory_mib",
+            mib(total),
+            mib(extra),
+            mib(e.memory()),
+            config.limits.max_memory_mib
+        ),
+    })
+}
+
 fn mib(bytes: u64) -> u64 {
     bytes.div_ceil(1 << 20)
 }
@@ -119,6 +234,15 @@ pub fn check(config: &Config) -> Result<(), Error> {
                 message: format!("must be between 1 and 16777216 (got {value})"),
             });
         }
+    }
+    if !(1..=MAX_POINTS_CEILING).contains(&limits.max_points) {
+        return Err(Error::Config {
+            key: "limits.max_points".into(),
+            message: format!(
+                "must be between 1 and {MAX_POINTS_CEILING} (got {})",
+                limits.max_points
+            ),
+        });
     }
     let e = Estimate::new(config);
     let memory_limit = limits.max_memory_mib as u64 * (1 << 20);

@@ -360,6 +360,9 @@ fn run(args: RunArgs) -> Result<(), Error> {
         });
     }
     let pool = thread_pool(args.threads)?;
+    if args.mode == Mode::Memory {
+        pmsim::limits::check_memory_mode(&config, pool.current_num_threads())?;
+    }
     output::check_run_dir(&args.out)?;
 
     let bar = progress_bar(args.quiet);
@@ -453,6 +456,16 @@ fn run(args: RunArgs) -> Result<(), Error> {
     if pmsim::fault::injected("pixel") {
         pixel_writes.record(0);
     }
+    let mut pixels = pixels;
+    if pmsim::fault::injected("nan-pixel") && pixels.len() > 1 {
+        pixels[1] = pmsim::math::Color::NAN;
+    }
+    let mut checks = checks;
+    checks.push(pmsim::invariants::finite_image(
+        width,
+        &pixels,
+        stopped.is_none(),
+    ));
     let tiles = pmsim::render::functional::tiles(width, height, config.tile.size).len();
     let invariants =
         pmsim::invariants::Invariants::of_run(&pixel_writes, tiles, stopped.is_none(), checks);

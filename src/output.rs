@@ -124,22 +124,53 @@ pub fn encode_exr(width: u32, height: u32, pixels: &[Color]) -> Result<Vec<u8>, 
     Ok(buffer.into_inner())
 }
 
-/// Read the RGB channels of an EXR file (for tests and comparisons).
+/// Read the RGB channels of an EXR file (for tests and comparisons). The
+/// file is read through the bounded reader, and its header is checked
+/// against [`crate::limits::MAX_COMPARED_PIXELS`] and the largest image
+/// side before any pixel is allocated: a header may declare any size.
 pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Color>), Error> {
     use exr::prelude::*;
-    let image = read_first_rgba_layer_from_file(
-        path,
-        |resolution, _| {
-            (
-                resolution.width(),
-                vec![Color::ZERO; resolution.width() * resolution.height()],
-            )
-        },
-        |(width, pixels), position, (r, g, b, _a): (f32, f32, f32, f32)| {
-            pixels[position.y() * *width + position.x()] = Color::new(r, g, b);
-        },
-    )
-    .map_err(|e| output_error(path, format!("cannot read as an EXR image: {e}")))?;
+    let bytes = crate::input::read_bytes(path, crate::input::MAX_INPUT_FILE_BYTES)
+        .map_err(|e| output_error(path, format!("cannot read as an EXR image: {e}")))?;
+    let not_exr =
+        |e: exr::error::Error| output_error(path, format!("cannot read as an EXR image: {e}"));
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false)
+        .map_err(not_exr)?;
+    for header in &meta.headers {
+        let (w, h) = (header.layer_size.width(), header.layer_size.height());
+        let side = crate::config::MAX_IMAGE_SIDE as usize;
+        let pixels = w as u64 * h as u64;
+        if w > side || h > side || pixels > crate::limits::MAX_COMPARED_PIXELS {
+            return Err(output_error(
+                path,
+                format!(
+                    "its header declares a {w}x{h} image; pmsim reads images of at most \
+                     {side} pixels a side and {} pixels in all",
+                    crate::limits::MAX_COMPARED_PIXELS
+                ),
+            ));
+        }
+    }
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |resolution, _| {
+                (
+                    resolution.width(),
+                    vec![Color::ZERO; resolution.width() * resolution.height()],
+                )
+            },
+            |(width, pixels): &mut (usize, Vec<Color>),
+             position: Vec2<usize>,
+             (r, g, b, _a): (f32, f32, f32, f32)| {
+                pixels[position.y() * *width + position.x()] = Color::new(r, g, b);
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(not_exr)?;
     let size = image.layer_data.size;
     let (_, pixels) = image.layer_data.channel_data.pixels;
     Ok((size.width() as u32, size.height() as u32, pixels))

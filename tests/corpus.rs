@@ -77,6 +77,31 @@ fn garbage(len: u64) -> Vec<u8> {
     bytes
 }
 
+/// `n` vertices around the unit circle, then `usemtl light`.
+fn circle(n: usize) -> String {
+    let mut text = "mtllib s.mtl\n".to_string();
+    for i in 0..n {
+        let a = std::f64::consts::TAU * i as f64 / n as f64;
+        text.push_str(&format!("v {:.6} {:.6} 0\n", a.cos(), a.sin()));
+    }
+    text + "usemtl light\n"
+}
+
+/// One face of `n` vertices around a circle.
+pub fn polygon(n: usize) -> String {
+    let face: Vec<String> = (1..=n).map(|i| i.to_string()).collect();
+    circle(n) + "f " + &face.join(" ") + "\n"
+}
+
+/// The fan of that circle from its first vertex, one `f` line a triangle.
+pub fn fan(n: usize) -> String {
+    let mut text = circle(n);
+    for i in 2..n {
+        text.push_str(&format!("f 1 {i} {}\n", i + 1));
+    }
+    text
+}
+
 /// Write the file a case generates at run time.
 fn generate(g: &Generate, dir: &Path) {
     let path = dir.join(&g.file);
@@ -90,6 +115,20 @@ fn generate(g: &Generate, dir: &Path) {
         "sparse" => std::fs::File::create(&path)
             .and_then(|f| f.set_len(g.bytes))
             .unwrap(),
+        // Scenes that once took unbounded time to load (`bytes` is the count).
+        "polygon" => std::fs::write(&path, polygon(g.bytes as usize)).unwrap(),
+        "fan" => std::fs::write(&path, fan(g.bytes as usize)).unwrap(),
+        "copies" => {
+            let mut text = "mtllib s.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl light\n".to_string();
+            text.push_str(&"f 1 2 3\n".repeat(g.bytes as usize));
+            std::fs::write(&path, text).unwrap();
+        }
+        "mtllibs" => {
+            let mut text = "v 0 0 0\nv 1 0 0\nv 0 1 0\n".to_string();
+            text.push_str(&"mtllib s.mtl\nusemtl light\nusemtl white\n".repeat(g.bytes as usize));
+            text.push_str("usemtl light\nf 1 2 3\n");
+            std::fs::write(&path, text).unwrap();
+        }
         other => panic!("unknown generate kind `{other}`"),
     }
 }

@@ -10,6 +10,7 @@ mod determinism;
 mod dramsim;
 mod explore;
 mod hostile;
+mod hostile_inputs;
 mod interrupts;
 mod invariants;
 mod proptests;

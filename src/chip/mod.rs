@@ -133,7 +133,10 @@ pub fn trace_estimate(config: &Config) -> (u64, u64) {
     let memory = (records as f64 * record_bytes
         / (config.memory.dram_bytes_per_cycle(config.chip.clock_ghz) * config.chips as f64))
         as u64;
-    let cycles = compute.max(memory);
+    // The counts above are at the default cost of each operation and
+    // latency; a configuration that makes one slower (65,536 cycles a
+    // photon, a slow L2) stretches the run by up to that factor.
+    let cycles = compute.max(memory).saturating_mul(slowdown(config));
     // Units and FIFOs per chip: the most the wiring builds (with an L2).
     let rows = trace::rows_per_interval(config.chips as u64, 7, 23);
     let intervals = cycles.div_ceil(config.sim.trace_interval_cycles) + 1;
@@ -143,6 +146,70 @@ pub fn trace_estimate(config: &Config) -> (u64, u64) {
             .saturating_mul(rows)
             .saturating_mul(trace::ROW_BYTES_ESTIMATE),
     )
+}
+
+/// The most any per-operation cost or latency of `config` exceeds its
+/// default (`era2007`'s), at least 1: how much slower than the estimate's
+/// counts the run may be.
+fn slowdown(config: &Config) -> u64 {
+    let defaults = Config::default();
+    let (c, d) = (&config.controller, &defaults.controller);
+    let (r, rd) = (&config.ray_caster, &defaults.ray_caster);
+    let (g, gd) = (&config.gatherer, &defaults.gatherer);
+    let (m, md) = (&config.memory, &defaults.memory);
+    let latency = |x: &Config| x.memory.dram_latency_cycles(x.chip.clock_ghz).max(1);
+    let costs: [(u64, u64); 15] = [
+        (
+            c.decide_cycles_per_comparison.into(),
+            d.decide_cycles_per_comparison.into(),
+        ),
+        (c.pdf_cycles_per_cell.into(), d.pdf_cycles_per_cell.into()),
+        (c.ray_cycles.into(), d.ray_cycles.into()),
+        (c.cdf_cycles_per_step.into(), d.cdf_cycles_per_step.into()),
+        (
+            c.resolve_cycles_per_point.into(),
+            d.resolve_cycles_per_point.into(),
+        ),
+        (
+            c.resolve_cycles_per_term.into(),
+            d.resolve_cycles_per_term.into(),
+        ),
+        (r.node_cycles.into(), rd.node_cycles.into()),
+        (r.triangle_cycles.into(), rd.triangle_cycles.into()),
+        (r.shade_cycles.into(), rd.shade_cycles.into()),
+        (g.node_cycles.into(), gd.node_cycles.into()),
+        (g.photon_cycles.into(), gd.photon_cycles.into()),
+        (g.setup_cycles.into(), gd.setup_cycles.into()),
+        (m.hit_cycles.into(), md.hit_cycles.into()),
+        (
+            if m.l2_kib > 0 {
+                m.l2_hit_cycles.into()
+            } else {
+                0
+            },
+            md.l2_hit_cycles.into(),
+        ),
+        (latency(config), latency(&defaults)),
+    ];
+    costs
+        .into_iter()
+        .map(|(value, default)| value.div_ceil(default.max(1)))
+        .max()
+        .unwrap_or(1)
+        .max(1)
+}
+
+/// [cycles] The longest a memory request may wait with nothing moving: an
+/// L1 hit, an L2 hit, the DRAM latency and a line's transfer on the bus.
+fn longest_memory_wait(config: &Config) -> u64 {
+    let m = &config.memory;
+    let l2 = if m.l2_kib > 0 {
+        m.l2_hit_cycles as u64
+    } else {
+        0
+    };
+    let transfer = (m.line_bytes as f64 / m.dram_bytes_per_cycle(config.chip.clock_ghz)).ceil();
+    m.dram_latency_cycles(config.chip.clock_ghz) + m.hit_cycles as u64 + l2 + transfer as u64
 }
 
 /// Checks that need the whole configuration, made before the first cycle.
@@ -162,13 +229,16 @@ pub fn check_config(config: &Config) -> Result<(), Error> {
     }
     // Nothing moves while a request waits out the fixed latencies, so a
     // shorter deadlock window would report a healthy chip as stuck.
-    let m = &config.memory;
-    let wait = m.dram_latency_cycles(config.chip.clock_ghz) + m.hit_cycles as u64;
+    // (A unit busy with a long operation moves, so the per-operation costs
+    // do not count here; the latencies a request waits out do.)
+    let wait = longest_memory_wait(config);
     if config.sim.deadlock_cycles <= 2 * wait {
         return Err(Error::Config {
             key: "sim.deadlock_cycles".into(),
             message: format!(
-                "must exceed twice the DRAM latency plus the cache hit time ({} cycles at this clock); got {}",
+                "must exceed twice the longest memory wait: the cache hit time, the L2 hit time \
+                 (memory.l2_hit_cycles, with an L2), the DRAM latency and a line's transfer \
+                 ({} cycles at this clock); got {}",
                 2 * wait,
                 config.sim.deadlock_cycles
             ),
@@ -189,6 +259,7 @@ pub fn check_config(config: &Config) -> Result<(), Error> {
             });
         }
     }
+    crate::limits::check_timing(config)?;
     let (cycles, bytes) = trace_estimate(config);
     let limit = config.sim.max_trace_mib as u64 * 1024 * 1024;
     if bytes > limit {

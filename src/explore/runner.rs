@@ -185,6 +185,13 @@ pub fn jobs_or_cores(jobs: Option<usize>) -> Result<usize, Error> {
             key: "--jobs".into(),
             message: "must be at least 1".into(),
         }),
+        Some(n) if n > crate::setup::MAX_THREADS => Err(Error::Config {
+            key: "--jobs".into(),
+            message: format!(
+                "must be at most {} (got {n}); each job is a pmsim process",
+                crate::setup::MAX_THREADS
+            ),
+        }),
         Some(n) => Ok(n),
         None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
     }

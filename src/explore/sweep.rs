@@ -87,16 +87,35 @@ impl SweepFile {
             .collect()
     }
 
+    /// How many points the grid has (the product of its value counts),
+    /// or None past `u64`.
+    pub fn point_count(&self) -> Option<u64> {
+        self.grid
+            .iter()
+            .try_fold(1u64, |n, axis| n.checked_mul(axis.values.len() as u64))
+    }
+
     fn read(dir: &Path) -> Result<SweepFile, Error> {
         let path = dir.join(SWEEP_FILE);
         let text = crate::input::read_text(&path).map_err(|e| Error::Output {
             path: path.clone(),
             message: format!("cannot read ({e}); is this a folder `pmsim sweep` wrote?"),
         })?;
-        toml::from_str(&text).map_err(|e| Error::Output {
-            path,
+        let file: SweepFile = toml::from_str(&text).map_err(|e| Error::Output {
+            path: path.clone(),
             message: e.to_string(),
-        })
+        })?;
+        let ceiling = crate::limits::MAX_POINTS_CEILING as u64;
+        match file.point_count() {
+            Some(n) if n <= ceiling => Ok(file),
+            n => Err(Error::Output {
+                path,
+                message: format!(
+                    "its grid has {} points, more than any sweep may have ({ceiling})",
+                    n.map_or("over 2^64".to_string(), |n| n.to_string())
+                ),
+            }),
+        }
     }
 }
 
@@ -139,14 +158,36 @@ fn plan(args: &SweepArgs) -> Result<SweepFile, Error> {
             });
         }
     }
-    args.base.config()?;
+    let base = args.base.config()?;
     let file = SweepFile {
         base: args.base.run_base(&args.mode),
         grid,
     };
-    let points = file.points();
-    for (i, (p, _)) in points.iter().enumerate() {
-        if points[..i].iter().any(|(q, _)| q.name == p.name) {
+    // Counted before any point is made: a grid's points grow as a product.
+    let limit = base.limits.max_points as u64;
+    match file.point_count() {
+        Some(n) if n <= limit => {}
+        n => {
+            let counts: Vec<String> = file
+                .grid
+                .iter()
+                .map(|a| a.values.len().to_string())
+                .collect();
+            return Err(Error::Config {
+                key: "limits.max_points".into(),
+                message: format!(
+                    "the grid has {} points ({}), more than limits.max_points = {limit}; sweep \
+                     fewer values, or raise limits.max_points (at most {})",
+                    n.map_or("over 2^64".to_string(), |n| n.to_string()),
+                    counts.join(" x "),
+                    crate::limits::MAX_POINTS_CEILING
+                ),
+            });
+        }
+    }
+    let mut names = std::collections::HashSet::new();
+    for (p, _) in file.points() {
+        if !names.insert(p.name.clone()) {
             return Err(Error::Config {
                 key: "--grid".into(),
                 message: format!("two points share the folder name `{}`", p.name),
@@ -167,8 +208,16 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         .out
         .as_deref()
         .expect("clap requires --out without --collect");
+    let planning = crate::interrupt::Abandon::new(format!(
+        "while planning the sweep; nothing written to {}",
+        out.display()
+    ));
     let file = plan(&args)?;
+    drop(planning);
     let jobs = runner::jobs_or_cores(args.jobs)?;
+    if let Some(path) = &args.emit_jobs {
+        output::check_writable(path)?;
+    }
     output::create_dir(out)?;
     let out = crate::setup::absolute(out);
     let text = format!(
@@ -181,6 +230,14 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     if let Some(jobs_file) = &args.emit_jobs {
         let mut lines = String::new();
         for p in &points {
+            if crate::interrupt::interrupted() {
+                return Err(Error::Interrupted {
+                    what: format!(
+                        "while writing the job lines; {} not written",
+                        jobs_file.display()
+                    ),
+                });
+            }
             runner::clear_error(&out.join(&p.name))?;
             let mut command = vec![exe.display().to_string()];
             command.extend(file.base.run_args(p, &out.join(&p.name)));

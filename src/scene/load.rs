@@ -419,6 +419,13 @@ fn scan_mtl(path: &Path, text: &str) -> Result<HashMap<String, usize>, Error> {
                 if v[0] < 0.0 {
                     return Err(err(format!("`{keyword}` must not be negative")));
                 }
+                if keyword == "Ns" && v[0] > MAX_GLOSSY_EXPONENT {
+                    return Err(err(format!(
+                        "`Ns` must be at most {MAX_GLOSSY_EXPONENT} (got {}): the glossy lobe's \
+                         cos^Ns overflows 32-bit floats beyond; for a mirror use `illum 3`",
+                        rest[0]
+                    )));
+                }
             }
             "illum" => match rest.first().map(|w| w.parse::<u8>()) {
                 Some(Ok(0..=10)) => {}
@@ -714,6 +721,7 @@ fn build_geometry(
         };
         out_materials.push(material_from(m, library)?);
     }
+    check_scale(obj_path, &models)?;
     let mut triangles = Vec::new();
     let mut dropped = DroppedTriangles::default();
     let mut seen: HashSet<[[u32; 3]; 3]> = HashSet::new();
@@ -853,6 +861,58 @@ fn build_geometry(
         ));
     }
     Ok((out_materials, triangles, dropped))
+}
+
+/// The largest glossy exponent (`Ns`) accepted: the images stay finite up
+/// to 1e8 (measured on `scenes/glossy`); NaN from 1e10 on.
+pub const MAX_GLOSSY_EXPONENT: f32 = 1e6;
+
+/// [scene units] The smallest and largest bounding-box diagonal of a
+/// scene. Below, the ray offsets (1e-5 of the diagonal, but at least 1e-8)
+/// swallow the scene and it renders black (measured: the Cornell box
+/// scaled to 1e-6 is black, to 1e-3 it renders); above, triangle areas
+/// and photon powers overflow 32-bit floats (from 1e12 on).
+pub const SCENE_DIAGONAL_RANGE: (f32, f32) = (1e-3, 1e9);
+
+/// Refuse a scene too small or too large for 32-bit floats, before its
+/// triangles are read as degenerate or overflowing.
+fn check_scale(obj_path: &Path, models: &[tobj::Model]) -> Result<(), Error> {
+    let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+    for model in models.iter().filter(|m| !m.mesh.indices.is_empty()) {
+        for &i in &model.mesh.indices {
+            let i = i as usize * 3;
+            let v = Vec3::from_slice(&model.mesh.positions[i..i + 3]);
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if lo.x > hi.x {
+        return Ok(()); // no faces: reported as an empty scene
+    }
+    // Largest extent first, so that the check itself cannot overflow.
+    let extent = hi - lo;
+    let scale = extent.max_element();
+    let diagonal = if scale.is_finite() && scale > 0.0 {
+        scale * (extent / scale).length()
+    } else {
+        scale
+    };
+    let (min, max) = SCENE_DIAGONAL_RANGE;
+    // An overflowing box is named by the checks of areas and of the box.
+    if !diagonal.is_finite() || (min..=max).contains(&diagonal) {
+        return Ok(());
+    }
+    Err(Error::scene(
+        obj_path,
+        None,
+        format!(
+            "the scene is {diagonal:e} units across (its bounding box's diagonal, {:?} to {:?}); \
+             pmsim renders scenes from {min:e} to {max:e} units across (32-bit floats): scale \
+             its coordinates (and the camera's) into that range",
+            lo.to_array(),
+            hi.to_array()
+        ),
+    ))
 }
 
 /// [triangles] The most a scene may have: 16 million, about 4 GiB of
