@@ -693,11 +693,11 @@ impl Config {
         in_range("gather.caustic_k", self.gather.caustic_k, 1, 65_536)?;
         // Below, the radius of a scene at the smallest scale pmsim renders
         // squares to nothing in 32-bit floats and every gather is NaN.
-        finite_in(
+        let radius = self.gather.max_radius_rel;
+        check(
+            radius.is_finite() && (1e-6..=1e6).contains(&radius),
             "gather.max_radius_rel",
-            self.gather.max_radius_rel as f64,
-            1e-6,
-            1e6,
+            format!("must be a finite number from 0.000001 to 1000000 (got {radius})"),
         )?;
         check(
             self.gather.cone_filter_k.is_finite() && self.gather.cone_filter_k >= 1.0,

@@ -422,12 +422,19 @@ fn a_trace_that_would_be_too_large_is_refused_before_the_run() {
 
 #[test]
 fn a_trace_that_outgrows_its_estimate_stops_the_run() {
-    // The estimate counts one cycle per photon record; 200 make the run far
-    // longer than estimated, so the trace passes the check and then outgrows
-    // its 1 MiB.
+    // The estimate scales with every per-operation cost (so 200 cycles a
+    // photon is refused up front), but it does not model a chip starved of
+    // parallelism: one ray in flight, one gather per engine, one MSHR make
+    // the run longer than estimated, so the trace passes the check and then
+    // outgrows its 1 MiB.
+    let slow = small(&["gatherer.photon_cycles=200", "sim.max_trace_mib=1"]);
+    assert!(pmsim::chip::check_config(&slow).is_err());
     let c = small(&[
-        "gatherer.photon_cycles=200",
-        "sim.trace_interval_cycles=500",
+        "ray_caster.pipelines=1",
+        "ray_caster.rays_per_pipeline=1",
+        "gatherer.gathers_per_engine=1",
+        "memory.mshrs=1",
+        "sim.trace_interval_cycles=250",
         "sim.max_trace_mib=1",
     ]);
     assert!(pmsim::chip::check_config(&c).is_ok());

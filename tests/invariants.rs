@@ -53,11 +53,12 @@ fn every_mode_records_its_invariants_and_they_hold() {
         "tile.size=8",
     ];
     for (mode, extra, want) in [
-        ("functional", &[][..], 1),
-        ("memory", &["--set", "memory.l2_kib=64"][..], 6),
+        // Each mode's own checks, and the pixels written once and finite.
+        ("functional", &[][..], 2),
+        ("memory", &["--set", "memory.l2_kib=64"][..], 7),
         // Per chip: FIFOs, six memory channels, three caches twice; then
-        // the frame buffer and the unit states; and the pixels.
-        ("timing", &timing[..], 1 + 2 * (1 + 6 + 3 * 2) + 2),
+        // the frame buffer and the unit states.
+        ("timing", &timing[..], 2 + 2 * (1 + 6 + 3 * 2) + 2),
     ] {
         let out = dir.join(mode);
         let mut args = vec!["--mode", mode];

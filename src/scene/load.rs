@@ -907,10 +907,15 @@ fn check_scale(obj_path: &Path, models: &[tobj::Model]) -> Result<(), Error> {
         None,
         format!(
             "the scene is {diagonal:e} units across (its bounding box's diagonal, {:?} to {:?}); \
-             pmsim renders scenes from {min:e} to {max:e} units across (32-bit floats): scale \
-             its coordinates (and the camera's) into that range",
+             pmsim renders scenes from {min:e} to {max:e} units across ({}): scale its \
+             coordinates (and the camera's) into that range",
             lo.to_array(),
-            hi.to_array()
+            hi.to_array(),
+            if diagonal < min {
+                "smaller, the ray offsets swallow the scene and its areas underflow"
+            } else {
+                "larger, a triangle's area overflows 32-bit floats"
+            }
         ),
     ))
 }
