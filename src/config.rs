@@ -456,7 +456,7 @@ impl ConfigBuilder {
                 message,
             };
         let text = crate::input::read_text(path).map_err(|e| match e {
-            crate::input::ReadError::NotText { line } => {
+            crate::input::ReadError::NotText { line, .. } => {
                 file_error(Some(line), None, e.to_string())
             }
             crate::input::ReadError::Io(m) => file_error(None, None, format!("cannot read: {m}")),
@@ -691,7 +691,14 @@ impl Config {
         in_range("gather.k", self.gather.k, 1, 65_536)?;
         in_range("gather.importance_k", self.gather.importance_k, 1, 65_536)?;
         in_range("gather.caustic_k", self.gather.caustic_k, 1, 65_536)?;
-        positive("gather.max_radius_rel", self.gather.max_radius_rel)?;
+        // Below, the radius of a scene at the smallest scale pmsim renders
+        // squares to nothing in 32-bit floats and every gather is NaN.
+        let radius = self.gather.max_radius_rel;
+        check(
+            radius.is_finite() && (1e-6..=1e6).contains(&radius),
+            "gather.max_radius_rel",
+            format!("must be a finite number from 0.000001 to 1000000 (got {radius})"),
+        )?;
         check(
             self.gather.cone_filter_k.is_finite() && self.gather.cone_filter_k >= 1.0,
             "gather.cone_filter_k",
