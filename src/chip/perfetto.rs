@@ -17,7 +17,13 @@
 //! Only cycles `sim.perfetto_start_cycle ..` `+ sim.perfetto_cycles` are
 //! recorded, and at most `sim.perfetto_max_events` events, so the file stays
 //! small enough to open (about 100 bytes an event). Timestamps are in
-//! microseconds of simulated time at `chip.clock_ghz`.
+//! microseconds of simulated time at `chip.clock_ghz`, as the format wants,
+//! but always a whole number of nanoseconds (three decimals): Perfetto keeps
+//! time in integer nanoseconds, and a slice's start and end come from the
+//! one rounding of each cycle to its nanosecond ([`PerfettoRecorder::ns`]),
+//! so the slices of a track abut and never overlap, whatever the clock. A
+//! state shorter than a nanosecond after that rounding (one cycle above
+//! 1 GHz, at most) is not drawn.
 
 use std::io::Write;
 
@@ -26,6 +32,16 @@ use crate::chip::system::System;
 use crate::chip::unit::FlowPhase;
 use crate::error::Error;
 
+/// [ns] A time written as the trace format's microseconds with three
+/// decimals, from integer nanoseconds, so no float rounding can move it.
+struct Micros(u64);
+
+impl std::fmt::Display for Micros {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}.{:03}", self.0 / 1000, self.0 % 1000)
+    }
+}
+
 pub struct PerfettoRecorder<W: Write> {
     out: W,
     start: u64,
@@ -33,8 +49,8 @@ pub struct PerfettoRecorder<W: Write> {
     max_events: u64,
     events: u64,
     sample_cycles: u64,
-    /// [us/cycle]
-    us_per_cycle: f64,
+    /// [GHz] Cycles per nanosecond.
+    clock_ghz: f64,
     /// Per unit (in [`System::units`] order): its chip and thread id.
     tracks: Vec<(Option<u32>, usize)>,
     /// Per unit (in [`System::units`] order): its state and since when.
@@ -118,7 +134,7 @@ impl<W: Write> PerfettoRecorder<W> {
             max_events: s.perfetto_max_events,
             events: 0,
             sample_cycles: s.perfetto_sample_cycles,
-            us_per_cycle: 1e-3 / config.chip.clock_ghz,
+            clock_ghz: config.chip.clock_ghz,
             states: vec![(UnitState::Idle, s.perfetto_start_cycle); units],
             fifos,
             dram_bytes: vec![0; system.chips.len()],
@@ -133,8 +149,15 @@ impl<W: Write> PerfettoRecorder<W> {
         }
     }
 
-    fn ts(&self, cycle: u64) -> f64 {
-        cycle as f64 * self.us_per_cycle
+    /// [ns] The start of `cycle`, rounded to the nearest nanosecond: the
+    /// one time grid of every event, so equal cycles give equal times.
+    fn ns(&self, cycle: u64) -> u64 {
+        (cycle as f64 / self.clock_ghz).round() as u64
+    }
+
+    /// The start of `cycle` as the format's microseconds.
+    fn ts(&self, cycle: u64) -> Micros {
+        Micros(self.ns(cycle))
     }
 
     fn event(&mut self, json: String) {
@@ -152,12 +175,15 @@ impl<W: Write> PerfettoRecorder<W> {
     /// A unit's state slice `[from, to)`, clipped to the window.
     fn slice(&mut self, chip: Option<u32>, tid: usize, state: UnitState, from: u64, to: u64) {
         let (from, to) = (from.max(self.start), to.min(self.end));
-        if to > from {
+        // Both ends on the nanosecond grid: this slice ends exactly where
+        // the track's next one starts.
+        let (start_ns, end_ns) = (self.ns(from), self.ns(to));
+        if end_ns > start_ns {
             let json = format!(
-                r#"{{"name":"{}","ph":"X","ts":{:.4},"dur":{:.4},"pid":{},"tid":{tid}}}"#,
+                r#"{{"name":"{}","ph":"X","ts":{},"dur":{},"pid":{},"tid":{tid}}}"#,
                 state.name(),
-                self.ts(from),
-                self.ts(to) - self.ts(from),
+                Micros(start_ns),
+                Micros(end_ns - start_ns),
                 pid(chip)
             );
             self.event(json);
@@ -213,7 +239,7 @@ impl<W: Write> PerfettoRecorder<W> {
                 if self.fifos[c][k] != Some(n) {
                     self.fifos[c][k] = Some(n);
                     let json = format!(
-                        r#"{{"name":"{name}","ph":"C","ts":{:.4},"pid":{},"args":{{"messages":{n}}}}}"#,
+                        r#"{{"name":"{name}","ph":"C","ts":{},"pid":{},"args":{{"messages":{n}}}}}"#,
                         self.ts(now),
                         pid(Some(c as u32))
                     );
@@ -233,9 +259,9 @@ impl<W: Write> PerfettoRecorder<W> {
                     .sum();
                 let delta = bytes - self.dram_bytes[c];
                 self.dram_bytes[c] = bytes;
-                let gbps = delta as f64 / (elapsed * self.us_per_cycle * 1e3);
+                let gbps = delta as f64 / (elapsed / self.clock_ghz);
                 let json = format!(
-                    r#"{{"name":"dram GB/s","ph":"C","ts":{:.4},"pid":{},"args":{{"GB/s":{gbps:.3}}}}}"#,
+                    r#"{{"name":"dram GB/s","ph":"C","ts":{},"pid":{},"args":{{"GB/s":{gbps:.3}}}}}"#,
                     self.ts(now),
                     pid(Some(c as u32))
                 );
@@ -263,7 +289,7 @@ impl<W: Write> PerfettoRecorder<W> {
                 };
                 let id = (chip.unwrap_or(0) as u64) << 40 | m.id;
                 events.push(format!(
-                    r#"{{"name":"{}","cat":"flow","ph":"{ph}","bp":"e","id":{id},"ts":{:.4},"pid":{},"tid":{tid}}}"#,
+                    r#"{{"name":"{}","cat":"flow","ph":"{ph}","bp":"e","id":{id},"ts":{},"pid":{},"tid":{tid}}}"#,
                     m.what,
                     self.ts(m.cycle),
                     pid(chip)
@@ -283,7 +309,7 @@ impl<W: Write> PerfettoRecorder<W> {
             let tile = self.tiles_assigned as usize;
             let chip = host.tile_chip[tile];
             let json = format!(
-                r#"{{"name":"tile {tile}","cat":"tile","ph":"b","id":{tile},"ts":{:.4},"pid":{}}}"#,
+                r#"{{"name":"tile {tile}","cat":"tile","ph":"b","id":{tile},"ts":{},"pid":{}}}"#,
                 self.ts(now - 1),
                 pid(chip)
             );
@@ -294,7 +320,7 @@ impl<W: Write> PerfettoRecorder<W> {
         while self.tiles_finished < host.finished_order.len() {
             let tile = host.finished_order[self.tiles_finished] as usize;
             let json = format!(
-                r#"{{"name":"tile {tile}","cat":"tile","ph":"e","id":{tile},"ts":{:.4},"pid":{}}}"#,
+                r#"{{"name":"tile {tile}","cat":"tile","ph":"e","id":{tile},"ts":{},"pid":{}}}"#,
                 self.ts(now - 1),
                 pid(host.tile_chip[tile])
             );
@@ -315,7 +341,7 @@ impl<W: Write> PerfettoRecorder<W> {
         let close = self.ts(now.min(self.end));
         for tile in std::mem::take(&mut self.open_tiles) {
             let json = format!(
-                r#"{{"name":"tile {tile}","cat":"tile","ph":"e","id":{tile},"ts":{close:.4},"pid":{}}}"#,
+                r#"{{"name":"tile {tile}","cat":"tile","ph":"e","id":{tile},"ts":{close},"pid":{}}}"#,
                 pid(system.host.tile_chip[tile])
             );
             self.event(json);
@@ -326,7 +352,7 @@ impl<W: Write> PerfettoRecorder<W> {
         let note = if self.truncated {
             format!(
                 r#",
-{{"name":"truncated after {} events (sim.perfetto_max_events)","ph":"i","s":"g","ts":{:.4},"pid":0,"tid":0}}"#,
+{{"name":"truncated after {} events (sim.perfetto_max_events)","ph":"i","s":"g","ts":{},"pid":0,"tid":0}}"#,
                 self.max_events,
                 self.ts(now.min(self.end))
             )
