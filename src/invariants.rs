@@ -16,7 +16,7 @@ use serde::Serialize;
 use crate::error::Error;
 
 /// Whether a check held.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Status {
     Holds,
@@ -27,7 +27,7 @@ pub enum Status {
 }
 
 /// One invariant, checked.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Check {
     pub name: &'static str,
     /// The chip it is about (chip-model checks of one chip).
@@ -40,7 +40,7 @@ pub struct Check {
     /// The counts it compared.
     pub counts: BTreeMap<&'static str, u64>,
     /// What broke it, one line each (empty when it holds).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub failures: Vec<String>,
 }
 
@@ -109,7 +109,7 @@ impl Check {
 }
 
 /// The checks of a run, as `report.json` holds them.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Invariants {
     /// No check failed.
     pub hold: bool,

@@ -49,6 +49,7 @@ pub mod photon;
 pub mod provenance;
 pub mod render;
 pub mod rng;
+pub mod run_report;
 pub mod scene;
 pub mod setup;
 

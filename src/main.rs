@@ -15,6 +15,7 @@ use pmsim::explore::sensitivity::SensitivityArgs;
 use pmsim::explore::sweep::SweepArgs;
 use pmsim::photon::trace_photon_maps;
 use pmsim::render::functional::render_with_maps;
+use pmsim::run_report::{ImageSummary, ModeResults, RunReport};
 use pmsim::setup::{build_config, load_scene};
 use pmsim::{ConfigBuilder, compare, output};
 
@@ -450,46 +451,36 @@ fn run(args: RunArgs) -> Result<(), Error> {
         args.config_path.as_deref(),
         &config_toml,
     )?;
-    let digest = output::image_digest(&pixels);
-    let mut report = serde_json::json!({
-        "mode": match args.mode {
-            Mode::Timing => "timing",
-            Mode::Functional => "functional",
-            Mode::Memory => "memory",
-        },
-        "scene": scene.name,
-        "image": {
-            "width": width,
-            "height": height,
-            "mean_rgb": compare::mean_rgb(&pixels),
-            "digest": digest,
-        },
-        "work": work,
-        "provenance": provenance.to_json(),
-        "complete": failure.is_none(),
-        "invariants": invariants,
-    });
-    if let Some(Error::Stopped { cycle, limit, .. }) = &failure {
-        report["stopped"] = serde_json::Value::String(if limit == pmsim::interrupt::LIMIT {
+    let stopped_at = match &failure {
+        Some(Error::Stopped { cycle, limit, .. }) => Some(if limit == pmsim::interrupt::LIMIT {
             format!("interrupted at cycle {cycle}")
         } else {
             format!("{limit} reached at cycle {cycle}")
-        });
-    }
-    let extra = match (&timing, &memory) {
-        (Some(t), _) => Some(serde_json::to_value(t).expect("report serialises")),
-        (_, Some(m)) => Some(serde_json::to_value(m).expect("report serialises")),
+        }),
         _ => None,
     };
-    if let Some(extra) = extra {
-        let (serde_json::Value::Object(into), serde_json::Value::Object(from)) =
-            (&mut report, extra)
-        else {
-            unreachable!("both are objects");
-        };
-        into.extend(from);
-    }
-    let report_text = serde_json::to_string_pretty(&report).expect("report serialises") + "\n";
+    let results = match (args.mode, &timing, &memory) {
+        (Mode::Timing, Some(t), _) => ModeResults::Timing(Box::new(t.clone())),
+        (Mode::Memory, _, Some(m)) => ModeResults::Memory(Box::new(m.clone())),
+        _ => ModeResults::Functional,
+    };
+    let report = RunReport {
+        schema_version: pmsim::run_report::SCHEMA_VERSION,
+        scene: scene.name.clone(),
+        image: ImageSummary {
+            width,
+            height,
+            mean_rgb: compare::mean_rgb(&pixels),
+            digest: output::image_digest(&pixels),
+        },
+        work: work.clone(),
+        provenance: provenance.clone(),
+        complete: failure.is_none(),
+        invariants,
+        stopped: stopped_at,
+        results,
+    };
+    let report_text = report.to_json_text();
     // A stopped run keeps what was counted so far, marked incomplete, and
     // its trace; no image, no plots.
     if failure.is_none() {

@@ -310,7 +310,7 @@ struct TileRun {
 }
 
 /// One cache's line in the report.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct MemoryCacheReport {
     pub name: &'static str,
     pub size_kib: u64,
@@ -323,7 +323,7 @@ pub struct MemoryCacheReport {
     pub bytes_below: u64,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct MemoryDramReport {
     pub bytes_read: u64,
     pub bytes_written: u64,
@@ -333,7 +333,7 @@ pub struct MemoryDramReport {
 }
 
 /// The memory-mode report (merged into `report.json`).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct MemoryReport {
     pub order: &'static str,
     /// [bytes] What the algorithm asked of memory, by kind, before any cache.

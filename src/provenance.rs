@@ -17,7 +17,7 @@ use sha2::{Digest, Sha256};
 
 use crate::error::Error;
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Provenance {
     pub pmsim_version: &'static str,
     pub scene: SceneFiles,
@@ -28,7 +28,7 @@ pub struct Provenance {
 }
 
 /// The scene and the files it was read from.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct SceneFiles {
     /// The `scene.toml` given to `--scene`, made absolute, or `<embedded>/cornell/scene.toml`.
     pub path: String,
@@ -39,7 +39,7 @@ pub struct SceneFiles {
 }
 
 /// How the run was asked for; differs between runs that reproduce each other.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Invocation {
     /// The process's arguments, shell-quoted.
     pub command_line: String,

@@ -12,18 +12,25 @@ use crate::chip::unit::Role;
 use crate::memory::DataKind;
 use crate::render::functional::Work;
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct UnitReport {
     /// `None` for the host.
     pub chip: Option<u32>,
+    /// The unit's name (`host`, `controller`, `ray_caster`, `photon_gatherer`,
+    /// `ray_cache`, `photon_cache`, `l2`, `dram`).
     pub name: &'static str,
     /// `unit`, `cache` or `dram`.
     pub kind: &'static str,
-    /// Fractions of all cycles; the five sum to 1.
+    /// [fraction of all cycles] Cycles it did its own work; the five states
+    /// sum to 1 (their definitions are in `docs/architecture.md`).
     pub busy: f64,
+    /// [fraction of all cycles] Work on the chip, none for this unit.
     pub starved: f64,
+    /// [fraction of all cycles] A message waited for room in a full FIFO.
     pub blocked: f64,
+    /// [fraction of all cycles] Waiting for the memory below.
     pub mem_wait: f64,
+    /// [fraction of all cycles] No tile on the chip and none coming.
     pub idle: f64,
     /// Fraction of pipeline-cycles (or engine-cycles) that computed.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -36,19 +43,24 @@ pub struct UnitReport {
     pub demand_bytes: Option<u64>,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct FifoReport {
     pub chip: u32,
+    /// The FIFO's name (see `docs/architecture.md`).
     pub name: &'static str,
+    /// [messages]
     pub capacity: u64,
     /// [bytes/cycle] The link's width; 0 = none.
     pub width_bytes: u32,
+    /// [messages] Messages pushed over the run.
     pub pushes: u64,
+    /// [messages] Mean over all cycles, and the most at once.
     pub mean_occupancy: f64,
     pub max_occupancy: u64,
     /// [bytes] Mean and most bytes held.
     pub mean_bytes: f64,
     pub peak_bytes: u64,
+    /// [fraction of all cycles] Cycles that ended with the FIFO full.
     pub full_fraction: f64,
     /// Fraction of the cycles in which the link carried a message (links
     /// with a width only).
@@ -57,7 +69,7 @@ pub struct FifoReport {
 }
 
 /// One buffer of a unit's on-chip storage.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct BufferReport {
     pub name: &'static str,
     /// [bytes] Size of one entry, when all have one size.
@@ -70,7 +82,7 @@ pub struct BufferReport {
 }
 
 /// A unit's on-chip storage: its buffers and their total.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct StorageReport {
     pub chip: u32,
     pub unit: &'static str,
@@ -82,31 +94,41 @@ pub struct StorageReport {
     pub buffers: Vec<BufferReport>,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct CacheReport {
     pub chip: u32,
+    /// `ray_cache`, `photon_cache` or `l2`.
     pub name: &'static str,
+    /// [KiB]
     pub size_kib: u64,
+    /// [requests]
     pub hits: u64,
     /// Misses that started a line fill, plus those merged into one in flight.
     pub misses: u64,
+    /// [requests] Misses merged into a line fill already in flight.
     pub merged_misses: u64,
+    /// hits / (hits + misses).
     pub hit_rate: f64,
     /// [bytes] Bytes asked of the level below (fills times the line).
     pub bytes_below: u64,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct DramReport {
+    /// [bytes] Read from DRAM, all chips.
     pub bytes_read: u64,
+    /// [bytes] Written to DRAM (finished tiles' frame buffers), all chips.
     pub bytes_written: u64,
-    /// Peak of all chips together.
+    /// [GB/s] Peak of all chips together.
     pub peak_gbps: f64,
+    /// [GB/s] Bytes read and written over the frame time.
     pub achieved_gbps: f64,
     /// Fraction of chip-cycles in which a DRAM bus carried data.
     pub bus_utilization: f64,
+    /// [bytes] By kind of data (`bvh_node`, `triangle`, `kd_node`,
+    /// `photon_record`, `tile_data`).
     pub bytes_by_kind: BTreeMap<&'static str, u64>,
-    /// By requesting unit (the cache or port that asked).
+    /// [bytes] By requesting unit (the cache or port that asked).
     pub bytes_by_unit: BTreeMap<&'static str, u64>,
     /// [cycles] Chip-cycles in which a request waited for room in a full DRAM queue.
     pub queue_full_cycles: u64,
@@ -114,9 +136,9 @@ pub struct DramReport {
     pub max_queued: u64,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct ReorderReport {
-    /// Hash queues drained because they filled, and drained partly full.
+    /// [drains] Hash queues drained because they filled, and drained partly full.
     pub full_drains: u64,
     pub partial_drains: u64,
     /// [entries] Most gathers held in one chip's hash queues at once.
@@ -125,25 +147,48 @@ pub struct ReorderReport {
     pub hash_full_cycles: u64,
 }
 
-#[derive(Clone, Debug, Serialize)]
+/// What bounds the bottleneck unit, in one word a table can group by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum BottleneckKind {
+    /// Its pipelines are busy: more of them would help.
+    Compute,
+    /// Its work waits on memory with the DRAM bus at least 60% busy.
+    MemoryBandwidth,
+    /// Its work waits on memory with the DRAM bus less busy: the time of
+    /// each access, not the bandwidth, holds it back.
+    MemoryLatency,
+}
+
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Bottleneck {
+    /// The chip of the unit.
     pub chip: Option<u32>,
+    /// The compute unit that most often computes or waits on memory.
     pub unit: &'static str,
+    /// What bounds it: `compute`, `memory-bandwidth` or `memory-latency`
+    /// (the rule is in the summary's last clause).
+    pub kind: BottleneckKind,
     /// The state that dominates the unit's non-idle time.
     pub state: &'static str,
+    /// [fraction of all cycles] The unit's time in that state.
     pub fraction: f64,
     /// The configuration keys whose change should help most, one of which
     /// `pmsim sensitivity` should rank first; empty when the counters cannot
     /// tell.
     pub levers: Vec<&'static str>,
+    /// All of the above as a sentence, with the advice.
     pub summary: String,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Report {
     pub chips: u32,
+    /// [cycles] Cycles simulated: the frame's length on the chip.
     pub cycles: u64,
+    /// [GHz] `chip.clock_ghz`.
     pub clock_ghz: f64,
+    /// [ms] cycles / clock.
     pub frame_time_ms: f64,
     pub units: Vec<UnitReport>,
     pub fifos: Vec<FifoReport>,
@@ -553,7 +598,7 @@ fn bottleneck(
     let memory_bound =
         state == UnitState::MemWait || u.pipeline_utilization.is_some_and(|p| p < 0.85);
     let m = &config.memory;
-    let (why, levers): (String, Vec<&'static str>) = if memory_bound {
+    let (kind, why, levers): (BottleneckKind, String, Vec<&'static str>) = if memory_bound {
         let waiting = match (state, u.pipeline_utilization) {
             (UnitState::MemWait, _) | (_, None) => "waiting on memory".to_string(),
             (_, Some(p)) => format!(
@@ -570,6 +615,7 @@ fn bottleneck(
         let cache_lever = cache.and(resources).map(|(_, _, key)| key);
         if dram.bus_utilization >= 0.6 {
             (
+                BottleneckKind::MemoryBandwidth,
                 format!(
                     "{waiting}, with the DRAM bus busy {}: bound by DRAM bandwidth",
                     pct(dram.bus_utilization)
@@ -588,6 +634,7 @@ fn bottleneck(
                 Vec::new()
             };
             (
+                BottleneckKind::MemoryLatency,
                 format!(
                     "{waiting}, with the DRAM bus busy only {}: bound by memory latency \
                      ({} of its requests miss the cache)",
@@ -600,6 +647,7 @@ fn bottleneck(
     } else {
         match u.pipeline_utilization {
             Some(p) => (
+                BottleneckKind::Compute,
                 format!(
                     "computing, with its pipelines {} used: bound by its compute",
                     pct(p)
@@ -609,7 +657,7 @@ fn bottleneck(
                     .into_iter()
                     .collect(),
             ),
-            None => ("computing".to_string(), Vec::new()),
+            None => (BottleneckKind::Compute, "computing".to_string(), Vec::new()),
         }
     };
     let quoted: Vec<String> = levers.iter().map(|k| format!("`{k}`")).collect();
@@ -627,6 +675,7 @@ fn bottleneck(
     Bottleneck {
         chip: u.chip,
         unit: u.name,
+        kind,
         state: state.name(),
         fraction,
         levers,

@@ -56,13 +56,14 @@ const MAX_PLOTTED_TRACE_BYTES: u64 = 16 << 20;
 pub fn write_timing_extras(
     out: &Path,
     chip_markdown: &str,
-    report: &serde_json::Value,
+    report: &crate::run_report::RunReport,
     provenance: &crate::provenance::Provenance,
     trace: &Path,
     config: &crate::Config,
 ) -> Result<(), Error> {
     let mut md = crate::provenance::insert_after_title(chip_markdown, &provenance.markdown());
-    if let Some(balance) = balance::chip_balance_markdown(report) {
+    let report = serde_json::to_value(report).expect("report serialises");
+    if let Some(balance) = balance::chip_balance_markdown(&report) {
         md.push_str(&balance);
     }
     md.push_str("\n## Plots\n\n");

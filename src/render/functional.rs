@@ -31,7 +31,7 @@ use crate::rng::{Domain, Rng};
 use crate::scene::Scene;
 
 /// Counts of the work done (the `"work"` object of `report.json`).
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub struct Work {
     pub photon_rays: u64,
     pub global_photons_emitted: u64,
