@@ -140,6 +140,10 @@ enum Command {
     /// Run every combination of configuration values (`--grid`), one run per
     /// point, then sweep.csv, summary.md and plots.
     Sweep(SweepArgs),
+    /// Build sweep.csv and summary.md from any run folders (random designs,
+    /// an optimiser's points): a row per folder, the configuration keys that
+    /// differ between them as columns.
+    Collect(pmsim::explore::collect::CollectArgs),
     /// Rank the resources by the frame time saved when each is made twice as large.
     Sensitivity(SensitivityArgs),
     /// Run one of the bandwidth experiments of docs/results.md: its runs,
@@ -205,6 +209,7 @@ fn main() -> ExitCode {
             diff_image,
         } => compare_paths(a, b, block, json, diff_image),
         Command::Sweep(args) => pmsim::explore::sweep::sweep(args),
+        Command::Collect(args) => pmsim::explore::collect::collect(args),
         Command::Sensitivity(args) => pmsim::explore::sensitivity::sensitivity(args),
         Command::Experiment(args) => pmsim::explore::experiments::experiment(args),
         Command::Keys { markdown } => keys(markdown),

@@ -153,16 +153,23 @@ fn a_2x2_sweep_gives_4_rows_whatever_the_jobs() {
         "memory.photon_cache_kib",
         "memory.dram_gbps",
         "status",
+        "point",
         "cycles",
         "frame_time_ms",
-        "dram_bytes_read",
-        "dram_bytes_by_kind_photon_record",
-        "dram_achieved_gbps",
-        "units_chip0_photon_gatherer_busy",
-        "units_chip0_ray_caster_mem_wait",
-        "caches_chip0_photon_cache_hit_rate",
-        "work_eye_rays",
-        "bottleneck",
+        "dram.bytes_read",
+        "dram.bytes_by_kind.photon_record",
+        "dram.achieved_gbps",
+        "units.chip0.photon_gatherer.busy",
+        "units.chip0.photon_gatherer.starved",
+        "units.chip0.photon_gatherer.blocked",
+        "units.chip0.ray_caster.mem_wait",
+        "units.chip0.ray_caster.idle",
+        "caches.chip0.photon_cache.hit_rate",
+        "fifos.chip0.caustic_gathers.full_fraction",
+        "work.eye_rays",
+        "bottleneck.unit",
+        "bottleneck.kind",
+        "bottleneck.summary",
         "error",
     ] {
         assert!(
@@ -185,8 +192,29 @@ fn a_2x2_sweep_gives_4_rows_whatever_the_jobs() {
             ("1024", "25.6", "ok")
         ]
     );
+    // One naming style: every column is a configuration key or a dotted report name.
+    assert!(
+        !header
+            .iter()
+            .any(|h| ["units_", "dram_", "caches_", "fifos_", "work_"]
+                .iter()
+                .any(|old| h.starts_with(old))),
+        "{header:?}"
+    );
+    assert_eq!(
+        rows[1][col("point")],
+        "memory.photon_cache_kib=16__memory.dram_gbps=6.4"
+    );
+    for row in &rows[1..] {
+        assert!(
+            ["compute", "memory-bandwidth", "memory-latency"]
+                .contains(&row[col("bottleneck.kind")].as_str()),
+            "{row:?}"
+        );
+        assert!(row[col("bottleneck.summary")].contains(&row[col("bottleneck.unit")]));
+    }
     // A bigger photon cache reads less from DRAM: the points really differ.
-    let bytes = |row: usize| rows[row][col("dram_bytes_read")].parse::<u64>().unwrap();
+    let bytes = |row: usize| rows[row][col("dram.bytes_read")].parse::<u64>().unwrap();
     assert!(bytes(3) < bytes(1), "{} vs {}", bytes(3), bytes(1));
     // Each point is a complete run folder, named after its values.
     let point = one.join("memory.photon_cache_kib=16__memory.dram_gbps=6.4");
@@ -342,6 +370,99 @@ fn a_failing_point_is_reported_and_the_others_finish() {
         stderr(&r)
     );
     assert!(!dir.join("typo").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `--resume` runs only the points without a complete report of the same
+/// configuration; `pmsim collect` tables any run folders, the keys that
+/// differ as columns.
+#[test]
+fn resume_skips_complete_points_and_collect_tables_any_run_folders() {
+    let dir = temp_dir("explore-resume");
+    let out = dir.join("sweep");
+    let r = sweep(&out, &["memory.photon_cache_kib=16,64"], &["--jobs", "2"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let kept = out.join("memory.photon_cache_kib=16/report.json");
+    let before = (
+        read(&kept),
+        std::fs::metadata(&kept).unwrap().modified().unwrap(),
+    );
+    // One point lost its report; one point is new.
+    std::fs::remove_file(out.join("memory.photon_cache_kib=64/report.json")).unwrap();
+    let grid = ["memory.photon_cache_kib=16,64,256"];
+    let r = sweep(&out, &grid, &["--jobs", "2", "--resume"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(
+        stdout(&r)
+            .contains("resuming: 1 of 3 points are complete with the same configuration; 2 to run"),
+        "{}",
+        stdout(&r)
+    );
+    let after = (
+        read(&kept),
+        std::fs::metadata(&kept).unwrap().modified().unwrap(),
+    );
+    assert!(before == after, "a complete point ran again");
+    assert!(stdout(&r).contains("3 points: 3 ok"), "{}", stdout(&r));
+    // Another base configuration is another hash: every point runs.
+    let mut other = vec!["--jobs", "2", "--resume", "--set", "seed=7"];
+    other.extend(["--emit-jobs", "jobs.txt"]);
+    let r = pmsim_in(
+        Some(&dir),
+        &with_tiny(&{
+            let mut a = vec!["sweep", "--out", out.to_str().unwrap(), "--grid", grid[0]];
+            a.extend(&other);
+            a
+        }),
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(
+        stdout(&r).contains("0 of 3 points are complete"),
+        "{}",
+        stdout(&r)
+    );
+    assert_eq!(
+        String::from_utf8(read(dir.join("jobs.txt")))
+            .unwrap()
+            .lines()
+            .count(),
+        3
+    );
+
+    // Collect a point given alone, then the sweep's folder (the point once).
+    let table = dir.join("table");
+    let single = out.join("memory.photon_cache_kib=256");
+    let r = pmsim(&[
+        "collect",
+        single.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--out",
+        table.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let rows = csv_rows(&table.join("sweep.csv"));
+    let col = |name: &str| rows[0].iter().position(|h| h == name).unwrap();
+    assert_eq!(
+        &rows[0][..3],
+        ["memory.photon_cache_kib", "status", "point"]
+    );
+    let values: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(values, ["256", "16", "64"]);
+    assert_eq!(rows[1][col("point")], single.display().to_string());
+    assert!(rows[1..].iter().all(|r| r[col("status")] == "ok"));
+    let summary = String::from_utf8(read(table.join("summary.md"))).unwrap();
+    assert!(summary.contains("1 configuration key differs"), "{summary}");
+    // A folder that is not there, or holds no run, is said so.
+    for (path, says) in [("nowhere", "does not exist"), ("table", "holds no run")] {
+        let r = pmsim(&[
+            "collect",
+            dir.join(path).to_str().unwrap(),
+            "--out",
+            table.to_str().unwrap(),
+        ]);
+        assert_eq!(r.status.code(), Some(4), "{}", stderr(&r));
+        assert!(stderr(&r).contains(says), "{}", stderr(&r));
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

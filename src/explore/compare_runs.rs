@@ -67,7 +67,7 @@ fn ratio(a: f64, b: f64) -> Option<f64> {
     }
 }
 
-fn read_config(dir: &Path) -> Result<Vec<(String, String)>, Error> {
+pub(crate) fn read_config(dir: &Path) -> Result<Vec<(String, String)>, Error> {
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(|e| Error::Output {
         path: path.clone(),

@@ -8,6 +8,7 @@
 //! from the folders in a fixed order, so it is the same whatever `--jobs`.
 
 pub mod balance;
+pub mod collect;
 pub mod compare_runs;
 pub mod experiments;
 pub mod fields;

@@ -41,6 +41,11 @@ pub struct SweepArgs {
     /// Write one `pmsim run` command line per point to FILE and run nothing.
     #[arg(long, value_name = "FILE", conflicts_with = "collect")]
     pub emit_jobs: Option<PathBuf>,
+    /// Skip the points whose folder already holds a complete report of the
+    /// same mode, configuration (`provenance.config_sha256`) and scene: run
+    /// only the rest (the missing, failed, stopped and changed ones).
+    #[arg(long, conflicts_with = "collect")]
+    pub resume: bool,
     /// Build sweep.csv, summary.md and the plots from the point folders of DIR.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["grids", "out", "preset", "config", "sets", "scene", "jobs"])]
     pub collect: Option<PathBuf>,
@@ -176,7 +181,16 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         toml::to_string(&file).expect("sweep file serialises")
     );
     output::write_atomic(&out.join(SWEEP_FILE), text.as_bytes())?;
-    let points: Vec<Point> = file.points().into_iter().map(|(p, _)| p).collect();
+    let mut points: Vec<Point> = file.points().into_iter().map(|(p, _)| p).collect();
+    if args.resume {
+        let all = points.len();
+        points = points_to_resume(&file, &out, points)?;
+        println!(
+            "resuming: {} of {all} points are complete with the same configuration; {} to run",
+            all - points.len(),
+            points.len()
+        );
+    }
     let exe = runner::pmsim_exe()?;
     if let Some(jobs_file) = &args.emit_jobs {
         let mut lines = String::new();
@@ -213,6 +227,45 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     summary.into_result(&out)
 }
 
+/// Those of `points` that `--resume` runs again: all but the points whose
+/// folder in `out` holds a complete report (no `error.txt`) of this pmsim's
+/// format, the sweep's mode, and the configuration and scene the point
+/// would run now (by their SHA-256 in the report's provenance).
+fn points_to_resume(file: &SweepFile, out: &Path, points: Vec<Point>) -> Result<Vec<Point>, Error> {
+    let base = &file.base;
+    let scene = crate::setup::load_scene(base.scene.as_deref())?;
+    let scene_sha256 = crate::provenance::Provenance::new(base.scene.as_deref(), None, None, "")?
+        .scene
+        .sha256;
+    let done = |p: &Point| -> bool {
+        let dir = out.join(&p.name);
+        if dir.join(ERROR_FILE).exists() {
+            return false;
+        }
+        let Ok(report) = super::read_report(&dir) else {
+            return false;
+        };
+        let sets: Vec<String> = base.sets.iter().chain(&p.sets).cloned().collect();
+        // A point whose configuration does not build runs, to fail as itself.
+        let Ok(config) = crate::setup::build_config(
+            &scene,
+            base.preset.as_deref(),
+            base.config.as_deref(),
+            &sets,
+        ) else {
+            return false;
+        };
+        let config_sha256 = crate::provenance::sha256_hex(config.to_toml().as_bytes());
+        let provenance = &report["provenance"];
+        report["complete"] == Value::Bool(true)
+            && report["schema_version"] == crate::run_report::SCHEMA_VERSION
+            && report["mode"] == base.mode.as_str()
+            && provenance["config_sha256"] == config_sha256.as_str()
+            && provenance["scene"]["sha256"] == scene_sha256.as_str()
+    };
+    Ok(points.into_iter().filter(|p| !done(p)).collect())
+}
+
 /// How a point's folder ended up.
 #[derive(Clone, Debug)]
 pub struct PointResult {
@@ -227,9 +280,14 @@ pub struct PointResult {
     pub report: Option<Value>,
 }
 
-/// Read a point's folder: its error if its last run failed, else its report.
+/// Read the folder of point `name` in `dir`: its error if its last run
+/// failed, else its report.
 pub fn read_point(dir: &Path, name: &str) -> PointResult {
-    let point_dir = dir.join(name);
+    read_point_at(&dir.join(name), name)
+}
+
+/// Read the run folder `point_dir`, named `name` in the tables.
+pub fn read_point_at(point_dir: &Path, name: &str) -> PointResult {
     let result = |status, error: String, report| PointResult {
         name: name.to_string(),
         assignments: Vec::new(),
@@ -241,7 +299,7 @@ pub fn read_point(dir: &Path, name: &str) -> PointResult {
         let one_line = text.split_whitespace().collect::<Vec<_>>().join(" ");
         // Stopped by a watchdog or an interrupt: its counts so far are a row.
         // (A run that broke an invariant is incomplete too, but failed.)
-        if let Ok(report) = super::read_report(&point_dir)
+        if let Ok(report) = super::read_report(point_dir)
             && report["complete"] == Value::Bool(false)
             && report["stopped"].is_string()
         {
@@ -256,10 +314,25 @@ pub fn read_point(dir: &Path, name: &str) -> PointResult {
             None,
         );
     }
-    match super::read_report(&point_dir) {
+    match super::read_report(point_dir) {
         Ok(report) => result("ok", String::new(), Some(report)),
         Err(e) => result("failed", e.to_string(), None),
     }
+}
+
+/// What the tables of a set of points say beyond the points.
+pub(crate) struct TablePage {
+    /// The point's folder as a column of the summary's table (collected
+    /// runs; a sweep's points are named by their values already).
+    pub name_column: bool,
+    /// The configuration keys that set the points apart: the first columns.
+    pub keys: Vec<String>,
+    /// The summary's title.
+    pub heading: String,
+    /// What the points share, after their count.
+    pub about: String,
+    /// The command that writes the tables again.
+    pub rebuild: String,
 }
 
 /// What a collected sweep found.
@@ -269,11 +342,40 @@ pub struct CollectSummary {
 }
 
 impl CollectSummary {
+    /// The points and the fastest of those that are `ok`.
+    pub(crate) fn new(points: Vec<PointResult>) -> Self {
+        let best = points
+            .iter()
+            .filter(|p| p.status == "ok")
+            .filter_map(|p| {
+                let ms = metric(p, "frame_time_ms")?;
+                Some((p.name.clone(), fields::as_f64(&ms)))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        CollectSummary { points, best }
+    }
+
+    /// Write `sweep.csv` and `summary.md` into `dir`.
+    pub(crate) fn write_tables(
+        &self,
+        dir: &Path,
+        page: &TablePage,
+        plots: &[PlotFile],
+    ) -> Result<(), Error> {
+        let metrics = metric_keys(&self.points);
+        output::write_atomic(
+            &dir.join("sweep.csv"),
+            &sweep_csv(&page.keys, &self.points, &metrics)?,
+        )?;
+        let md = summary_markdown(page, self, plots);
+        output::write_atomic(&dir.join("summary.md"), md.as_bytes())
+    }
+
     fn count(&self, status: &str) -> usize {
         self.points.iter().filter(|p| p.status == status).count()
     }
 
-    fn describe(&self, dir: &Path) -> String {
+    pub(crate) fn describe(&self, dir: &Path) -> String {
         let mut s = format!(
             "{} points: {} ok, {} failed, {} stopped, {} missing -> {}",
             self.points.len(),
@@ -289,7 +391,7 @@ impl CollectSummary {
         s
     }
 
-    fn into_result(self, dir: &Path) -> Result<(), Error> {
+    pub(crate) fn into_result(self, dir: &Path) -> Result<(), Error> {
         let failed = self.points.len() - self.count("ok");
         if failed == 0 {
             Ok(())
@@ -305,10 +407,18 @@ impl CollectSummary {
 
 /// Where a report number goes in `sweep.csv`, by its [`fields`] name, or
 /// None if the sweep leaves it to `report.json`: time, DRAM traffic, unit
-/// states, cache hit rates, then the work.
+/// states and pipeline use, cache hit rates, FIFO full fractions, then the
+/// work.
 fn metric_group(key: &str) -> Option<u8> {
-    let unit_state =
-        key.starts_with("units.") && (key.ends_with(".busy") || key.ends_with(".mem_wait"));
+    const UNIT_FIELDS: [&str; 6] = [
+        ".busy",
+        ".starved",
+        ".blocked",
+        ".mem_wait",
+        ".idle",
+        ".pipeline_utilization",
+    ];
+    let unit_field = key.starts_with("units.") && UNIT_FIELDS.iter().any(|f| key.ends_with(f));
     Some(match key {
         "cycles" => 0,
         "frame_time_ms" => 1,
@@ -317,17 +427,18 @@ fn metric_group(key: &str) -> Option<u8> {
         k if k.starts_with("dram.bytes_by_kind.") => 4,
         "dram.achieved_gbps" => 5,
         "dram.bus_utilization" => 6,
-        _ if unit_state => 7,
+        "demand_bytes_per_gather" | "dram.bytes_per_gather" => 6,
+        _ if unit_field => 7,
         k if k.starts_with("caches.") && k.ends_with(".hit_rate") => 8,
-        k if k.starts_with("work.") => 9,
+        k if k.starts_with("fifos.") && k.ends_with(".full_fraction") => 9,
+        k if k.starts_with("work.") => 10,
         _ => return None,
     })
 }
 
-/// A report number's column in `sweep.csv`: its name with `_` for `.`.
-pub fn column_name(key: &str) -> String {
-    key.replace('.', "_")
-}
+/// The text columns of the bottleneck, after the numbers: `bottleneck.` and
+/// the report's field.
+const BOTTLENECK_FIELDS: [&str; 6] = ["chip", "unit", "kind", "state", "fraction", "summary"];
 
 /// The metric columns: every sweep metric any point reports, by group, and
 /// within a group in the order they first appear (so a point with more
@@ -367,28 +478,45 @@ pub fn collect(dir: &Path) -> Result<CollectSummary, Error> {
             ..read_point(dir, &p.name)
         })
         .collect();
-    let metrics = metric_keys(&points);
-    output::write_atomic(
-        &dir.join("sweep.csv"),
-        &sweep_csv(&file, &points, &metrics)?,
-    )?;
+    let keys: Vec<String> = file.grid.iter().map(|a| a.key.clone()).collect();
     let plots = write_plots(dir, &file, &points)?;
-    let best = points
-        .iter()
-        .filter(|p| p.status == "ok")
-        .filter_map(|p| {
-            let ms = metric(p, "frame_time_ms")?;
-            Some((p.name.clone(), fields::as_f64(&ms)))
-        })
-        .min_by(|a, b| a.1.total_cmp(&b.1));
-    let summary = CollectSummary { points, best };
-    let md = summary_markdown(dir, &file, &summary, &plots);
-    output::write_atomic(&dir.join("summary.md"), md.as_bytes())?;
+    let summary = CollectSummary::new(points);
+    let heading = format!("Sweep of {}", keys.join(" × "));
+    let b = &file.base;
+    let about = format!(
+        "{} mode, scene `{}`, preset `{}`{}{}",
+        b.mode,
+        b.scene
+            .as_ref()
+            .map_or("embedded Cornell box".into(), |p| p.display().to_string()),
+        b.preset.as_deref().unwrap_or("none"),
+        b.config
+            .as_ref()
+            .map_or(String::new(), |p| format!(", config `{}`", p.display())),
+        if b.sets.is_empty() {
+            String::new()
+        } else {
+            format!(", `--set {}`", b.sets.join(" --set "))
+        },
+    );
+    let rebuild = format!("pmsim sweep --collect {}", dir.display());
+    let page = TablePage {
+        name_column: false,
+        keys,
+        heading,
+        about,
+        rebuild,
+    };
+    summary.write_tables(dir, &page, &plots)?;
     Ok(summary)
 }
 
-fn sweep_csv(
-    file: &SweepFile,
+/// `sweep.csv`: one row per point, its columns named as `pmsim keys` and
+/// `pmsim compare` name them (dotted): the `keys` that set the points apart,
+/// `status`, `point` (its folder), the metrics, the bottleneck, `error`.
+/// The columns are described in `docs/report-format.md`.
+pub(crate) fn sweep_csv(
+    keys: &[String],
     points: &[PointResult],
     metrics: &[String],
 ) -> Result<Vec<u8>, Error> {
@@ -397,23 +525,35 @@ fn sweep_csv(
         message: e.to_string(),
     };
     let mut w = csv::Writer::from_writer(Vec::new());
-    let mut header: Vec<String> = file.grid.iter().map(|a| a.key.clone()).collect();
-    header.push("status".into());
-    header.extend(metrics.iter().map(|k| column_name(k)));
-    header.extend(["bottleneck".into(), "error".into()]);
+    let mut header: Vec<String> = keys.to_vec();
+    header.extend(["status".into(), "point".into()]);
+    header.extend(metrics.iter().cloned());
+    header.extend(BOTTLENECK_FIELDS.iter().map(|f| format!("bottleneck.{f}")));
+    header.push("error".into());
     w.write_record(&header).map_err(csv_error)?;
     for p in points {
-        let mut row: Vec<String> = p.assignments.iter().map(|(_, v)| v.clone()).collect();
-        row.push(p.status.into());
+        let mut row: Vec<String> = keys
+            .iter()
+            .map(|k| {
+                p.assignments
+                    .iter()
+                    .find(|(key, _)| key == k)
+                    .map(|(_, v)| v.clone())
+                    .unwrap_or_default()
+            })
+            .collect();
+        row.extend([p.status.to_string(), p.name.clone()]);
         for k in metrics {
             row.push(metric(p, k).map(|n| n.to_string()).unwrap_or_default());
         }
-        row.push(
-            p.report
-                .as_ref()
-                .and_then(super::bottleneck_brief)
-                .unwrap_or_default(),
-        );
+        let bottleneck = p.report.as_ref().and_then(|r| r.get("bottleneck"));
+        for f in BOTTLENECK_FIELDS {
+            row.push(match bottleneck.and_then(|b| b.get(f)) {
+                Some(Value::String(s)) => s.clone(),
+                Some(Value::Number(n)) => n.to_string(),
+                _ => String::new(),
+            });
+        }
         row.push(p.error.clone());
         w.write_record(&row).map_err(csv_error)?;
     }
@@ -424,7 +564,7 @@ fn sweep_csv(
 }
 
 /// A plot of the summary: its file under `plots/` and what it shows.
-struct PlotFile {
+pub(crate) struct PlotFile {
     axis: String,
     file: String,
     caption: String,
@@ -589,42 +729,29 @@ fn write_plots(
     Ok(files)
 }
 
-fn summary_markdown(
-    dir: &Path,
-    file: &SweepFile,
-    summary: &CollectSummary,
-    plots: &[PlotFile],
-) -> String {
-    let keys: Vec<&str> = file.grid.iter().map(|a| a.key.as_str()).collect();
-    let mut s = format!("# Sweep of {}\n\n", keys.join(" × "));
-    let b = &file.base;
+fn summary_markdown(page: &TablePage, summary: &CollectSummary, plots: &[PlotFile]) -> String {
+    let TablePage {
+        name_column,
+        keys,
+        heading,
+        about,
+        rebuild,
+    } = page;
+    let name_column = *name_column;
+    let mut s = format!("# {heading}\n\n");
     let _ = writeln!(
         s,
-        "{} points ({} ok, {} failed, {} stopped, {} missing), {} mode, scene `{}`, preset `{}`{}{}.",
+        "{} points ({} ok, {} failed, {} stopped, {} missing), {about}.",
         summary.points.len(),
         summary.count("ok"),
         summary.count("failed"),
         summary.count("stopped"),
         summary.count("missing"),
-        b.mode,
-        b.scene
-            .as_ref()
-            .map_or("embedded Cornell box".into(), |p| p.display().to_string()),
-        b.preset.as_deref().unwrap_or("none"),
-        b.config
-            .as_ref()
-            .map_or(String::new(), |p| format!(", config `{}`", p.display())),
-        if b.sets.is_empty() {
-            String::new()
-        } else {
-            format!(", `--set {}`", b.sets.join(" --set "))
-        },
     );
     let _ = writeln!(
         s,
-        "Every number is in `sweep.csv`; each point's outputs are in its folder. \
-         `pmsim sweep --collect {}` rebuilds this page.\n",
-        dir.display()
+        "Every number is in `sweep.csv` (its columns: `docs/report-format.md`); \
+         each point's outputs are in its folder. `{rebuild}` rebuilds this page.\n"
     );
     match &summary.best {
         Some((name, ms)) => {
@@ -641,7 +768,17 @@ fn summary_markdown(
         }
         None => s.push_str("**Best point:** none (no point has a frame time: functional mode, or every point failed).\n\n"),
     }
-    let mut header: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
+    let mut header: Vec<String> = name_column
+        .then(|| "point".to_string())
+        .into_iter()
+        .collect();
+    header.extend(keys.iter().map(|k| format!("`{k}`")));
+    let value_of = |p: &PointResult, key: &str| {
+        p.assignments
+            .iter()
+            .find(|(k, _)| k == key)
+            .map_or(String::new(), |(_, v)| v.replace('|', "\\|"))
+    };
     header.extend(
         [
             "status",
@@ -661,7 +798,11 @@ fn summary_markdown(
     );
     for p in &summary.points {
         let number = |key: &str| metric(p, key).map(|n| n.to_string()).unwrap_or_default();
-        let mut row: Vec<String> = p.assignments.iter().map(|(_, v)| v.clone()).collect();
+        let mut row: Vec<String> = name_column
+            .then(|| format!("`{}`", p.name))
+            .into_iter()
+            .collect();
+        row.extend(keys.iter().map(|k| value_of(p, k)));
         row.push(p.status.to_string());
         row.push(
             metric(p, "frame_time_ms")
@@ -685,7 +826,8 @@ fn summary_markdown(
         });
         let _ = writeln!(s, "| {} |", row.join(" | "));
     }
-    if plots.is_empty() {
+    // Collected runs share no axis to plot against.
+    if plots.is_empty() && !name_column {
         s.push_str("\nNo plots: no point has timing results.\n");
     }
     let mut last_axis = "";
