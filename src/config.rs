@@ -487,7 +487,13 @@ impl ConfigBuilder {
             .collect();
         let preset = crate::chip::config::preset(name).ok_or_else(|| Error::Config {
             key: "--preset".into(),
-            message: format!("unknown preset `{name}` (known: {})", known.join(", ")),
+            message: match crate::keys::nearest(name, known.iter().copied()) {
+                Some(near) => format!(
+                    "unknown preset `{name}`; did you mean `{near}`? (known: {})",
+                    known.join(", ")
+                ),
+                None => format!("unknown preset `{name}` (known: {})", known.join(", ")),
+            },
         })?;
         self.merge_toml(preset.toml, &format!("preset {name}"))
     }

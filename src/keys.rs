@@ -290,11 +290,32 @@ pub fn reference() -> Result<Vec<KeyRow>, String> {
                 type_name: type_name(v),
                 default: match v {
                     toml::Value::String(s) => s.clone(),
+                    toml::Value::Float(x) => shortest_float(*x),
                     other => other.to_string(),
                 },
             }
         })
         .collect())
+}
+
+/// A default as the decimal its key was written with: the shortest that
+/// gives the same f32 when the value is an f32's (`0.05`, not the
+/// `0.05000000074505806` its widening to f64 prints), else the f64's.
+/// An f64 key whose value happens to be an f32 prints the same either way
+/// unless its own shortest decimal is longer, which defaults never are.
+fn shortest_float(x: f64) -> String {
+    let narrow = x as f32;
+    let text = if narrow as f64 == x {
+        narrow.to_string()
+    } else {
+        x.to_string()
+    };
+    // A TOML float keeps its point: `1.0`, not `1`.
+    if text.contains(['.', 'e', 'i', 'N']) {
+        text
+    } else {
+        text + ".0"
+    }
 }
 
 fn type_name(value: &toml::Value) -> &'static str {
@@ -369,6 +390,16 @@ pub fn to_text(rows: &[KeyRow]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floats_print_as_their_shortest_decimal() {
+        assert_eq!(shortest_float(0.05f32 as f64), "0.05");
+        assert_eq!(shortest_float(0.1f32 as f64), "0.1");
+        assert_eq!(shortest_float(12.8), "12.8");
+        assert_eq!(shortest_float(1.0), "1.0");
+        assert_eq!(shortest_float(25.6), "25.6");
+        assert_eq!(shortest_float(1e-7), "0.0000001");
+    }
 
     #[test]
     fn nearest_finds_typos_and_missing_tables_only() {

@@ -43,8 +43,9 @@ enum Mode {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Render a scene; writes image.exr, image.png, report.json, config.toml
-    /// and, in timing mode, trace.csv and report.md.
+    /// Render a scene; writes image.exr, image.png, report.json and
+    /// config.toml; in timing and memory mode also report.md; in timing mode
+    /// also trace.csv and plots/.
     Run {
         #[arg(long, value_enum, default_value = "timing")]
         mode: Mode,
@@ -164,6 +165,12 @@ enum PresetsAction {
 }
 
 fn main() -> ExitCode {
+    // Die of a closed pipe as Unix tools do (`pmsim keys | head`), instead
+    // of Rust's default: ignore SIGPIPE, then panic in `println!`.
+    // SAFETY: first thing in `main`, before any thread or handler exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     pmsim::interrupt::install();
     let result = match cli.command {
@@ -277,17 +284,23 @@ struct RunArgs {
     timeout: Option<f64>,
 }
 
+/// The progress bar's look once the tiles are known: their count and an eta.
+fn tiles_style() -> ProgressStyle {
+    ProgressStyle::with_template(
+        "{spinner} {msg:>12} [{bar:40}] {pos}/{len} tiles, {elapsed} (eta {eta})",
+    )
+    .expect("valid template")
+    .progress_chars("=> ")
+}
+
 fn progress_bar(quiet: bool) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(0);
+    // No tile count until there is one: a "0/0 tiles" would read as no work.
     bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {msg:>12} [{bar:40}] {pos}/{len} tiles, {elapsed} (eta {eta})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{spinner} {msg:>12} {elapsed}").expect("valid template"),
     );
     bar.set_message("photon maps");
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
@@ -357,6 +370,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let bar = progress_bar(args.quiet);
     let progress = |done: u64, total: u64| {
         if bar.length() != Some(total) {
+            bar.set_style(tiles_style());
             bar.set_length(total);
             bar.set_message("tiles");
         }
@@ -576,11 +590,12 @@ fn run(args: RunArgs) -> Result<(), Error> {
         );
         if let Some(m) = &memory {
             println!(
-                "  memory ({} order): photon map {:.1} MB asked for, {:.1} MB from DRAM ({:.1} bytes per gather)",
+                "  memory ({} order): photon map {:.1} MB asked for ({:.0} bytes per gather), {:.1} MB from DRAM ({:.1} DRAM bytes per gather)",
                 m.order,
                 (m.demand_bytes_by_kind["kd_node"] + m.demand_bytes_by_kind["photon_record"])
                     as f64
                     / 1e6,
+                m.demand_bytes_per_gather,
                 m.photon_map_dram_bytes() as f64 / 1e6,
                 m.dram.bytes_per_gather
             );
@@ -609,6 +624,8 @@ fn compare_paths(
     diff_image: Option<PathBuf>,
 ) -> Result<(), Error> {
     use pmsim::explore::compare_runs;
+    compare_runs::check_comparable(&a)?;
+    compare_runs::check_comparable(&b)?;
     match (compare_runs::run_folder(&a), compare_runs::run_folder(&b)) {
         (Some(ra), Some(rb)) => {
             let c = compare_runs::compare(&ra, &rb)?;
@@ -620,11 +637,16 @@ fn compare_paths(
             Ok(())
         }
         (None, None) => compare_images(a, b, block, diff_image),
-        (ra, _) => Err(Error::Output {
-            path: if ra.is_some() { b } else { a },
-            message: "compare takes two run folders or two EXR images; this is not like the other"
-                .into(),
-        }),
+        (ra, _) => {
+            let (folder, other) = if ra.is_some() { (a, b) } else { (b, a) };
+            Err(Error::Output {
+                path: other,
+                message: format!(
+                    "is not a run folder, but {} is: compare takes two run folders or two EXR images",
+                    folder.display()
+                ),
+            })
+        }
     }
 }
 

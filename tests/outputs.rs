@@ -28,6 +28,19 @@ fn with_small<'a>(args: &[&'a str]) -> Vec<&'a str> {
     v
 }
 
+/// A small timing run into `dir/run`, which it returns.
+fn small_run(dir: &Path) -> std::path::PathBuf {
+    let run = dir.join("run");
+    let r = pmsim(&with_small(&[
+        "run",
+        "--quiet",
+        "--out",
+        run.to_str().unwrap(),
+    ]));
+    assert!(r.status.success(), "{}", stderr(&r));
+    run
+}
+
 fn read_json(path: &Path) -> serde_json::Value {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_slice(&bytes).unwrap()
@@ -261,4 +274,97 @@ fn the_report_format_doc_describes_every_field() {
         missing.is_empty(),
         "docs/report-format.md has no row for {missing:?}"
     );
+}
+
+/// No command panics when its reader goes away (`pmsim ... | head`): it
+/// ends as Unix tools do, by SIGPIPE, with nothing on stderr.
+#[test]
+fn a_closed_pipe_ends_every_command_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let dir = temp_dir("outputs-pipe");
+    let run = small_run(&dir);
+    let run = run.to_str().unwrap();
+    let commands: [&[&str]; 6] = [
+        &["compare", "--json", run, run],
+        &["compare", run, run],
+        &["keys"],
+        &["keys", "--markdown"],
+        &["presets", "show", "modern"],
+        &["--help"],
+    ];
+    for args in commands {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pmsim"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Close the reading end before the command can print.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            o.status.success() || o.status.signal() == Some(libc::SIGPIPE),
+            "{args:?}: {:?} {err}",
+            o.status
+        );
+        // The comparison prints far more than a pipe holds: it must meet the closed pipe.
+        if args[0] == "compare" {
+            assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{args:?}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `compare` says what is wrong with a path it cannot compare; an unknown
+/// preset gets the nearest one; `run --help` tells which files each mode writes.
+#[test]
+fn clear_errors_for_what_cannot_be_compared_and_unknown_presets() {
+    let dir = temp_dir("outputs-errors");
+    let run = small_run(&dir);
+    let sweep = dir.join("sweep");
+    std::fs::create_dir_all(&sweep).unwrap();
+    std::fs::write(sweep.join("sweep.toml"), "").unwrap();
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let missing = dir.join("missing");
+    for (other, says) in [
+        (&missing, "does not exist"),
+        (
+            &sweep,
+            "is a sweep's folder, not a run's: compare two of its points",
+        ),
+        (&empty, "is a folder without report.json"),
+    ] {
+        for (a, b) in [(&run, other), (other, &run)] {
+            let r = pmsim(&["compare", a.to_str().unwrap(), b.to_str().unwrap()]);
+            assert_eq!(r.status.code(), Some(4), "{}", stderr(&r));
+            let err = stderr(&r);
+            assert!(
+                err.contains(says) && err.contains(other.to_str().unwrap()),
+                "{err}"
+            );
+        }
+    }
+    let r = pmsim(&[
+        "run",
+        "--preset",
+        "modrn",
+        "--out",
+        dir.join("p").to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(
+        stderr(&r).contains("did you mean `modern`?"),
+        "{}",
+        stderr(&r)
+    );
+    let help = String::from_utf8(pmsim(&["--help"]).stdout).unwrap();
+    assert!(
+        help.contains("in timing and memory mode also report.md"),
+        "{help}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -57,6 +57,33 @@ pub fn run_folder(path: &Path) -> Option<PathBuf> {
     }
 }
 
+/// Refuse at once what `pmsim compare` cannot compare, saying why: a path
+/// that is not there, a sweep's folder, a folder without a report.
+pub fn check_comparable(path: &Path) -> Result<(), Error> {
+    let error = |message: String| {
+        Err(Error::Output {
+            path: path.to_path_buf(),
+            message,
+        })
+    };
+    if !path.exists() {
+        return error("does not exist".into());
+    }
+    if path.is_dir() && run_folder(path).is_none() {
+        if path.join(super::sweep::SWEEP_FILE).is_file() {
+            return error(format!(
+                "is a sweep's folder, not a run's: compare two of its points (e.g. {}), \
+                 or read its sweep.csv",
+                path.join("POINT").display()
+            ));
+        }
+        return error(
+            "is a folder without report.json: compare takes run folders (or EXR images)".into(),
+        );
+    }
+    Ok(())
+}
+
 fn ratio(a: f64, b: f64) -> Option<f64> {
     if a == b {
         Some(1.0)
