@@ -15,6 +15,7 @@ use pmsim::explore::sensitivity::SensitivityArgs;
 use pmsim::explore::sweep::SweepArgs;
 use pmsim::photon::trace_photon_maps;
 use pmsim::render::functional::render_with_maps;
+use pmsim::run_report::{ImageSummary, ModeResults, RunReport};
 use pmsim::setup::{build_config, load_scene};
 use pmsim::{ConfigBuilder, compare, output};
 
@@ -42,8 +43,9 @@ enum Mode {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Render a scene; writes image.exr, image.png, report.json, config.toml
-    /// and, in timing mode, trace.csv and report.md.
+    /// Render a scene; writes image.exr, image.png, report.json and
+    /// config.toml; in timing and memory mode also report.md; in timing mode
+    /// also trace.csv and plots/.
     Run {
         #[arg(long, value_enum, default_value = "timing")]
         mode: Mode,
@@ -144,6 +146,10 @@ enum Command {
     /// Run every combination of configuration values (`--grid`), one run per
     /// point, then sweep.csv, summary.md and plots.
     Sweep(SweepArgs),
+    /// Build sweep.csv and summary.md from any run folders (random designs,
+    /// an optimiser's points): a row per folder, the configuration keys that
+    /// differ between them as columns.
+    Collect(pmsim::explore::collect::CollectArgs),
     /// Rank the resources by the frame time saved when each is made twice as large.
     Sensitivity(SensitivityArgs),
     /// Run one of the bandwidth experiments of docs/results.md: its runs,
@@ -164,6 +170,12 @@ enum PresetsAction {
 }
 
 fn main() -> ExitCode {
+    // Die of a closed pipe as Unix tools do (`pmsim keys | head`), instead
+    // of Rust's default: ignore SIGPIPE, then panic in `println!`.
+    // SAFETY: first thing in `main`, before any thread or handler exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     pmsim::interrupt::install();
     let result = match cli.command {
@@ -209,6 +221,7 @@ fn main() -> ExitCode {
             diff_image,
         } => compare_paths(a, b, block, json, diff_image),
         Command::Sweep(args) => pmsim::explore::sweep::sweep(args),
+        Command::Collect(args) => pmsim::explore::collect::collect(args),
         Command::Sensitivity(args) => pmsim::explore::sensitivity::sensitivity(args),
         Command::Experiment(args) => pmsim::explore::experiments::experiment(args),
         Command::Keys { markdown } => keys(markdown),
@@ -290,17 +303,23 @@ struct RunArgs {
     timeout: Option<f64>,
 }
 
+/// The progress bar's look once the tiles are known: their count and an eta.
+fn tiles_style() -> ProgressStyle {
+    ProgressStyle::with_template(
+        "{spinner} {msg:>12} [{bar:40}] {pos}/{len} tiles, {elapsed} (eta {eta})",
+    )
+    .expect("valid template")
+    .progress_chars("=> ")
+}
+
 fn progress_bar(quiet: bool) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(0);
+    // No tile count until there is one: a "0/0 tiles" would read as no work.
     bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {msg:>12} [{bar:40}] {pos}/{len} tiles, {elapsed} (eta {eta})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{spinner} {msg:>12} {elapsed}").expect("valid template"),
     );
     bar.set_message("photon maps");
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
@@ -381,6 +400,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let bar = progress_bar(args.quiet);
     let progress = |done: u64, total: u64| {
         if bar.length() != Some(total) {
+            bar.set_style(tiles_style());
             bar.set_length(total);
             bar.set_message("tiles");
         }
@@ -495,46 +515,36 @@ fn run(args: RunArgs) -> Result<(), Error> {
         args.config_path.as_deref(),
         &config_toml,
     )?;
-    let digest = output::image_digest(&pixels);
-    let mut report = serde_json::json!({
-        "mode": match args.mode {
-            Mode::Timing => "timing",
-            Mode::Functional => "functional",
-            Mode::Memory => "memory",
-        },
-        "scene": scene.name,
-        "image": {
-            "width": width,
-            "height": height,
-            "mean_rgb": compare::mean_rgb(&pixels),
-            "digest": digest,
-        },
-        "work": work,
-        "provenance": provenance.to_json(),
-        "complete": failure.is_none(),
-        "invariants": invariants,
-    });
-    if let Some(Error::Stopped { cycle, limit, .. }) = &failure {
-        report["stopped"] = serde_json::Value::String(if limit == pmsim::interrupt::LIMIT {
+    let stopped_at = match &failure {
+        Some(Error::Stopped { cycle, limit, .. }) => Some(if limit == pmsim::interrupt::LIMIT {
             format!("interrupted at cycle {cycle}")
         } else {
             format!("{limit} reached at cycle {cycle}")
-        });
-    }
-    let extra = match (&timing, &memory) {
-        (Some(t), _) => Some(serde_json::to_value(t).expect("report serialises")),
-        (_, Some(m)) => Some(serde_json::to_value(m).expect("report serialises")),
+        }),
         _ => None,
     };
-    if let Some(extra) = extra {
-        let (serde_json::Value::Object(into), serde_json::Value::Object(from)) =
-            (&mut report, extra)
-        else {
-            unreachable!("both are objects");
-        };
-        into.extend(from);
-    }
-    let report_text = serde_json::to_string_pretty(&report).expect("report serialises") + "\n";
+    let results = match (args.mode, &timing, &memory) {
+        (Mode::Timing, Some(t), _) => ModeResults::Timing(Box::new(t.clone())),
+        (Mode::Memory, _, Some(m)) => ModeResults::Memory(Box::new(m.clone())),
+        _ => ModeResults::Functional,
+    };
+    let report = RunReport {
+        schema_version: pmsim::run_report::SCHEMA_VERSION,
+        scene: scene.name.clone(),
+        image: ImageSummary {
+            width,
+            height,
+            mean_rgb: compare::mean_rgb(&pixels),
+            digest: output::image_digest(&pixels),
+        },
+        work: work.clone(),
+        provenance: provenance.clone(),
+        complete: failure.is_none(),
+        invariants,
+        stopped: stopped_at,
+        results,
+    };
+    let report_text = report.to_json_text();
     // A stopped run keeps what was counted so far, marked incomplete, and
     // its trace; no image, no plots.
     if failure.is_none() {
@@ -625,11 +635,12 @@ fn run(args: RunArgs) -> Result<(), Error> {
         );
         if let Some(m) = &memory {
             println!(
-                "  memory ({} order): photon map {:.1} MB asked for, {:.1} MB from DRAM ({:.1} bytes per gather)",
+                "  memory ({} order): photon map {:.1} MB asked for ({:.0} bytes per gather), {:.1} MB from DRAM ({:.1} DRAM bytes per gather)",
                 m.order,
                 (m.demand_bytes_by_kind["kd_node"] + m.demand_bytes_by_kind["photon_record"])
                     as f64
                     / 1e6,
+                m.demand_bytes_per_gather,
                 m.photon_map_dram_bytes() as f64 / 1e6,
                 m.dram.bytes_per_gather
             );
@@ -658,6 +669,8 @@ fn compare_paths(
     diff_image: Option<PathBuf>,
 ) -> Result<(), Error> {
     use pmsim::explore::compare_runs;
+    compare_runs::check_comparable(&a)?;
+    compare_runs::check_comparable(&b)?;
     match (compare_runs::run_folder(&a), compare_runs::run_folder(&b)) {
         (Some(ra), Some(rb)) => {
             let c = compare_runs::compare(&ra, &rb)?;
@@ -669,11 +682,16 @@ fn compare_paths(
             Ok(())
         }
         (None, None) => compare_images(a, b, block, diff_image),
-        (ra, _) => Err(Error::Output {
-            path: if ra.is_some() { b } else { a },
-            message: "compare takes two run folders or two EXR images; this is not like the other"
-                .into(),
-        }),
+        (ra, _) => {
+            let (folder, other) = if ra.is_some() { (a, b) } else { (b, a) };
+            Err(Error::Output {
+                path: other,
+                message: format!(
+                    "is not a run folder, but {} is: compare takes two run folders or two EXR images",
+                    folder.display()
+                ),
+            })
+        }
     }
 }
 

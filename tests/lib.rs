@@ -14,6 +14,7 @@ mod hostile_inputs;
 mod interrupts;
 mod invariants;
 mod kernel;
+mod outputs;
 mod proptests;
 mod scene_errors;
 mod snapshots;

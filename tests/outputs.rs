@@ -1,0 +1,370 @@
+//! The outputs other tools read: the Perfetto timeline Perfetto's UI opens,
+//! `report.json` against its committed JSON Schema, and the command line
+//! behaving as a Unix tool (a closed pipe, clear errors).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Output};
+
+use crate::common::temp_dir;
+
+fn pmsim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .args(args)
+        .output()
+        .expect("pmsim runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// `args` with `--set` of every key of the chip tests' small workload.
+fn with_small<'a>(args: &[&'a str]) -> Vec<&'a str> {
+    let mut v = args.to_vec();
+    for s in crate::chip::SMALL {
+        v.extend(["--set", s]);
+    }
+    v
+}
+
+/// A small timing run into `dir/run`, which it returns.
+fn small_run(dir: &Path) -> std::path::PathBuf {
+    let run = dir.join("run");
+    let r = pmsim(&with_small(&[
+        "run",
+        "--quiet",
+        "--out",
+        run.to_str().unwrap(),
+    ]));
+    assert!(r.status.success(), "{}", stderr(&r));
+    run
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_slice(&bytes).unwrap()
+}
+
+/// [ns] A trace-event time as Perfetto's JSON importer takes it:
+/// microseconds times 1000, rounded to an integer.
+fn perfetto_ns(micros: &serde_json::Value) -> i64 {
+    (micros.as_f64().expect("a number") * 1000.0).round() as i64
+}
+
+/// The state slices of every track of a timeline run at each clock abut:
+/// none starts before the previous one on its track ends, as Perfetto's UI
+/// needs. (Rounding `ts` and `dur` apart made 0.1 ns overlaps at 1.5 GHz.)
+#[test]
+fn perfetto_slices_never_overlap_on_a_track() {
+    let dir = temp_dir("outputs-perfetto");
+    for clock in ["0.5", "0.7", "1.5"] {
+        let out = dir.join(clock);
+        let clock_key = format!("chip.clock_ghz={clock}");
+        let r = pmsim(&with_small(&[
+            "run",
+            "--perfetto",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            &clock_key,
+        ]));
+        assert!(r.status.success(), "{clock} GHz: {}", stderr(&r));
+        let timeline = read_json(&out.join("trace.perfetto.json"));
+        let mut tracks: BTreeMap<(u64, u64), Vec<(i64, i64)>> = BTreeMap::new();
+        for e in timeline["traceEvents"].as_array().unwrap() {
+            // Every time is a whole nanosecond, so no reader rounds it differently.
+            if let Some(ts) = e.get("ts") {
+                let ns = ts.as_f64().unwrap() * 1000.0;
+                assert!((ns - ns.round()).abs() < 1e-6, "{clock} GHz: ts {ts}");
+            }
+            if e["ph"] != "X" {
+                continue;
+            }
+            let (start, dur) = (perfetto_ns(&e["ts"]), perfetto_ns(&e["dur"]));
+            assert!(dur > 0, "{clock} GHz: an empty slice {e}");
+            let track = (e["pid"].as_u64().unwrap(), e["tid"].as_u64().unwrap());
+            tracks.entry(track).or_default().push((start, start + dur));
+        }
+        let slices: usize = tracks.values().map(Vec::len).sum();
+        assert!(slices > 200, "{clock} GHz: only {slices} slices");
+        for (track, mut slices) in tracks {
+            slices.sort();
+            for pair in slices.windows(2) {
+                assert!(
+                    pair[1].0 >= pair[0].1,
+                    "{clock} GHz, track {track:?}: [{}, {}) overlaps [{}, {}) ns",
+                    pair[0].0,
+                    pair[0].1,
+                    pair[1].0,
+                    pair[1].1
+                );
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `docs/report.schema.json` is what the report types generate. Set
+/// `PMSIM_WRITE_SCHEMA=1` to write it after changing them (and raise
+/// `pmsim::run_report::SCHEMA_VERSION`).
+#[test]
+fn the_committed_report_schema_is_the_generated_one() {
+    let path = crate::common::repo().join(pmsim::run_report::SCHEMA_PATH);
+    let generated = pmsim::run_report::json_schema();
+    if std::env::var_os("PMSIM_WRITE_SCHEMA").is_some() {
+        std::fs::write(&path, &generated).unwrap();
+    }
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        committed == generated,
+        "{} differs from the schema of the report types; run \
+         `PMSIM_WRITE_SCHEMA=1 cargo test --release schema` and review the diff",
+        path.display()
+    );
+}
+
+fn report_schema() -> serde_json::Value {
+    read_json(&crate::common::repo().join(pmsim::run_report::SCHEMA_PATH))
+}
+
+/// Why `report` breaks `schema`, one line per error (empty if it holds).
+fn schema_errors(schema: &serde_json::Value, report: &serde_json::Value) -> Vec<String> {
+    let validator = jsonschema::validator_for(schema).expect("a valid schema");
+    validator
+        .iter_errors(report)
+        .map(|e| format!("{}: {e}", e.instance_path()))
+        .collect()
+}
+
+/// A change that makes a valid report invalid.
+type Breakage = fn(&mut serde_json::Value);
+
+/// The report of every mode, of a multi-chip run and of a stopped run
+/// matches the committed schema, and a report that lost a field or
+/// changed a type does not.
+#[test]
+fn every_modes_report_matches_the_schema() {
+    let schema = report_schema();
+    let dir = temp_dir("outputs-schema");
+    let runs: [(&str, &[&str], Option<i32>); 5] = [
+        ("timing", &["--mode", "timing"], Some(0)),
+        (
+            "two-chips",
+            &["--mode", "timing", "--set", "chips=2"],
+            Some(0),
+        ),
+        ("functional", &["--mode", "functional"], Some(0)),
+        ("memory", &["--mode", "memory"], Some(0)),
+        (
+            "stopped",
+            &["--mode", "timing", "--max-cycles", "3000"],
+            Some(7),
+        ),
+    ];
+    let mut reports = Vec::new();
+    for (name, extra, code) in runs {
+        let out = dir.join(name);
+        let mut args = vec!["run", "--quiet", "--out", out.to_str().unwrap()];
+        args.extend(extra);
+        let r = pmsim(&with_small(&args));
+        assert_eq!(r.status.code(), code, "{name}: {}", stderr(&r));
+        let report = read_json(&out.join("report.json"));
+        assert_eq!(
+            report["schema_version"],
+            pmsim::run_report::SCHEMA_VERSION,
+            "{name}"
+        );
+        let errors = schema_errors(&schema, &report);
+        assert!(errors.is_empty(), "{name}: {}", errors.join("\n"));
+        reports.push((name, report));
+    }
+    assert_eq!(reports[4].1["complete"], false);
+    assert!(reports[4].1["stopped"].is_string());
+    // The schema has teeth: each of these breaks it.
+    let timing = &reports[0].1;
+    let broken: [(&str, Breakage); 4] = [
+        ("no schema_version", |r| {
+            r.as_object_mut().unwrap().remove("schema_version");
+        }),
+        ("timing without cycles", |r| {
+            r.as_object_mut().unwrap().remove("cycles");
+        }),
+        ("a text count", |r| r["work"]["eye_rays"] = "many".into()),
+        ("an unknown mode", |r| r["mode"] = "analog".into()),
+    ];
+    for (what, break_it) in broken {
+        let mut report = timing.clone();
+        break_it(&mut report);
+        assert!(
+            !schema_errors(&schema, &report).is_empty(),
+            "{what}: still valid"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every property the schema names, dotted (`dram.bytes_read`); array
+/// items and map values add nothing to the path.
+fn schema_fields(schema: &serde_json::Value) -> Vec<String> {
+    fn walk(
+        root: &serde_json::Value,
+        node: &serde_json::Value,
+        prefix: &str,
+        seen: &mut Vec<String>,
+        out: &mut Vec<String>,
+    ) {
+        if let Some(reference) = node.get("$ref").and_then(|r| r.as_str()) {
+            let name = reference.trim_start_matches("#/$defs/");
+            // A type reached again at the same path adds nothing new.
+            let key = format!("{prefix}@{name}");
+            if seen.contains(&key) {
+                return;
+            }
+            seen.push(key);
+            walk(root, &root["$defs"][name], prefix, seen, out);
+        }
+        if let Some(props) = node.get("properties").and_then(|p| p.as_object()) {
+            for (name, child) in props {
+                let path = if prefix.is_empty() {
+                    name.clone()
+                } else {
+                    format!("{prefix}.{name}")
+                };
+                if !out.contains(&path) {
+                    out.push(path.clone());
+                }
+                walk(root, child, &path, seen, out);
+            }
+        }
+        for key in ["items", "additionalProperties"] {
+            if let Some(child) = node.get(key).filter(|c| c.is_object()) {
+                walk(root, child, prefix, seen, out);
+            }
+        }
+        for key in ["anyOf", "oneOf", "allOf"] {
+            for child in node
+                .get(key)
+                .and_then(|c| c.as_array())
+                .into_iter()
+                .flatten()
+            {
+                walk(root, child, prefix, seen, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(schema, schema, "", &mut Vec::new(), &mut out);
+    out
+}
+
+/// `docs/report-format.md` has a row for every field of the schema, named
+/// by its dotted path in backquotes at the start of the row.
+#[test]
+fn the_report_format_doc_describes_every_field() {
+    let doc = std::fs::read_to_string(crate::common::repo().join("docs/report-format.md")).unwrap();
+    let fields = schema_fields(&report_schema());
+    assert!(fields.len() > 100, "{fields:?}");
+    let missing: Vec<&String> = fields
+        .iter()
+        .filter(|f| !doc.contains(&format!("| `{f}` |")))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "docs/report-format.md has no row for {missing:?}"
+    );
+}
+
+/// No command panics when its reader goes away (`pmsim ... | head`): it
+/// ends as Unix tools do, by SIGPIPE, with nothing on stderr.
+#[test]
+fn a_closed_pipe_ends_every_command_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let dir = temp_dir("outputs-pipe");
+    let run = small_run(&dir);
+    let run = run.to_str().unwrap();
+    let commands: [&[&str]; 6] = [
+        &["compare", "--json", run, run],
+        &["compare", run, run],
+        &["keys"],
+        &["keys", "--markdown"],
+        &["presets", "show", "modern"],
+        &["--help"],
+    ];
+    for args in commands {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pmsim"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Close the reading end before the command can print.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            o.status.success() || o.status.signal() == Some(libc::SIGPIPE),
+            "{args:?}: {:?} {err}",
+            o.status
+        );
+        // The comparison prints far more than a pipe holds: it must meet the closed pipe.
+        if args[0] == "compare" {
+            assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{args:?}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `compare` says what is wrong with a path it cannot compare; an unknown
+/// preset gets the nearest one; `run --help` tells which files each mode writes.
+#[test]
+fn clear_errors_for_what_cannot_be_compared_and_unknown_presets() {
+    let dir = temp_dir("outputs-errors");
+    let run = small_run(&dir);
+    let sweep = dir.join("sweep");
+    std::fs::create_dir_all(&sweep).unwrap();
+    std::fs::write(sweep.join("sweep.toml"), "").unwrap();
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let missing = dir.join("missing");
+    for (other, says) in [
+        (&missing, "does not exist"),
+        (
+            &sweep,
+            "is a sweep's folder, not a run's: compare two of its points",
+        ),
+        (&empty, "is a folder without report.json"),
+    ] {
+        for (a, b) in [(&run, other), (other, &run)] {
+            let r = pmsim(&["compare", a.to_str().unwrap(), b.to_str().unwrap()]);
+            assert_eq!(r.status.code(), Some(4), "{}", stderr(&r));
+            let err = stderr(&r);
+            assert!(
+                err.contains(says) && err.contains(other.to_str().unwrap()),
+                "{err}"
+            );
+        }
+    }
+    let r = pmsim(&[
+        "run",
+        "--preset",
+        "modrn",
+        "--out",
+        dir.join("p").to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(
+        stderr(&r).contains("did you mean `modern`?"),
+        "{}",
+        stderr(&r)
+    );
+    let help = String::from_utf8(pmsim(&["--help"]).stdout).unwrap();
+    assert!(
+        help.contains("in timing and memory mode also report.md"),
+        "{help}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
