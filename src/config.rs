@@ -136,12 +136,39 @@ pub struct FinalGatherConfig {
 pub struct IrradianceCacheConfig {
     /// Decide per tile which hit points interpolate. Off: every hit point final-gathers. Default true.
     pub enabled: bool,
+    /// `per-tile` (the seed's: records shared within a tile only, decided
+    /// before any final gather) or `sequential` (Ward's: one cache over the
+    /// whole image in scanline order, each record visible to every later
+    /// point; functional and memory modes only). Default `per-tile`.
+    pub kind: IrradianceCacheKind,
     /// Ward's error tolerance `a`: records with weight `w > 1/a` are used. Default 0.1.
     pub tolerance: f32,
     /// [fraction of the scene's diagonal] Lower clamp of `Ravg`. Default 0.01.
     pub min_radius_rel: f32,
     /// [fraction of the scene's diagonal] Upper clamp of `Ravg`. Default 0.25.
     pub max_radius_rel: f32,
+}
+
+/// Which irradiance cache decides the records (`irradiance_cache.kind`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum IrradianceCacheKind {
+    /// The seed's modified cache: per tile, all decided before any final
+    /// gather, so tiles are independent.
+    #[default]
+    PerTile,
+    /// Ward's cache over the whole image, in scanline order: a point
+    /// interpolates from the records before it anywhere in the image.
+    Sequential,
+}
+
+impl IrradianceCacheKind {
+    pub const fn name(self) -> &'static str {
+        match self {
+            IrradianceCacheKind::PerTile => "per-tile",
+            IrradianceCacheKind::Sequential => "sequential",
+        }
+    }
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -234,11 +261,21 @@ pub struct ReorderConfig {
     pub hash_queues: u32,
     /// [requests] Depth of each hashed-reordering queue. Default 64.
     pub queue_depth: u32,
-    /// [KiB] On-chip storage of the hashed-reordering queues; when above 0
-    /// it decides the depth: `storage_kib × 1024 / (queues × 64 bytes)`
-    /// ([`crate::render::reorder::HASH_ENTRY_BYTES`]), and `queue_depth`
-    /// is ignored. Default 0 (`queue_depth` decides).
+    /// [KiB] One budget for all on-chip reorder storage: the direction
+    /// bins' final-gather rays waiting to be cast
+    /// ([`crate::render::reorder::BINNED_RAY_BYTES`] a ray) and the hashed
+    /// queues' gathers ([`crate::render::reorder::HASH_ENTRY_BYTES`] an
+    /// entry). When above 0 it goes to the reorderings the order uses
+    /// (`bin_storage_share` of it to the bins when both are used), the bins'
+    /// part split evenly among `controller.tiles_in_flight` tiles and
+    /// `direction_bins` bins, the queues' part among `hash_queues` queues
+    /// (`queue_depth` is then ignored). Default 0: the bins hold a whole
+    /// tile's rays (unbounded) and `queue_depth` sizes the queues.
     pub storage_kib: u32,
+    /// Share of `storage_kib` given to the direction bins when the order
+    /// uses both reorderings (0.01 to 0.99); the rest goes to the hashed
+    /// queues. Default 0.5.
+    pub bin_storage_share: f32,
     /// [fraction of the scene's diagonal] Side of the hash grid's cells.
     /// Default 0.1: cells of about a hash queue's worth of photon-map
     /// working set; 0.02 spread each queue over hundreds of aliased cells
@@ -338,6 +375,7 @@ impl Default for IrradianceCacheConfig {
     fn default() -> Self {
         IrradianceCacheConfig {
             enabled: true,
+            kind: IrradianceCacheKind::PerTile,
             tolerance: 0.1,
             min_radius_rel: 0.01,
             max_radius_rel: 0.25,
@@ -364,8 +402,16 @@ impl Default for ReorderConfig {
             hash_queues: 64,
             queue_depth: 64,
             storage_kib: 0,
+            bin_storage_share: 0.5,
             hash_cell_rel: 0.1,
         }
+    }
+}
+
+impl IrradianceCacheConfig {
+    /// Whether Ward's sequential cache decides (caching on, `kind = sequential`).
+    pub fn sequential(&self) -> bool {
+        self.enabled && self.kind == IrradianceCacheKind::Sequential
     }
 }
 
@@ -388,20 +434,90 @@ impl ReorderConfig {
         }
     }
 
-    /// [entries] Depth of each hashed-reordering queue: from
-    /// `storage_kib` when it is set, else `queue_depth`.
+    /// [bytes] The part of `storage_kib` the direction bins get: `None`
+    /// when the bins are unbounded (`storage_kib` = 0) or the order sorts
+    /// no rays.
+    pub fn bin_budget_bytes(&self) -> Option<u64> {
+        if self.storage_kib == 0 || !self.order.uses_bins() {
+            return None;
+        }
+        let total = self.storage_kib as u64 * 1024;
+        Some(if self.order.uses_hashing() {
+            (total as f64 * self.bin_storage_share as f64) as u64
+        } else {
+            total
+        })
+    }
+
+    /// [bytes] The part of `storage_kib` the hashed queues get (0 when
+    /// the budget is unset or the order hashes nothing).
+    pub fn hash_budget_bytes(&self) -> u64 {
+        if self.storage_kib == 0 || !self.order.uses_hashing() {
+            return 0;
+        }
+        let total = self.storage_kib as u64 * 1024;
+        total - self.bin_budget_bytes().unwrap_or(0)
+    }
+
+    /// [rays] What each direction bin of one tile holds, with `tiles`
+    /// tiles in flight sharing the bins' budget: `None` for unbounded
+    /// bins (a whole tile's rays, sorted).
+    pub fn bin_depth(&self, tiles: u32) -> Option<u32> {
+        use crate::render::reorder::BINNED_RAY_BYTES;
+        let budget = self.bin_budget_bytes()?;
+        let per_bin = budget / (BINNED_RAY_BYTES * self.bins() as u64 * tiles.max(1) as u64);
+        Some(per_bin.min(u32::MAX as u64) as u32)
+    }
+
+    /// [entries] Depth of each hashed-reordering queue: from the queues'
+    /// part of `storage_kib` when it is set and the order hashes, else
+    /// `queue_depth`.
     pub fn depth(&self) -> u32 {
         use crate::render::reorder::HASH_ENTRY_BYTES;
-        if self.storage_kib == 0 {
+        if self.storage_kib == 0 || !self.order.uses_hashing() {
             return self.queue_depth;
         }
-        let entries = self.storage_kib as u64 * 1024 / HASH_ENTRY_BYTES / self.queues() as u64;
+        let entries = self.hash_budget_bytes() / HASH_ENTRY_BYTES / self.queues() as u64;
         entries.min(u32::MAX as u64) as u32
     }
 
     /// [bytes] On-chip storage the hashed-reordering queues take.
     pub fn storage_bytes(&self) -> u64 {
         self.queues() as u64 * self.depth() as u64 * crate::render::reorder::HASH_ENTRY_BYTES
+    }
+
+    /// [KiB] The smallest `storage_kib` that gives every direction bin of
+    /// each of `tiles` tiles one ray and every hashed queue one entry,
+    /// under this order and `bin_storage_share` (0 when the order uses
+    /// neither reordering).
+    pub fn min_storage_kib(&self, tiles: u32) -> u64 {
+        use crate::render::reorder::{BINNED_RAY_BYTES, HASH_ENTRY_BYTES};
+        let bins = self.bins() as u64 * BINNED_RAY_BYTES * tiles.max(1) as u64;
+        let hash = self.queues() as u64 * HASH_ENTRY_BYTES;
+        let share = self.bin_storage_share as f64;
+        let bytes = match (self.order.uses_bins(), self.order.uses_hashing()) {
+            (true, true) => (bins as f64 / share).max(hash as f64 / (1.0 - share)),
+            (true, false) => bins as f64,
+            (false, true) => hash as f64,
+            (false, false) => 0.0,
+        };
+        if bytes == 0.0 {
+            return 0;
+        }
+        // The smallest whole KiB whose split gives both parts their minimum
+        // (the estimate, or a KiB or two above it after rounding down).
+        let mut kib = (bytes / 1024.0).ceil().min((1u64 << 32) as f64) as u64;
+        while kib < 1 << 32 {
+            let mut c = self.clone();
+            c.storage_kib = kib as u32;
+            let bins_ok = !c.order.uses_bins() || c.bin_depth(tiles).is_some_and(|d| d > 0);
+            let hash_ok = !c.order.uses_hashing() || c.depth() > 0;
+            if bins_ok && hash_ok {
+                break;
+            }
+            kib += 1;
+        }
+        kib
     }
 }
 
@@ -761,17 +877,30 @@ impl Config {
         in_range("reorder.hash_queues", self.reorder.hash_queues, 1, 1 << 20)?;
         in_range("reorder.queue_depth", self.reorder.queue_depth, 1, 1 << 20)?;
         in_range("reorder.storage_kib", self.reorder.storage_kib, 0, 1 << 22)?;
-        if self.reorder.storage_kib > 0 && self.reorder.depth() == 0 {
+        finite_in(
+            "reorder.bin_storage_share",
+            self.reorder.bin_storage_share as f64,
+            0.01,
+            0.99,
+        )?;
+        let tiles = self.controller.tiles_in_flight;
+        let min = self.reorder.min_storage_kib(tiles);
+        if self.reorder.storage_kib > 0 && (self.reorder.storage_kib as u64) < min {
             return Err(Error::Config {
                 key: "reorder.storage_kib".into(),
                 message: format!(
-                    "{} KiB hold less than one {}-byte entry per queue of the {} hashed queues; \
-                     give at least {} KiB or fewer reorder.hash_queues",
+                    "{} KiB is below the minimum of {min} KiB for order `{}`: one {}-byte ray per \
+                     direction bin ({} bins) of each of the {tiles} tiles in flight and one \
+                     {}-byte entry per hashed queue ({} queues), with {} of the budget to the \
+                     bins (reorder.bin_storage_share); give at least {min} KiB, or fewer bins \
+                     or reorder.hash_queues",
                     self.reorder.storage_kib,
+                    self.reorder.order.name(),
+                    crate::render::reorder::BINNED_RAY_BYTES,
+                    self.reorder.bins(),
                     crate::render::reorder::HASH_ENTRY_BYTES,
                     self.reorder.queues(),
-                    (self.reorder.queues() as u64 * crate::render::reorder::HASH_ENTRY_BYTES)
-                        .div_ceil(1024)
+                    self.reorder.bin_storage_share,
                 ),
             });
         }

@@ -367,10 +367,12 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let mut trace = None;
     let mut timeline = None;
     let mut memory = None;
+    let mut reorder_storage = None;
     let mut stopped = None;
     let (width, height, pixels, mut pixel_writes, work, timing, checks) = match args.mode {
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
+            reorder_storage = Some(r.storage);
             (
                 r.width,
                 r.height,
@@ -475,6 +477,9 @@ fn run(args: RunArgs) -> Result<(), Error> {
         } else {
             format!("{limit} reached at cycle {cycle}")
         });
+    }
+    if let Some(s) = reorder_storage {
+        report["reorder_storage"] = serde_json::to_value(s).expect("report serialises");
     }
     let extra = match (&timing, &memory) {
         (Some(t), _) => Some(serde_json::to_value(t).expect("report serialises")),

@@ -46,6 +46,7 @@ use crate::memory::{
 use crate::memory::{Layout, TagStore};
 use crate::photon::{KnnScratch, PhotonMaps};
 use crate::render::functional::{Resolved, Tile, Work, render_tile_observed, tiles};
+use crate::render::reorder::ReorderStorage;
 use crate::scene::Scene;
 
 /// [bytes] Size of a gather request held for the Hilbert sort: position
@@ -126,7 +127,7 @@ impl<'a> Hierarchy<'a> {
     fn read(&mut self, packed: u32) {
         let address = (packed as u64) << 2;
         let kind = self.layout.kind_at(address);
-        let bytes = kind.record_bytes() as u64;
+        let bytes = self.layout.record_bytes(kind) as u64;
         let kind = kind as usize;
         self.demand[kind] += bytes;
         let level = if kind <= DataKind::Triangle as usize {
@@ -304,6 +305,10 @@ impl QueryObserver for ReadLog<'_> {
 struct TileRun {
     pixels: Vec<(u32, Color)>,
     work: Work,
+    /// `None` for a tile skipped on an interrupt.
+    storage: Option<ReorderStorage>,
+    /// Under the sequential cache: the tile, resolved with the frame.
+    decided: Option<crate::render::sequential::DecidedTile>,
     reads: Vec<u32>,
     queries: Vec<(NaiveKey, u32)>,
     held: Vec<GatherQuery>,
@@ -342,10 +347,13 @@ pub struct MemoryReport {
     pub demand_bytes_per_gather: f64,
     pub caches: Vec<MemoryCacheReport>,
     pub dram: MemoryDramReport,
-    /// [bytes] The hashed-reordering queues' storage (`reorder.storage_kib`,
-    /// or hash queues × depth × 64 bytes; 64 bytes for one queue when the
-    /// order hashes nothing).
+    /// [bytes] The hashed-reordering queues' storage (their part of
+    /// `reorder.storage_kib`, or hash queues × depth × 64 bytes; one queue
+    /// when the order hashes nothing).
     pub reorder_storage_bytes: u64,
+    /// The reorder buffers (direction-binned rays, hashed queues): peak and
+    /// mean bytes against the budget.
+    pub reorder_storage: ReorderStorage,
     /// Gathers held at once for reordering beyond a tile (the Hilbert
     /// order holds the whole frame's), and their bytes.
     pub held_gathers: u64,
@@ -397,6 +405,18 @@ impl MemoryReport {
                 100.0 * c.hit_rate
             );
         }
+        let st = &self.reorder_storage;
+        let _ = writeln!(
+            s,
+            "\nReorder storage (budget {}): direction-binned rays peak {} bytes, mean {:.0}; \
+             hashed queues peak {} bytes, mean {:.0}.",
+            st.budget_bytes
+                .map_or("unset".to_string(), |b| format!("{b} bytes")),
+            st.binned_rays.peak_bytes,
+            st.binned_rays.mean_bytes,
+            st.hash_queues.peak_bytes,
+            st.hash_queues.mean_bytes
+        );
         if self.held_gathers > 0 {
             let _ = writeln!(
                 s,
@@ -453,20 +473,44 @@ pub fn simulate_memory(
     let all = tiles(width, height, config.tile.size);
     let total = all.len() as u64;
     let done = AtomicU64::new(0);
+    // Ward's sequential cache decides over the whole frame first (its
+    // reads are not counted: each tile's first half is read again below).
+    let frame = config
+        .irradiance_cache
+        .sequential()
+        .then(|| crate::render::sequential::FrameCache::new(scene, maps, config, &all));
     let run_tile = |tile: &Tile| {
         let mut log = ReadLog::new(&layout, order == Order::Naive, order == Order::Hilbert);
         // Interrupted: the caller discards the run; finish quickly.
         if crate::interrupt::interrupted() {
             return TileRun::default();
         }
-        let (pixels, work) = render_tile_observed(scene, maps, config, tile, &mut log);
+        if let Some(frame) = &frame {
+            let index = tile.index as usize;
+            let d = crate::render::sequential::tile_sequential(
+                scene, maps, config, tile, index, frame, &mut log,
+            );
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            return TileRun {
+                pixels: Vec::new(),
+                work: d.work.clone(),
+                storage: Some(d.storage),
+                reads: log.reads,
+                queries: log.queries,
+                held: log.held,
+                decided: Some(d),
+            };
+        }
+        let out = render_tile_observed(scene, maps, config, tile, &mut log);
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
         TileRun {
-            pixels,
-            work,
+            pixels: out.pixels,
+            work: out.work,
+            storage: Some(out.storage),
             reads: log.reads,
             queries: log.queries,
             held: log.held,
+            decided: None,
         }
     };
 
@@ -485,10 +529,24 @@ pub fn simulate_memory(
     let mut work = Work::default();
     work.add_photons(maps);
     let mut held: Vec<GatherQuery> = Vec::new();
+    let mut storage = ReorderStorage::new(config);
+    let mut decided: Vec<crate::render::sequential::DecidedTile> = Vec::new();
     let mut pending: Option<Vec<TileRun>> = None;
     let mut absorb = |memory: &mut Hierarchy, runs: Vec<TileRun>| {
         feed_window(memory, &runs, order);
-        for run in runs {
+        for mut run in runs {
+            if let Some(d) = run.decided.take() {
+                let spp = config.eye.samples_per_pixel as u64;
+                memory.write_tile(d.points.len() as u64 / spp);
+                pixel_writes.record_tile();
+                work.add(&run.work);
+                if let Some(s) = &run.storage {
+                    storage.add(s);
+                }
+                held.extend(run.held);
+                decided.push(d);
+                continue;
+            }
             memory.write_tile(run.pixels.len() as u64);
             for (p, c) in run.pixels {
                 image[p as usize] = c;
@@ -496,6 +554,9 @@ pub fn simulate_memory(
             }
             pixel_writes.record_tile();
             work.add(&run.work);
+            if let Some(s) = &run.storage {
+                storage.add(s);
+            }
             held.extend(run.held);
         }
     };
@@ -514,6 +575,13 @@ pub fn simulate_memory(
         absorb(&mut memory, p);
     }
 
+    if let Some(frame) = &frame {
+        let spp = config.eye.samples_per_pixel;
+        for (p, c) in crate::render::sequential::resolve_frame(frame, &decided, spp) {
+            image[p as usize] = c;
+            pixel_writes.record(p);
+        }
+    }
     let held_gathers = held.len() as u64;
     if order == Order::Hilbert {
         hilbert_gathers(scene, maps, config, &layout, held, &mut memory);
@@ -554,6 +622,7 @@ pub fn simulate_memory(
             bytes_per_gather: photon_bytes_per_gather(&memory.dram, gathers),
         },
         reorder_storage_bytes: config.reorder.storage_bytes(),
+        reorder_storage: storage,
         held_gathers,
         held_gather_bytes: held_gathers * HELD_GATHER_BYTES,
     };
@@ -674,6 +743,7 @@ mod tests {
             caustic_photons: 0,
             pixels: 0,
             kd_layout: Default::default(),
+            photon_layout: Default::default(),
         })
     }
 

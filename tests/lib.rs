@@ -12,6 +12,7 @@ mod explore;
 mod hostile;
 mod interrupts;
 mod invariants;
+mod paper;
 mod proptests;
 mod scene_errors;
 mod snapshots;

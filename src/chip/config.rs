@@ -121,6 +121,10 @@ pub struct MemoryConfig {
     /// (level by level), `depth-first` or `veb` (van Emde Boas); see
     /// [`crate::photon::order`]. Default `heap`.
     pub kd_layout: crate::photon::order::KdLayout,
+    /// The photon maps' record layout: `split` (16-byte kd node + 12-byte
+    /// record) or `jensen20` (Jensen's 20-byte photon + a 4-byte flight
+    /// length); see [`crate::memory::layout::PhotonLayout`]. Default `split`.
+    pub photon_layout: crate::memory::layout::PhotonLayout,
 }
 
 /// Which model times a chip's DRAM (`memory.dram_model`).
@@ -266,6 +270,7 @@ impl Default for MemoryConfig {
             dram_queue: 64,
             dram_model: DramModel::Fixed,
             kd_layout: crate::photon::order::KdLayout::Heap,
+            photon_layout: crate::memory::layout::PhotonLayout::Split,
             dramsim3_part: DramPart::Ddr3_1600,
             arbitration: Policy::RoundRobin,
             l2_kib: 0,

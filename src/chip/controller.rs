@@ -79,10 +79,7 @@ pub const HIT_RECORD_BYTES: u64 = 96;
 pub const POINT_RESULT_BYTES: u64 = 4 + 2 * 12;
 /// [bytes] One energy-table cell.
 pub const TABLE_CELL_BYTES: u64 = 4;
-/// [bytes] One final-gather ray waiting in a direction bin: octahedral
-/// direction (4), weight (3 x 16-bit), irradiance weight (2), point (2),
-/// sample (2).
-pub const BINNED_RAY_BYTES: u64 = 16;
+pub use crate::render::reorder::BINNED_RAY_BYTES;
 
 /// [bytes] One entry of a point's interpolation list: the record's hit
 /// point in the tile (4) and Ward's weight (4).
@@ -167,6 +164,8 @@ struct TileRecord {
     interpolation_terms: u64,
     /// Final-gather rays in direction-bin order, and how many were sent.
     rays: Vec<FinalGatherRay>,
+    /// [rays] What the direction bins hold as each ray of `rays` is sent.
+    binned: Vec<u32>,
     rays_sent: usize,
     rays_outstanding: u32,
     slots: Vec<RecordSlots>,
@@ -577,6 +576,7 @@ impl Controller {
         let r = self.record(slot);
         let FinalGatherPlan {
             rays,
+            binned,
             slots,
             records,
             comparisons,
@@ -589,6 +589,7 @@ impl Controller {
             &mut r.work,
         );
         r.rays = rays;
+        r.binned = binned;
         r.slots = slots;
         // The energy tables are consumed by the pdfs.
         r.tables = Vec::new();
@@ -619,7 +620,9 @@ impl Controller {
                         + r.interpolation_terms * INTERPOLATION_ENTRY_BYTES
                 }
             };
-            rays += (r.rays.len() - r.rays_sent) as u64 * BINNED_RAY_BYTES;
+            // The bins' contents as the next ray leaves (bounded bins emit a
+            // bin when it fills, so they hold less than the unsent rays).
+            rays += r.binned.get(r.rays_sent).copied().unwrap_or(0) as u64 * BINNED_RAY_BYTES;
         }
         let pending = self
             .pending_gathers
@@ -807,6 +810,7 @@ impl TileRecord {
             tables_held: 0,
             interpolation_terms: 0,
             rays: Vec::new(),
+            binned: Vec::new(),
             rays_sent: 0,
             rays_outstanding: 0,
             slots: Vec::new(),

@@ -160,6 +160,29 @@ pub fn check_config(config: &Config) -> Result<(), Error> {
             ),
         });
     }
+    if config.irradiance_cache.enabled
+        && config.irradiance_cache.kind == crate::config::IrradianceCacheKind::Sequential
+    {
+        return Err(Error::Config {
+            key: "irradiance_cache.kind".into(),
+            message: "`sequential` (Ward's cache over the whole image) has no chip counterpart: \
+                      each point waits for every earlier record's final gathers, so tiles \
+                      could not run independently; the chip's cache is `per-tile`. Run \
+                      `sequential` with --mode memory or --mode functional"
+                .into(),
+        });
+    }
+    // The chip's engines size each read by its kind's split record.
+    if config.memory.photon_layout != crate::memory::layout::PhotonLayout::Split {
+        return Err(Error::Config {
+            key: "memory.photon_layout".into(),
+            message: format!(
+                "`{}` is measured in memory mode only (--mode memory): the chip's units size \
+                 their reads by the split layout's 16-byte nodes and 12-byte records",
+                config.memory.photon_layout.name()
+            ),
+        });
+    }
     // Nothing moves while a request waits out the fixed latencies, so a
     // shorter deadlock window would report a healthy chip as stuck.
     let m = &config.memory;

@@ -35,8 +35,9 @@ pub struct ExperimentArgs {
     pub scene: Option<String>,
 }
 
-pub const NAMES: [&str; 12] = [
+pub const NAMES: [&str; 13] = [
     "orders",
+    "paper-2005",
     "storage",
     "cache",
     "kd-layout",
@@ -63,6 +64,13 @@ enum Metric {
     DemandPerGather,
     /// The first row's photon-map DRAM bytes over this row's.
     ReductionVsFirst,
+    /// This row's photon-map demand (raw) bytes over its DRAM bytes: the
+    /// papers' "reduction under raw".
+    ReductionVsRaw,
+    /// [bytes] Peak of the direction-binned rays plus the peak of the
+    /// hashed queues (`reorder_storage`, functional and memory modes), plus
+    /// the gathers the Hilbert order holds.
+    ReorderStoragePeak,
     FrameTimeMs,
     /// [GB/s] Achieved DRAM bandwidth (timing mode).
     AchievedGbps,
@@ -86,6 +94,8 @@ impl Metric {
             Metric::DramPerGather => "DRAM bytes per gather",
             Metric::DemandPerGather => "demand bytes per gather",
             Metric::ReductionVsFirst => "reduction vs first row",
+            Metric::ReductionVsRaw => "reduction vs raw",
+            Metric::ReorderStoragePeak => "reorder storage peak (bins + queues + held)",
             Metric::FrameTimeMs => "frame time (ms)",
             Metric::AchievedGbps => "achieved DRAM GB/s",
             Metric::GathererBusy => "photon gatherer busy",
@@ -158,6 +168,37 @@ fn spec(name: &str) -> Spec {
             y: Metric::PhotonDram,
             y_log: true,
             columns: bandwidth,
+            reference: None,
+        },
+        "paper-2005" => Spec {
+            name: "paper-2005",
+            question: "The 2005 paper's configuration: Cornell 512x512, no irradiance cache \
+                       (every hit point final-gathers), the heap kd tree, about 1 MB of \
+                       reorder storage for the bins and the hashed queues together. How much \
+                       photon-map traffic does each order need, raw and after the cache?",
+            mode: "memory",
+            scene: "cornell".into(),
+            sets: vec![
+                "image.width=512",
+                "image.height=512",
+                "irradiance_cache.enabled=false",
+                "memory.kd_layout=heap",
+                "reorder.storage_kib=1024",
+            ],
+            x: axis("reorder.order", &ORDERS),
+            x_log: false,
+            series: None,
+            y: Metric::PhotonDram,
+            y_log: true,
+            columns: vec![
+                Metric::PhotonDemand,
+                Metric::PhotonDram,
+                Metric::DemandPerGather,
+                Metric::DramPerGather,
+                Metric::ReductionVsFirst,
+                Metric::ReductionVsRaw,
+                Metric::ReorderStoragePeak,
+            ],
             reference: None,
         },
         "storage" => Spec {
@@ -419,6 +460,13 @@ fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Err
             photon_bytes(&first.report, &["dram", "bytes_by_kind"])
                 / photon_bytes(r, &["dram", "bytes_by_kind"])
         }
+        Metric::ReductionVsRaw => {
+            photon_bytes(r, &["demand_bytes_by_kind"]) / photon_bytes(r, &["dram", "bytes_by_kind"])
+        }
+        Metric::ReorderStoragePeak => {
+            let peak = |buffer: &str| number(r, &["reorder_storage", buffer, "peak_bytes"]);
+            peak("binned_rays") + peak("hash_queues") + number(r, &["held_gather_bytes"]).max(0.0)
+        }
         Metric::FrameTimeMs => number(r, &["frame_time_ms"]),
         Metric::AchievedGbps => number(r, &["dram", "achieved_gbps"]),
         Metric::GathererBusy => r["units"]
@@ -442,7 +490,8 @@ fn cell(m: Metric, v: f64) -> String {
     match m {
         Metric::PhotonDram | Metric::PhotonDemand => format!("{:.1} MB", v / 1e6),
         Metric::IndirectGathers => format!("{v:.0}"),
-        Metric::ReductionVsFirst => format!("{v:.2}x"),
+        Metric::ReductionVsFirst | Metric::ReductionVsRaw => format!("{v:.2}x"),
+        Metric::ReorderStoragePeak => format!("{:.0} KB", v / 1e3),
         Metric::GathererBusy => format!("{:.1}%", 100.0 * v),
         Metric::ImageError | Metric::Noise => format!("{v:.4}"),
         _ => format!("{v:.2}"),
@@ -471,6 +520,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         spec.scene = scene.clone();
     }
     let jobs = runner::jobs_or_cores(args.jobs)?;
+    let started = std::time::Instant::now();
     output::create_dir(&args.out)?;
     let out = crate::setup::absolute(&args.out);
     let series: Vec<Option<&str>> = match &spec.series {
@@ -583,7 +633,8 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             })
         })
         .collect::<Result<_, Error>>()?;
-    let markdown = write_results(&spec, &rows, &args, &out)?;
+    let wall = started.elapsed().as_secs_f64();
+    let markdown = write_results(&spec, &rows, &args, &out, jobs, wall)?;
     output::write_atomic(&out.join("results.md"), markdown.as_bytes())?;
     println!(
         "{}: {} runs -> {}",
@@ -599,6 +650,8 @@ fn write_results(
     rows: &[Row],
     args: &ExperimentArgs,
     out: &Path,
+    jobs: usize,
+    wall_s: f64,
 ) -> Result<String, Error> {
     let reference = out.join(REFERENCE);
     let mut md = String::new();
@@ -624,6 +677,25 @@ fn write_results(
             .map(|s| format!("`{s}`"))
             .collect::<Vec<_>>()
             .join(", ")
+    );
+    // The size each run actually rendered (after `--set`), from its report.
+    let mut sizes: Vec<String> = Vec::new();
+    for row in rows {
+        let size = format!(
+            "{}x{}",
+            number(&row.report, &["image", "width"]),
+            number(&row.report, &["image", "height"])
+        );
+        if !sizes.contains(&size) {
+            sizes.push(size);
+        }
+    }
+    let _ = writeln!(
+        md,
+        "Image size run: {}. Wall time {:.0} s for {} runs with {jobs} at once.\n",
+        sizes.join(", "),
+        wall_s,
+        rows.len() + spec.reference.is_some() as usize,
     );
     if let Some(sets) = &spec.reference {
         let _ = writeln!(

@@ -43,7 +43,8 @@ impl RecordSlots {
         self.irradiance[sample as usize] = irradiance;
     }
 
-    fn sums(&self) -> (Color, Color) {
+    /// `(radiance, irradiance)` summed in sample order.
+    pub fn sums(&self) -> (Color, Color) {
         let mut r = Color::ZERO;
         let mut e = Color::ZERO;
         for (a, b) in self.radiance.iter().zip(&self.irradiance) {

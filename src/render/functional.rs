@@ -26,7 +26,7 @@ use crate::render::final_gather::{FinalGatherRay, SecondaryPoint, trace_final_ga
 use crate::render::gathers::{caustic_radiance, importance_gather, indirect_radiance};
 use crate::render::importance::{DirectionSampler, EnergyTable};
 use crate::render::irradiance_cache::{CacheCandidate, CacheDecision, plan_tile};
-use crate::render::reorder::{direction_bin_order, hashed_order};
+use crate::render::reorder::{BufferUse, ReorderStorage, binned_order, hashed_order_counted};
 use crate::rng::{Domain, Rng};
 use crate::scene::Scene;
 
@@ -139,6 +139,8 @@ pub struct Rendered {
     pub pixels: Vec<Color>,
     pub pixel_writes: crate::invariants::PixelWrites,
     pub work: Work,
+    /// The reorder buffers' peak and mean bytes over the frame.
+    pub storage: ReorderStorage,
 }
 
 /// The irradiance-cache decision of every hit point of a tile (in place);
@@ -271,6 +273,9 @@ pub fn record_rays(
 /// (direction-bin) order, and an empty result slot per record.
 pub struct FinalGatherPlan {
     pub rays: Vec<FinalGatherRay>,
+    /// [rays] Rays in the direction bins when each ray of `rays` is sent
+    /// (itself included): what the chip's bins hold.
+    pub binned: Vec<u32>,
     pub slots: Vec<RecordSlots>,
     /// Hit points that are irradiance records.
     pub records: u64,
@@ -280,7 +285,9 @@ pub struct FinalGatherPlan {
 
 /// The controller's glue between the gathers at `x` and the final gathers:
 /// irradiance-cache decisions over the tile (in place), then the rays of
-/// every record by combined importance sampling, ordered by direction bins.
+/// every record by combined importance sampling, ordered by direction bins
+/// of `reorder.bin_depth` rays each (the bins' share of
+/// `reorder.storage_kib` for one of the tiles in flight).
 /// `ravg[i]` and `tables[i]` are hit point `i`'s importance gather (`None`
 /// without a hit). Counts records and interpolated points into `work`.
 pub fn plan_final_gathers(
@@ -292,6 +299,20 @@ pub fn plan_final_gathers(
     work: &mut Work,
 ) -> FinalGatherPlan {
     let comparisons = decide_tile(points, ravg, config);
+    let mut plan = plan_rays(scene, config, points, tables, work);
+    plan.comparisons = comparisons;
+    plan
+}
+
+/// The rays of every record of a tile whose points are decided, ordered
+/// by direction bins (see [`plan_final_gathers`]); `comparisons` is 0.
+pub fn plan_rays(
+    scene: &Scene,
+    config: &Config,
+    points: &[HitPointState],
+    tables: &[Option<EnergyTable>],
+    work: &mut Work,
+) -> FinalGatherPlan {
     let mut rays: Vec<FinalGatherRay> = Vec::new();
     let mut slots: Vec<RecordSlots> = vec![RecordSlots::default(); points.len()];
     let mut records = 0;
@@ -311,12 +332,22 @@ pub fn plan_final_gathers(
         }
     }
     let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
-    let order = direction_bin_order(&dirs, config.reorder.bins());
+    let binned = binned_order(
+        &dirs,
+        config.reorder.bins(),
+        config.reorder.bin_depth(config.controller.tiles_in_flight),
+    );
     FinalGatherPlan {
-        rays: order.iter().map(|&i| rays[i as usize]).collect(),
+        rays: binned.order.iter().map(|&i| rays[i as usize]).collect(),
+        binned: if config.reorder.order.uses_bins() {
+            binned.held
+        } else {
+            // Without bins a ray is cast as it is drawn: nothing waits.
+            vec![0; rays.len()]
+        },
         slots,
         records,
-        comparisons,
+        comparisons: 0,
     }
 }
 
@@ -360,37 +391,55 @@ pub fn tile_pixels(
         .collect()
 }
 
-/// Render one tile; returns `(pixel index, radiance)` in scanline order.
-pub fn render_tile(
-    scene: &Scene,
-    maps: &PhotonMaps,
-    config: &Config,
-    tile: &Tile,
-) -> (Vec<(u32, Color)>, Work) {
+/// What one tile gave: `(pixel index, radiance)` in scanline order, the
+/// work it took and what its reorder buffers held.
+pub struct TileOutput {
+    pub pixels: Vec<(u32, Color)>,
+    pub work: Work,
+    pub storage: ReorderStorage,
+}
+
+/// Render one tile.
+pub fn render_tile(scene: &Scene, maps: &PhotonMaps, config: &Config, tile: &Tile) -> TileOutput {
     render_tile_observed(scene, maps, config, tile, &mut NoObserver)
 }
 
-/// [`render_tile`], telling `obs` where each query begins and every record
-/// it reads, in the order the tile issues them.
-pub fn render_tile_observed<O: QueryObserver>(
-    scene: &Scene,
-    maps: &PhotonMaps,
-    config: &Config,
-    tile: &Tile,
-    obs: &mut O,
-) -> (Vec<(u32, Color)>, Work) {
-    let width = config.image.width;
-    let spp = config.eye.samples_per_pixel;
-    let resolved = Resolved::new(scene, config);
-    let mut work = Work::default();
-    let mut scratch = KnnScratch::default();
-    let query = |h: &HitPointState, stage: Stage, ray: u32, gather: Option<GatherQuery>| Query {
+/// A query of hit point `h`'s work.
+fn query_of(h: &HitPointState, stage: Stage, ray: u32, gather: Option<GatherQuery>) -> Query {
+    Query {
         pixel: h.pixel,
         sample: h.sample,
         stage,
         ray,
         gather,
-    };
+    }
+}
+
+/// The first half of a tile's work, up to the irradiance-cache decision:
+/// its hit points (direct light and caustics done) and each one's
+/// importance gather (`Ravg` and the energy table; `None` without a hit).
+pub struct TileFront {
+    pub points: Vec<HitPointState>,
+    pub ravg: Vec<f32>,
+    pub tables: Vec<Option<EnergyTable>>,
+    pub work: Work,
+}
+
+/// The ray caster's eye rays and direct light, then the photon gatherer's
+/// caustic and importance gathers, of every hit point of `tile`.
+pub fn tile_front<O: QueryObserver>(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    tile: &Tile,
+    obs: &mut O,
+) -> TileFront {
+    let width = config.image.width;
+    let spp = config.eye.samples_per_pixel;
+    let resolved = Resolved::new(scene, config);
+    let mut work = Work::default();
+    let mut scratch = KnnScratch::default();
+    let query = query_of;
 
     // Ray caster: eye rays and direct illumination.
     let mut points: Vec<HitPointState> = Vec::new();
@@ -467,16 +516,47 @@ pub fn render_tile_observed<O: QueryObserver>(
         work.importance_gathers += 1;
     }
 
-    // Controller: irradiance-cache decisions, then the final-gather
-    // directions of the records (combined importance sampling), in
-    // direction-bin order.
     let (ravg, tables): (Vec<f32>, Vec<Option<EnergyTable>>) = importance
         .into_iter()
         .map(|g| g.map_or((0.0, None), |g| (g.ravg, Some(g.table))))
         .unzip();
+    TileFront {
+        points,
+        ravg,
+        tables,
+        work,
+    }
+}
+
+/// The second half of a tile's work, once its points are decided and its
+/// rays planned: the final-gather rays (ray caster), the hashed
+/// reordering and the indirect gathers (photon gatherer), each result in
+/// its record's slot. Returns the filled slots and the buffers' use.
+pub fn tile_back<O: QueryObserver>(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    points: &[HitPointState],
+    plan: FinalGatherPlan,
+    work: &mut Work,
+    obs: &mut O,
+) -> (Vec<RecordSlots>, ReorderStorage) {
+    let spp = config.eye.samples_per_pixel;
+    let resolved = Resolved::new(scene, config);
+    let mut scratch = KnnScratch::default();
+    let query = query_of;
     let FinalGatherPlan {
-        rays, mut slots, ..
-    } = plan_final_gathers(scene, config, &mut points, &ravg, &tables, &mut work);
+        rays,
+        binned,
+        mut slots,
+        ..
+    } = plan;
+    let mut storage = ReorderStorage::new(config);
+    if config.reorder.order.uses_bins() {
+        for &held in &binned {
+            storage.binned_rays.step(held as u64);
+        }
+    }
 
     // Ray caster: the final-gather rays.
     let mut secondary = Vec::new(); // (ray index, point)
@@ -500,11 +580,18 @@ pub fn render_tile_observed<O: QueryObserver>(
 
     // Hashed reordering, then the indirect gathers at the secondary points.
     let positions: Vec<glam::Vec3> = secondary.iter().map(|(_, y)| y.point.position).collect();
-    let gather_order = hashed_order(
+    // Without hashing the gathers go in arrival order and nothing waits.
+    let mut unhashed = BufferUse::default();
+    let gather_order = hashed_order_counted(
         &positions,
         resolved.hash_cell,
         config.reorder.queues(),
         config.reorder.depth(),
+        if config.reorder.order.uses_hashing() {
+            &mut storage.hash_queues
+        } else {
+            &mut unhashed
+        },
     );
     for &g in &gather_order {
         let (r, y) = &secondary[g as usize];
@@ -533,8 +620,37 @@ pub fn render_tile_observed<O: QueryObserver>(
         slots[ray.point as usize].store(ray.sample, radiance, irradiance);
     }
 
+    storage.binned_rays.finish();
+    storage.hash_queues.finish();
+    (slots, storage)
+}
+
+/// [`render_tile`], telling `obs` where each query begins and every record
+/// it reads, in the order the tile issues them.
+pub fn render_tile_observed<O: QueryObserver>(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    tile: &Tile,
+    obs: &mut O,
+) -> TileOutput {
+    let TileFront {
+        mut points,
+        ravg,
+        tables,
+        mut work,
+    } = tile_front(scene, maps, config, tile, obs);
+    // Controller: irradiance-cache decisions, then the final-gather
+    // directions of the records (combined importance sampling), in
+    // direction-bin order.
+    let plan = plan_final_gathers(scene, config, &mut points, &ravg, &tables, &mut work);
+    let (slots, storage) = tile_back(scene, maps, config, &points, plan, &mut work, obs);
     // Controller: accumulate into the tile's frame buffer.
-    (tile_pixels(&points, &slots, spp), work)
+    TileOutput {
+        pixels: tile_pixels(&points, &slots, config.eye.samples_per_pixel),
+        work,
+        storage,
+    }
 }
 
 /// Render the whole image: photon maps, then every tile.
@@ -552,14 +668,21 @@ pub fn render_with_maps(
 ) -> Rendered {
     let (width, height) = (config.image.width, config.image.height);
     let all = tiles(width, height, config.tile.size);
+    if config.irradiance_cache.sequential() {
+        return render_sequential(scene, maps, config, &all, progress);
+    }
     let total = all.len() as u64;
     let done = AtomicU64::new(0);
-    let results: Vec<(Vec<(u32, Color)>, Work)> = all
+    let results: Vec<TileOutput> = all
         .par_iter()
         .map(|tile| {
             // Interrupted: the caller discards the image; finish quickly.
             if crate::interrupt::interrupted() {
-                return (Vec::new(), Work::default());
+                return TileOutput {
+                    pixels: Vec::new(),
+                    work: Work::default(),
+                    storage: ReorderStorage::new(config),
+                };
             }
             let r = render_tile(scene, maps, config, tile);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
@@ -569,14 +692,16 @@ pub fn render_with_maps(
     let mut pixels = vec![Color::ZERO; (width * height) as usize];
     let mut pixel_writes = crate::invariants::PixelWrites::new(pixels.len());
     let mut work = Work::default();
+    let mut storage = ReorderStorage::new(config);
     work.add_photons(maps);
-    for (tile_pixels, tile_work) in &results {
-        for &(p, c) in tile_pixels {
+    for t in &results {
+        for &(p, c) in &t.pixels {
             pixels[p as usize] = c;
             pixel_writes.record(p);
         }
         pixel_writes.record_tile();
-        work.add(tile_work);
+        work.add(&t.work);
+        storage.add(&t.storage);
     }
     Rendered {
         width,
@@ -584,5 +709,42 @@ pub fn render_with_maps(
         pixels,
         pixel_writes,
         work,
+        storage,
+    }
+}
+
+/// [`render_with_maps`] under Ward's sequential cache
+/// ([`crate::render::sequential`]).
+fn render_sequential(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    all: &[Tile],
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Rendered {
+    let (width, height) = (config.image.width, config.image.height);
+    let (resolved, decided) = crate::render::sequential::render_frame(scene, maps, config, all);
+    progress(all.len() as u64, all.len() as u64);
+    let mut pixels = vec![Color::ZERO; (width * height) as usize];
+    let mut pixel_writes = crate::invariants::PixelWrites::new(pixels.len());
+    let mut work = Work::default();
+    let mut storage = ReorderStorage::new(config);
+    work.add_photons(maps);
+    for (p, c) in resolved {
+        pixels[p as usize] = c;
+        pixel_writes.record(p);
+    }
+    for t in &decided {
+        pixel_writes.record_tile();
+        work.add(&t.work);
+        storage.add(&t.storage);
+    }
+    Rendered {
+        width,
+        height,
+        pixels,
+        pixel_writes,
+        work,
+        storage,
     }
 }

@@ -18,6 +18,7 @@ pub mod gathers;
 pub mod importance;
 pub mod irradiance_cache;
 pub mod reorder;
+pub mod sequential;
 
 use glam::Vec3;
 

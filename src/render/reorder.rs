@@ -20,6 +20,7 @@
 use std::collections::VecDeque;
 
 use glam::Vec3;
+use serde::Serialize;
 
 use crate::math::{morton2, octahedral};
 
@@ -34,13 +35,166 @@ pub fn direction_bin(d: Vec3, bins: u32) -> u32 {
     ((key * bins as u64) >> 16) as u32
 }
 
-/// Emission order of rays with directions `dirs`: a permutation of `0..n`.
-pub fn direction_bin_order(dirs: &[Vec3], bins: u32) -> Vec<u32> {
-    let mut order: Vec<u32> = (0..dirs.len() as u32).collect();
-    if bins > 1 {
-        order.sort_by_key(|&i| direction_bin(dirs[i as usize], bins)); // stable
+/// [bytes] One final-gather ray waiting in a direction bin: octahedral
+/// direction (4), weight (3 x 16-bit), irradiance weight (2), point (2),
+/// sample (2).
+pub const BINNED_RAY_BYTES: u64 = 16;
+
+/// A tile's rays in emission order, and what the bins held on the way.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct BinnedOrder {
+    /// A permutation of `0..n`: the generation index of each ray emitted.
+    pub order: Vec<u32>,
+    /// [rays] Rays in the bins when each emitted ray leaves (itself
+    /// included), in emission order.
+    pub held: Vec<u32>,
+}
+
+impl BinnedOrder {
+    /// [rays] The most the bins held.
+    pub fn peak(&self) -> u32 {
+        self.held.iter().copied().max().unwrap_or(0)
     }
-    order
+}
+
+/// Emission order of rays generated in order with directions `dirs`, into
+/// `bins` direction bins of `depth` rays each (`None`: unbounded).
+///
+/// A ray goes into its bin as it is generated; a bin that fills is
+/// emitted whole, at once; when all rays are generated the other bins are
+/// emitted in bin order. Unbounded, that is a stable sort by bin, with
+/// every ray generated before the first leaves (the whole tile held). With
+/// one bin nothing waits: each ray leaves as it is generated.
+pub fn binned_order(dirs: &[Vec3], bins: u32, depth: Option<u32>) -> BinnedOrder {
+    let n = dirs.len();
+    if bins <= 1 {
+        return BinnedOrder {
+            order: (0..n as u32).collect(),
+            held: vec![1; n],
+        };
+    }
+    let depth = depth.map_or(usize::MAX, |d| d.max(1) as usize);
+    let mut queues: Vec<Vec<u32>> = vec![Vec::new(); bins as usize];
+    let mut out = BinnedOrder {
+        order: Vec::with_capacity(n),
+        held: Vec::with_capacity(n),
+    };
+    let mut holding = 0u32;
+    let emit = |queue: &mut Vec<u32>, holding: &mut u32, out: &mut BinnedOrder| {
+        for i in queue.drain(..) {
+            out.order.push(i);
+            out.held.push(*holding);
+            *holding -= 1;
+        }
+    };
+    for (i, &d) in dirs.iter().enumerate() {
+        let b = direction_bin(d, bins) as usize;
+        queues[b].push(i as u32);
+        holding += 1;
+        if queues[b].len() >= depth {
+            emit(&mut queues[b], &mut holding, &mut out);
+        }
+    }
+    for q in &mut queues {
+        emit(q, &mut holding, &mut out);
+    }
+    out
+}
+
+/// Emission order of rays with directions `dirs` into unbounded bins: a
+/// permutation of `0..n` (a stable sort by bin).
+pub fn direction_bin_order(dirs: &[Vec3], bins: u32) -> Vec<u32> {
+    binned_order(dirs, bins, None).order
+}
+
+/// Peak and mean bytes of one reorder buffer over a frame, in every mode:
+/// the most it held and the mean of what it held at each step (a ray or a
+/// gather leaving it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct BufferUse {
+    /// [bytes] What the buffer may hold (`None`: unbounded).
+    pub capacity_bytes: Option<u64>,
+    /// [bytes] Most held at once.
+    pub peak_bytes: u64,
+    /// [bytes] Mean held, over the steps.
+    pub mean_bytes: f64,
+    /// [entries x steps] Sum over the steps of the entries held.
+    #[serde(skip)]
+    pub held_sum: u64,
+    /// Steps: entries that left the buffer.
+    #[serde(skip)]
+    pub steps: u64,
+    /// [bytes] One entry.
+    #[serde(skip)]
+    pub entry_bytes: u64,
+}
+
+impl BufferUse {
+    pub fn new(entry_bytes: u64, capacity_bytes: Option<u64>) -> Self {
+        BufferUse {
+            capacity_bytes,
+            entry_bytes,
+            ..BufferUse::default()
+        }
+    }
+
+    /// One entry left while the buffer held `held` entries (itself included).
+    #[inline]
+    pub fn step(&mut self, held: u64) {
+        self.held_sum += held;
+        self.steps += 1;
+        self.peak_bytes = self.peak_bytes.max(held * self.entry_bytes);
+    }
+
+    pub fn add(&mut self, o: &BufferUse) {
+        self.held_sum += o.held_sum;
+        self.steps += o.steps;
+        self.peak_bytes = self.peak_bytes.max(o.peak_bytes);
+        self.finish();
+    }
+
+    /// Set the mean from the sums.
+    pub fn finish(&mut self) {
+        self.mean_bytes = if self.steps == 0 {
+            0.0
+        } else {
+            self.held_sum as f64 * self.entry_bytes as f64 / self.steps as f64
+        };
+    }
+}
+
+/// The on-chip reorder storage of a frame in the functional and memory
+/// modes, against `reorder.storage_kib` (timing mode reports the same two
+/// buffers under the controller and the photon gatherer, per cycle).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ReorderStorage {
+    /// [bytes] `reorder.storage_kib`, or `None` when unset.
+    pub budget_bytes: Option<u64>,
+    /// The direction bins' final-gather rays waiting to be cast (one tile's).
+    pub binned_rays: BufferUse,
+    /// The hashed queues' gathers.
+    pub hash_queues: BufferUse,
+}
+
+impl ReorderStorage {
+    pub fn new(config: &crate::config::Config) -> Self {
+        let r = &config.reorder;
+        let tiles = config.controller.tiles_in_flight;
+        ReorderStorage {
+            budget_bytes: (r.storage_kib > 0).then(|| r.storage_kib as u64 * 1024),
+            binned_rays: BufferUse::new(
+                BINNED_RAY_BYTES,
+                r.bin_depth(tiles)
+                    .map(|d| d as u64 * r.bins() as u64 * BINNED_RAY_BYTES),
+            ),
+            hash_queues: BufferUse::new(HASH_ENTRY_BYTES, Some(r.storage_bytes())),
+        }
+    }
+
+    pub fn add(&mut self, o: &ReorderStorage) {
+        self.binned_rays.add(&o.binned_rays);
+        self.hash_queues.add(&o.hash_queues);
+    }
 }
 
 /// The queue of a gather at `p` among `queues`, for grid cell side `cell`.
@@ -165,21 +319,37 @@ impl<T> HashQueues<T> {
 
 /// Processing order of gathers arriving in order at `positions`, under the
 /// drain rule of [`HashQueues`]: arrivals never wait, so a queue is drained
-/// as soon as it fills, and the rest when all have arrived.
-pub fn hashed_order(positions: &[Vec3], cell: f32, queues: u32, depth: u32) -> Vec<u32> {
+/// as soon as it fills, and the rest when all have arrived. Each gather
+/// leaving is a step of `usage`.
+pub fn hashed_order_counted(
+    positions: &[Vec3],
+    cell: f32,
+    queues: u32,
+    depth: u32,
+    usage: &mut BufferUse,
+) -> Vec<u32> {
     let mut hash = HashQueues::new(queues, depth);
     let mut order = Vec::with_capacity(positions.len());
+    let mut pop = |hash: &mut HashQueues<u32>, order: &mut Vec<u32>| {
+        usage.step(hash.len() as u64);
+        order.push(hash.pop());
+    };
     for (i, &p) in positions.iter().enumerate() {
         let q = hash_queue(p, cell, hash.queue_count()) as usize;
         hash.push(q, i as u32);
         while hash.select(false) {
-            order.push(hash.pop());
+            pop(&mut hash, &mut order);
         }
     }
     while hash.select(true) {
-        order.push(hash.pop());
+        pop(&mut hash, &mut order);
     }
     order
+}
+
+/// [`hashed_order_counted`] without the counts.
+pub fn hashed_order(positions: &[Vec3], cell: f32, queues: u32, depth: u32) -> Vec<u32> {
+    hashed_order_counted(positions, cell, queues, depth, &mut BufferUse::default())
 }
 
 #[cfg(test)]

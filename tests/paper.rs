@@ -1,0 +1,205 @@
+//! The papers' experiments, like for like (issue 16), in shape, on small
+//! memory-mode runs: one reorder-storage budget, the photon record layouts,
+//! the sequential irradiance cache and generative direction binning.
+//! `docs/results.md` holds the full-size experiments.
+
+use pmsim::Config;
+use pmsim::memsim::{MemoryRun, simulate_memory};
+use pmsim::photon::trace_photon_maps;
+use pmsim::scene::{Scene, load_embedded_cornell};
+
+use crate::common::config;
+
+fn memory_run(scene: &Scene, config: &Config) -> MemoryRun {
+    let maps = trace_photon_maps(scene, &config.photons, config.seed);
+    simulate_memory(scene, &maps, config, &|_, _| {}).expect("memory mode runs")
+}
+
+/// [bytes] Photon-map bytes (kd nodes and records), asked for and from DRAM.
+fn photon_bytes(r: &MemoryRun) -> (u64, u64) {
+    let d = &r.report.demand_bytes_by_kind;
+    (
+        d["kd_node"] + d["photon_record"],
+        r.report.photon_map_dram_bytes(),
+    )
+}
+
+/// The 2005 configuration (no irradiance cache, about 1 MB of reorder
+/// storage for both reorderings together) on a 48x48 box whose 0.7 MB
+/// photon map is eleven times the 64 KiB photon cache: both reorderings
+/// cut photon-map traffic at least 6x under the raw demand (the papers:
+/// about 8x at 512x512; pmsim measures 6.7x here).
+#[test]
+fn without_the_irradiance_cache_both_reorderings_cut_traffic_6x_under_raw() {
+    let scene = load_embedded_cornell().unwrap();
+    let c = config(&[
+        "image.width=48",
+        "image.height=48",
+        "photons.global=25000",
+        "memory.photon_cache_kib=64",
+        "irradiance_cache.enabled=false",
+        "reorder.storage_kib=1024",
+        "reorder.order=both",
+    ]);
+    let (raw, dram) = photon_bytes(&memory_run(&scene, &c));
+    let reduction = raw as f64 / dram as f64;
+    assert!(reduction >= 6.0, "{reduction:.2}x under raw, not 6x");
+}
+
+/// A tight budget bounds both buffers in memory mode (peaks within their
+/// parts, the parts within the budget), changes the order but not the
+/// image, and the same budget bounds the chip's binned rays and hashed
+/// queues, whose peaks together stay within it.
+#[test]
+fn the_reorder_storage_budget_bounds_the_bins_and_the_queues_in_every_mode() {
+    let scene = load_embedded_cornell().unwrap();
+    let base = [
+        "image.width=16",
+        "image.height=16",
+        "photons.global=5000",
+        "final_gather.rays=16",
+        "irradiance_cache.enabled=false",
+    ];
+    let with = |extra: &[&str]| {
+        let mut sets = base.to_vec();
+        sets.extend_from_slice(extra);
+        config(&sets)
+    };
+    let unbounded = memory_run(&scene, &with(&[]));
+    let budget = 16 * 1024;
+    let tight_config = with(&["reorder.storage_kib=16"]);
+    let tight = memory_run(&scene, &tight_config);
+    assert_eq!(tight.pixels, unbounded.pixels, "the budget moves no pixel");
+    let s = &tight.report.reorder_storage;
+    assert_eq!(s.budget_bytes, Some(budget));
+    let (bins, queues) = (
+        s.binned_rays.capacity_bytes.expect("bounded bins"),
+        s.hash_queues.capacity_bytes.expect("bounded queues"),
+    );
+    assert!(bins + queues <= budget, "{bins} + {queues} > {budget}");
+    assert!(s.binned_rays.peak_bytes > 0 && s.binned_rays.peak_bytes <= bins);
+    assert!(s.hash_queues.peak_bytes > 0 && s.hash_queues.peak_bytes <= queues);
+    assert!(s.binned_rays.mean_bytes <= s.binned_rays.peak_bytes as f64);
+    // Unbounded, the bins hold a whole tile's rays: 16x16 points x 16 rays.
+    let u = &unbounded.report.reorder_storage;
+    assert_eq!(u.binned_rays.capacity_bytes, None);
+    assert!(u.binned_rays.peak_bytes > s.binned_rays.peak_bytes);
+    assert!(u.binned_rays.peak_bytes <= 256 * 16 * 16);
+
+    // The chip: two tiles in flight share the bins' part.
+    let chip = with(&["reorder.storage_kib=16", "tile.size=8"]);
+    let sim = crate::chip::simulate_quiet(&scene, &chip).expect("the chip runs");
+    let peak = |unit: &str, buffer: &str| {
+        sim.report
+            .storage
+            .iter()
+            .filter(|u| u.unit == unit)
+            .flat_map(|u| u.buffers.iter())
+            .filter(|b| b.name == buffer)
+            .map(|b| b.peak_bytes)
+            .max()
+            .expect("the buffer is reported")
+    };
+    let (rays, hashed) = (
+        peak("controller", "binned_rays"),
+        peak("photon_gatherer", "hash_queues"),
+    );
+    assert!(rays > 0 && hashed > 0);
+    assert!(rays + hashed <= budget, "{rays} + {hashed} > {budget}");
+}
+
+#[test]
+fn a_reorder_budget_below_its_minimum_is_refused_naming_the_minimum() {
+    let build = |sets: &[&str]| {
+        let mut b = pmsim::ConfigBuilder::new();
+        for s in sets {
+            b.set(s).unwrap();
+        }
+        b.build().map_err(|e| e.to_string())
+    };
+    let e = build(&["reorder.storage_kib=7"]).expect_err("7 KiB is below the minimum");
+    assert!(e.contains("reorder.storage_kib"), "{e}");
+    assert!(e.contains("minimum of 8 KiB"), "{e}");
+    build(&["reorder.storage_kib=8"]).expect("8 KiB is the minimum");
+    // Only the hashed queues: 64 queues x 64 bytes = 4 KiB.
+    let e = build(&["reorder.order=hashed", "reorder.storage_kib=3"]).expect_err("below 4");
+    assert!(e.contains("minimum of 4 KiB"), "{e}");
+    build(&["reorder.order=hashed", "reorder.storage_kib=4"]).expect("4 KiB is the minimum");
+}
+
+/// Jensen's 20-byte photon against the split 16 + 12 bytes: every node
+/// visit reads 20 bytes instead of 16 and every returned photon 4 instead
+/// of 12 (the visits and returns are the same), the addresses move, and
+/// the image is the same. The chip refuses it.
+#[test]
+fn the_photon_layout_changes_bytes_not_the_image() {
+    let scene = load_embedded_cornell().unwrap();
+    let run = |layout: &str| {
+        memory_run(
+            &scene,
+            &config(&[
+                "image.width=16",
+                "image.height=16",
+                "photons.global=5000",
+                "final_gather.rays=16",
+                &format!("memory.photon_layout={layout}"),
+            ]),
+        )
+    };
+    let (split, jensen) = (run("split"), run("jensen20"));
+    assert_eq!(split.pixels, jensen.pixels, "the layout moves no pixel");
+    assert_eq!(split.work, jensen.work);
+    let kind = |r: &MemoryRun, k: &str| r.report.demand_bytes_by_kind[k];
+    let visits = kind(&split, "kd_node") / 16;
+    let returned = kind(&split, "photon_record") / 12;
+    assert!(visits > 0 && returned > 0);
+    assert_eq!(kind(&jensen, "kd_node"), visits * 20);
+    assert_eq!(kind(&jensen, "photon_record"), returned * 4);
+    assert_ne!(
+        split.report.photon_map_dram_bytes(),
+        jensen.report.photon_map_dram_bytes(),
+        "other addresses, other misses"
+    );
+    let c = config(&["memory.photon_layout=jensen20"]);
+    let e = pmsim::chip::check_config(&c).expect_err("the chip refuses jensen20");
+    assert!(e.to_string().contains("memory.photon_layout"), "{e}");
+}
+
+/// Ward's sequential cache over the whole image makes no more records than
+/// the seed's per-tile cache (its records reach across tiles), renders the
+/// same image in memory mode as in the functional renderer, and the chip
+/// refuses it.
+#[test]
+fn the_sequential_cache_makes_no_more_records_than_the_per_tile_one() {
+    let scene = load_embedded_cornell().unwrap();
+    let with = |kind: &str| {
+        config(&[
+            "image.width=32",
+            "image.height=32",
+            "tile.size=8",
+            "photons.global=5000",
+            "final_gather.rays=16",
+            &format!("irradiance_cache.kind={kind}"),
+        ])
+    };
+    let (tile, seq) = (with("per-tile"), with("sequential"));
+    let (per_tile, sequential) = (memory_run(&scene, &tile), memory_run(&scene, &seq));
+    let records = |r: &MemoryRun| r.work.irradiance_records;
+    assert!(records(&sequential) > 0);
+    assert!(
+        records(&sequential) <= records(&per_tile),
+        "{} > {}",
+        records(&sequential),
+        records(&per_tile)
+    );
+    assert_eq!(
+        sequential.work.hit_points,
+        sequential.work.irradiance_records + sequential.work.interpolated_points
+    );
+    let functional = crate::common::render_quiet(&scene, &seq);
+    assert_eq!(functional.pixels, sequential.pixels);
+    assert_eq!(functional.work, sequential.work);
+    assert!(sequential.pixels.iter().all(|c| c.is_finite()));
+    let e = pmsim::chip::check_config(&seq).expect_err("the chip refuses it");
+    assert!(e.to_string().contains("irradiance_cache.kind"), "{e}");
+}
