@@ -203,3 +203,49 @@ fn the_sequential_cache_makes_no_more_records_than_the_per_tile_one() {
     let e = pmsim::chip::check_config(&seq).expect_err("the chip refuses it");
     assert!(e.to_string().contains("irradiance_cache.kind"), "{e}");
 }
+
+/// The chip experiment runs at a tiny size, names the size it ran (not
+/// its spec's 512x512) and gives each row's SRAM and its area at the
+/// preset's density: per chip, the caches and the units' memories, the
+/// same whatever the chip count.
+#[test]
+fn the_chip_experiment_gives_frames_per_second_and_sram_area() {
+    let dir = crate::common::temp_dir("experiment-chip-512");
+    let out = dir.join("chip-512");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .args(["experiment", "chip-512", "--out"])
+        .arg(&out)
+        .args([
+            "--jobs",
+            "2",
+            "--set",
+            "image.width=16",
+            "--set",
+            "image.height=16",
+        ])
+        .args([
+            "--set",
+            "photons.global=2000",
+            "--set",
+            "final_gather.rays=8",
+        ])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(md.contains("Image size run: 16x16."), "{md}");
+    assert!(md.contains("SRAM area per chip (mm²)"), "{md}");
+    let rows: Vec<Vec<&str>> = md
+        .lines()
+        .filter(|l| l.starts_with("| 1 |") || l.starts_with("| 16 |"))
+        .map(|l| l.split(" | ").collect())
+        .collect();
+    assert_eq!(rows.len(), 4, "{md}");
+    for r in &rows {
+        let area: f64 = r[7].trim_end_matches(" |").parse().unwrap();
+        // era2007 (90 nm, 1.0 µm² cells): about 1.5 MiB, some 19 mm².
+        assert!(area > 5.0 && area < 100.0, "{area}");
+        let fps: f64 = r[3].parse().unwrap();
+        assert!(fps > 0.0);
+    }
+}

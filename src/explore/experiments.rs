@@ -35,13 +35,14 @@ pub struct ExperimentArgs {
     pub scene: Option<String>,
 }
 
-pub const NAMES: [&str; 13] = [
+pub const NAMES: [&str; 16] = [
     "orders",
     "paper-2005",
     "storage",
     "cache",
     "kd-layout",
     "irradiance",
+    "irradiance-kind",
     "sampling",
     "sampling-noise",
     "glossy",
@@ -49,6 +50,8 @@ pub const NAMES: [&str; 13] = [
     "chips",
     "dram",
     "dram-models",
+    "chip-512",
+    "chip-512-modern",
 ];
 
 /// What a table column or the plotted value reads from a run.
@@ -76,7 +79,18 @@ enum Metric {
     AchievedGbps,
     /// Busy fraction of the photon gatherer (timing mode, chip 0).
     GathererBusy,
+    /// Frames per second: 1000 / frame time in ms.
+    FramesPerSecond,
+    /// [bytes] On-chip SRAM of one chip: its caches plus every unit's
+    /// memory (the controller's tile memory; the photon gatherer's queues
+    /// and contexts; the ray caster's contexts) at its capacity.
+    SramBytes,
+    /// [mm^2] [`Metric::SramBytes`] at the preset's SRAM density
+    /// ([`sram_um2_per_bit`]).
+    SramAreaMm2,
     IndirectGathers,
+    /// Hit points that final-gather (irradiance records).
+    Records,
     /// Relative L1 error of 8x8-block luminance against the scene's
     /// 64x64 Mitsuba reference.
     ImageError,
@@ -99,7 +113,11 @@ impl Metric {
             Metric::FrameTimeMs => "frame time (ms)",
             Metric::AchievedGbps => "achieved DRAM GB/s",
             Metric::GathererBusy => "photon gatherer busy",
+            Metric::FramesPerSecond => "frames per second",
+            Metric::SramBytes => "on-chip SRAM per chip",
+            Metric::SramAreaMm2 => "SRAM area per chip (mm²)",
             Metric::IndirectGathers => "indirect gathers",
+            Metric::Records => "irradiance records",
             Metric::ImageError => "image error (block L1)",
             Metric::Noise => "noise (pixel L1 vs converged)",
         }
@@ -117,6 +135,8 @@ struct Spec {
     name: &'static str,
     question: &'static str,
     mode: &'static str,
+    /// The chip preset every run starts from (`None`: the defaults, which are era2007's).
+    preset: Option<&'static str>,
     /// Scene folder under `scenes/`, or `cornell` for the embedded box.
     scene: String,
     sets: Vec<&'static str>,
@@ -160,6 +180,7 @@ fn spec(name: &str) -> Spec {
             question: "How much photon-map traffic does each order of the queries need, \
                        before and after the photon cache?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=512", "image.height=512"],
             x: axis("reorder.order", &ORDERS),
@@ -177,6 +198,7 @@ fn spec(name: &str) -> Spec {
                        reorder storage for the bins and the hashed queues together. How much \
                        photon-map traffic does each order need, raw and after the cache?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec![
                 "image.width=512",
@@ -205,6 +227,7 @@ fn spec(name: &str) -> Spec {
             name: "storage",
             question: "How does photon-map traffic fall with the hashed queues' storage?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
@@ -222,6 +245,7 @@ fn spec(name: &str) -> Spec {
             name: "cache",
             question: "How does photon-map traffic fall with the photon cache, in each order?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
@@ -240,6 +264,7 @@ fn spec(name: &str) -> Spec {
             question: "How much of the photon-map traffic is the kd tree's storage order, \
                        in the naive, both and Hilbert orders of the queries?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=512", "image.height=512"],
             x: axis("memory.kd_layout", &["heap", "depth-first", "veb"]),
@@ -259,6 +284,7 @@ fn spec(name: &str) -> Spec {
             question: "What does the irradiance cache save in gathers and bytes, with and \
                        without reordering, and at what cost in image error?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec![
                 "image.width=64",
@@ -278,11 +304,28 @@ fn spec(name: &str) -> Spec {
             ],
             reference: None,
         },
+        "irradiance-kind" => Spec {
+            name: "irradiance-kind",
+            question: "What does removing the sequential dependency cost? Ward's sequential \
+                       cache over the whole image against the seed's per-tile cache: records, \
+                       indirect gathers, bytes and image error, with and without reordering.",
+            x: axis("irradiance_cache.kind", &["per-tile", "sequential"]),
+            columns: vec![
+                Metric::Records,
+                Metric::IndirectGathers,
+                Metric::PhotonDemand,
+                Metric::PhotonDram,
+                Metric::ImageError,
+            ],
+            // The grid and settings of `irradiance`.
+            ..spec("irradiance")
+        },
         "sampling" => Spec {
             name: "sampling",
             question: "How does the image error fall with final-gather rays under each \
                        sampling strategy, and what bandwidth does each need?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec![
                 "image.width=64",
@@ -317,6 +360,7 @@ fn spec(name: &str) -> Spec {
             question: "Does importance sampling add coherence that reordering exploits, \
                        on the glossy scene?",
             mode: "memory",
+            preset: None,
             scene: "glossy".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("reorder.order", &["tiled", "bins", "both"]),
@@ -331,6 +375,7 @@ fn spec(name: &str) -> Spec {
             name: "scenes",
             question: "Do scenes of different complexity show similar reductions?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis("reorder.order", &ORDERS),
@@ -346,6 +391,7 @@ fn spec(name: &str) -> Spec {
             question: "How does the chip's frame time scale with chips, without and with \
                        reordering?",
             mode: "timing",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("chips", &["1", "2", "4", "8", "16"]),
@@ -360,6 +406,7 @@ fn spec(name: &str) -> Spec {
             name: "dram",
             question: "Where does the chip become memory-bound, without and with reordering?",
             mode: "timing",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("memory.dram_gbps", &["3.2", "6.4", "12.8", "25.6", "51.2"]),
@@ -375,6 +422,7 @@ fn spec(name: &str) -> Spec {
             question: "How far is the fixed DRAM model from DRAMsim3's banks and rows, \
                        without and with reordering? (needs `--features dramsim3`)",
             mode: "timing",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("reorder.order", &["tiled", "bins", "hashed", "both"]),
@@ -384,6 +432,36 @@ fn spec(name: &str) -> Spec {
             y_log: false,
             columns: chip,
             reference: None,
+        },
+        "chip-512" => Spec {
+            name: "chip-512",
+            question: "The chip at the published resolution: frame time and frames per second \
+                       at 512x512 against the chip count, without and with both reorderings, \
+                       and the on-chip SRAM's area at the era's density (era2007).",
+            mode: "timing",
+            preset: Some("era2007"),
+            scene: "cornell".into(),
+            sets: vec!["image.width=512", "image.height=512"],
+            x: axis("chips", &["1", "2", "4", "8", "16"]),
+            x_log: true,
+            series: Some(axis("reorder.order", &["tiled", "both"])),
+            y: Metric::FrameTimeMs,
+            y_log: true,
+            columns: vec![
+                Metric::FrameTimeMs,
+                Metric::FramesPerSecond,
+                Metric::AchievedGbps,
+                Metric::GathererBusy,
+                Metric::SramBytes,
+                Metric::SramAreaMm2,
+            ],
+            reference: None,
+        },
+        "chip-512-modern" => Spec {
+            name: "chip-512-modern",
+            question: "`chip-512` under the modern preset (5 nm-class, GDDR6).",
+            preset: Some("modern"),
+            ..spec("chip-512")
         },
         _ => unreachable!("clap checks the name"),
     }
@@ -435,6 +513,7 @@ fn image_error(dir: &Path, scene: &str) -> Result<f64, Error> {
 
 /// One finished point.
 struct Row {
+    preset: Option<&'static str>,
     x: String,
     series: Option<String>,
     scene: String,
@@ -447,6 +526,63 @@ fn noise(dir: &Path, reference: &Path) -> Result<f64, Error> {
     let (w, h, image) = output::read_exr(&dir.join("image.exr"))?;
     let (_, _, r) = output::read_exr(&reference.join("image.exr"))?;
     Ok(crate::compare::compare(w, h, &image, &r, 1).block_relative_l1)
+}
+
+/// [µm² per bit] SRAM macro area per bit for a preset: the published 6T
+/// bitcell over an array efficiency of 0.65 (bitcells are about two
+/// thirds of a macro; the rest is decoders, sense amplifiers, redundancy;
+/// an assumption). era2007 (90 nm): Intel's 1.0 µm² cell (Thompson et al.,
+/// IEDM 2002). modern (5 nm-class): TSMC N5's 0.021 µm² high-density cell
+/// (Yeap et al., IEDM 2019).
+pub fn sram_um2_per_bit(preset: Option<&str>) -> f64 {
+    const ARRAY_EFFICIENCY: f64 = 0.65;
+    let cell = match preset {
+        Some("modern") => 0.021,
+        _ => 1.0,
+    };
+    cell / ARRAY_EFFICIENCY
+}
+
+/// [bytes] On-chip SRAM of chip 0 of a timing report: caches plus unit buffers.
+fn sram_bytes(r: &Value) -> f64 {
+    let chip0 = |v: &Value| v["chip"].as_u64().unwrap_or(0) == 0;
+    let caches: f64 = r["caches"]
+        .as_array()
+        .map(|cs| {
+            cs.iter()
+                .filter(|c| chip0(c))
+                .map(|c| c["size_kib"].as_f64().unwrap_or(0.0) * 1024.0)
+                .sum()
+        })
+        .unwrap_or(f64::NAN);
+    let buffers: f64 = r["storage"]
+        .as_array()
+        .map(|us| {
+            us.iter()
+                .filter(|u| chip0(u))
+                .map(|u| {
+                    // The unit's memory (the controller's tile memory), else
+                    // its buffers' bounds, else what they held at their peak.
+                    u["capacity_bytes"].as_f64().unwrap_or_else(|| {
+                        u["buffers"]
+                            .as_array()
+                            .map(|bs| {
+                                bs.iter()
+                                    .map(|b| {
+                                        b["capacity_bytes"]
+                                            .as_f64()
+                                            .or_else(|| b["peak_bytes"].as_f64())
+                                            .unwrap_or(0.0)
+                                    })
+                                    .sum()
+                            })
+                            .unwrap_or(0.0)
+                    })
+                })
+                .sum()
+        })
+        .unwrap_or(f64::NAN);
+    caches + buffers
 }
 
 fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Error> {
@@ -469,6 +605,9 @@ fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Err
         }
         Metric::FrameTimeMs => number(r, &["frame_time_ms"]),
         Metric::AchievedGbps => number(r, &["dram", "achieved_gbps"]),
+        Metric::FramesPerSecond => 1000.0 / number(r, &["frame_time_ms"]),
+        Metric::SramBytes => sram_bytes(r),
+        Metric::SramAreaMm2 => sram_bytes(r) * 8.0 * sram_um2_per_bit(row.preset) / 1e6,
         Metric::GathererBusy => r["units"]
             .as_array()
             .and_then(|u| {
@@ -478,6 +617,7 @@ fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Err
             .and_then(|u| u["busy"].as_f64())
             .unwrap_or(f64::NAN),
         Metric::IndirectGathers => number(r, &["work", "indirect_gathers"]),
+        Metric::Records => number(r, &["work", "irradiance_records"]),
         Metric::ImageError => image_error(&row.dir, &row.scene)?,
         Metric::Noise => noise(&row.dir, reference)?,
     })
@@ -489,10 +629,12 @@ fn cell(m: Metric, v: f64) -> String {
     }
     match m {
         Metric::PhotonDram | Metric::PhotonDemand => format!("{:.1} MB", v / 1e6),
-        Metric::IndirectGathers => format!("{v:.0}"),
+        Metric::IndirectGathers | Metric::Records => format!("{v:.0}"),
         Metric::ReductionVsFirst | Metric::ReductionVsRaw => format!("{v:.2}x"),
         Metric::ReorderStoragePeak => format!("{:.0} KB", v / 1e3),
         Metric::GathererBusy => format!("{:.1}%", 100.0 * v),
+        Metric::SramBytes => format!("{:.0} KiB", v / 1024.0),
+        Metric::SramAreaMm2 | Metric::FramesPerSecond => format!("{v:.2}"),
         Metric::ImageError | Metric::Noise => format!("{v:.4}"),
         _ => format!("{v:.2}"),
     }
@@ -558,7 +700,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     for scene in &scenes {
         let base = RunBase {
             mode: spec.mode.into(),
-            preset: None,
+            preset: spec.preset.map(str::to_string),
             config: None,
             scene: scene_path(scene),
             sets: spec
@@ -625,6 +767,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         .map(|(x, series, scene, name)| {
             let dir = out.join(&name);
             Ok(Row {
+                preset: spec.preset,
                 x,
                 series,
                 scene,
@@ -669,8 +812,11 @@ fn write_results(
     }
     let _ = writeln!(
         md,
-        "Command: `{command}` ({} mode, scene `{}`, settings {}).\n",
+        "Command: `{command}` ({} mode{}, scene `{}`, settings {}).\n",
         spec.mode,
+        spec.preset
+            .map(|p| format!(", preset `{p}`"))
+            .unwrap_or_default(),
         spec.scene,
         spec.sets
             .iter()
