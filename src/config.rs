@@ -877,11 +877,12 @@ impl Config {
         in_range("reorder.hash_queues", self.reorder.hash_queues, 1, 1 << 20)?;
         in_range("reorder.queue_depth", self.reorder.queue_depth, 1, 1 << 20)?;
         in_range("reorder.storage_kib", self.reorder.storage_kib, 0, 1 << 22)?;
+        // Compared as f32, so that the bounds themselves are accepted.
         finite_in(
             "reorder.bin_storage_share",
             self.reorder.bin_storage_share as f64,
-            0.01,
-            0.99,
+            0.01f32 as f64,
+            0.99f32 as f64,
         )?;
         let tiles = self.controller.tiles_in_flight;
         let min = self.reorder.min_storage_kib(tiles);

@@ -225,14 +225,17 @@ fn spec(name: &str) -> Spec {
         },
         "storage" => Spec {
             name: "storage",
-            question: "How does photon-map traffic fall with the hashed queues' storage?",
+            question: "How does photon-map traffic fall with the reorder storage \
+                       (`reorder.storage_kib`: the hashed queues', and under `both` the \
+                       direction bins' too, half each)?",
             mode: "memory",
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
                 "reorder.storage_kib",
-                &["4", "16", "64", "256", "1024", "4096"],
+                // 8 KiB is the least `both` takes (one entry per queue in its half).
+                &["8", "16", "64", "256", "1024", "4096"],
             ),
             x_log: true,
             series: Some(axis("reorder.order", &["hashed", "both"])),
@@ -776,13 +779,13 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             })
         })
         .collect::<Result<_, Error>>()?;
-    let wall = started.elapsed().as_secs_f64();
-    let markdown = write_results(&spec, &rows, &args, &out, jobs, wall)?;
+    let markdown = write_results(&spec, &rows, &args, &out)?;
     output::write_atomic(&out.join("results.md"), markdown.as_bytes())?;
     println!(
-        "{}: {} runs -> {}",
+        "{}: {} runs in {:.0} s with {jobs} at once -> {}",
         spec.name,
         rows.len(),
+        started.elapsed().as_secs_f64(),
         out.join("results.md").display()
     );
     Ok(())
@@ -793,8 +796,6 @@ fn write_results(
     rows: &[Row],
     args: &ExperimentArgs,
     out: &Path,
-    jobs: usize,
-    wall_s: f64,
 ) -> Result<String, Error> {
     let reference = out.join(REFERENCE);
     let mut md = String::new();
@@ -836,13 +837,8 @@ fn write_results(
             sizes.push(size);
         }
     }
-    let _ = writeln!(
-        md,
-        "Image size run: {}. Wall time {:.0} s for {} runs with {jobs} at once.\n",
-        sizes.join(", "),
-        wall_s,
-        rows.len() + spec.reference.is_some() as usize,
-    );
+    // Not the wall time: the table is the same whatever the jobs (tested).
+    let _ = writeln!(md, "Image size run: {}.\n", sizes.join(", "));
     if let Some(sets) = &spec.reference {
         let _ = writeln!(
             md,

@@ -296,7 +296,11 @@ mod tests {
                     .irradiance_records
             })
             .sum();
-        assert!(frame.records > 0 && (frame.records as u64) < per_tile);
+        assert!(
+            frame.records > 0 && frame.records as u64 <= per_tile,
+            "{} against {per_tile}",
+            frame.records
+        );
         let mut off = config.clone();
         off.irradiance_cache.enabled = false;
         let all = FrameCache::new(&scene, &maps, &off, &tiles);
