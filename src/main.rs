@@ -422,10 +422,12 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let mut trace = None;
     let mut timeline = None;
     let mut memory = None;
+    let mut reorder_storage = None;
     let mut stopped = None;
     let (width, height, pixels, mut pixel_writes, work, timing, checks) = match args.mode {
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
+            reorder_storage = Some(r.storage);
             (
                 r.width,
                 r.height,
@@ -542,6 +544,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         complete: failure.is_none(),
         invariants,
         stopped: stopped_at,
+        reorder_storage,
         results,
     };
     let report_text = report.to_json_text();

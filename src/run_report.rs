@@ -52,6 +52,11 @@ pub struct RunReport {
     /// or `interrupted at cycle 5000`; absent for a run that reached its end.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stopped: Option<String>,
+    /// Functional mode: the on-chip reorder storage the frame needed, against
+    /// `reorder.storage_kib` (memory mode reports it among its own fields,
+    /// timing mode per buffer under `storage`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reorder_storage: Option<crate::render::reorder::ReorderStorage>,
     /// `mode` and what that mode measured.
     #[serde(flatten)]
     pub results: ModeResults,

@@ -15,6 +15,7 @@ mod interrupts;
 mod invariants;
 mod kernel;
 mod outputs;
+mod paper;
 mod proptests;
 mod scene_errors;
 mod snapshots;

@@ -35,12 +35,14 @@ pub struct ExperimentArgs {
     pub scene: Option<String>,
 }
 
-pub const NAMES: [&str; 12] = [
+pub const NAMES: [&str; 16] = [
     "orders",
+    "paper-2005",
     "storage",
     "cache",
     "kd-layout",
     "irradiance",
+    "irradiance-kind",
     "sampling",
     "sampling-noise",
     "glossy",
@@ -48,6 +50,8 @@ pub const NAMES: [&str; 12] = [
     "chips",
     "dram",
     "dram-models",
+    "chip-512",
+    "chip-512-modern",
 ];
 
 /// What a table column or the plotted value reads from a run.
@@ -63,12 +67,30 @@ enum Metric {
     DemandPerGather,
     /// The first row's photon-map DRAM bytes over this row's.
     ReductionVsFirst,
+    /// This row's photon-map demand (raw) bytes over its DRAM bytes: the
+    /// papers' "reduction under raw".
+    ReductionVsRaw,
+    /// [bytes] Peak of the direction-binned rays plus the peak of the
+    /// hashed queues (`reorder_storage`, functional and memory modes), plus
+    /// the gathers the Hilbert order holds.
+    ReorderStoragePeak,
     FrameTimeMs,
     /// [GB/s] Achieved DRAM bandwidth (timing mode).
     AchievedGbps,
     /// Busy fraction of the photon gatherer (timing mode, chip 0).
     GathererBusy,
+    /// Frames per second: 1000 / frame time in ms.
+    FramesPerSecond,
+    /// [bytes] On-chip SRAM of one chip: its caches plus every unit's
+    /// memory (the controller's tile memory; the photon gatherer's queues
+    /// and contexts; the ray caster's contexts) at its capacity.
+    SramBytes,
+    /// [mm^2] [`Metric::SramBytes`] at the preset's SRAM density
+    /// ([`sram_um2_per_bit`]).
+    SramAreaMm2,
     IndirectGathers,
+    /// Hit points that final-gather (irradiance records).
+    Records,
     /// Relative L1 error of 8x8-block luminance against the scene's
     /// 64x64 Mitsuba reference.
     ImageError,
@@ -86,10 +108,16 @@ impl Metric {
             Metric::DramPerGather => "DRAM bytes per gather",
             Metric::DemandPerGather => "demand bytes per gather",
             Metric::ReductionVsFirst => "reduction vs first row",
+            Metric::ReductionVsRaw => "reduction vs raw",
+            Metric::ReorderStoragePeak => "reorder storage peak (bins + queues + held)",
             Metric::FrameTimeMs => "frame time (ms)",
             Metric::AchievedGbps => "achieved DRAM GB/s",
             Metric::GathererBusy => "photon gatherer busy",
+            Metric::FramesPerSecond => "frames per second",
+            Metric::SramBytes => "on-chip SRAM per chip",
+            Metric::SramAreaMm2 => "SRAM area per chip (mm²)",
             Metric::IndirectGathers => "indirect gathers",
+            Metric::Records => "irradiance records",
             Metric::ImageError => "image error (block L1)",
             Metric::Noise => "noise (pixel L1 vs converged)",
         }
@@ -107,6 +135,8 @@ struct Spec {
     name: &'static str,
     question: &'static str,
     mode: &'static str,
+    /// The chip preset every run starts from (`None`: the defaults, which are era2007's).
+    preset: Option<&'static str>,
     /// Scene folder under `scenes/`, or `cornell` for the embedded box.
     scene: String,
     sets: Vec<&'static str>,
@@ -150,6 +180,7 @@ fn spec(name: &str) -> Spec {
             question: "How much photon-map traffic does each order of the queries need, \
                        before and after the photon cache?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=512", "image.height=512"],
             x: axis("reorder.order", &ORDERS),
@@ -160,15 +191,51 @@ fn spec(name: &str) -> Spec {
             columns: bandwidth,
             reference: None,
         },
+        "paper-2005" => Spec {
+            name: "paper-2005",
+            question: "The 2005 paper's configuration: Cornell 512x512, no irradiance cache \
+                       (every hit point final-gathers), the heap kd tree, about 1 MB of \
+                       reorder storage for the bins and the hashed queues together. How much \
+                       photon-map traffic does each order need, raw and after the cache?",
+            mode: "memory",
+            preset: None,
+            scene: "cornell".into(),
+            sets: vec![
+                "image.width=512",
+                "image.height=512",
+                "irradiance_cache.enabled=false",
+                "memory.kd_layout=heap",
+                "reorder.storage_kib=1024",
+            ],
+            x: axis("reorder.order", &ORDERS),
+            x_log: false,
+            series: None,
+            y: Metric::PhotonDram,
+            y_log: true,
+            columns: vec![
+                Metric::PhotonDemand,
+                Metric::PhotonDram,
+                Metric::DemandPerGather,
+                Metric::DramPerGather,
+                Metric::ReductionVsFirst,
+                Metric::ReductionVsRaw,
+                Metric::ReorderStoragePeak,
+            ],
+            reference: None,
+        },
         "storage" => Spec {
             name: "storage",
-            question: "How does photon-map traffic fall with the hashed queues' storage?",
+            question: "How does photon-map traffic fall with the reorder storage \
+                       (`reorder.storage_kib`: the hashed queues', and under `both` the \
+                       direction bins' too, half each)?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
                 "reorder.storage_kib",
-                &["4", "16", "64", "256", "1024", "4096"],
+                // 8 KiB is the least `both` takes (one entry per queue in its half).
+                &["8", "16", "64", "256", "1024", "4096"],
             ),
             x_log: true,
             series: Some(axis("reorder.order", &["hashed", "both"])),
@@ -181,6 +248,7 @@ fn spec(name: &str) -> Spec {
             name: "cache",
             question: "How does photon-map traffic fall with the photon cache, in each order?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
@@ -199,6 +267,7 @@ fn spec(name: &str) -> Spec {
             question: "How much of the photon-map traffic is the kd tree's storage order, \
                        in the naive, both and Hilbert orders of the queries?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=512", "image.height=512"],
             x: axis("memory.kd_layout", &["heap", "depth-first", "veb"]),
@@ -218,6 +287,7 @@ fn spec(name: &str) -> Spec {
             question: "What does the irradiance cache save in gathers and bytes, with and \
                        without reordering, and at what cost in image error?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec![
                 "image.width=64",
@@ -237,11 +307,28 @@ fn spec(name: &str) -> Spec {
             ],
             reference: None,
         },
+        "irradiance-kind" => Spec {
+            name: "irradiance-kind",
+            question: "What does removing the sequential dependency cost? Ward's sequential \
+                       cache over the whole image against the seed's per-tile cache: records, \
+                       indirect gathers, bytes and image error, with and without reordering.",
+            x: axis("irradiance_cache.kind", &["per-tile", "sequential"]),
+            columns: vec![
+                Metric::Records,
+                Metric::IndirectGathers,
+                Metric::PhotonDemand,
+                Metric::PhotonDram,
+                Metric::ImageError,
+            ],
+            // The grid and settings of `irradiance`.
+            ..spec("irradiance")
+        },
         "sampling" => Spec {
             name: "sampling",
             question: "How does the image error fall with final-gather rays under each \
                        sampling strategy, and what bandwidth does each need?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec![
                 "image.width=64",
@@ -276,6 +363,7 @@ fn spec(name: &str) -> Spec {
             question: "Does importance sampling add coherence that reordering exploits, \
                        on the glossy scene?",
             mode: "memory",
+            preset: None,
             scene: "glossy".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("reorder.order", &["tiled", "bins", "both"]),
@@ -290,6 +378,7 @@ fn spec(name: &str) -> Spec {
             name: "scenes",
             question: "Do scenes of different complexity show similar reductions?",
             mode: "memory",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis("reorder.order", &ORDERS),
@@ -305,6 +394,7 @@ fn spec(name: &str) -> Spec {
             question: "How does the chip's frame time scale with chips, without and with \
                        reordering?",
             mode: "timing",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("chips", &["1", "2", "4", "8", "16"]),
@@ -319,6 +409,7 @@ fn spec(name: &str) -> Spec {
             name: "dram",
             question: "Where does the chip become memory-bound, without and with reordering?",
             mode: "timing",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("memory.dram_gbps", &["3.2", "6.4", "12.8", "25.6", "51.2"]),
@@ -334,6 +425,7 @@ fn spec(name: &str) -> Spec {
             question: "How far is the fixed DRAM model from DRAMsim3's banks and rows, \
                        without and with reordering? (needs `--features dramsim3`)",
             mode: "timing",
+            preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
             x: axis("reorder.order", &["tiled", "bins", "hashed", "both"]),
@@ -343,6 +435,36 @@ fn spec(name: &str) -> Spec {
             y_log: false,
             columns: chip,
             reference: None,
+        },
+        "chip-512" => Spec {
+            name: "chip-512",
+            question: "The chip at the published resolution: frame time and frames per second \
+                       at 512x512 against the chip count, without and with both reorderings, \
+                       and the on-chip SRAM's area at the era's density (era2007).",
+            mode: "timing",
+            preset: Some("era2007"),
+            scene: "cornell".into(),
+            sets: vec!["image.width=512", "image.height=512"],
+            x: axis("chips", &["1", "2", "4", "8", "16"]),
+            x_log: true,
+            series: Some(axis("reorder.order", &["tiled", "both"])),
+            y: Metric::FrameTimeMs,
+            y_log: true,
+            columns: vec![
+                Metric::FrameTimeMs,
+                Metric::FramesPerSecond,
+                Metric::AchievedGbps,
+                Metric::GathererBusy,
+                Metric::SramBytes,
+                Metric::SramAreaMm2,
+            ],
+            reference: None,
+        },
+        "chip-512-modern" => Spec {
+            name: "chip-512-modern",
+            question: "`chip-512` under the modern preset (5 nm-class, GDDR6).",
+            preset: Some("modern"),
+            ..spec("chip-512")
         },
         _ => unreachable!("clap checks the name"),
     }
@@ -394,6 +516,7 @@ fn image_error(dir: &Path, scene: &str) -> Result<f64, Error> {
 
 /// One finished point.
 struct Row {
+    preset: Option<&'static str>,
     x: String,
     series: Option<String>,
     scene: String,
@@ -408,6 +531,63 @@ fn noise(dir: &Path, reference: &Path) -> Result<f64, Error> {
     Ok(crate::compare::compare(w, h, &image, &r, 1).block_relative_l1)
 }
 
+/// [µm² per bit] SRAM macro area per bit for a preset: the published 6T
+/// bitcell over an array efficiency of 0.65 (bitcells are about two
+/// thirds of a macro; the rest is decoders, sense amplifiers, redundancy;
+/// an assumption). era2007 (90 nm): Intel's 1.0 µm² cell (Thompson et al.,
+/// IEDM 2002). modern (5 nm-class): TSMC N5's 0.021 µm² high-density cell
+/// (Yeap et al., IEDM 2019).
+pub fn sram_um2_per_bit(preset: Option<&str>) -> f64 {
+    const ARRAY_EFFICIENCY: f64 = 0.65;
+    let cell = match preset {
+        Some("modern") => 0.021,
+        _ => 1.0,
+    };
+    cell / ARRAY_EFFICIENCY
+}
+
+/// [bytes] On-chip SRAM of chip 0 of a timing report: caches plus unit buffers.
+fn sram_bytes(r: &Value) -> f64 {
+    let chip0 = |v: &Value| v["chip"].as_u64().unwrap_or(0) == 0;
+    let caches: f64 = r["caches"]
+        .as_array()
+        .map(|cs| {
+            cs.iter()
+                .filter(|c| chip0(c))
+                .map(|c| c["size_kib"].as_f64().unwrap_or(0.0) * 1024.0)
+                .sum()
+        })
+        .unwrap_or(f64::NAN);
+    let buffers: f64 = r["storage"]
+        .as_array()
+        .map(|us| {
+            us.iter()
+                .filter(|u| chip0(u))
+                .map(|u| {
+                    // The unit's memory (the controller's tile memory), else
+                    // its buffers' bounds, else what they held at their peak.
+                    u["capacity_bytes"].as_f64().unwrap_or_else(|| {
+                        u["buffers"]
+                            .as_array()
+                            .map(|bs| {
+                                bs.iter()
+                                    .map(|b| {
+                                        b["capacity_bytes"]
+                                            .as_f64()
+                                            .or_else(|| b["peak_bytes"].as_f64())
+                                            .unwrap_or(0.0)
+                                    })
+                                    .sum()
+                            })
+                            .unwrap_or(0.0)
+                    })
+                })
+                .sum()
+        })
+        .unwrap_or(f64::NAN);
+    caches + buffers
+}
+
 fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Error> {
     let r = &row.report;
     Ok(match m {
@@ -419,8 +599,18 @@ fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Err
             photon_bytes(&first.report, &["dram", "bytes_by_kind"])
                 / photon_bytes(r, &["dram", "bytes_by_kind"])
         }
+        Metric::ReductionVsRaw => {
+            photon_bytes(r, &["demand_bytes_by_kind"]) / photon_bytes(r, &["dram", "bytes_by_kind"])
+        }
+        Metric::ReorderStoragePeak => {
+            let peak = |buffer: &str| number(r, &["reorder_storage", buffer, "peak_bytes"]);
+            peak("binned_rays") + peak("hash_queues") + number(r, &["held_gather_bytes"]).max(0.0)
+        }
         Metric::FrameTimeMs => number(r, &["frame_time_ms"]),
         Metric::AchievedGbps => number(r, &["dram", "achieved_gbps"]),
+        Metric::FramesPerSecond => 1000.0 / number(r, &["frame_time_ms"]),
+        Metric::SramBytes => sram_bytes(r),
+        Metric::SramAreaMm2 => sram_bytes(r) * 8.0 * sram_um2_per_bit(row.preset) / 1e6,
         Metric::GathererBusy => r["units"]
             .as_array()
             .and_then(|u| {
@@ -430,6 +620,7 @@ fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Err
             .and_then(|u| u["busy"].as_f64())
             .unwrap_or(f64::NAN),
         Metric::IndirectGathers => number(r, &["work", "indirect_gathers"]),
+        Metric::Records => number(r, &["work", "irradiance_records"]),
         Metric::ImageError => image_error(&row.dir, &row.scene)?,
         Metric::Noise => noise(&row.dir, reference)?,
     })
@@ -441,9 +632,12 @@ fn cell(m: Metric, v: f64) -> String {
     }
     match m {
         Metric::PhotonDram | Metric::PhotonDemand => format!("{:.1} MB", v / 1e6),
-        Metric::IndirectGathers => format!("{v:.0}"),
-        Metric::ReductionVsFirst => format!("{v:.2}x"),
+        Metric::IndirectGathers | Metric::Records => format!("{v:.0}"),
+        Metric::ReductionVsFirst | Metric::ReductionVsRaw => format!("{v:.2}x"),
+        Metric::ReorderStoragePeak => format!("{:.0} KB", v / 1e3),
         Metric::GathererBusy => format!("{:.1}%", 100.0 * v),
+        Metric::SramBytes => format!("{:.0} KiB", v / 1024.0),
+        Metric::SramAreaMm2 | Metric::FramesPerSecond => format!("{v:.2}"),
         Metric::ImageError | Metric::Noise => format!("{v:.4}"),
         _ => format!("{v:.2}"),
     }
@@ -471,6 +665,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         spec.scene = scene.clone();
     }
     let jobs = runner::jobs_or_cores(args.jobs)?;
+    let started = std::time::Instant::now();
     output::create_dir(&args.out)?;
     let out = crate::setup::absolute(&args.out);
     let series: Vec<Option<&str>> = match &spec.series {
@@ -508,7 +703,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     for scene in &scenes {
         let base = RunBase {
             mode: spec.mode.into(),
-            preset: None,
+            preset: spec.preset.map(str::to_string),
             config: None,
             scene: scene_path(scene),
             sets: spec
@@ -575,6 +770,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         .map(|(x, series, scene, name)| {
             let dir = out.join(&name);
             Ok(Row {
+                preset: spec.preset,
                 x,
                 series,
                 scene,
@@ -586,9 +782,10 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     let markdown = write_results(&spec, &rows, &args, &out)?;
     output::write_atomic(&out.join("results.md"), markdown.as_bytes())?;
     println!(
-        "{}: {} runs -> {}",
+        "{}: {} runs in {:.0} s with {jobs} at once -> {}",
         spec.name,
         rows.len(),
+        started.elapsed().as_secs_f64(),
         out.join("results.md").display()
     );
     Ok(())
@@ -616,8 +813,11 @@ fn write_results(
     }
     let _ = writeln!(
         md,
-        "Command: `{command}` ({} mode, scene `{}`, settings {}).\n",
+        "Command: `{command}` ({} mode{}, scene `{}`, settings {}).\n",
         spec.mode,
+        spec.preset
+            .map(|p| format!(", preset `{p}`"))
+            .unwrap_or_default(),
         spec.scene,
         spec.sets
             .iter()
@@ -625,6 +825,20 @@ fn write_results(
             .collect::<Vec<_>>()
             .join(", ")
     );
+    // The size each run actually rendered (after `--set`), from its report.
+    let mut sizes: Vec<String> = Vec::new();
+    for row in rows {
+        let size = format!(
+            "{}x{}",
+            number(&row.report, &["image", "width"]),
+            number(&row.report, &["image", "height"])
+        );
+        if !sizes.contains(&size) {
+            sizes.push(size);
+        }
+    }
+    // Not the wall time: the table is the same whatever the jobs (tested).
+    let _ = writeln!(md, "Image size run: {}.\n", sizes.join(", "));
     if let Some(sets) = &spec.reference {
         let _ = writeln!(
             md,
