@@ -332,36 +332,40 @@ fn outputs(scene: &Scene, extra: &[&str]) -> (String, String) {
     (serde_json::to_string(&sim.report).unwrap(), sim.trace_csv)
 }
 
+/// Configurations that skip idle cycles in every way the kernel can: the
+/// default, memory-bound, multi-cycle steps, narrow links, an L2 and two chips.
+pub const SKIP_CASES: &[&[&str]] = &[
+    &[],
+    // Memory-bound: long waits on a slow, distant DRAM.
+    &[
+        "memory.photon_cache_kib=1",
+        "memory.dram_gbps=0.5",
+        "memory.dram_latency_ns=400",
+    ],
+    // Multi-cycle pipeline steps and datapath phases.
+    &[
+        "ray_caster.node_cycles=7",
+        "gatherer.photon_cycles=5",
+        "controller.ray_cycles=3",
+        "controller.pdf_cycles_per_cell=10",
+        "controller.cdf_cycles_per_step=4",
+    ],
+    // Narrow links: messages cross them in up to 140 cycles.
+    &[
+        "fifos.link_bytes_per_cycle=1",
+        "gatherer.arbitration=priority",
+    ],
+    &[
+        "memory.l2_kib=8",
+        "chips=2",
+        "sim.trace_interval_cycles=777",
+    ],
+];
+
 #[test]
 fn skipping_idle_cycles_gives_the_trace_and_report_of_ticking_every_cycle() {
     let cornell = cornell();
-    let cases: &[&[&str]] = &[
-        &[],
-        // Memory-bound: long waits on a slow, distant DRAM.
-        &[
-            "memory.photon_cache_kib=1",
-            "memory.dram_gbps=0.5",
-            "memory.dram_latency_ns=400",
-        ],
-        // Multi-cycle pipeline steps and datapath phases.
-        &[
-            "ray_caster.node_cycles=7",
-            "gatherer.photon_cycles=5",
-            "controller.ray_cycles=3",
-            "controller.pdf_cycles_per_cell=10",
-            "controller.cdf_cycles_per_step=4",
-        ],
-        // Narrow links: messages cross them in up to 140 cycles.
-        &[
-            "fifos.link_bytes_per_cycle=1",
-            "gatherer.arbitration=priority",
-        ],
-        &[
-            "memory.l2_kib=8",
-            "chips=2",
-            "sim.trace_interval_cycles=777",
-        ],
-    ];
+    let cases = SKIP_CASES;
     for extra in cases {
         let mut ticked: Vec<&str> = extra.to_vec();
         ticked.push("sim.skip_idle_cycles=false");

@@ -7,7 +7,6 @@
 
 use proptest::prelude::*;
 use proptest::sample::select;
-use proptest::test_runner::RngSeed;
 
 use pmsim::ConfigBuilder;
 use pmsim::config::Config;
@@ -99,23 +98,18 @@ fn same_outputs(scene: &Scene, sets: &[&str], timeline: bool) {
     assert_eq!(event.perfetto, reference.perfetto, "timeline, {sets:?}");
 }
 
-/// The configurations behind `traces/*.snap` (see `tests/snapshots.rs`).
-const TINY: &[&str] = &[
-    "image.width=8",
-    "image.height=8",
-    "photons.global=3000",
-    "photons.caustic=2000",
-    "final_gather.rays=8",
-    "tile.size=4",
-    "sim.trace_interval_cycles=2000",
-];
-
 #[test]
 fn the_kernels_agree_on_the_snapshot_configurations() {
     let cornell = scene::load_embedded_cornell().unwrap();
     let caustics = committed_scene("caustics");
+    // The configurations behind `traces/*.snap` (see `tests/snapshots.rs`).
     let with = |extra: &[&'static str]| -> Vec<&'static str> {
-        TINY.iter().chain(extra).copied().collect()
+        crate::snapshots::TINY
+            .iter()
+            .chain(extra)
+            .chain(&["sim.trace_interval_cycles=2000"])
+            .copied()
+            .collect()
     };
     same_outputs(&cornell, &with(&["preset=era2007"]), true);
     same_outputs(&cornell, &with(&["preset=modern"]), true);
@@ -143,31 +137,14 @@ const CYCLE_BY_CYCLE: &[&str] = &[
 #[test]
 fn the_kernels_agree_cycle_by_cycle() {
     let cornell = scene::load_embedded_cornell().unwrap();
-    let cases: &[&[&str]] = &[
-        &[],
-        &[
-            "memory.photon_cache_kib=1",
-            "memory.dram_gbps=0.5",
-            "memory.dram_latency_ns=400",
-        ],
-        &[
-            "ray_caster.node_cycles=7",
-            "gatherer.photon_cycles=5",
-            "controller.ray_cycles=3",
-            "controller.pdf_cycles_per_cell=10",
-            "controller.cdf_cycles_per_step=4",
-        ],
-        &[
-            "fifos.link_bytes_per_cycle=1",
-            "gatherer.arbitration=priority",
-        ],
-        &["memory.l2_kib=8", "chips=2"],
-    ];
+    // A trace row every cycle, whatever interval a case sets.
+    let cases = crate::chip::SKIP_CASES;
     for extra in cases {
         for skip in ["true", "false"] {
             let skip = format!("sim.skip_idle_cycles={skip}");
             let mut sets: Vec<&str> = CYCLE_BY_CYCLE.to_vec();
             sets.extend_from_slice(extra);
+            sets.push("sim.trace_interval_cycles=1");
             sets.push(&skip);
             same_outputs(&cornell, &sets, false);
         }
@@ -185,20 +162,6 @@ fn the_kernels_agree_on_hostile_configurations() {
         println!("{what}");
         same_outputs(&cornell, &all, false);
     }
-}
-
-/// `cases` cases (or `PROPTEST_CASES`) from a fixed seed.
-fn cases(cases: u32) -> ProptestConfig {
-    let cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(cases);
-    let mut c = ProptestConfig::with_cases(cases);
-    if c.rng_seed == RngSeed::Random {
-        c.rng_seed = RngSeed::Fixed(0x5eed_4e11);
-    }
-    c.failure_persistence = None;
-    c
 }
 
 /// One chip key in a range that keeps a run of a few pixels short.
@@ -262,7 +225,7 @@ const PROP_BASE: &[&str] = &[
 ];
 
 proptest! {
-    #![proptest_config(cases(64))]
+    #![proptest_config(crate::proptests::cases(64))]
 
     #[test]
     fn the_kernels_agree_on_random_chips(

@@ -23,7 +23,7 @@ use crate::common::{render_quiet, temp_dir};
 /// `cases` cases (or `PROPTEST_CASES`) from a fixed seed (or
 /// `PROPTEST_RNG_SEED`), nothing written on failure (the failing input is in
 /// the test's message).
-fn cases(cases: u32) -> ProptestConfig {
+pub fn cases(cases: u32) -> ProptestConfig {
     let cases = std::env::var("PROPTEST_CASES")
         .ok()
         .and_then(|v| v.parse().ok())

@@ -8,7 +8,7 @@ use pmsim::scene::load_embedded_cornell;
 use crate::chip::simulate_quiet;
 use crate::common::{committed_scene, config, render_quiet};
 
-const TINY: &[&str] = &[
+pub const TINY: &[&str] = &[
     "image.width=8",
     "image.height=8",
     "photons.global=3000",
