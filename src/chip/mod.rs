@@ -556,6 +556,21 @@ mod tests {
         }
     }
 
+    /// The link table the event kernel wires its flags from lists the
+    /// unit links in the order the wiring builds them.
+    #[test]
+    fn the_link_table_names_the_wiring_s_links() {
+        let bench = Bench::new(&[]);
+        let world = bench.world();
+        let system = super::system::System::new(&world).expect("the fixed DRAM");
+        let wired: Vec<&str> = system.links.chips[0].views().map(|f| f.name()).collect();
+        let table: Vec<&str> = super::system::UNIT_LINKS.iter().map(|l| l.0).collect();
+        assert_eq!(&wired[..table.len()], &table[..]);
+        // Then the memory channels, a request and a response FIFO each.
+        let channels = system.links.chips[0].mem_requests.len();
+        assert_eq!(wired.len(), table.len() + 2 * channels);
+    }
+
     /// A narrow link that would look like a stall is refused before the run.
     #[test]
     fn a_deadlock_window_shorter_than_a_message_is_refused() {

@@ -124,8 +124,9 @@ pub mod place {
 }
 
 /// The links between a chip's units, in [`ChipLinks::views`] order: the
-/// name, the writer and the reader, by [`place`]. The event kernel marks
-/// both ends of a link on every change (a test holds the names to the
+/// name, the writer and the reader, by [`place`]. The event kernel flags
+/// the reader on a push and the writer on a pop from a full link
+/// (`the_link_table_names_the_wiring_s_links` holds the names to the
 /// wiring's).
 pub const UNIT_LINKS: [(&str, usize, usize); 9] = {
     use place::*;
@@ -141,25 +142,6 @@ pub const UNIT_LINKS: [(&str, usize, usize); 9] = {
         ("indirect_results", GATHERER, CONTROLLER),
     ]
 };
-
-/// Where a FIFO sits in [`Links`].
-#[derive(Clone, Copy, Debug)]
-enum FifoAt {
-    Assign(usize),
-    Finished(usize),
-    /// Chip, index in [`ChipLinks::views`].
-    Chip(usize, usize),
-}
-
-impl FifoAt {
-    fn get(self, links: &mut Links) -> &mut dyn FifoView {
-        match self {
-            FifoAt::Assign(c) => &mut links.assign[c],
-            FifoAt::Finished(c) => &mut links.finished[c],
-            FifoAt::Chip(c, i) => links.chips[c].view_mut(i),
-        }
-    }
-}
 
 /// What the event kernel keeps per unit (indexed as [`System::units`]
 /// lists them: the host, then each chip's units in tick order).
@@ -278,24 +260,22 @@ impl<'w> System<'w> {
         };
         // Both ends of every FIFO, as global unit indices (the host is 0).
         let global = |c: usize, place: usize| (1 + c * units_per_chip + place) as u32;
-        let connect = |links: &mut Links, at: FifoAt, [writer, reader]: [u32; 2]| {
-            let mark = |u: u32| marks[u as usize].clone();
-            at.get(links).connect([mark(writer), mark(reader)]);
+        let ends = |[writer, reader]: [u32; 2]| {
+            [
+                marks[writer as usize].clone(),
+                marks[reader as usize].clone(),
+            ]
         };
         for c in 0..n {
             let controller = global(c, place::CONTROLLER);
-            connect(&mut links, FifoAt::Assign(c), [0, controller]);
-            connect(&mut links, FifoAt::Finished(c), [controller, 0]);
+            links.assign[c].connect(ends([0, controller]));
+            links.finished[c].connect(ends([controller, 0]));
             let unit_links = UNIT_LINKS.iter().map(|&(_, from, to)| [from, to]);
             let channels = channel_ends
                 .iter()
                 .flat_map(|&[requester, server]| [[requester, server], [server, requester]]);
-            for (i, [from, to]) in unit_links.chain(channels).enumerate() {
-                connect(
-                    &mut links,
-                    FifoAt::Chip(c, i),
-                    [global(c, from), global(c, to)],
-                );
+            for (fifo, [from, to]) in links.chips[c].views_mut().zip(unit_links.chain(channels)) {
+                fifo.connect(ends([global(c, from), global(c, to)]));
             }
         }
         let active = (0..n).map(|c| links.chip_active(c)).collect();

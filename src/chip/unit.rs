@@ -404,23 +404,6 @@ impl ChipLinks {
         }
     }
 
-    /// FIFO `i` of [`ChipLinks::views`].
-    pub fn view_mut(&mut self, i: usize) -> &mut dyn FifoView {
-        match i {
-            0 => &mut self.eye_requests,
-            1 => &mut self.eye_hits,
-            2 => &mut self.caustic_gathers,
-            3 => &mut self.importance_gathers,
-            4 => &mut self.gather_results,
-            5 => &mut self.final_gather_rays,
-            6 => &mut self.secondary_hits,
-            7 => &mut self.final_gather_misses,
-            8 => &mut self.indirect_results,
-            _ if (i - 9).is_multiple_of(2) => &mut self.mem_requests[(i - 9) / 2],
-            _ => &mut self.mem_responses[(i - 9) / 2],
-        }
-    }
-
     /// The unit links in [`ChipLinks::views`] order (then the channels), to wire.
     pub fn views_mut(&mut self) -> impl Iterator<Item = &mut dyn FifoView> {
         let links: [&mut dyn FifoView; 9] = [
