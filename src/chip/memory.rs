@@ -25,6 +25,7 @@ use std::collections::VecDeque;
 
 use crate::chip::World;
 use crate::chip::arbiter::{Arbiter, Policy};
+use crate::chip::fifo::Fifo;
 use crate::chip::messages::{MemRequest, MemResponse};
 use crate::chip::state::{StateRecord, UnitState};
 use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, Watch, record};
@@ -143,7 +144,7 @@ impl Cache {
         now: u64,
         port: u8,
         request: MemRequest,
-        below: &mut crate::chip::fifo::Fifo<MemRequest>,
+        below: &mut Fifo<MemRequest>,
     ) -> Result<(), Refusal> {
         let line = request.address >> self.line_shift;
         if self.tags.lookup(line) {
@@ -189,6 +190,53 @@ impl Cache {
         m.waiters.clear();
         self.spare_waiters.push(m.waiters);
     }
+
+    /// Accept up to `ports` requests from the only requester, in order;
+    /// returns the refusal that stopped it, if one did.
+    #[inline]
+    fn accept_from_one(
+        &mut self,
+        now: u64,
+        upper: &mut Fifo<MemRequest>,
+        below: &mut Fifo<MemRequest>,
+        moved: &mut bool,
+    ) -> Option<Refusal> {
+        for _ in 0..self.params.ports {
+            let request = *upper.peek(now)?;
+            if let Err(refusal) = self.accept(now, 0, request, below) {
+                return Some(refusal);
+            }
+            upper.pop(now);
+            self.arbiter.served(0);
+            *moved = true;
+        }
+        None
+    }
+
+    /// Accept up to `ports` requests from the channels above, arbitrated.
+    fn accept_arbitrated(
+        &mut self,
+        now: u64,
+        requests: &mut [Fifo<MemRequest>],
+        moved: &mut bool,
+    ) -> Option<Refusal> {
+        for _ in 0..self.params.ports {
+            let up = &self.up;
+            let port = self
+                .arbiter
+                .choose(|p| requests[up[p].channel].peek(now).is_some())?;
+            let channel = self.up[port].channel;
+            let request = *requests[channel].peek(now).expect("chosen");
+            let (upper, below) = pick_two(requests, channel, self.down);
+            if let Err(refusal) = self.accept(now, port as u8, request, below) {
+                return Some(refusal);
+            }
+            upper.pop(now);
+            self.arbiter.served(port);
+            *moved = true;
+        }
+        None
+    }
 }
 
 impl Unit for Cache {
@@ -224,33 +272,17 @@ impl Unit for Cache {
             moved = true;
         }
         let (mut no_mshr, mut below_full) = (false, false);
-        for _ in 0..self.params.ports {
-            let up = &self.up;
-            let requests = &ch.mem_requests;
-            let Some(port) = self
-                .arbiter
-                .choose(|p| requests[up[p].channel].peek(now).is_some())
-            else {
-                break;
-            };
-            let channel = self.up[port].channel;
-            let request = *ch.mem_requests[channel].peek(now).expect("chosen");
-            let (upper, below) = pick_two(&mut ch.mem_requests, channel, self.down);
-            match self.accept(now, port as u8, request, below) {
-                Ok(()) => {
-                    upper.pop(now);
-                    self.arbiter.served(port);
-                    moved = true;
-                }
-                Err(Refusal::NoMshr) => {
-                    no_mshr = true;
-                    break;
-                }
-                Err(Refusal::BelowFull) => {
-                    below_full = true;
-                    break;
-                }
-            }
+        let refusal = if let [only] = self.up[..] {
+            // One requester (every L1): no arbitration to do.
+            let (upper, below) = pick_two(&mut ch.mem_requests, only.channel, self.down);
+            self.accept_from_one(now, upper, below, &mut moved)
+        } else {
+            self.accept_arbitrated(now, &mut ch.mem_requests, &mut moved)
+        };
+        match refusal {
+            Some(Refusal::NoMshr) => no_mshr = true,
+            Some(Refusal::BelowFull) => below_full = true,
+            None => {}
         }
         self.stats.mshr_full_cycles += no_mshr as u64;
         self.stats.below_full_cycles += below_full as u64;
