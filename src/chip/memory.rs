@@ -444,6 +444,10 @@ pub struct Dram {
     /// Per port, `(done cycle, tag)` in grant order: the bus is serial and
     /// the latency fixed, so each port's completions are in time order.
     in_flight: Vec<VecDeque<(u64, u64)>>,
+    /// Requests in `in_flight`, and the earliest completion among them
+    /// (`u64::MAX`: none), kept so a tick with nothing due looks at no port.
+    in_flight_count: usize,
+    next_done: u64,
     last_queue_full: bool,
     last_bus_busy: bool,
     states: StateRecord,
@@ -465,6 +469,8 @@ impl Dram {
             admission: Arbiter::new(policy, n),
             grants: Arbiter::new(policy, n),
             in_flight: vec![VecDeque::new(); n],
+            in_flight_count: 0,
+            next_done: u64::MAX,
             last_queue_full: false,
             last_bus_busy: false,
             states: StateRecord::default(),
@@ -478,7 +484,35 @@ impl Dram {
 
     /// Requests queued or in flight.
     pub fn pending(&self) -> usize {
-        self.queued + self.in_flight.iter().map(VecDeque::len).sum::<usize>()
+        self.queued + self.in_flight_count
+    }
+
+    /// Deliver the completions due by `now` while their channels have room;
+    /// returns `(moved, blocked)`.
+    fn deliver(&mut self, now: u64, responses: &mut [Fifo<MemResponse>]) -> (bool, bool) {
+        let (mut moved, mut blocked) = (false, false);
+        let mut next = u64::MAX;
+        for (p, port) in self.ports.iter().enumerate() {
+            let out = &mut responses[port.channel];
+            let queue = &mut self.in_flight[p];
+            while let Some(&(done, tag)) = queue.front() {
+                if done > now {
+                    break;
+                }
+                if out.push(now, MemResponse { id: tag }).is_err() {
+                    blocked = true;
+                    break;
+                }
+                queue.pop_front();
+                self.in_flight_count -= 1;
+                moved = true;
+            }
+            if let Some(&(done, _)) = queue.front() {
+                next = next.min(done);
+            }
+        }
+        self.next_done = next;
+        (moved, blocked)
     }
 }
 
@@ -497,22 +531,11 @@ impl Unit for Dram {
     fn tick(&mut self, now: u64, links: &mut Links, _world: &World) -> Tick {
         let active = links.chip_active(self.chip);
         let ch = &mut links.chips[self.chip];
-        let mut moved = false;
-        let mut blocked = false;
-        for (p, port) in self.ports.iter().enumerate() {
-            let out = &mut ch.mem_responses[port.channel];
-            while let Some(&(done, tag)) = self.in_flight[p].front() {
-                if done > now {
-                    break;
-                }
-                if out.push(now, MemResponse { id: tag }).is_err() {
-                    blocked = true;
-                    break;
-                }
-                self.in_flight[p].pop_front();
-                moved = true;
-            }
-        }
+        let (mut moved, blocked) = if self.next_done <= now {
+            self.deliver(now, &mut ch.mem_responses)
+        } else {
+            (false, false)
+        };
         let mut queue_full = false;
         loop {
             let ports = &self.ports;
@@ -542,7 +565,7 @@ impl Unit for Dram {
         }
         let cycle_start = now * BUS_FRACTION;
         let cycle_end = cycle_start + BUS_FRACTION;
-        while self.bus_free < cycle_end {
+        while self.queued > 0 && self.bus_free < cycle_end {
             let queues = &self.queues;
             let Some(p) = self.grants.grant(|p| !queues[p].is_empty()) else {
                 break;
@@ -553,6 +576,8 @@ impl Unit for Dram {
             self.bus_free = start + r.bytes as u64 * self.time_per_byte;
             let done = self.bus_free.div_ceil(BUS_FRACTION) + self.latency_cycles;
             self.in_flight[p].push_back((done, r.tag));
+            self.in_flight_count += 1;
+            self.next_done = self.next_done.min(done);
             if r.write {
                 self.stats.bytes_written += r.bytes as u64;
             } else {
@@ -580,6 +605,8 @@ impl Unit for Dram {
     /// The next completion, and, while the bus is taken, the cycle in which
     /// it can take the next request and the first cycle it is free.
     fn next_event(&self, now: u64) -> Option<u64> {
+        // Each port's first completion (a blocked one, due already, waits
+        // for room, which flags the DRAM).
         let done = self.in_flight.iter().filter_map(|q| q.front().map(|f| f.0));
         let grant = (self.queued > 0).then_some(self.bus_free / BUS_FRACTION);
         let bus_free_from = self.bus_free.div_ceil(BUS_FRACTION);
