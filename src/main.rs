@@ -363,6 +363,7 @@ fn watchdogs(args: &RunArgs) -> Result<pmsim::chip::Limits, Error> {
     Ok(pmsim::chip::Limits {
         max_cycles: args.max_cycles,
         timeout,
+        threads: None,
     })
 }
 
@@ -392,6 +393,10 @@ fn run(args: RunArgs) -> Result<(), Error> {
         });
     }
     let pool = thread_pool(args.threads)?;
+    let limits = pmsim::chip::Limits {
+        threads: Some(pool.current_num_threads()),
+        ..limits
+    };
     if args.mode == Mode::Memory {
         pmsim::limits::check_memory_mode(&config, pool.current_num_threads())?;
     }

@@ -138,6 +138,11 @@ fn every_mode_writes_the_same_bytes_on_a_repeat_and_on_more_threads() {
         let again = run("again", "2");
         assert_same_run(&one, &two, &format!("{mode}, 1 and 2 threads"));
         assert_same_run(&two, &again, &format!("{mode}, repeated"));
+        if mode == "timing" {
+            // Three workers compute indirect gathers ahead, out of order.
+            let four = run("four", "4");
+            assert_same_run(&one, &four, "timing, 1 and 4 threads");
+        }
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }

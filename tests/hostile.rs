@@ -111,6 +111,7 @@ fn hostile_configurations_finish_with_the_functional_image() {
         let limits = Limits {
             max_cycles: None,
             timeout: Some(Duration::from_secs(BOUND)),
+            threads: None,
         };
         let result = simulate_limited(
             &cornell,

@@ -42,6 +42,7 @@
 //! Abstracted away: the kd-tree traversal stack (on-chip, free).
 
 use crate::chip::World;
+use crate::chip::ahead::{AheadPort, indirect_work};
 use crate::chip::arbiter::Arbiter;
 use crate::chip::engine::{Engine, EngineStats, StepRecorder};
 use crate::chip::messages::{
@@ -56,7 +57,6 @@ use crate::chip::unit::{
 use crate::memory::DataKind;
 use crate::memory::MapRegion;
 use crate::photon::KnnScratch;
-use crate::render::functional::indirect_contribution;
 use crate::render::gathers::{caustic_radiance, importance_gather};
 use crate::render::reorder::{HASH_ENTRY_BYTES, HashQueues, hash_queue};
 
@@ -119,6 +119,8 @@ pub struct Gatherer {
     scratch: KnnScratch,
     flow: FlowLog,
     pub stats: GathererStats,
+    /// Workers computing indirect gathers ahead ([`crate::chip::ahead`]).
+    ahead: Option<AheadPort>,
 }
 
 impl Gatherer {
@@ -168,6 +170,7 @@ impl Gatherer {
                     .perfetto_flow_pixel(world.config.image.width),
             ),
             stats: GathererStats::default(),
+            ahead: None,
         }
     }
 
@@ -227,24 +230,12 @@ impl Gatherer {
     }
 
     fn start_indirect(&mut self, world: &World, hit: SecondaryHit) {
-        let (config, resolved) = (world.config, &world.resolved);
-        let mut steps = self.engine.step_buffer();
-        let mut recorder = StepRecorder::new(
-            &mut steps,
-            &world.layout,
-            MapRegion::Global,
-            self.step_cycles,
-        );
-        let (radiance, irradiance) = indirect_contribution(
-            &world.maps.global,
-            &hit.y,
-            hit.weight,
-            hit.irradiance_weight,
-            config.gather.k as usize,
-            resolved.max_radius,
-            &mut self.scratch,
-            &mut recorder,
-        );
+        let ahead = self.ahead.as_mut().and_then(|a| a.take(hit.id));
+        let work = ahead.unwrap_or_else(|| {
+            let steps = self.engine.step_buffer();
+            indirect_work(world, &hit, self.step_cycles, &mut self.scratch, steps)
+        });
+        let (steps, radiance, irradiance) = (work.steps, work.radiance, work.irradiance);
         self.stats.indirect_gathers += 1;
         self.live[INPUT_INDIRECT] += 1;
         let result = IndirectResult {
@@ -268,6 +259,10 @@ impl Gatherer {
 impl Unit for Gatherer {
     fn name(&self) -> &'static str {
         "photon_gatherer"
+    }
+
+    fn attach_ahead(&mut self, port: Option<AheadPort>) {
+        self.ahead = port;
     }
 
     fn role(&self) -> Role {
@@ -324,6 +319,9 @@ impl Unit for Gatherer {
             };
             if self.hash.has_room(q) {
                 let hit = ch.secondary_hits.pop(now).expect("peeked");
+                if let Some(ahead) = &mut self.ahead {
+                    ahead.submit(hit, self.step_cycles);
+                }
                 self.hash.push(q, hit);
                 moved = true;
             } else {

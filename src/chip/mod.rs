@@ -24,6 +24,7 @@
 //! replay the reads through [`memory`] at the simulated time, so the image
 //! is the functional renderer's, byte for byte.
 
+pub mod ahead;
 pub mod arbiter;
 pub mod config;
 pub mod controller;
@@ -97,9 +98,13 @@ pub struct Simulation {
     pub invariants: Vec<crate::invariants::Check>,
 }
 
-/// Watchdogs of a timing run: `--max-cycles` and `--timeout`.
+/// Watchdogs of a timing run (`--max-cycles` and `--timeout`), and the
+/// threads it may use.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Limits {
+    /// Threads (`--threads`): the clocked thread and the workers that
+    /// compute functional work ahead ([`ahead`]); `None`: rayon's count.
+    pub threads: Option<usize>,
     /// [cycles] Stop on reaching this cycle.
     pub max_cycles: Option<u64>,
     /// Stop once this much host time has passed since the run began.
@@ -377,6 +382,7 @@ pub fn simulate_limited(
     let world = World::new(scene, maps, config);
     let mut system = system::System::new(&world)?;
     system.stop_at = limits.max_cycles.unwrap_or(u64::MAX);
+    system.threads = limits.threads.unwrap_or_else(rayon::current_num_threads);
     let started = std::time::Instant::now();
     let mut calls = 0u32;
     let interval = config.sim.trace_interval_cycles;

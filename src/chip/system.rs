@@ -86,6 +86,8 @@ pub struct System<'w> {
     /// [cycles] The run stops with [`Error::Stopped`] on reaching this cycle
     /// (`--max-cycles`; `u64::MAX` for none).
     pub stop_at: u64,
+    /// Threads the run may use (see [`crate::chip::ahead::workers`]).
+    pub threads: usize,
 }
 
 /// The memory channels of a chip, as the wiring numbers them.
@@ -287,6 +289,7 @@ impl<'w> System<'w> {
             cycle: 0,
             stalled_cycles: 0,
             stop_at: u64::MAX,
+            threads: 1,
             host_asleep: None,
             kernel: config.sim.kernel,
             scheduler: Scheduler {
@@ -331,7 +334,25 @@ impl<'w> System<'w> {
         interval: u64,
         observe: impl FnMut(&System) -> Result<(), Error>,
     ) -> Result<(), Error> {
-        let outcome = self.run_clock(interval, observe);
+        let workers = crate::chip::ahead::workers(self.threads);
+        let outcome = if workers == 0 {
+            self.run_clock(interval, observe)
+        } else {
+            let world = self.world;
+            std::thread::scope(|scope| {
+                let (ports, _stop) =
+                    crate::chip::ahead::start(scope, world, self.chips.len(), workers);
+                for (chip, port) in self.chips.iter_mut().zip(ports) {
+                    chip.units[place::GATHERER].attach_ahead(Some(port));
+                }
+                let outcome = self.run_clock(interval, observe);
+                // Dropping the ports ends the workers' queue.
+                for chip in &mut self.chips {
+                    chip.units[place::GATHERER].attach_ahead(None);
+                }
+                outcome
+            })
+        };
         self.settle();
         outcome
     }

@@ -131,6 +131,11 @@ pub trait Unit {
         None
     }
 
+    /// Take (or, with `None`, give back) a port to the workers that compute
+    /// functional work ahead ([`crate::chip::ahead`]); only the photon
+    /// gatherer has work for them.
+    fn attach_ahead(&mut self, _port: Option<crate::chip::ahead::AheadPort>) {}
+
     /// The unit's on-chip buffers and their bytes over time, if it has any.
     fn storage(&self) -> Option<&Storage> {
         None
