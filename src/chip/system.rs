@@ -759,3 +759,123 @@ fn dramsim3(
 ) -> Result<Box<dyn Unit + Send>, Error> {
     Err(crate::chip::config::dramsim3_unavailable())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::chip::state::StateRecord;
+    use crate::chip::testing::Bench;
+    use crate::chip::unit::{Probe, Role, Tick};
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+
+    /// A unit that never moves, with an optional timer; it records the
+    /// cycles it was ticked in.
+    struct Sleeper {
+        timer: Option<u64>,
+        ticked: Vec<u64>,
+        states: StateRecord,
+    }
+
+    impl Unit for Sleeper {
+        fn name(&self) -> &'static str {
+            "sleeper"
+        }
+        fn role(&self) -> Role {
+            Role::Compute
+        }
+        fn tick(&mut self, now: u64, _links: &mut Links, _world: &World) -> Tick {
+            self.ticked.push(now);
+            self.states.record(UnitState::Starved);
+            Tick {
+                state: UnitState::Starved,
+                moved: false,
+            }
+        }
+        fn repeat_last(&mut self, cycles: u64) {
+            self.states.repeat(cycles);
+        }
+        fn next_event(&self, now: u64) -> Option<u64> {
+            self.timer.filter(|&t| t > now)
+        }
+        fn states(&self) -> &StateRecord {
+            &self.states
+        }
+        fn watch(&self, _now: u64, _links: &Links) -> Option<Watch> {
+            Some(Watch::new(true))
+        }
+        fn probe(&self) -> Probe {
+            Probe::default()
+        }
+    }
+
+    fn scheduler(units: usize) -> Scheduler {
+        Scheduler {
+            marks: (0..units)
+                .map(|_| Arc::new(AtomicBool::new(false)))
+                .collect(),
+            asleep: vec![false; units],
+            since: vec![0; units],
+            wake: vec![0; units],
+            sleeping_busy: 0,
+            active: vec![true],
+        }
+    }
+
+    /// Cycles `0..cycles` of the event kernel's loop over one unit, with
+    /// its flag set (a push into a FIFO it reads) in the cycles `marked`.
+    fn run(unit: &mut Sleeper, cycles: u64, marked: &[u64]) {
+        let bench = Bench::new(&[]);
+        let world = bench.world();
+        let mut links = Links::single_chip(4, 1);
+        let mut s = scheduler(1);
+        for now in 0..cycles {
+            if marked.contains(&now) {
+                s.marks[0].store(true, Ordering::Relaxed);
+            }
+            if !s.sleeps(0, now) {
+                s.step(0, unit, now, &mut links, &world, true);
+            }
+        }
+        s.settle(0, unit, cycles);
+    }
+
+    #[test]
+    fn an_unmarked_unit_is_not_ticked_and_its_sleep_is_accounted() {
+        let mut u = Sleeper {
+            timer: None,
+            ticked: Vec::new(),
+            states: StateRecord::default(),
+        };
+        run(&mut u, 100, &[]);
+        assert_eq!(u.ticked, vec![0], "asleep after its first tick");
+        assert_eq!(u.states.counts.get(UnitState::Starved), 100);
+    }
+
+    #[test]
+    fn a_marked_unit_ticks_in_the_cycle_it_is_marked_in_and_then_sleeps() {
+        let mut u = Sleeper {
+            timer: None,
+            ticked: Vec::new(),
+            states: StateRecord::default(),
+        };
+        // Marked before its place in cycle 5 (by a unit earlier in the
+        // order) and twice in cycle 9: one tick each time.
+        run(&mut u, 20, &[5, 9, 9]);
+        assert_eq!(u.ticked, vec![0, 5, 9]);
+        assert_eq!(u.states.counts.get(UnitState::Starved), 20);
+    }
+
+    #[test]
+    fn a_sleeping_unit_wakes_at_its_timer_exactly() {
+        let mut u = Sleeper {
+            timer: Some(17),
+            ticked: Vec::new(),
+            states: StateRecord::default(),
+        };
+        run(&mut u, 40, &[]);
+        // The timer fires at 17; after it the unit has none and sleeps on.
+        assert_eq!(u.ticked, vec![0, 17]);
+        assert_eq!(u.states.counts.get(UnitState::Starved), 40);
+    }
+}
