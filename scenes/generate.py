@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the committed pmsim scenes: cornell, indirect, caustics, glossy and large.
+"""Writes the committed pmsim scenes: cornell, indirect, caustics, glossy, large, forest and skylight.
 
 Deterministic and standard-library only: `python3 scenes/generate.py` rewrites
 every scene folder byte for byte. Each scene is `scene.toml`, one OBJ and one
@@ -8,6 +8,7 @@ triangles.
 """
 import math
 import os
+import random
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -180,13 +181,14 @@ def cornell(name="cornell", lamp_on_tall_block=False):
                     "The Cornell box (measured geometry, camera 35 mm lens on a 25 mm film).")
 
 
-def room(o, size, height, wall="white", front=None):
+def room(o, size, height, wall="white", front=None, ceiling=True):
     """A room from z = -size to z = size (or to `front`, closed by a wall there)."""
     s, h = size, height
     f = s if front is None else front
     o.use(wall)
     o.polygon([(-s, 0, -s), (-s, 0, f), (s, 0, f), (s, 0, -s)])
-    o.polygon([(-s, h, -s), (s, h, -s), (s, h, f), (-s, h, f)])
+    if ceiling:
+        o.polygon([(-s, h, -s), (s, h, -s), (s, h, f), (-s, h, f)])
     o.polygon([(-s, 0, -s), (s, 0, -s), (s, h, -s), (-s, h, -s)])
     if front is not None:
         o.polygon([(-s, 0, f), (-s, h, f), (s, h, f), (s, 0, f)])
@@ -303,9 +305,118 @@ def large():
                 "Large: a 180,000-triangle height field and 16 spheres, for the scaling work.")
 
 
+def prism(o, base, radius, height, sides, turn):
+    """An open vertical prism (a trunk): `sides` quads wound outwards, no caps."""
+    bx, by, bz = base
+    ring = []
+    for k in range(sides):
+        a = turn + 2 * math.pi * k / sides
+        ring.append((bx + radius * math.cos(a), bz + radius * math.sin(a)))
+    for k in range(sides):
+        (x0, z0), (x1, z1) = ring[k], ring[(k + 1) % sides]
+        o.polygon([(x0, by, z0), (x0, by + height, z0), (x1, by + height, z1), (x1, by, z1)])
+
+
+def leaf(o, centre, size, rng):
+    """A square leaf of side `size` about `centre`, at a random orientation."""
+    # A random unit normal, biased upwards (leaves face the light more often than not).
+    while True:
+        n = (rng.uniform(-1, 1), rng.uniform(-0.3, 1), rng.uniform(-1, 1))
+        length = math.sqrt(sum(c * c for c in n))
+        if 0.1 < length <= 1:
+            break
+    n = tuple(c / length for c in n)
+    helper = (1.0, 0.0, 0.0) if abs(n[0]) < 0.9 else (0.0, 0.0, 1.0)
+    u = (n[1] * helper[2] - n[2] * helper[1], n[2] * helper[0] - n[0] * helper[2],
+         n[0] * helper[1] - n[1] * helper[0])
+    ul = math.sqrt(sum(c * c for c in u))
+    u = tuple(c / ul for c in u)
+    v = (n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0])
+    h = size / 2
+    cx, cy, cz = centre
+    o.polygon([(cx + h * (su * u[0] + sv * v[0]), cy + h * (su * u[1] + sv * v[1]),
+                cz + h * (su * u[2] + sv * v[2]))
+               for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+
+
+def forest():
+    """Strong depth discontinuities: 90 thin trunks and 900 leaf quads in a
+    walled clearing lit from above, seen along the ground so that near trunks
+    and leaves stand in front of far ones (the seed's case where tiles break
+    down)."""
+    rng = random.Random(16)
+    o = Obj()
+    room(o, 3.0, 3.2)
+    trunks = []
+    while len(trunks) < 90:
+        x, z = rng.uniform(-2.8, 2.8), rng.uniform(-2.8, 2.9)
+        if abs(x) < 0.25 and z > 2.0:
+            continue  # keep the camera's own spot clear
+        trunks.append((x, z, rng.uniform(0.02, 0.045), rng.uniform(1.9, 2.8)))
+    o.use("bark")
+    for x, z, r, h in trunks:
+        prism(o, (x, 0.0, z), r, h, 5, rng.uniform(0, 2 * math.pi))
+    o.use("leaves")
+    for k in range(900):
+        x, z, _, h = trunks[k % len(trunks)]
+        spread = 0.55
+        centre = (x + rng.uniform(-spread, spread), h - rng.uniform(0.0, 0.9),
+                  z + rng.uniform(-spread, spread))
+        leaf(o, centre, rng.uniform(0.1, 0.22), rng)
+    ceiling_light(o, 1.2, 3.2)
+    materials = [
+        ("white", [("Kd", "0.6 0.6 0.55")]),
+        ("red", [("Kd", "0.45 0.3 0.2")]),
+        ("blue", [("Kd", "0.3 0.35 0.45")]),
+        ("bark", [("Kd", "0.35 0.25 0.15")]),
+        ("leaves", [("Kd", "0.2 0.45 0.1")]),
+        ("light", [("Kd", "0.5 0.5 0.5"), ("Ke", "6 6 5.5")]),
+    ]
+    camera = ((0.0, 0.9, 3.6), (0.0, 1.2, 0.0), 50.0)
+    write_scene("forest", o, materials, camera, (128, 128),
+                "Forest: 90 thin trunks and 900 leaf quads, strong depth discontinuities for the tiles.")
+
+
+def skylight():
+    """Light through a small opening: a closed room whose only light is a
+    small lamp at the top of a dark 0.8 m shaft above a 0.2 m square hole in
+    the ceiling. The lamp lights a small patch of the floor directly; the rest
+    of the room is lit from that patch, a small solid angle, so the indirect
+    light is concentrated."""
+    o = Obj()
+    s, h, front, hole = 1.0, 2.0, 3.8, 0.1
+    room(o, s, h, front=front, ceiling=False)
+    # The ceiling around the hole (centred at x = 0, z = 0), facing down.
+    o.use("white")
+    o.polygon([(-s, h, -s), (s, h, -s), (s, h, -hole), (-s, h, -hole)])
+    o.polygon([(-s, h, hole), (s, h, hole), (s, h, front), (-s, h, front)])
+    o.polygon([(-s, h, -hole), (-hole, h, -hole), (-hole, h, hole), (-s, h, hole)])
+    o.polygon([(hole, h, -hole), (s, h, -hole), (s, h, hole), (hole, h, hole)])
+    # The shaft above the hole: dark walls, the lamp at its top facing down.
+    top = h + 0.8
+    o.use("shaft")
+    o.polygon([(-hole, h, -hole), (-hole, top, -hole), (hole, top, -hole), (hole, h, -hole)])
+    o.polygon([(-hole, h, hole), (hole, h, hole), (hole, top, hole), (-hole, top, hole)])
+    o.polygon([(-hole, h, -hole), (-hole, h, hole), (-hole, top, hole), (-hole, top, -hole)])
+    o.polygon([(hole, h, -hole), (hole, top, -hole), (hole, top, hole), (hole, h, hole)])
+    o.polygon([(-hole, top, -hole), (hole, top, -hole), (hole, top, hole), (-hole, top, hole)])
+    ceiling_light(o, 0.06, top)
+    o.use("white")
+    rotated_box(o, (0.45, -0.4), (0.22, 0.22), 0.9, 20.0)
+    materials = ROOM_MATERIALS + [
+        ("shaft", [("Kd", "0.05 0.05 0.05")]),
+        ("light", [("Kd", "0.5 0.5 0.5"), ("Ke", "6000 5700 5100")]),
+    ]
+    camera = ((0.0, 1.0, 3.4), (0.0, 0.7, 0.0), 40.0)
+    write_scene("skylight", o, materials, camera, (128, 128),
+                "Skylight: a lamp above a 0.2 m hole in the ceiling; the room is lit from one bright patch.")
+
+
 if __name__ == "__main__":
     cornell()
     cornell("indirect", lamp_on_tall_block=True)
     caustics()
     glossy()
     large()
+    forest()
+    skylight()
