@@ -219,15 +219,11 @@ fn the_noise_experiment_runs_its_reference_and_takes_a_scene() {
     let dir = crate::common::temp_dir("experiment-noise");
     let out = dir.join("noise");
     let run = |scene: &str| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
-            .args(["experiment", "sampling-noise", "--scene", scene, "--out"])
-            .arg(&out)
-            .args(["--jobs", "2"])
-            .args(["--set", "image.width=8", "--set", "image.height=8"])
-            .args(["--set", "photons.global=2000", "--set", "photons.caustic=0"])
-            .args(["--set", "eye.samples_per_pixel=1"])
-            .output()
-            .unwrap()
+        crate::common::run_experiment(
+            "sampling-noise",
+            &out,
+            &[&["--scene", scene][..], &crate::common::TINY_EXPERIMENT].concat(),
+        )
     };
     let o = run("indirect");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

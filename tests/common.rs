@@ -49,3 +49,29 @@ pub fn write_scene(dir: &Path, obj: &str, mtl: Option<&str>) -> PathBuf {
     }
     dir.join("scene.toml")
 }
+
+/// The `--set`s of an experiment at a tiny size: 8x8, one eye ray a pixel,
+/// 2000 global photons and no caustic ones.
+pub const TINY_EXPERIMENT: [&str; 10] = [
+    "--set",
+    "image.width=8",
+    "--set",
+    "image.height=8",
+    "--set",
+    "photons.global=2000",
+    "--set",
+    "photons.caustic=0",
+    "--set",
+    "eye.samples_per_pixel=1",
+];
+
+/// `pmsim experiment NAME --out OUT --jobs 2`, then `args` (its `--set`s, `--scene`).
+pub fn run_experiment(name: &str, out: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .args(["experiment", name, "--out"])
+        .arg(out)
+        .args(["--jobs", "2"])
+        .args(args)
+        .output()
+        .unwrap()
+}

@@ -249,3 +249,85 @@ fn the_chip_experiment_gives_frames_per_second_and_sram_area() {
         assert!(fps > 0.0);
     }
 }
+
+/// Tiles at depth discontinuities (`docs/results.md`, 8): from 4- to
+/// 16-pixel tiles both reorderings cut photon-map traffic on the box and
+/// on the forest, but less on the forest, whose neighbouring pixels see
+/// trunks and leaves at different depths; and the forest's rays miss the
+/// ray cache where the box's almost never do (at 32x32: 1.97x against
+/// 1.52x; ray cache 99.99% against 97.7%).
+#[test]
+fn tiles_cut_photon_traffic_less_on_the_forest_than_on_the_box() {
+    let run = |scene: &Scene, tile: &str| {
+        let tile = format!("tile.size={tile}");
+        let r = memory_run(
+            scene,
+            &config(&[
+                "image.width=32",
+                "image.height=32",
+                "photons.global=5000",
+                "photons.caustic=0",
+                "final_gather.rays=16",
+                "memory.photon_cache_kib=16",
+                &tile,
+            ]),
+        );
+        let ray_hits = r
+            .report
+            .caches
+            .iter()
+            .find(|c| c.name == "ray_cache")
+            .expect("a ray cache")
+            .hit_rate;
+        (photon_bytes(&r).1, ray_hits)
+    };
+    let reduction = |scene: &Scene| {
+        let ((small, ray_hits), (large, _)) = (run(scene, "4"), run(scene, "16"));
+        assert!(large < small, "16-pixel tiles {large} >= 4-pixel {small}");
+        (small as f64 / large as f64, ray_hits)
+    };
+    let (forest, forest_rays) = reduction(&crate::common::committed_scene("forest"));
+    let (cornell, cornell_rays) = reduction(&load_embedded_cornell().unwrap());
+    assert!(
+        cornell > 1.2 * forest,
+        "box {cornell:.2}x against forest {forest:.2}x"
+    );
+    assert!(
+        forest_rays < cornell_rays - 0.01,
+        "{forest_rays} {cornell_rays}"
+    );
+}
+
+/// The importance experiment runs on `skylight` by default, every series
+/// with its settings, and matches each point's noise with the rays BRDF
+/// sampling needs: a second table with a row for every other point.
+#[test]
+fn the_importance_experiment_gives_the_rays_for_equal_noise() {
+    let dir = crate::common::temp_dir("experiment-importance");
+    let out = dir.join("importance");
+    let o = crate::common::run_experiment("importance", &out, &crate::common::TINY_EXPERIMENT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(md.contains("scene `skylight`"), "{md}");
+    // The reference is rendered in functional mode, with the finest table.
+    let reference = std::fs::read_to_string(out.join("reference/config.toml")).unwrap();
+    assert!(reference.contains("importance_k = 1024"), "{reference}");
+    let report = std::fs::read_to_string(out.join("reference/report.json")).unwrap();
+    assert!(report.contains("\"mode\": \"functional\""), "{report}");
+    let k1024 = out.join(
+        "final_gather.rays=8__sampling=photon__gather.importance_k=1024__\
+         importance.table_theta=8__importance.table_phi=16__importance.floor=0.02/report.json",
+    );
+    assert!(k1024.exists(), "{}", k1024.display());
+    let (_, table) = md
+        .split_once("| rays saved |")
+        .unwrap_or_else(|| panic!("no equal-noise table: {md}"));
+    let rows: Vec<&str> = table
+        .lines()
+        .filter(|l| l.starts_with("| sampling="))
+        .collect();
+    // Six series besides BRDF's, five ray counts each.
+    assert_eq!(rows.len(), 30, "{md}");
+    assert!(rows.iter().all(|r| !r.contains("sampling=brdf |")), "{md}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

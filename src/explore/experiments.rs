@@ -35,7 +35,7 @@ pub struct ExperimentArgs {
     pub scene: Option<String>,
 }
 
-pub const NAMES: [&str; 16] = [
+pub const NAMES: [&str; 19] = [
     "orders",
     "paper-2005",
     "storage",
@@ -45,6 +45,7 @@ pub const NAMES: [&str; 16] = [
     "irradiance-kind",
     "sampling",
     "sampling-noise",
+    "importance",
     "glossy",
     "scenes",
     "chips",
@@ -52,6 +53,8 @@ pub const NAMES: [&str; 16] = [
     "dram-models",
     "chip-512",
     "chip-512-modern",
+    "tile-size",
+    "tile-size-chip",
 ];
 
 /// What a table column or the plotted value reads from a run.
@@ -89,6 +92,10 @@ enum Metric {
     /// ([`sram_um2_per_bit`]).
     SramAreaMm2,
     IndirectGathers,
+    /// Hit rate of the photon cache (chip 0 in timing mode).
+    PhotonCacheHitRate,
+    /// Hit rate of the ray cache (chip 0 in timing mode).
+    RayCacheHitRate,
     /// Hit points that final-gather (irradiance records).
     Records,
     /// Relative L1 error of 8x8-block luminance against the scene's
@@ -117,6 +124,8 @@ impl Metric {
             Metric::SramBytes => "on-chip SRAM per chip",
             Metric::SramAreaMm2 => "SRAM area per chip (mm²)",
             Metric::IndirectGathers => "indirect gathers",
+            Metric::PhotonCacheHitRate => "photon cache hit rate",
+            Metric::RayCacheHitRate => "ray cache hit rate",
             Metric::Records => "irradiance records",
             Metric::ImageError => "image error (block L1)",
             Metric::Noise => "noise (pixel L1 vs converged)",
@@ -125,10 +134,34 @@ impl Metric {
 }
 
 /// An axis of the grid: a configuration key and its values. The key
-/// `scene` names a scene folder under `scenes/` (`cornell` is the embedded one).
+/// `scene` names a scene folder under `scenes/` (`cornell` is the embedded one);
+/// the key [`SETTINGS`] makes each value a space-separated list of
+/// `KEY=VALUE` settings.
 struct Axis {
     key: &'static str,
     values: Vec<&'static str>,
+}
+
+/// The key of an axis whose values are bundles of settings.
+const SETTINGS: &str = "settings";
+
+impl Axis {
+    /// The configuration assignments of `value` (none for a scene).
+    fn assignments(&self, value: &str) -> Vec<(String, String)> {
+        match self.key {
+            "scene" => Vec::new(),
+            SETTINGS => value
+                .split_whitespace()
+                .map(|s| {
+                    let (k, v) = s
+                        .split_once('=')
+                        .expect("a settings axis value is KEY=VALUE");
+                    (k.to_string(), v.to_string())
+                })
+                .collect(),
+            key => vec![(key.to_string(), value.to_string())],
+        }
+    }
 }
 
 struct Spec {
@@ -149,6 +182,9 @@ struct Spec {
     /// The settings of one more run, `reference/`, that [`Metric::Noise`]
     /// measures against.
     reference: Option<Vec<&'static str>>,
+    /// The series whose rays every other series' noise is matched with in
+    /// a second table ([`equal_noise_table`]; `x` is `final_gather.rays`).
+    equal_noise: Option<&'static str>,
 }
 
 /// The folder of an experiment's reference run ([`Spec::reference`]).
@@ -190,6 +226,7 @@ fn spec(name: &str) -> Spec {
             y_log: true,
             columns: bandwidth,
             reference: None,
+            equal_noise: None,
         },
         "paper-2005" => Spec {
             name: "paper-2005",
@@ -222,6 +259,7 @@ fn spec(name: &str) -> Spec {
                 Metric::ReorderStoragePeak,
             ],
             reference: None,
+            equal_noise: None,
         },
         "storage" => Spec {
             name: "storage",
@@ -243,6 +281,7 @@ fn spec(name: &str) -> Spec {
             y_log: false,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
             reference: None,
+            equal_noise: None,
         },
         "cache" => Spec {
             name: "cache",
@@ -261,6 +300,7 @@ fn spec(name: &str) -> Spec {
             y_log: true,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
             reference: None,
+            equal_noise: None,
         },
         "kd-layout" => Spec {
             name: "kd-layout",
@@ -281,6 +321,7 @@ fn spec(name: &str) -> Spec {
                 Metric::ReductionVsFirst,
             ],
             reference: None,
+            equal_noise: None,
         },
         "irradiance" => Spec {
             name: "irradiance",
@@ -306,6 +347,7 @@ fn spec(name: &str) -> Spec {
                 Metric::ImageError,
             ],
             reference: None,
+            equal_noise: None,
         },
         "irradiance-kind" => Spec {
             name: "irradiance-kind",
@@ -345,6 +387,7 @@ fn spec(name: &str) -> Spec {
             y_log: false,
             columns: vec![Metric::ImageError, Metric::PhotonDemand, Metric::PhotonDram],
             reference: None,
+            equal_noise: None,
         },
         "sampling-noise" => Spec {
             name: "sampling-noise",
@@ -355,8 +398,42 @@ fn spec(name: &str) -> Spec {
             y_log: true,
             columns: vec![Metric::Noise, Metric::PhotonDemand, Metric::PhotonDram],
             reference: Some(vec!["final_gather.rays=2048", "sampling=cis-mixture"]),
+            equal_noise: Some("brdf"),
             // The grid of `sampling`.
             ..spec("sampling")
+        },
+        "importance" => Spec {
+            name: "importance",
+            question: "Importance sampling settled: how many final-gather rays, and how many \
+                       photon-map bytes, does each strategy need for the noise of BRDF \
+                       sampling, with importance gathers of up to 1024 photons and energy \
+                       tables of up to 8x16 cells with floors down to 0.02?",
+            scene: "skylight".into(),
+            series: Some(axis(
+                SETTINGS,
+                &[
+                    "sampling=brdf",
+                    "sampling=cis-mixture",
+                    "sampling=photon",
+                    "sampling=cis-mixture gather.importance_k=1024",
+                    "sampling=cis-mixture gather.importance_k=1024 importance.table_theta=8 \
+                     importance.table_phi=16 importance.floor=0.02",
+                    "sampling=photon gather.importance_k=1024 importance.table_theta=8 \
+                     importance.table_phi=16 importance.floor=0.02",
+                    "sampling=cis-product gather.importance_k=1024 importance.table_theta=8 \
+                     importance.table_phi=16 importance.floor=0.02",
+                ],
+            )),
+            reference: Some(vec![
+                "final_gather.rays=2048",
+                "sampling=cis-mixture",
+                "gather.importance_k=1024",
+                "importance.table_theta=8",
+                "importance.table_phi=16",
+                "importance.floor=0.02",
+            ]),
+            equal_noise: Some("sampling=brdf"),
+            ..spec("sampling-noise")
         },
         "glossy" => Spec {
             name: "glossy",
@@ -373,6 +450,7 @@ fn spec(name: &str) -> Spec {
             y_log: false,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
             reference: None,
+            equal_noise: None,
         },
         "scenes" => Spec {
             name: "scenes",
@@ -388,6 +466,7 @@ fn spec(name: &str) -> Spec {
             y_log: true,
             columns: bandwidth,
             reference: None,
+            equal_noise: None,
         },
         "chips" => Spec {
             name: "chips",
@@ -404,6 +483,7 @@ fn spec(name: &str) -> Spec {
             y_log: true,
             columns: chip,
             reference: None,
+            equal_noise: None,
         },
         "dram" => Spec {
             name: "dram",
@@ -419,6 +499,7 @@ fn spec(name: &str) -> Spec {
             y_log: false,
             columns: chip,
             reference: None,
+            equal_noise: None,
         },
         "dram-models" => Spec {
             name: "dram-models",
@@ -435,6 +516,7 @@ fn spec(name: &str) -> Spec {
             y_log: false,
             columns: chip,
             reference: None,
+            equal_noise: None,
         },
         "chip-512" => Spec {
             name: "chip-512",
@@ -459,12 +541,61 @@ fn spec(name: &str) -> Spec {
                 Metric::SramAreaMm2,
             ],
             reference: None,
+            equal_noise: None,
         },
         "chip-512-modern" => Spec {
             name: "chip-512-modern",
             question: "`chip-512` under the modern preset (5 nm-class, GDDR6).",
             preset: Some("modern"),
             ..spec("chip-512")
+        },
+        "tile-size" => Spec {
+            name: "tile-size",
+            question: "Where do tiles stop helping? Irradiance records, photon-map bytes and \
+                       cache hit rates against the tile's side, on the forest (strong depth \
+                       discontinuities) and on the Cornell box.",
+            mode: "memory",
+            preset: None,
+            scene: "cornell".into(),
+            sets: vec!["image.width=128", "image.height=128"],
+            x: axis("tile.size", &["4", "8", "16", "32", "64"]),
+            x_log: true,
+            series: Some(axis("scene", &["forest", "cornell"])),
+            y: Metric::PhotonDram,
+            y_log: true,
+            columns: vec![
+                Metric::Records,
+                Metric::PhotonDemand,
+                Metric::PhotonDram,
+                Metric::DramPerGather,
+                Metric::PhotonCacheHitRate,
+                Metric::RayCacheHitRate,
+                Metric::ReductionVsFirst,
+            ],
+            reference: None,
+            equal_noise: None,
+        },
+        "tile-size-chip" => Spec {
+            name: "tile-size-chip",
+            question: "`tile-size` on the chip (timing mode, era2007): frame time against \
+                       the tile's side, on the forest and on the Cornell box.",
+            mode: "timing",
+            sets: vec![
+                "image.width=64",
+                "image.height=64",
+                // Two 32x32 tiles' records in flight.
+                "controller.tile_memory_kib=4096",
+            ],
+            x: axis("tile.size", &["4", "8", "16", "32"]),
+            y: Metric::FrameTimeMs,
+            columns: vec![
+                Metric::FrameTimeMs,
+                Metric::GathererBusy,
+                Metric::Records,
+                Metric::PhotonDram,
+                Metric::PhotonCacheHitRate,
+            ],
+            ..spec("tile-size")
         },
         _ => unreachable!("clap checks the name"),
     }
@@ -546,8 +677,20 @@ pub fn sram_um2_per_bit(preset: Option<&str>) -> f64 {
     cell / ARRAY_EFFICIENCY
 }
 
+/// Hit rate of cache `name` (chip 0's in a timing report).
+fn cache_hit_rate(r: &Value, name: &str) -> f64 {
+    r["caches"]
+        .as_array()
+        .and_then(|cs| {
+            cs.iter()
+                .find(|c| c["name"] == name && c["chip"].as_u64().unwrap_or(0) == 0)
+        })
+        .and_then(|c| c["hit_rate"].as_f64())
+        .unwrap_or(f64::NAN)
+}
+
 /// [bytes] On-chip SRAM of chip 0 of a timing report: caches plus unit buffers.
-fn sram_bytes(r: &Value) -> f64 {
+pub(crate) fn sram_bytes(r: &Value) -> f64 {
     let chip0 = |v: &Value| v["chip"].as_u64().unwrap_or(0) == 0;
     let caches: f64 = r["caches"]
         .as_array()
@@ -620,10 +763,129 @@ fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Err
             .and_then(|u| u["busy"].as_f64())
             .unwrap_or(f64::NAN),
         Metric::IndirectGathers => number(r, &["work", "indirect_gathers"]),
+        Metric::PhotonCacheHitRate => cache_hit_rate(r, "photon_cache"),
+        Metric::RayCacheHitRate => cache_hit_rate(r, "ray_cache"),
         Metric::Records => number(r, &["work", "irradiance_records"]),
         Metric::ImageError => image_error(&row.dir, &row.scene)?,
         Metric::Noise => noise(&row.dir, reference)?,
     })
+}
+
+/// `(x, y)` points sorted by `x`, at `at`: linear interpolation between
+/// the two points around it, or beyond the ends along the nearest two;
+/// with `true` when it extrapolated.
+fn interpolate(points: &[(f64, f64)], at: f64) -> (f64, bool) {
+    let n = points.len();
+    if n == 1 {
+        return (points[0].1, at != points[0].0);
+    }
+    let i = points
+        .windows(2)
+        .position(|w| at <= w[1].0)
+        .unwrap_or(n - 2);
+    let ((x0, y0), (x1, y1)) = (points[i], points[i + 1]);
+    let outside = at < points[0].0 || at > points[n - 1].0;
+    (y0 + (y1 - y0) * (at - x0) / (x1 - x0), outside)
+}
+
+/// [rays] The rays at which `baseline` (its `(rays, noise)` points, by
+/// rays) reaches `noise`: log-log interpolation between the two points
+/// around it; beyond its range, the least-squares power law of all its
+/// points (with `true`).
+fn rays_for_noise(baseline: &[(f64, f64)], noise: f64) -> (f64, bool) {
+    let logs: Vec<(f64, f64)> = baseline.iter().map(|&(r, n)| (n.ln(), r.ln())).collect();
+    let target = noise.ln();
+    for w in logs.windows(2) {
+        let ((n0, r0), (n1, r1)) = (w[0], w[1]);
+        if (n1..=n0).contains(&target) || (n0..=n1).contains(&target) {
+            let t = if n0 == n1 {
+                0.0
+            } else {
+                (target - n0) / (n1 - n0)
+            };
+            return ((r0 + t * (r1 - r0)).exp(), false);
+        }
+    }
+    // log noise = a + b log rays, fitted.
+    let m = logs.len() as f64;
+    let (sr, sn) = logs
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(n, r)| (a + r, b + n));
+    let (mr, mn) = (sr / m, sn / m);
+    let (cov, var) = logs.iter().fold((0.0, 0.0), |(c, v), &(n, r)| {
+        (c + (r - mr) * (n - mn), v + (r - mr) * (r - mr))
+    });
+    let b = cov / var;
+    (((target - mn) / b + mr).exp(), true)
+}
+
+/// The second table of a noise experiment: for every point of the other
+/// series, the rays `baseline` needs for the same noise and the factor of
+/// rays and photon-map bytes that saves (`*`: outside the baseline's
+/// measured rays, extrapolated).
+fn equal_noise_table(
+    spec: &Spec,
+    baseline: &str,
+    rows: &[Row],
+    reference: &Path,
+) -> Result<String, Error> {
+    let first = &rows[0];
+    let point = |row: &Row| -> Result<(f64, f64, f64, f64), Error> {
+        Ok((
+            row.x.parse::<f64>().unwrap_or(f64::NAN),
+            value(Metric::Noise, row, first, reference)?,
+            value(Metric::PhotonDram, row, first, reference)?,
+            value(Metric::PhotonDemand, row, first, reference)?,
+        ))
+    };
+    let mut base = Vec::new();
+    for row in rows
+        .iter()
+        .filter(|r| r.series.as_deref() == Some(baseline))
+    {
+        base.push(point(row)?);
+    }
+    base.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut md = String::new();
+    if base.len() < 2 {
+        return Ok(md);
+    }
+    let noise: Vec<(f64, f64)> = base.iter().map(|p| (p.0, p.1)).collect();
+    let dram: Vec<(f64, f64)> = base.iter().map(|p| (p.0, p.2)).collect();
+    let demand: Vec<(f64, f64)> = base.iter().map(|p| (p.0, p.3)).collect();
+    let _ = writeln!(
+        md,
+        "\nFor the same noise as `{baseline}`: the rays `{baseline}` needs (log-log \
+         interpolation between its points; `*`: beyond its measured rays, along its fitted \
+         power law) and how many times the rays, the photon-map DRAM bytes and the demand \
+         bytes that is of the row's own (its bytes interpolated linearly in rays).\n"
+    );
+    let series = spec.series.as_ref().map_or("series", |a| a.key);
+    let _ = writeln!(
+        md,
+        "| {series} | {} | noise | `{baseline}` rays for the same noise | rays saved | \
+         DRAM bytes saved | demand bytes saved |\n|---|---|---|---|---|---|---|",
+        spec.x.key
+    );
+    for row in rows
+        .iter()
+        .filter(|r| r.series.as_deref() != Some(baseline))
+    {
+        let (rays, n, d, q) = point(row)?;
+        let (r_b, far) = rays_for_noise(&noise, n);
+        let (d_b, far_d) = interpolate(&dram, r_b);
+        let (q_b, _) = interpolate(&demand, r_b);
+        let mark = if far || far_d { "*" } else { "" };
+        let _ = writeln!(
+            md,
+            "| {} | {rays} | {n:.4} | {r_b:.0}{mark} | {:.2}x{mark} | {:.2}x{mark} | {:.2}x{mark} |",
+            row.series.as_deref().unwrap_or("-"),
+            r_b / rays,
+            d_b / d,
+            q_b / q
+        );
+    }
+    Ok(md)
 }
 
 fn cell(m: Metric, v: f64) -> String {
@@ -635,7 +897,9 @@ fn cell(m: Metric, v: f64) -> String {
         Metric::IndirectGathers | Metric::Records => format!("{v:.0}"),
         Metric::ReductionVsFirst | Metric::ReductionVsRaw => format!("{v:.2}x"),
         Metric::ReorderStoragePeak => format!("{:.0} KB", v / 1e3),
-        Metric::GathererBusy => format!("{:.1}%", 100.0 * v),
+        Metric::GathererBusy | Metric::PhotonCacheHitRate | Metric::RayCacheHitRate => {
+            format!("{:.1}%", 100.0 * v)
+        }
         Metric::SramBytes => format!("{:.0} KiB", v / 1024.0),
         Metric::SramAreaMm2 | Metric::FramesPerSecond => format!("{v:.2}"),
         Metric::ImageError | Metric::Noise => format!("{v:.4}"),
@@ -683,7 +947,11 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         for x in &spec.x.values {
             let mut assignments = vec![(spec.x.key.to_string(), x.to_string())];
             if let (Some(a), Some(v)) = (&spec.series, s) {
-                assignments.push((a.key.to_string(), v.to_string()));
+                match a.key {
+                    // A scene's points are named by it; a settings bundle's by its settings.
+                    "scene" => assignments.push((a.key.to_string(), v.to_string())),
+                    _ => assignments.extend(a.assignments(v)),
+                }
             }
             let scene = scene_of(*s);
             if !scenes.contains(&scene) {
@@ -713,15 +981,17 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
                 .chain(args.sets.iter().cloned())
                 .collect(),
         };
-        let mut points: Vec<Point> = rows
+        let points: Vec<Point> = rows
             .iter()
             .filter(|r| &r.2 == scene)
             .map(|(x, s, _, name)| {
                 let mut sets = vec![format!("{}={x}", spec.x.key)];
-                if let (Some(a), Some(v)) = (&spec.series, s)
-                    && a.key != "scene"
-                {
-                    sets.push(format!("{}={v}", a.key));
+                if let (Some(a), Some(v)) = (&spec.series, s) {
+                    sets.extend(
+                        a.assignments(v)
+                            .into_iter()
+                            .map(|(k, v)| format!("{k}={v}")),
+                    );
                 }
                 Point {
                     name: name.clone(),
@@ -729,23 +999,32 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
                 }
             })
             .collect();
+        let mut runs = Vec::new();
         if let Some(sets) = spec.reference.as_ref().filter(|_| **scene == spec.scene) {
-            points.insert(
-                0,
-                Point {
-                    name: REFERENCE.into(),
-                    sets: sets.iter().map(|s| s.to_string()).collect(),
-                },
-            );
+            // Only its image is read, which every mode renders the same: the
+            // functional renderer needs no read log (at 2048 rays and k = 1024
+            // memory mode's is estimated at over 12 GiB).
+            let reference = RunBase {
+                mode: "functional".into(),
+                ..base.clone()
+            };
+            let point = Point {
+                name: REFERENCE.into(),
+                sets: sets.iter().map(|s| s.to_string()).collect(),
+            };
+            runs.push((reference, vec![point]));
         }
-        for (p, o) in points
-            .iter()
-            .zip(runner::run_points(&exe, &base, &out, &points, jobs)?)
-        {
-            if let Outcome::Failed { message, .. } = &o {
-                failed.push(format!("{}: {message}", p.name));
+        runs.push((base, points));
+        for (base, points) in &runs {
+            for (p, o) in points
+                .iter()
+                .zip(runner::run_points(&exe, base, &out, points, jobs)?)
+            {
+                if let Outcome::Failed { message, .. } = &o {
+                    failed.push(format!("{}: {message}", p.name));
+                }
+                outcomes.push(o);
             }
-            outcomes.push(o);
         }
     }
     if crate::interrupt::interrupted() {
@@ -842,7 +1121,8 @@ fn write_results(
     if let Some(sets) = &spec.reference {
         let _ = writeln!(
             md,
-            "Noise is measured against the run `{REFERENCE}/` ({}).\n",
+            "Noise is measured against the run `{REFERENCE}/` ({}; functional mode, \
+             the same image).\n",
             sets.iter()
                 .map(|s| format!("`{s}`"))
                 .collect::<Vec<_>>()
@@ -887,6 +1167,9 @@ fn write_results(
             }),
         }
     }
+    if let Some(baseline) = spec.equal_noise {
+        md.push_str(&equal_noise_table(spec, baseline, rows, &reference)?);
+    }
     let title = format!("{}: {}", spec.name, spec.y.label());
     let svg = plots::line_chart(&Chart {
         title: &title,
@@ -904,4 +1187,64 @@ fn write_results(
     output::write_atomic(&out.join(format!("{}.svg", spec.name)), svg.as_bytes())?;
     let _ = writeln!(md, "\n![{}]({}.svg)", spec.name, spec.name);
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On noise that falls as 1/sqrt(rays), the rays for a noise inside
+    /// the measured range are found exactly, and beyond it along the
+    /// fitted power law, flagged.
+    #[test]
+    fn rays_for_noise_follows_the_power_law_and_flags_extrapolation() {
+        let points: Vec<(f64, f64)> = [8.0, 16.0, 32.0, 64.0, 128.0]
+            .iter()
+            .map(|&r: &f64| (r, 1.0 / r.sqrt()))
+            .collect();
+        let (r, far) = rays_for_noise(&points, 1.0 / 50f64.sqrt());
+        assert!((r - 50.0).abs() < 1e-6 && !far, "{r}");
+        let (r, far) = rays_for_noise(&points, 1.0 / 1000f64.sqrt());
+        assert!((r - 1000.0).abs() < 1e-3 && far, "{r}");
+        let (r, far) = rays_for_noise(&points, 0.5);
+        assert!((r - 4.0).abs() < 1e-6 && far, "{r}");
+    }
+
+    #[test]
+    fn interpolate_is_linear_inside_and_beyond_the_points() {
+        let points = [(8.0, 100.0), (16.0, 180.0), (32.0, 340.0)];
+        assert_eq!(interpolate(&points, 12.0), (140.0, false));
+        assert_eq!(interpolate(&points, 64.0), (660.0, true));
+        assert_eq!(interpolate(&points, 4.0), (60.0, true));
+    }
+
+    /// A settings axis splits each value into its assignments; a scene
+    /// axis sets no key; any other axis sets its own.
+    #[test]
+    fn an_axis_gives_its_assignments() {
+        let settings = Axis {
+            key: SETTINGS,
+            values: vec![],
+        };
+        assert_eq!(
+            settings.assignments("sampling=photon importance.floor=0.02"),
+            vec![
+                ("sampling".to_string(), "photon".to_string()),
+                ("importance.floor".to_string(), "0.02".to_string())
+            ]
+        );
+        let scene = Axis {
+            key: "scene",
+            values: vec![],
+        };
+        assert!(scene.assignments("forest").is_empty());
+        let key = Axis {
+            key: "tile.size",
+            values: vec![],
+        };
+        assert_eq!(
+            key.assignments("8"),
+            vec![("tile.size".to_string(), "8".to_string())]
+        );
+    }
 }

@@ -93,6 +93,25 @@ pub fn bottleneck_brief(report: &serde_json::Value) -> Option<String> {
 /// [bytes] The largest `trace.csv` the run's plots are drawn from.
 const MAX_PLOTTED_TRACE_BYTES: u64 = 16 << 20;
 
+/// `report.md`'s line on chip 0's on-chip SRAM and its area at both
+/// presets' densities ([`experiments::sram_um2_per_bit`]): the density is
+/// the process's, which the configuration does not name.
+fn sram_markdown(report: &serde_json::Value) -> String {
+    let bytes = experiments::sram_bytes(report);
+    let mm2 = |preset| bytes * 8.0 * experiments::sram_um2_per_bit(Some(preset)) / 1e6;
+    format!(
+        "\n**On-chip SRAM** (chip 0: its caches and every unit's memory at its capacity): \
+         {:.0} KiB, about {:.1} mm² at era2007's 90 nm density ({:.2} µm² a bit) or \
+         {:.2} mm² at modern's 5 nm-class density ({:.3} µm² a bit); the densities and \
+         their sources: `docs/results.md`, 7b.\n",
+        bytes / 1024.0,
+        mm2("era2007"),
+        experiments::sram_um2_per_bit(Some("era2007")),
+        mm2("modern"),
+        experiments::sram_um2_per_bit(Some("modern")),
+    )
+}
+
 pub fn write_timing_extras(
     out: &Path,
     chip_markdown: &str,
@@ -103,6 +122,7 @@ pub fn write_timing_extras(
 ) -> Result<(), Error> {
     let mut md = crate::provenance::insert_after_title(chip_markdown, &provenance.markdown());
     let report = serde_json::to_value(report).expect("report serialises");
+    md.push_str(&sram_markdown(&report));
     if let Some(balance) = balance::chip_balance_markdown(&report) {
         md.push_str(&balance);
     }

@@ -269,9 +269,11 @@ pub fn render_frame(
 mod tests {
     use super::*;
 
-    /// On a tiny box, the sequential cache makes no more records than the
-    /// per-tile one (its records reach across tiles), and with caching off
-    /// every hit point is a record in both.
+    /// On a small box with small tiles and four samples per pixel, both
+    /// caches reuse records (fewer records than hit points), and the
+    /// sequential cache makes strictly fewer than the per-tile one: its
+    /// records reach across tiles. With caching off every hit point is a
+    /// record.
     #[test]
     fn sequential_records_are_fewer_than_per_tile_ones() {
         let scene = crate::scene::load_embedded_cornell().unwrap();
@@ -280,6 +282,7 @@ mod tests {
             "image.width=16",
             "image.height=16",
             "tile.size=4",
+            "eye.samples_per_pixel=4",
             "photons.global=3000",
         ] {
             b.set(s).unwrap();
@@ -296,14 +299,19 @@ mod tests {
                     .irradiance_records
             })
             .sum();
+        let hit_points = 16 * 16 * 4;
+        eprintln!(
+            "records: sequential {}, per-tile {per_tile}, of {hit_points}",
+            frame.records
+        );
         assert!(
-            frame.records > 0 && frame.records as u64 <= per_tile,
-            "{} against {per_tile}",
+            frame.records > 0 && (frame.records as u64) < per_tile && per_tile < hit_points,
+            "sequential {} against per-tile {per_tile}, of {hit_points} hit points",
             frame.records
         );
         let mut off = config.clone();
         off.irradiance_cache.enabled = false;
         let all = FrameCache::new(&scene, &maps, &off, &tiles);
-        assert_eq!(all.records, 256);
+        assert_eq!(all.records as u64, hit_points);
     }
 }
