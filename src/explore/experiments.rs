@@ -583,8 +583,8 @@ fn spec(name: &str) -> Spec {
             sets: vec![
                 "image.width=64",
                 "image.height=64",
-                // Two 32x32 tiles' records in flight.
-                "controller.tile_memory_kib=4096",
+                // Two 32x32 tiles' records in flight (2300 KiB each, worst case).
+                "controller.tile_memory_kib=5120",
             ],
             x: axis("tile.size", &["4", "8", "16", "32"]),
             y: Metric::FrameTimeMs,
