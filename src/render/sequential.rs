@@ -272,8 +272,8 @@ mod tests {
     /// On a small box with small tiles and four samples per pixel, both
     /// caches reuse records (fewer records than hit points), and the
     /// sequential cache makes strictly fewer than the per-tile one: its
-    /// records reach across tiles. With caching off every hit point is a
-    /// record.
+    /// records reach across tiles (measured: 733 against 756 of 954 hit
+    /// points). With caching off every hit point is a record.
     #[test]
     fn sequential_records_are_fewer_than_per_tile_ones() {
         let scene = crate::scene::load_embedded_cornell().unwrap();
@@ -299,7 +299,13 @@ mod tests {
                     .irradiance_records
             })
             .sum();
-        let hit_points = 16 * 16 * 4;
+        // Jittered samples at the border may miss the box.
+        let hit_points = frame
+            .decisions
+            .iter()
+            .flatten()
+            .filter(|d| **d != FrameDecision::NoHit)
+            .count() as u64;
         eprintln!(
             "records: sequential {}, per-tile {per_tile}, of {hit_points}",
             frame.records
