@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
 use crate::error::Error;
+use crate::memory::DataKind;
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -52,168 +53,447 @@ impl Default for LimitsConfig {
     }
 }
 
-/// [bytes/pixel] Memory per pixel: the frame buffer and each tile's result
-/// (28 bytes), the EXR and PNG encodings (15 bytes); measured 37 at 2048x2048.
-pub const MEMORY_PER_PIXEL: u64 = 48;
-/// [bytes/photon] Memory per stored photon: the traced photon (40 bytes)
-/// and its kd-tree node and record (28 bytes); measured 70 at 10^7 photons.
+/// Which mode of `pmsim run` a run is in: each holds different structures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunMode {
+    Functional,
+    Memory,
+    Timing,
+}
+
+impl RunMode {
+    pub const ALL: [RunMode; 3] = [RunMode::Functional, RunMode::Memory, RunMode::Timing];
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            RunMode::Functional => "functional",
+            RunMode::Memory => "memory",
+            RunMode::Timing => "timing",
+        }
+    }
+}
+
+/// What the estimate needs of the scene, known once it is loaded.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SceneSize {
+    pub triangles: u64,
+    pub bvh_nodes: u64,
+}
+
+impl SceneSize {
+    pub fn of(scene: &crate::scene::Scene) -> Self {
+        SceneSize {
+            triangles: scene.triangles.len() as u64,
+            bvh_nodes: scene.bvh_nodes().len() as u64,
+        }
+    }
+}
+
+/// [bytes] The process before it holds a scene: the binary, its libraries,
+/// the thread stacks and the allocator's arenas; measured 8.5 to 9.1 MiB
+/// (`pmsim run` of a 4x4 Cornell box in each mode).
+pub const PROCESS_BYTES: u64 = 10 << 20;
+/// [bytes/triangle] The scene as loaded, at the peak of loading (the OBJ's
+/// vertices, the triangles, the BVH and its build); measured 470 on the
+/// 215,340-triangle `large` scene.
+pub const MEMORY_PER_TRIANGLE: u64 = 512;
+/// [bytes/pixel] Memory per pixel in functional mode: the image, each tile's
+/// pixels until the image is assembled, the pixel-write counts, the EXR and
+/// PNG encodings; measured 40 at 512x512 and 1024x1024.
+pub const FUNCTIONAL_MEMORY_PER_PIXEL: u64 = 44;
+/// [bytes/pixel] In memory mode (the tiles' pixels are placed as each window
+/// of tiles is absorbed); measured 29 at 512x512.
+pub const MEMORY_MODE_MEMORY_PER_PIXEL: u64 = 32;
+/// [bytes/pixel] In timing mode (the chip's frame buffer and the tiles'
+/// records besides); measured 46 at 512x512, 65 at 384x384, 68 at 256x256.
+pub const TIMING_MEMORY_PER_PIXEL: u64 = 72;
+/// [bytes/chip] A chip's units, FIFOs, engines and counters, besides its
+/// caches' tag arrays; measured 0.2 to 0.4 MiB a chip.
+pub const MEMORY_PER_CHIP: u64 = 1 << 19;
+/// [bytes/photon] Memory per stored photon: the traced photon (40 bytes),
+/// its kd-tree node and record (28 bytes) and its layout slot (4 bytes);
+/// measured 67 to 70 at 500,000 and 10^6 photons in every mode.
 pub const MEMORY_PER_PHOTON: u64 = 80;
 /// [bytes/hit point] A hit point of a tile being rendered, with its record
 /// slots and results, besides its energy table and final-gather rays.
 pub const MEMORY_PER_HIT_POINT: u64 = 256;
-/// [bytes/ray] One final-gather ray of a tile being rendered.
-pub const MEMORY_PER_FINAL_GATHER_RAY: u64 = 48;
-/// [tiles] Tiles the estimate takes to be rendered at once, at least: the
-/// functional renderer works on one per thread (two on this project's
-/// machines), the chip on `controller.tiles_in_flight`.
-pub const MIN_TILES_AT_ONCE: u64 = 2;
+/// [bytes/cell] One energy-table cell of a hit point of a tile being rendered.
+pub const MEMORY_PER_TABLE_CELL: u64 = 4;
+/// [bytes/ray] One final-gather ray of a tile the functional renderer
+/// renders (functional and memory modes): the ray as drawn and in bin
+/// order, its bin and hash entries, its secondary point and its result
+/// slot; measured 195 to 222 (32x32, 512 and 1024 rays, the cache off).
+pub const RENDER_MEMORY_PER_FINAL_GATHER_RAY: u64 = 240;
+/// [bytes/ray] One final-gather ray of the tile the chip's controller is
+/// deciding (the plan's rays as drawn and in bin order, their directions
+/// and bins), measured 143.
+pub const PLAN_MEMORY_PER_FINAL_GATHER_RAY: u64 = 160;
+/// [bytes/ray] One final-gather ray of every tile the chip holds in flight:
+/// the ray (48 bytes), what its bin held (4) and its result slot (24).
+pub const HELD_MEMORY_PER_FINAL_GATHER_RAY: u64 = 76;
 /// [bytes/pixel] `image.exr` (three 32-bit floats, uncompressed at worst)
 /// and `image.png` (three bytes).
 pub const OUTPUT_PER_PIXEL: u64 = 15;
 
-/// A run's estimated memory, in parts, and its image files.
+/// [bytes/line] A cache line's tag and its last-use stamp (two `u64`s of
+/// [`crate::memory::TagStore`]), allocated for every line of every cache.
+pub const TAG_BYTES_PER_LINE: u64 = 16;
+/// [reads/ray] Reads (BVH nodes and triangles) memory mode logs per ray:
+/// this many, plus [`READS_PER_RAY_PER_LEVEL`] for each level of a binary
+/// tree over the scene's triangles (measured 5.6 on the Cornell box, 11.6
+/// on `large`).
+pub const READS_PER_RAY: f64 = 4.0;
+/// [reads/level] See [`READS_PER_RAY`].
+pub const READS_PER_RAY_PER_LEVEL: f64 = 0.6;
+/// [reads/photon] Reads memory mode logs per photon a gather asks for
+/// (its record and the kd-tree nodes around it), besides
+/// [`READS_PER_GATHER_PER_LEVEL`] for each level of the map's kd tree, and
+/// at most 2 per photon of the map. Measured: 66.5 reads a gather at
+/// k = 8 and 229 at k = 64 in a map of 20,000 photons, 290 at k = 64 in
+/// 500,000.
+pub const READS_PER_GATHERED_PHOTON: f64 = 3.5;
+/// [reads/level] See [`READS_PER_GATHERED_PHOTON`].
+pub const READS_PER_GATHER_PER_LEVEL: f64 = 4.0;
+/// [bytes/read] A logged read (its address in 4-byte words, a `u32`).
+pub const BYTES_PER_READ: u64 = 4;
+/// [bytes/query] Under `naive`, a query's key and first read as logged
+/// (20 bytes) and as sorted with its tile and span (32).
+pub const NAIVE_BYTES_PER_QUERY: u64 = 56;
+/// [bytes/gather] A gather held for the Hilbert sort, as held and as
+/// sorted ([`crate::memsim::HELD_GATHER_BYTES`] each, and the sort key).
+pub const BYTES_PER_HELD_GATHER: u64 = 2 * crate::memsim::HELD_GATHER_BYTES + 16;
+/// [gathers/thread] Gathers the Hilbert order searches again at once, per
+/// thread (256-gather chunks, four a thread).
+pub const HILBERT_GATHERS_PER_THREAD: u64 = 1024;
+
+/// A run's estimated peak resident memory, in parts, and its image files.
+/// Each part is an upper bound on what its structures touch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Estimate {
-    /// [bytes] [`MEMORY_PER_PIXEL`] for every pixel.
+    /// [bytes] [`PROCESS_BYTES`] and [`MEMORY_PER_TRIANGLE`] per triangle.
+    pub process: u64,
+    /// [bytes] The mode's memory per pixel for every pixel.
     pub pixels: u64,
     /// [bytes] [`MEMORY_PER_PHOTON`] for every photon of both maps.
     pub photons: u64,
-    /// [bytes] The tiles rendered at once: each hit point of a tile
-    /// ([`MEMORY_PER_HIT_POINT`], 4 bytes per energy-table cell and
-    /// [`MEMORY_PER_FINAL_GATHER_RAY`] per final-gather ray).
+    /// [bytes] The tiles rendered at once: their hit points, energy tables
+    /// and final-gather rays (one per thread in functional and memory mode;
+    /// the chip's tiles in flight, and the one its controller decides).
     pub tiles: u64,
+    /// [bytes] The chips' units and FIFOs (timing mode).
+    pub chips: u64,
+    /// [bytes] The caches' tag arrays, as far as the run can touch them: a
+    /// set is touched only by a line of the data its cache holds (timing
+    /// mode: on every chip; memory mode: its one hierarchy).
+    pub tags: u64,
+    /// [bytes] Memory mode: the reads logged for the tiles in flight (two
+    /// windows: a row of tiles under `naive`, two tiles a thread otherwise),
+    /// and under `naive` their queries.
+    pub read_logs: u64,
+    /// [bytes] Memory mode under `hilbert`: every gather of the frame, held,
+    /// sorted, and the reads of those searched again at once.
+    pub held_gathers: u64,
+    /// [bytes] The caches' tag arrays as allocated (whole; the pages no
+    /// line touches stay unused): refused above the limit too.
+    pub tag_allocation: u64,
     /// [bytes] `image.exr` and `image.png`.
     pub output: u64,
 }
 
+/// [lines] The lines a region of `bytes` spans, at most.
+fn lines_of(bytes: u64, line: u64) -> u64 {
+    bytes.div_ceil(line) + 1
+}
+
+/// `(entries, touchable entries)` of a cache of `kib` KiB whose data is
+/// `data_lines` lines: a set holds `ways` entries, and a set no line of
+/// the data maps to is never touched.
+fn tag_entries(config: &Config, kib: u32, data_lines: u64) -> (u64, u64) {
+    let m = &config.memory;
+    let lines = (kib as u64 * 1024 / m.line_bytes.max(1) as u64).max(1);
+    let ways = m.ways.max(1) as u64;
+    let sets = (lines / ways).max(1);
+    (sets * ways, sets.min(data_lines) * ways)
+}
+
+/// [reads] What memory mode logs for a gather of `k` photons in a map of
+/// `photons` (what the photon gatherer reads for it, the same).
+pub fn gather_reads(k: u32, photons: u32) -> u64 {
+    let levels = (photons as f64 + 1.0).log2();
+    let reads = READS_PER_GATHERED_PHOTON * k as f64 + READS_PER_GATHER_PER_LEVEL * levels;
+    (reads.ceil() as u64).min(2 * photons as u64)
+}
+
+/// [reads] What memory mode logs for a ray (its BVH nodes and triangles)
+/// in a scene of `triangles` (what the ray caster reads for it, the same).
+pub fn ray_reads(triangles: u64) -> u64 {
+    let levels = (triangles as f64 + 1.0).log2();
+    (READS_PER_RAY + READS_PER_RAY_PER_LEVEL * levels).ceil() as u64
+}
+
 impl Estimate {
-    pub fn new(config: &Config) -> Estimate {
+    /// The estimate of a run of `config` in `mode` on `threads` threads, of
+    /// a scene of `scene`'s size.
+    pub fn for_run(config: &Config, mode: RunMode, threads: usize, scene: SceneSize) -> Estimate {
+        use crate::config::Order;
         let (w, h) = (config.image.width as u64, config.image.height as u64);
         let pixels = w * h;
-        let photons = config.photons.global as u64 + config.photons.caustic as u64;
+        let spp = config.eye.samples_per_pixel as u64;
         let side = config.tile.size as u64;
-        let points = side.min(w) * side.min(h) * config.eye.samples_per_pixel as u64;
+        let tile_count = w.div_ceil(side) * h.div_ceil(side);
+        let tile_points = side.min(w) * side.min(h) * spp;
+        let rays = config.final_gather.rays as u64;
         let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
-        let per_point = MEMORY_PER_HIT_POINT
-            + 4 * cells
-            + MEMORY_PER_FINAL_GATHER_RAY * config.final_gather.rays as u64;
-        let tiles_at_once = (config.controller.tiles_in_flight as u64).max(MIN_TILES_AT_ONCE);
+        let point_bytes = MEMORY_PER_HIT_POINT + MEMORY_PER_TABLE_CELL * cells;
+        let threads = (threads.max(1) as u64).min(tile_count);
+        let (global, caustic) = (config.photons.global, config.photons.caustic);
+        let photons = global as u64 + caustic as u64;
+        let chips = config.chips as u64;
+
+        // The caches' data: the scene's records and the photon maps'.
+        let line = config.memory.line_bytes.max(1) as u64;
+        let align = |x: u64| x.div_ceil(4096) * 4096;
+        let (node, record) = config.memory.photon_layout.photon_bytes();
+        let ray_data = align(scene.bvh_nodes * DataKind::BvhNode.record_bytes() as u64)
+            + align(scene.triangles * DataKind::Triangle.record_bytes() as u64);
+        let photon_data = [global, caustic]
+            .map(|n| align(n as u64 * node as u64) + align(n as u64 * record as u64))
+            .iter()
+            .sum::<u64>();
+        let m = &config.memory;
+        let mut caches = vec![
+            tag_entries(config, m.ray_cache_kib, lines_of(ray_data, line)),
+            tag_entries(config, m.photon_cache_kib, lines_of(photon_data, line)),
+        ];
+        if m.l2_kib > 0 {
+            caches.push(tag_entries(
+                config,
+                m.l2_kib,
+                lines_of(ray_data + photon_data, line),
+            ));
+        }
+        let tag_bytes = |touched: bool| {
+            caches
+                .iter()
+                .map(|&(all, some)| if touched { some } else { all })
+                .sum::<u64>()
+                .saturating_mul(TAG_BYTES_PER_LINE)
+        };
+        let hierarchies = match mode {
+            RunMode::Functional => 0,
+            RunMode::Memory => 1,
+            RunMode::Timing => chips,
+        };
+
+        let rendered = tile_points
+            .saturating_mul(point_bytes + rays * RENDER_MEMORY_PER_FINAL_GATHER_RAY)
+            .saturating_mul(threads);
+        let (per_pixel, tiles) = match mode {
+            RunMode::Functional => (FUNCTIONAL_MEMORY_PER_PIXEL, rendered),
+            RunMode::Memory => (MEMORY_MODE_MEMORY_PER_PIXEL, rendered),
+            RunMode::Timing => {
+                let in_flight = (config.controller.tiles_in_flight as u64).min(tile_count);
+                let held = point_bytes + rays * HELD_MEMORY_PER_FINAL_GATHER_RAY;
+                (
+                    TIMING_MEMORY_PER_PIXEL,
+                    tile_points.saturating_mul(
+                        rays * PLAN_MEMORY_PER_FINAL_GATHER_RAY + held.saturating_mul(in_flight),
+                    ),
+                )
+            }
+        };
+
+        let (mut read_logs, mut held_gathers) = (0, 0);
+        if mode == RunMode::Memory {
+            let order = config.reorder.order;
+            let ray_reads = ray_reads(scene.triangles);
+            let g = &config.gather;
+            let indirect = gather_reads(g.k, global);
+            let gathers = gather_reads(g.caustic_k, caustic)
+                + gather_reads(g.importance_k, global)
+                + if order == Order::Hilbert {
+                    0
+                } else {
+                    rays * indirect
+                };
+            let point_reads = (1 + config.direct.shadow_rays as u64 + rays) * ray_reads + gathers;
+            let window_tiles = match order {
+                Order::Naive => w.div_ceil(side),
+                _ => 2 * threads,
+            }
+            .min(tile_count);
+            let logged_points = (2 * window_tiles * tile_points).min(pixels * spp);
+            let queries = if order == Order::Naive {
+                (3 + 2 * rays) * NAIVE_BYTES_PER_QUERY
+            } else {
+                0
+            };
+            read_logs = logged_points.saturating_mul(point_reads * BYTES_PER_READ + queries);
+            if order == Order::Hilbert {
+                held_gathers = (pixels * spp)
+                    .saturating_mul(rays + 2)
+                    .saturating_mul(BYTES_PER_HELD_GATHER)
+                    .saturating_add(
+                        2 * HILBERT_GATHERS_PER_THREAD * threads * indirect * BYTES_PER_READ,
+                    );
+            }
+        }
+
         Estimate {
-            pixels: pixels.saturating_mul(MEMORY_PER_PIXEL),
+            process: PROCESS_BYTES + scene.triangles.saturating_mul(MEMORY_PER_TRIANGLE),
+            pixels: pixels.saturating_mul(per_pixel),
             photons: photons.saturating_mul(MEMORY_PER_PHOTON),
-            tiles: points
-                .saturating_mul(per_point)
-                .saturating_mul(tiles_at_once),
+            tiles,
+            chips: if mode == RunMode::Timing {
+                chips * MEMORY_PER_CHIP
+            } else {
+                0
+            },
+            tags: tag_bytes(true).saturating_mul(hierarchies),
+            read_logs,
+            held_gathers,
+            tag_allocation: tag_bytes(false).saturating_mul(hierarchies),
             output: pixels.saturating_mul(OUTPUT_PER_PIXEL),
         }
     }
 
-    /// [bytes] The whole memory estimate.
+    /// What every mode needs of `config`, before the scene is known (on one
+    /// thread, with no triangles): the least pixels, photons and tiles of
+    /// the three modes, and the program. [`check`] refuses above it.
+    pub fn floor(config: &Config) -> Estimate {
+        let all = RunMode::ALL.map(|mode| Estimate::for_run(config, mode, 1, SceneSize::default()));
+        let least = |part: fn(&Estimate) -> u64| all.iter().map(part).min().unwrap_or(0);
+        Estimate {
+            process: least(|e| e.process),
+            pixels: least(|e| e.pixels),
+            photons: least(|e| e.photons),
+            tiles: least(|e| e.tiles),
+            chips: 0,
+            tags: 0,
+            read_logs: 0,
+            held_gathers: 0,
+            tag_allocation: 0,
+            output: all[0].output,
+        }
+    }
+
+    /// [bytes] The whole memory estimate (peak resident).
     pub fn memory(&self) -> u64 {
-        self.pixels
-            .saturating_add(self.photons)
-            .saturating_add(self.tiles)
+        [
+            self.pixels,
+            self.photons,
+            self.tiles,
+            self.chips,
+            self.tags,
+            self.read_logs,
+            self.held_gathers,
+        ]
+        .into_iter()
+        .fold(self.process, u64::saturating_add)
+    }
+
+    /// `(bytes, what, the key that sets it)` of each part, largest first.
+    fn parts(&self, config: &Config) -> Vec<(u64, String, &'static str)> {
+        let mut parts = vec![
+            (
+                self.pixels,
+                format!("{}x{} pixels", config.image.width, config.image.height),
+                "image.width",
+            ),
+            (
+                self.photons,
+                format!(
+                    "{} photons",
+                    config.photons.global as u64 + config.photons.caustic as u64
+                ),
+                "photons.global",
+            ),
+            (
+                self.tiles,
+                "the tiles rendered at once".to_string(),
+                "final_gather.rays",
+            ),
+            (
+                self.tags,
+                "the caches' tag arrays (16 B a line)".to_string(),
+                "memory.photon_cache_kib",
+            ),
+            (
+                self.read_logs,
+                "memory mode's read logs".to_string(),
+                "final_gather.rays",
+            ),
+            (
+                self.held_gathers,
+                "the gathers hilbert holds".to_string(),
+                "reorder.order",
+            ),
+            (self.chips, "the chips".to_string(), "chips"),
+            (
+                self.process,
+                "the program and the scene".to_string(),
+                "limits.max_memory_mib",
+            ),
+        ];
+        parts.retain(|p| p.0 > 0);
+        parts.sort_by_key(|p| std::cmp::Reverse(p.0));
+        parts
+    }
+
+    /// Refuse the run if it is estimated above `limits.max_memory_mib`
+    /// (`when`: the mode and scene it was estimated for).
+    fn refuse(&self, config: &Config, when: &str) -> Result<(), Error> {
+        let limit = config.limits.max_memory_mib as u64 * (1 << 20);
+        if self.memory() > limit {
+            let parts = self.parts(config);
+            let list: Vec<String> = parts
+                .iter()
+                .map(|(bytes, what, _)| format!("{} MiB for {what}", mib(*bytes)))
+                .collect();
+            return Err(Error::Config {
+                key: parts[0].2.into(),
+                message: format!(
+                    "the run would need about {} MiB of memory{when} ({}), more than \
+                     limits.max_memory_mib = {}; make the image, the photon maps, the tiles, \
+                     final_gather.rays or the caches smaller, or raise limits.max_memory_mib",
+                    mib(self.memory()),
+                    list.join(", "),
+                    config.limits.max_memory_mib
+                ),
+            });
+        }
+        if self.tag_allocation > limit {
+            return Err(Error::Config {
+                key: "memory.photon_cache_kib".into(),
+                message: format!(
+                    "the caches' tag arrays (16 B a line of every cache{}) would allocate {} \
+                     MiB, more than limits.max_memory_mib = {}; make the caches smaller, their \
+                     lines longer, or raise limits.max_memory_mib",
+                    if config.chips > 1 {
+                        ", on every chip"
+                    } else {
+                        ""
+                    },
+                    mib(self.tag_allocation),
+                    config.limits.max_memory_mib
+                ),
+            });
+        }
+        Ok(())
     }
 }
 
-/// [bytes/line] A cache line's tag and its last-use stamp (two `u64`s of
-/// [`crate::memory::TagStore`]), allocated for every line of every cache.
-pub const TAG_BYTES_PER_LINE: u64 = 16;
-/// [reads/ray] Reads (BVH nodes and triangles) memory mode logs per ray,
-/// generously (the `large` scene averages under 40).
-pub const READS_PER_RAY: u64 = 64;
-/// [reads/photon] Reads memory mode logs per photon a gather visits (its
-/// record and about one kd-tree node).
-pub const READS_PER_GATHERED_PHOTON: u64 = 2;
-/// [bytes/read] A logged read (its address in 4-byte words, a `u32`).
-pub const BYTES_PER_READ: u64 = 4;
-/// [bytes/gather] A gather held for the Hilbert sort, as held and as
-/// sorted ([`crate::memsim::HELD_GATHER_BYTES`] each, and the sort key).
-pub const BYTES_PER_HELD_GATHER: u64 = 2 * crate::memsim::HELD_GATHER_BYTES + 16;
-
-/// [bytes] The tag arrays of the caches of one chip (or of memory mode's
-/// one hierarchy): the ray and photon caches and the L2.
-pub fn tag_bytes(config: &Config) -> u64 {
-    let m = &config.memory;
-    let lines = |kib: u32| (kib as u64 * 1024 / m.line_bytes.max(1) as u64).max(1);
-    let l2 = if m.l2_kib > 0 { lines(m.l2_kib) } else { 0 };
-    (lines(m.ray_cache_kib) + lines(m.photon_cache_kib) + l2).saturating_mul(TAG_BYTES_PER_LINE)
-}
-
-/// What `--mode memory` holds besides a functional run: its tag arrays,
-/// the reads of the tiles in flight (a window rendering while the one
-/// before goes through the caches: a row of tiles under `naive`, two tiles
-/// a thread otherwise) and, under `hilbert`, every gather of the frame.
-pub fn memory_mode_bytes(config: &Config, threads: usize) -> u64 {
-    use crate::config::Order;
-    let (w, h) = (config.image.width as u64, config.image.height as u64);
-    let spp = config.eye.samples_per_pixel as u64;
-    let side = config.tile.size as u64;
-    let rays = config.final_gather.rays as u64;
-    let g = &config.gather;
-    let per_point_reads = (1 + rays) * READS_PER_RAY
-        + (g.caustic_k as u64 + g.importance_k as u64 + rays * g.k as u64)
-            * READS_PER_GATHERED_PHOTON;
-    let window_points = match config.reorder.order {
-        Order::Naive => w * side.min(h) * spp,
-        _ => 2 * threads.max(1) as u64 * side.min(w) * side.min(h) * spp,
-    }
-    .min(w * h * spp);
-    let logs = (2 * window_points)
-        .saturating_mul(per_point_reads)
-        .saturating_mul(BYTES_PER_READ);
-    let held = if config.reorder.order == Order::Hilbert {
-        (w * h * spp)
-            .saturating_mul(rays + 2)
-            .saturating_mul(BYTES_PER_HELD_GATHER)
-    } else {
-        0
-    };
-    tag_bytes(config).saturating_add(logs).saturating_add(held)
-}
-
-/// Refuse a timing run whose caches' tag arrays, on every chip, with the
-/// rest of the estimate, exceed `limits.max_memory_mib`.
-pub fn check_timing(config: &Config) -> Result<(), Error> {
-    let tags = tag_bytes(config).saturating_mul(config.chips as u64);
-    check_with(
-        config,
-        tags,
-        "the caches' tag arrays (16 B a line of every cache, on every chip)",
-        "memory.ray_cache_kib",
-    )
-}
-
-/// Refuse a memory-mode run whose tag arrays, read logs and held gathers,
-/// with the rest of the estimate, exceed `limits.max_memory_mib`.
-pub fn check_memory_mode(config: &Config, threads: usize) -> Result<(), Error> {
-    check_with(
-        config,
-        memory_mode_bytes(config, threads),
-        "memory mode's tag arrays, the reads of the tiles in flight and (hilbert) the gathers held",
-        "final_gather.rays",
-    )
-}
-
-fn check_with(config: &Config, extra: u64, what: &str, key: &str) -> Result<(), Error> {
-    let e = Estimate::new(config);
-    let total = e.memory().saturating_add(extra);
-    let limit = config.limits.max_memory_mib as u64 * (1 << 20);
-    if total <= limit {
-        return Ok(());
-    }
-    Err(Error::Config {
-        key: key.into(),
-        message: format!(
-            "the run would need about {} MiB of memory ({} MiB for {what}, {} MiB for the \
-             pixels, photons and tiles), more than limits.max_memory_mib = {}; make the caches \
-             or the run smaller, or raise limits.max_memory_mib",
-            mib(total),
-            mib(extra),
-            mib(e.memory()),
-            config.limits.max_memory_mib
-        ),
-    })
+/// Refuse a run of `config` in `mode` on `threads` threads, of a scene of
+/// `scene`'s size, estimated to need more than `limits.max_memory_mib`, or
+/// whose tag arrays would allocate more.
+pub fn check_run(
+    config: &Config,
+    mode: RunMode,
+    threads: usize,
+    scene: SceneSize,
+) -> Result<(), Error> {
+    Estimate::for_run(config, mode, threads, scene)
+        .refuse(config, &format!(" in {} mode", mode.name()))
 }
 
 fn mib(bytes: u64) -> u64 {
@@ -244,37 +524,10 @@ pub fn check(config: &Config) -> Result<(), Error> {
             ),
         });
     }
-    let e = Estimate::new(config);
-    let memory_limit = limits.max_memory_mib as u64 * (1 << 20);
-    if e.memory() > memory_limit {
-        let largest = [
-            (e.pixels, "image.width"),
-            (e.photons, "photons.global"),
-            (e.tiles, "final_gather.rays"),
-        ]
-        .into_iter()
-        .max_by_key(|(bytes, _)| *bytes)
-        .map(|(_, key)| key)
-        .expect("three parts");
-        return Err(Error::Config {
-            key: largest.into(),
-            message: format!(
-                "the run would need about {} MiB of memory ({} MiB for {}x{} pixels, {} MiB for \
-                 {} photons, {} MiB for the tiles rendered at once), more than \
-                 limits.max_memory_mib = {}; lower image.width and image.height, photons.global \
-                 and photons.caustic, or tile.size and final_gather.rays, or raise \
-                 limits.max_memory_mib",
-                mib(e.memory()),
-                mib(e.pixels),
-                config.image.width,
-                config.image.height,
-                mib(e.photons),
-                config.photons.global as u64 + config.photons.caustic as u64,
-                mib(e.tiles),
-                limits.max_memory_mib
-            ),
-        });
-    }
+    // The least any mode needs, before the scene is loaded; the run's own
+    // mode, thread count and scene are checked by [`check_run`].
+    let e = Estimate::floor(config);
+    e.refuse(config, " in any mode")?;
     if e.output > limits.max_output_mib as u64 * (1 << 20) {
         return Err(Error::Config {
             key: "image.width".into(),
@@ -307,7 +560,7 @@ mod tests {
 
     #[test]
     fn the_defaults_are_far_below_the_limits() {
-        let e = Estimate::new(&Config::default());
+        let e = Estimate::floor(&Config::default());
         assert!(e.memory() < 64 << 20, "{e:?}");
         assert_eq!(error(&[]), None);
     }
@@ -316,7 +569,7 @@ mod tests {
     fn absurd_runs_are_refused_with_the_estimate() {
         let e = error(&["image.width=16384", "image.height=16384"]).unwrap();
         assert!(
-            e.contains("`image.width`") && e.contains("12288 MiB for 16384x16384 pixels"),
+            e.contains("`image.width`") && e.contains("8192 MiB for 16384x16384 pixels"),
             "{e}"
         );
         let e = error(&["photons.global=100000000", "photons.caustic=100000000"]).unwrap();

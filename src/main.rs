@@ -260,6 +260,7 @@ fn main() -> ExitCode {
             })
         }
     };
+    pmsim::fault::report_peak_memory();
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -392,9 +393,18 @@ fn run(args: RunArgs) -> Result<(), Error> {
         });
     }
     let pool = thread_pool(args.threads)?;
-    if args.mode == Mode::Memory {
-        pmsim::limits::check_memory_mode(&config, pool.current_num_threads())?;
-    }
+    // The memory this mode holds, on these threads, for this scene.
+    let mode = match args.mode {
+        Mode::Functional => pmsim::limits::RunMode::Functional,
+        Mode::Memory => pmsim::limits::RunMode::Memory,
+        Mode::Timing => pmsim::limits::RunMode::Timing,
+    };
+    pmsim::limits::check_run(
+        &config,
+        mode,
+        pool.current_num_threads(),
+        pmsim::limits::SceneSize::of(&scene),
+    )?;
     output::check_run_dir(&args.out)?;
 
     let bar = progress_bar(args.quiet);

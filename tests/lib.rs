@@ -14,6 +14,7 @@ mod hostile_inputs;
 mod interrupts;
 mod invariants;
 mod kernel;
+mod memory_estimate;
 mod outputs;
 mod paper;
 mod proptests;

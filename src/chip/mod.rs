@@ -283,7 +283,6 @@ pub fn check_config(config: &Config) -> Result<(), Error> {
             });
         }
     }
-    crate::limits::check_timing(config)?;
     let (cycles, bytes) = trace_estimate(config);
     let limit = config.sim.max_trace_mib as u64 * 1024 * 1024;
     if bytes > limit {
