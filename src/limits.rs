@@ -1,14 +1,16 @@
 //! Runs too large for the machine are refused before anything is allocated.
 //!
-//! [`check`] (part of [`Config::validate`]) estimates, from the configuration
-//! alone, the memory a run needs and the bytes of `image.exr` and
-//! `image.png` it writes, and refuses the run when either is above its limit
-//! (`limits.max_memory_mib`, `limits.max_output_mib`), with the estimate and
-//! its parts in the message. The estimates are generous: they were measured
-//! on the Cornell box (peak resident memory of `pmsim run`) and rounded up.
-//! The scene itself is not counted (it is loaded before the configuration
-//! is built), nor is `trace.csv`, which has its own limit
-//! (`sim.max_trace_mib`, [`crate::chip::check_config`]).
+//! [`check`] (part of [`Config::validate`]) refuses, from the configuration
+//! alone, a run that even the least of the three modes could not fit in
+//! `limits.max_memory_mib` ([`Estimate::floor`]), or whose `image.exr` and
+//! `image.png` exceed `limits.max_output_mib`. Once the scene is loaded,
+//! [`check_run`] refuses a run whose [`Estimate`] for its mode, threads and
+//! scene exceeds the limit, or whose caches' tag arrays would allocate
+//! more. Each part of the estimate is an upper bound on the peak resident
+//! memory of its structures, measured with `pmsim run` (each constant says
+//! what it was measured at); `tests/memory_estimate.rs` holds the whole to
+//! 1..2 times the measured peak over a grid of configurations. `trace.csv`
+//! has its own limit (`sim.max_trace_mib`, [`crate::chip::check_config`]).
 
 use serde::{Deserialize, Serialize};
 

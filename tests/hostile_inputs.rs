@@ -371,3 +371,75 @@ proptest! {
         prop_assert_eq!(load_any(obj.as_bytes(), MTL.as_bytes()), Ok(()));
     }
 }
+
+/// Unmounts its tmpfs when dropped.
+struct Tmpfs(std::path::PathBuf);
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_disk_leaves_the_earlier_run_whole_and_exits_4() {
+    // A 256 KiB tmpfs holds a 4x4 run's files but not a 256x256 run's
+    // image.exr. Mounting needs root (CAP_SYS_ADMIN): elsewhere the test
+    // says so and passes.
+    let dir = temp_dir("hostile-full-disk");
+    let disk = dir.join("disk");
+    std::fs::create_dir_all(&disk).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
+        .arg(&disk)
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        eprintln!("skipped: cannot mount a tmpfs here (needs root)");
+        return;
+    }
+    let _unmount = Tmpfs(disk.clone());
+    let out = disk.join("out");
+    let out_s = out.to_str().unwrap();
+    let small = pmsim(&run_args(out_s, &["--mode", "functional"]), None);
+    assert!(small.status.success(), "{}", stderr(&small));
+    let before: Vec<(String, Vec<u8>)> = {
+        let mut files: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| {
+                let p = e.unwrap().path();
+                (p.display().to_string(), std::fs::read(&p).unwrap())
+            })
+            .collect();
+        files.sort();
+        files
+    };
+    let mut args = run_args(out_s, &["--mode", "functional"]);
+    args.extend(["--set", "image.width=256", "--set", "image.height=256"]);
+    let full = pmsim(&args, None);
+    assert_eq!(full.status.code(), Some(4), "{}", stderr(&full));
+    assert!(
+        stderr(&full).contains("No space left on device"),
+        "{}",
+        stderr(&full)
+    );
+    let mut after: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            (p.display().to_string(), std::fs::read(&p).unwrap())
+        })
+        .collect();
+    after.sort();
+    assert!(before == after, "the earlier run's files changed");
+    let left: Vec<_> = std::fs::read_dir(&disk)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        left,
+        vec![std::ffi::OsString::from("out")],
+        "staging left behind"
+    );
+}
