@@ -270,7 +270,7 @@ impl Controller {
             spp: world.config.eye.samples_per_pixel,
             width: world.config.image.width,
             last_datapath_busy: false,
-            flow: FlowLog::new(
+            flow: FlowLog::timed(
                 world
                     .config
                     .sim
@@ -916,6 +916,17 @@ impl Unit for Controller {
 
     fn flow_marks(&self) -> &[FlowMark] {
         &self.flow.marks
+    }
+
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        let Some(l) = &self.flow.latency else {
+            return Vec::new();
+        };
+        crate::chip::latency::MESSAGE_KINDS
+            .iter()
+            .zip(&l.logs)
+            .map(|(k, log)| ("controller", k.1, log))
+            .collect()
     }
 
     fn describe(&self) -> String {

@@ -138,6 +138,8 @@ pub struct Engine<R> {
     /// Pipelines that computed in the last tick (repeated when skipping).
     last_busy_pipelines: u64,
     pub stats: EngineStats,
+    /// Latency of each line request, hits and misses apart.
+    pub latency: crate::chip::latency::RequestLatency, // latency hook
 }
 
 /// Bits of a memory request id that hold the context.
@@ -187,6 +189,7 @@ impl<R> Engine<R> {
             waiting: 0,
             last_busy_pipelines: 0,
             stats: EngineStats::default(),
+            latency: crate::chip::latency::RequestLatency::new(p * c), // latency hook
         }
     }
 
@@ -352,6 +355,7 @@ impl<R> Engine<R> {
         while let Some(r) = responses.pop(now) {
             activity.moved = true;
             let i = (r.id & ((1 << CONTEXT_BITS) - 1)) as u32;
+            self.latency.arrive(i, r.id, now); // latency hook
             let pipeline = self.pipeline_of[i as usize] as usize;
             let c = &mut self.contexts[i as usize];
             c.outstanding -= 1;
@@ -418,6 +422,7 @@ impl<R> Engine<R> {
                 )
                 .expect("checked not full");
             self.stats.memory_requests += 1;
+            self.latency.issue(i, now); // latency hook
             activity.moved = true;
             if c.outstanding == 0 {
                 self.waiting += 1;

@@ -435,6 +435,15 @@ impl Unit for Gatherer {
         &self.flow.marks
     }
 
+    /// Its line requests, as the photon cache answered them.
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        let l = &self.engine.latency;
+        vec![
+            ("photon_cache", "hits", &l.hits),
+            ("photon_cache", "misses", &l.misses),
+        ]
+    }
+
     fn describe(&self) -> String {
         format!(
             "photon_gatherer ({}, {} gathers in flight, {} in hash queues)",

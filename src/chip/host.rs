@@ -36,6 +36,8 @@ pub struct Host {
     /// Tile indices in the order they came back.
     pub finished_order: Vec<u32>,
     pub stats: HostStats,
+    /// Each tile's time from hand-out to return.
+    pub tile_latency: crate::chip::latency::TileLatency,
 }
 
 impl Host {
@@ -52,6 +54,7 @@ impl Host {
             tile_chip: vec![None; n],
             finished_order: Vec::new(),
             stats: HostStats::default(),
+            tile_latency: Default::default(),
         }
     }
 
@@ -96,6 +99,7 @@ impl Unit for Host {
                 )
                 .expect("checked not full");
             self.tile_chip[self.next_tile] = Some(chip as u32);
+            self.tile_latency.assign(tile.index as usize, now);
             self.next_tile += 1;
             self.stats.tiles_assigned += 1;
             busy = true;
@@ -109,6 +113,7 @@ impl Unit for Host {
                 self.pixel_writes.record_tile();
                 self.work.add(&t.work);
                 self.finished_order.push(t.tile.index);
+                self.tile_latency.finish(t.tile.index as usize, now);
                 self.tiles_by_chip[chip] += 1;
                 self.stats.tiles_finished += 1;
                 busy = true;
@@ -152,6 +157,10 @@ impl Unit for Host {
             states: self.stats.states.counts,
             ..Probe::default()
         }
+    }
+
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        vec![("host", "tiles", &self.tile_latency.log)]
     }
 
     fn describe(&self) -> String {

@@ -184,6 +184,7 @@ impl Cache {
         self.tags.install(line);
         self.stats.fills += 1;
         for &(port, id) in &m.waiters {
+            let id = id | crate::chip::latency::MISS_BIT; // latency hook: answered by a fill
             self.respond(now + self.params.hit_cycles as u64, port, id);
         }
         m.waiters.clear();
@@ -207,7 +208,7 @@ impl Unit for Cache {
         let ch = &mut links.chips[self.chip];
         let mut moved = false;
         while let Some(fill) = ch.mem_responses[self.down].pop(now) {
-            self.fill(now, fill.id);
+            self.fill(now, fill.id & !crate::chip::latency::MISS_BIT); // latency hook
             moved = true;
         }
         let mut blocked = false;
@@ -416,6 +417,8 @@ pub struct Dram {
     last_bus_busy: bool,
     states: StateRecord,
     pub stats: DramStats,
+    /// Each request's wait in the queue.
+    pub queue_delay: crate::chip::latency::QueueDelay, // latency hook
 }
 
 impl Dram {
@@ -436,6 +439,7 @@ impl Dram {
             last_queue_full: false,
             last_bus_busy: false,
             states: StateRecord::default(),
+            queue_delay: crate::chip::latency::QueueDelay::new(n), // latency hook
             stats: DramStats {
                 bytes_by_port_kind: vec![[0; 5]; n],
                 ..DramStats::default()
@@ -505,6 +509,7 @@ impl Unit for Dram {
                 write: r.write,
             });
             self.queued += 1;
+            self.queue_delay.admit(p, now); // latency hook
             self.stats.max_queued = self.stats.max_queued.max(self.queued as u64);
             moved = true;
         }
@@ -518,6 +523,7 @@ impl Unit for Dram {
             let r = self.queues[p].pop_front().expect("non-empty");
             self.queued -= 1;
             let start = self.bus_free.max(cycle_start);
+            self.queue_delay.grant(p, start / BUS_FRACTION); // latency hook
             self.bus_free = start + r.bytes as u64 * self.time_per_byte;
             let done = self.bus_free.div_ceil(BUS_FRACTION) + self.latency_cycles;
             self.in_flight[p].push_back((done, r.tag));
@@ -571,6 +577,10 @@ impl Unit for Dram {
             dram: Some((self.stats.clone(), self.ports.clone())),
             ..Probe::default()
         }
+    }
+
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        vec![("dram", "queue", &self.queue_delay.log)] // latency hook
     }
 
     fn describe(&self) -> String {
@@ -649,7 +659,7 @@ mod tests {
         let mut next = 0;
         for now in start..10_000 {
             while let Some(r) = links.chips[0].mem_responses[0].pop(now) {
-                got.push((now, r.id));
+                got.push((now, r.id & !crate::chip::latency::MISS_BIT));
             }
             if got.len() == want {
                 return got;

@@ -35,6 +35,7 @@ pub mod fifo;
 pub mod gatherer;
 pub mod host;
 pub mod invariants;
+pub mod latency;
 pub mod memory;
 pub mod messages;
 pub mod perfetto;

@@ -311,6 +311,15 @@ impl Unit for RayCaster {
         &self.flow.marks
     }
 
+    /// Its line requests, as the ray cache answered them.
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        let l = &self.engine.latency;
+        vec![
+            ("ray_cache", "hits", &l.hits),
+            ("ray_cache", "misses", &l.misses),
+        ]
+    }
+
     fn describe(&self) -> String {
         format!(
             "ray_caster ({}, {} rays in flight)",

@@ -179,6 +179,11 @@ pub struct Bottleneck {
     pub levers: Vec<&'static str>,
     /// All of the above as a sentence, with the advice.
     pub summary: String,
+    /// The latencies behind it: how long the unit's cache hits and misses
+    /// took (p50, p99, max) and the DRAM queue's share; absent when the
+    /// unit has no cache or its cache was never missed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latency: Option<String>,
 }
 
 #[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
@@ -204,6 +209,10 @@ pub struct Report {
     pub demand_bytes_per_gather: f64,
     pub work: Work,
     pub bottleneck: Bottleneck,
+    /// Latency distributions (see `docs/report-format.md`): each cache's
+    /// line requests (hits and misses apart), the DRAM's queueing delay,
+    /// the controller's requests by kind, and the tiles.
+    pub latencies: Vec<crate::chip::latency::LatencyReport>,
 }
 
 fn ratio(a: u64, b: u64) -> f64 {
@@ -253,7 +262,16 @@ impl Report {
             hash_full_cycles: 0,
         };
         let mut storage = Vec::new();
+        let mut latencies = Vec::new();
         for (chip, u) in system.units() {
+            for (unit, what, log) in u.latencies() {
+                latencies.push(crate::chip::latency::LatencyReport {
+                    chip,
+                    unit,
+                    what,
+                    summary: log.summary(),
+                });
+            }
             if let Some(st) = u.storage() {
                 let mean = |sum: u64| ratio(sum, cycles);
                 let (peak, sum) = st.total.until(cycles);
@@ -362,7 +380,10 @@ impl Report {
             max_queued,
         };
         let candidates: Vec<&UnitReport> = compute.iter().map(|&i| &units[i]).collect();
-        let bottleneck = bottleneck(&candidates, &caches, &dram, config);
+        let mut bottleneck = bottleneck(&candidates, &caches, &dram, config);
+        bottleneck.latency = unit_resources(bottleneck.unit).and_then(|(_, cache, _)| {
+            crate::chip::latency::bottleneck_note(&latencies, bottleneck.chip, cache)
+        });
         Report {
             chips: config.chips,
             cycles,
@@ -381,6 +402,7 @@ impl Report {
             ),
             work: work.clone(),
             bottleneck,
+            latencies,
         }
     }
 
@@ -396,6 +418,9 @@ impl Report {
             self.cycles, self.clock_ghz, self.frame_time_ms, self.chips
         );
         let _ = writeln!(s, "**Bottleneck:** {}\n", self.bottleneck.summary);
+        if let Some(note) = &self.bottleneck.latency {
+            let _ = writeln!(s, "{note}\n");
+        }
         let _ = writeln!(s, "## Units (fractions of all cycles)\n");
         let _ = writeln!(
             s,
@@ -459,6 +484,31 @@ impl Report {
                 c.hits,
                 c.misses,
                 pct(c.hit_rate)
+            );
+        }
+        let _ = writeln!(s, "\n## Latencies\n");
+        let _ = writeln!(
+            s,
+            "In cycles, from a request's send to its answer (`docs/report-format.md`, `latencies`).\n"
+        );
+        let _ = writeln!(
+            s,
+            "| chip | unit | what | count | mean | p50 | p90 | p99 | max |\n|---|---|---|---|---|---|---|---|---|"
+        );
+        for l in &self.latencies {
+            let m = &l.summary;
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {:.1} | {} | {} | {} | {} |",
+                chip(l.chip),
+                l.unit,
+                l.what,
+                m.count,
+                m.mean_cycles,
+                m.p50_cycles,
+                m.p90_cycles,
+                m.p99_cycles,
+                m.max_cycles
             );
         }
         let _ = writeln!(s, "\n## On-chip storage\n");
@@ -679,6 +729,7 @@ fn bottleneck(
         state: state.name(),
         fraction,
         levers,
+        latency: None,
         summary: format!(
             "chip {} {} is {} {} of the cycles ({} busy, {} mem_wait, {} blocked); it is {}.{}",
             u.chip.unwrap_or(0),

@@ -141,6 +141,12 @@ pub trait Unit {
         &[]
     }
 
+    /// The latency distributions the unit measured, as `(unit, what, log)`
+    /// (see [`crate::chip::latency`]).
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        Vec::new()
+    }
+
     /// One line for the deadlock message: the unit, its state, and what it holds.
     fn describe(&self) -> String {
         format!("{} ({})", self.name(), self.states().last.name())
@@ -225,6 +231,9 @@ pub struct FlowMark {
 pub struct FlowLog {
     pixel: u32,
     pub marks: Vec<FlowMark>,
+    /// Times every request (not only the followed pixel's) from its start
+    /// to its end, by kind (the controller's; see [`crate::chip::latency`]).
+    pub latency: Option<Box<crate::chip::latency::MessageLatency>>,
 }
 
 impl FlowLog {
@@ -232,12 +241,24 @@ impl FlowLog {
         FlowLog {
             pixel,
             marks: Vec::new(),
+            latency: None,
+        }
+    }
+
+    /// A log that also times every request it sees start and end.
+    pub fn timed(pixel: u32) -> Self {
+        FlowLog {
+            latency: Some(Default::default()),
+            ..FlowLog::new(pixel)
         }
     }
 
     /// Record a step of request `id` if it is for the followed pixel.
     #[inline]
     pub fn mark(&mut self, cycle: u64, pixel: u32, id: u64, phase: FlowPhase, what: &'static str) {
+        if let Some(l) = &mut self.latency {
+            l.mark(cycle, id, phase, what);
+        }
         if pixel == self.pixel {
             self.marks.push(FlowMark {
                 cycle,

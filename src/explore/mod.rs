@@ -102,11 +102,24 @@ pub fn write_timing_extras(
     config: &crate::Config,
 ) -> Result<(), Error> {
     let mut md = crate::provenance::insert_after_title(chip_markdown, &provenance.markdown());
+    let latencies = match &report.results {
+        crate::run_report::ModeResults::Timing(r) => r.latencies.as_slice(),
+        _ => &[],
+    };
     let report = serde_json::to_value(report).expect("report serialises");
     if let Some(balance) = balance::chip_balance_markdown(&report) {
         md.push_str(&balance);
     }
     md.push_str("\n## Plots\n\n");
+    if let Some(svg) = plots::latency(latencies).map_err(|message| Error::Output {
+        path: out.join("plots"),
+        message,
+    })? {
+        let plot_dir = out.join("plots");
+        crate::output::create_dir(&plot_dir)?;
+        crate::output::write_atomic(&plot_dir.join("latency.svg"), svg.as_bytes())?;
+        md.push_str("![Latency percentiles](plots/latency.svg)\n\n");
+    }
     let bytes = std::fs::metadata(trace).map(|m| m.len()).unwrap_or(0);
     if bytes > MAX_PLOTTED_TRACE_BYTES {
         // Plotting reads the whole trace; a huge one would cost its size in memory.

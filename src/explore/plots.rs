@@ -509,6 +509,44 @@ pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result
     Ok(svg)
 }
 
+/// `plots/latency.svg`: each latency distribution of the report (those
+/// with samples) as a line over its p50, p90, p99 and max, on a log axis;
+/// `None` when no distribution has a sample.
+pub fn latency(
+    latencies: &[crate::chip::latency::LatencyReport],
+) -> Result<Option<String>, String> {
+    let series: Vec<Series> = latencies
+        .iter()
+        .filter(|l| l.summary.count > 0)
+        .map(|l| {
+            let s = &l.summary;
+            let chip = l.chip.map(|c| format!("chip {c} ")).unwrap_or_default();
+            Series {
+                label: format!("{chip}{} {}", l.unit, l.what),
+                points: [s.p50_cycles, s.p90_cycles, s.p99_cycles, s.max_cycles]
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| (i as f64, v.max(1) as f64))
+                    .collect(),
+            }
+        })
+        .collect();
+    if series.is_empty() {
+        return Ok(None);
+    }
+    let categories: Vec<String> = ["p50", "p90", "p99", "max"].map(String::from).to_vec();
+    line_chart(&Chart {
+        title: "Latency percentiles",
+        x_label: "percentile",
+        y_label: "cycles",
+        x_log: false,
+        x_categories: Some(&categories),
+        y_log: true,
+        series: &series,
+    })
+    .map(Some)
+}
+
 /// The plots of a timing run, as `(file name under plots/, title, SVG)`.
 pub fn run_plots(
     trace_csv: &str,

@@ -1,0 +1,370 @@
+//! Latency distributions: how long memory requests, DRAM queueing, gathers,
+//! final-gather rays and tiles took, as histograms (p50, p90, p99, max in
+//! `report.json`, a table in `report.md`, `plots/latency.svg`).
+//!
+//! Recording is cheap because the hot loop records only into plain
+//! arrays: a [`LatencyLog`] counts every latency below its linear range
+//! in a `Vec<u64>` bucket (an add), and only longer ones go into an
+//! `hdrhistogram` (three significant digits). The two are merged into one
+//! histogram when the report is made. Every log is a pure function of the
+//! simulated cycles, so the distributions are deterministic.
+//!
+//! What is measured, and where (each hook is one marked line in the unit
+//! that sees both ends):
+//! * a cache's line requests, hits and misses apart
+//!   ([`RequestLatency`], in the engine of the unit above the cache): from
+//!   the cycle the unit sent a request (the last its context sent, so a
+//!   record of two lines counts the second's issue) to the cycle it took
+//!   the answer. A cache marks the answers of misses (merged misses too)
+//!   with [`MISS_BIT`], which the cache that receives a fill clears;
+//! * the fixed DRAM's queueing delay ([`QueueDelay`]): from a request's
+//!   admission into the DRAM queue to the start of its transfer on the bus;
+//! * the controller's requests ([`MessageLatency`]): eye rays, caustic and
+//!   importance gathers and final-gather rays, from the cycle the
+//!   controller sent one to the cycle it took its answer (a final-gather
+//!   ray's answer is its indirect gather's result, or its miss);
+//! * tiles ([`TileLatency`], in the host): from the host handing a tile to
+//!   a chip to the host taking it back.
+
+use std::collections::VecDeque;
+
+use hdrhistogram::Histogram;
+use schemars::JsonSchema;
+use serde::Serialize;
+
+use crate::chip::unit::FlowPhase;
+
+/// Set in a memory answer's id by a cache that answers through a line
+/// fill (a miss or a merged miss); the requesting engine reads it, and a
+/// cache receiving a fill from below clears it.
+pub const MISS_BIT: u64 = 1 << 63;
+
+/// [cycles] Latencies below this are counted in [`LatencyLog::linear`].
+pub const LINEAR_CYCLES: usize = 2048;
+
+/// One latency distribution, in cycles.
+#[derive(Clone, Debug)]
+pub struct LatencyLog {
+    /// Counts of each latency below its length (empty for logs recorded
+    /// rarely, which go straight to the histogram).
+    linear: Vec<u64>,
+    /// Everything at or above the linear range.
+    tail: Histogram<u64>,
+}
+
+impl Default for LatencyLog {
+    fn default() -> Self {
+        LatencyLog::new(0)
+    }
+}
+
+impl LatencyLog {
+    /// A log counting latencies below `linear` cycles in plain buckets.
+    pub fn new(linear: usize) -> Self {
+        LatencyLog {
+            linear: vec![0; linear],
+            tail: Histogram::new(3).expect("3 significant digits are valid"),
+        }
+    }
+
+    /// Record one latency of `cycles`.
+    #[inline(always)]
+    pub fn record(&mut self, cycles: u64) {
+        match self.linear.get_mut(cycles as usize) {
+            Some(n) => *n += 1,
+            None => self.tail.saturating_record(cycles),
+        }
+    }
+
+    /// The whole distribution as one histogram.
+    pub fn histogram(&self) -> Histogram<u64> {
+        let mut h = self.tail.clone();
+        for (v, &n) in self.linear.iter().enumerate() {
+            if n > 0 {
+                h.saturating_record_n(v as u64, n);
+            }
+        }
+        h
+    }
+
+    pub fn summary(&self) -> LatencySummary {
+        LatencySummary::of(&self.histogram())
+    }
+}
+
+/// p50, p90, p99 and max of a distribution, in cycles.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, JsonSchema)]
+pub struct LatencySummary {
+    /// [samples] Latencies recorded.
+    pub count: u64,
+    /// [cycles] Mean latency.
+    pub mean_cycles: f64,
+    /// [cycles] Median: half the samples took at most this.
+    pub p50_cycles: u64,
+    /// [cycles] 90th percentile.
+    pub p90_cycles: u64,
+    /// [cycles] 99th percentile.
+    pub p99_cycles: u64,
+    /// [cycles] The longest.
+    pub max_cycles: u64,
+}
+
+impl LatencySummary {
+    /// The summary of `h` (values exact to three significant digits).
+    pub fn of(h: &Histogram<u64>) -> Self {
+        if h.is_empty() {
+            return LatencySummary::default();
+        }
+        LatencySummary {
+            count: h.len(),
+            mean_cycles: h.mean(),
+            p50_cycles: h.value_at_quantile(0.5),
+            p90_cycles: h.value_at_quantile(0.9),
+            p99_cycles: h.value_at_quantile(0.99),
+            max_cycles: h.max(),
+        }
+    }
+}
+
+/// The line requests of an engine, per context: when each context last
+/// sent one, and the latencies of hits and misses.
+#[derive(Clone, Debug)]
+pub struct RequestLatency {
+    issued: Vec<u64>,
+    pub hits: LatencyLog,
+    pub misses: LatencyLog,
+}
+
+impl RequestLatency {
+    pub fn new(contexts: usize) -> Self {
+        RequestLatency {
+            issued: vec![0; contexts],
+            hits: LatencyLog::new(LINEAR_CYCLES),
+            misses: LatencyLog::new(LINEAR_CYCLES),
+        }
+    }
+
+    /// Context `context` sent a request in cycle `now`.
+    #[inline(always)]
+    pub fn issue(&mut self, context: u32, now: u64) {
+        self.issued[context as usize] = now;
+    }
+
+    /// The answer `id` for context `context` was taken in cycle `now`.
+    #[inline(always)]
+    pub fn arrive(&mut self, context: u32, id: u64, now: u64) {
+        let cycles = now - self.issued[context as usize];
+        if id & MISS_BIT == 0 {
+            self.hits.record(cycles);
+        } else {
+            self.misses.record(cycles);
+        }
+    }
+}
+
+/// The DRAM queue's delay, per port: the admission cycles of the requests
+/// queued, in order (each port's queue is first in, first out).
+#[derive(Clone, Debug)]
+pub struct QueueDelay {
+    admitted: Vec<VecDeque<u64>>,
+    pub log: LatencyLog,
+}
+
+impl QueueDelay {
+    pub fn new(ports: usize) -> Self {
+        QueueDelay {
+            admitted: vec![VecDeque::new(); ports],
+            log: LatencyLog::new(LINEAR_CYCLES),
+        }
+    }
+
+    /// A request of `port` entered the queue in cycle `now`.
+    #[inline(always)]
+    pub fn admit(&mut self, port: usize, now: u64) {
+        self.admitted[port].push_back(now);
+    }
+
+    /// The oldest request of `port` starts its transfer in cycle `start`.
+    #[inline(always)]
+    pub fn grant(&mut self, port: usize, start: u64) {
+        if let Some(at) = self.admitted[port].pop_front() {
+            self.log.record(start - at);
+        }
+    }
+}
+
+/// The kinds of request the controller sends and waits for.
+pub const MESSAGE_KINDS: [(&str, &str); 4] = [
+    ("eye ray", "eye_rays"),
+    ("caustic gather", "caustic_gathers"),
+    ("importance gather", "importance_gathers"),
+    ("final-gather ray", "final_gather_rays"),
+];
+
+/// The controller's requests by kind ([`MESSAGE_KINDS`]): the send cycle
+/// of every request in flight, by id, and each kind's latencies (recorded
+/// per request, not per line, so a map is cheap enough; it is never
+/// iterated, so its order cannot reach an output).
+#[derive(Clone, Debug, Default)]
+pub struct MessageLatency {
+    sent: std::collections::HashMap<u64, u64>,
+    pub logs: [LatencyLog; 4],
+}
+
+impl MessageLatency {
+    fn kind(what: &str) -> Option<usize> {
+        MESSAGE_KINDS.iter().position(|k| k.0 == what)
+    }
+
+    /// A step of request `id` (what the flow marks record).
+    pub fn mark(&mut self, cycle: u64, id: u64, phase: FlowPhase, what: &'static str) {
+        match phase {
+            FlowPhase::Start => {
+                self.sent.insert(id, cycle);
+            }
+            FlowPhase::End => {
+                if let Some(sent) = self.sent.remove(&id)
+                    && let Some(k) = Self::kind(what)
+                {
+                    self.logs[k].record(cycle - sent);
+                }
+            }
+            FlowPhase::Step => {}
+        }
+    }
+}
+
+/// Tiles from the host's hand-out to their return.
+#[derive(Clone, Debug, Default)]
+pub struct TileLatency {
+    /// Per tile (in hand-out order): the cycle it was handed out.
+    assigned: Vec<u64>,
+    pub log: LatencyLog,
+}
+
+impl TileLatency {
+    /// Tile `tile` (its index in hand-out order) went to a chip in cycle `now`.
+    pub fn assign(&mut self, tile: usize, now: u64) {
+        if self.assigned.len() <= tile {
+            self.assigned.resize(tile + 1, 0);
+        }
+        self.assigned[tile] = now;
+    }
+
+    /// Tile `tile` came back in cycle `now`.
+    pub fn finish(&mut self, tile: usize, now: u64) {
+        if let Some(&at) = self.assigned.get(tile) {
+            self.log.record(now - at);
+        }
+    }
+}
+
+/// One distribution of `report.json`'s `latencies`.
+#[derive(Clone, Debug, Serialize, JsonSchema)]
+pub struct LatencyReport {
+    /// The chip; absent for the host's tiles (all chips).
+    pub chip: Option<u32>,
+    /// The unit that measured it: `ray_cache`, `photon_cache` (their line
+    /// requests, as the unit above sent them), `dram`, `controller`, `host`.
+    pub unit: &'static str,
+    /// What: `hits`, `misses` (a cache's), `queue` (the DRAM's queueing
+    /// delay), `eye_rays`, `caustic_gathers`, `importance_gathers`,
+    /// `final_gather_rays` (the controller's), `tiles` (the host's).
+    pub what: &'static str,
+    #[serde(flatten)]
+    pub summary: LatencySummary,
+}
+
+/// `(unit, what, log)`: the distributions one unit keeps.
+pub type UnitLatencies<'a> = Vec<(&'static str, &'static str, &'a LatencyLog)>;
+
+/// A sentence on the bottleneck unit's memory latencies, if it has a cache
+/// whose requests were measured: how long its hits and misses take, and
+/// how much of the misses' time the DRAM queue adds.
+pub fn bottleneck_note(
+    latencies: &[LatencyReport],
+    chip: Option<u32>,
+    cache: &str,
+) -> Option<String> {
+    let find = |unit: &str, what: &str| {
+        latencies
+            .iter()
+            .find(|l| l.chip == chip && l.unit == unit && l.what == what && l.summary.count > 0)
+    };
+    let misses = find(cache, "misses")?;
+    let hits = find(cache, "hits");
+    let queue = find("dram", "queue");
+    let mut s = format!(
+        "Its {} misses take {} cycles at the median and {} at p99 (max {})",
+        cache, misses.summary.p50_cycles, misses.summary.p99_cycles, misses.summary.max_cycles
+    );
+    if let Some(h) = hits {
+        s.push_str(&format!(
+            ", its hits {} at the median and {} at p99",
+            h.summary.p50_cycles, h.summary.p99_cycles
+        ));
+    }
+    if let Some(q) = queue {
+        s.push_str(&format!(
+            "; DRAM requests queue {} cycles at the median and {} at p99",
+            q.summary.p50_cycles, q.summary.p99_cycles
+        ));
+    }
+    s.push('.');
+    Some(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn linear_and_tail_merge_into_one_distribution() {
+        let mut log = LatencyLog::new(16);
+        for v in 0..10 {
+            log.record(v);
+        }
+        log.record(1000);
+        let s = log.summary();
+        assert_eq!(s.count, 11);
+        assert_eq!(s.p50_cycles, 5);
+        assert_eq!(s.max_cycles, 1000);
+    }
+
+    #[test]
+    fn a_request_is_a_hit_or_a_miss_by_its_answer() {
+        let mut r = RequestLatency::new(2);
+        r.issue(0, 10);
+        r.issue(1, 11);
+        r.arrive(1, 7, 14);
+        r.arrive(0, 5 | MISS_BIT, 60);
+        assert_eq!(r.hits.summary().max_cycles, 3);
+        assert_eq!(r.misses.summary().max_cycles, 50);
+    }
+
+    #[test]
+    fn messages_are_timed_by_id_and_kind() {
+        let mut m = MessageLatency::default();
+        m.mark(5, 1, FlowPhase::Start, "eye ray");
+        m.mark(6, 3, FlowPhase::Start, "caustic gather");
+        m.mark(9, 3, FlowPhase::End, "caustic gather");
+        m.mark(20, 1, FlowPhase::End, "eye ray");
+        assert_eq!(m.logs[0].summary().max_cycles, 15);
+        assert_eq!(m.logs[1].summary().max_cycles, 3);
+        // Every request answered: the window is empty.
+        assert!(m.sent.is_empty());
+    }
+
+    #[test]
+    fn the_dram_queue_is_first_in_first_out_per_port() {
+        let mut q = QueueDelay::new(2);
+        q.admit(0, 1);
+        q.admit(1, 2);
+        q.admit(0, 3);
+        q.grant(1, 2);
+        q.grant(0, 5);
+        q.grant(0, 9);
+        let s = q.log.summary();
+        assert_eq!((s.count, s.max_cycles), (3, 6));
+    }
+}
