@@ -1072,6 +1072,17 @@ impl Config {
             "sim.perfetto_sample_cycles",
             "must be at least 1".into(),
         )?;
+        check(
+            self.sim.waveform_cycles >= 1,
+            "sim.waveform_cycles",
+            "must be at least 1".into(),
+        )?;
+        in_range(
+            "sim.max_waveform_mib",
+            self.sim.max_waveform_mib,
+            1,
+            1 << 20,
+        )?;
         Ok(())
     }
 

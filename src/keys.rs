@@ -78,6 +78,8 @@ const BUS_RATE_AND_CHANNELS: &str = "memory.dram_gbps / chip.clock_ghz ≤ 4096 
                                      times the channel rate of memory.dramsim3_part";
 const TRACE_SIZE: &str =
     "the estimated trace.csv (see docs/trace-format.md) must fit in sim.max_trace_mib";
+const WAVEFORM_SIZE: &str = "the estimated waveform of `--waveform` (see docs/trace-format.md) \
+                             must fit in sim.max_waveform_mib";
 const DEADLOCK_WINDOW: &str = "sim.deadlock_cycles > 2 × (DRAM latency in cycles + memory.hit_cycles) \
                                (checked when a timing run starts)";
 const LINK_TIME: &str = "sim.deadlock_cycles > 2 × the cycles of the largest message on its link \
@@ -180,6 +182,9 @@ pub const KEYS: &[KeyDoc] = &[
     key("sim.perfetto_sample_cycles", "cycles", IntAtLeast(1), "Interval of the FIFO-occupancy and DRAM-bandwidth counters in trace.perfetto.json."),
     key("sim.perfetto_flow_x", "pixels", IntAtLeast(0), "Column of the pixel whose requests trace.perfetto.json follows with flow arrows (outside the image: none)."),
     key("sim.perfetto_flow_y", "pixels", IntAtLeast(0), "Row of that pixel, from the top."),
+    key("sim.waveform_start_cycle", "cycles", IntAtLeast(0), "First cycle `--waveform` records in trace.fst (or trace.vcd)."),
+    key("sim.waveform_cycles", "cycles", IntAtLeast(1), "Cycles `--waveform` records from sim.waveform_start_cycle.").also(WAVEFORM_SIZE),
+    key("sim.max_waveform_mib", "MiB", Int(1, U20), "Largest waveform `--waveform` may write: a run whose waveform is estimated larger is refused before it starts, and one that outgrows it stops.").also(WAVEFORM_SIZE),
     key("limits.max_memory_mib", "MiB", Int(1, 1 << 24), "Largest memory a run may be estimated to need; a larger run is refused before anything is allocated, with the estimate. The estimate: 48 B per pixel, 80 B per photon of both maps, and max(controller.tiles_in_flight, 2) tiles of tile.size² × eye.samples_per_pixel hit points, each 256 B + 4 B per energy-table cell + 48 B per final-gather ray (the scene and trace.csv apart).").also("at least the run's estimate"),
     key("limits.max_points", "points", Int(1, 1_000_000), "Most points a sweep may have (the product of its --grid value counts), checked before any is planned; a larger sweep is refused with its count.").also("at least the sweep's points"),
     key("limits.max_output_mib", "MiB", Int(1, 1 << 24), "Largest image.exr plus image.png a run may be estimated to write (15 B per pixel); a larger run is refused before it starts (trace.csv has sim.max_trace_mib).").also("at least the run's estimate"),

@@ -74,6 +74,11 @@ enum Command {
         /// the cycles sim.perfetto_start_cycle + sim.perfetto_cycles (timing mode).
         #[arg(long)]
         perfetto: bool,
+        /// Also write a waveform for GTKWave or Surfer of the cycles
+        /// sim.waveform_start_cycle + sim.waveform_cycles (timing mode):
+        /// trace.fst, or trace.vcd with `--waveform vcd`.
+        #[arg(long, value_enum, value_name = "FORMAT", num_args = 0..=1, default_missing_value = "fst")]
+        waveform: Option<pmsim::chip::waveform::WaveFormat>,
         /// Stop the chip model at this cycle (timing mode): report.json then
         /// holds what was counted so far, marked "complete": false; no image;
         /// exit code 7.
@@ -189,6 +194,7 @@ fn main() -> ExitCode {
             threads,
             quiet,
             perfetto,
+            waveform,
             max_cycles,
             timeout,
         } => run(RunArgs {
@@ -201,6 +207,7 @@ fn main() -> ExitCode {
             threads,
             quiet,
             perfetto,
+            waveform,
             max_cycles,
             timeout,
         }),
@@ -299,6 +306,7 @@ struct RunArgs {
     threads: Option<usize>,
     quiet: bool,
     perfetto: bool,
+    waveform: Option<pmsim::chip::waveform::WaveFormat>,
     max_cycles: Option<u64>,
     timeout: Option<f64>,
 }
@@ -385,10 +393,18 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let limits = watchdogs(&args)?;
     if args.mode == Mode::Timing {
         pmsim::chip::check_config(&config)?;
+        if let Some(format) = args.waveform {
+            pmsim::chip::waveform::check(&config, format)?;
+        }
     } else if args.perfetto {
         return Err(Error::Config {
             key: "--perfetto".into(),
             message: "a timeline needs the chip model: use --mode timing".into(),
+        });
+    } else if args.waveform.is_some() {
+        return Err(Error::Config {
+            key: "--waveform".into(),
+            message: "a waveform needs the chip model: use --mode timing".into(),
         });
     }
     let pool = thread_pool(args.threads)?;
@@ -421,6 +437,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
     let out = staging.dir();
     let mut trace = None;
     let mut timeline = None;
+    let mut wave = None;
     let mut memory = None;
     let mut reorder_storage = None;
     let mut stopped = None;
@@ -461,7 +478,11 @@ fn run(args: RunArgs) -> Result<(), Error> {
                     &out.join("trace.perfetto.json"),
                 )?);
             }
-            let sim = pmsim::chip::simulate_limited(
+            if let Some(format) = args.waveform {
+                let file = output::AtomicFile::create(&out.join(format.file_name()))?;
+                wave = Some((format, file));
+            }
+            let sim = pmsim::chip::simulate_with(
                 &scene,
                 &maps,
                 &config,
@@ -470,6 +491,11 @@ fn run(args: RunArgs) -> Result<(), Error> {
                 timeline
                     .as_mut()
                     .map(|t| t.file() as &mut dyn std::io::Write),
+                wave.as_mut()
+                    .map(|(format, f)| pmsim::chip::waveform::WaveformOut {
+                        format: *format,
+                        out: f.file(),
+                    }),
                 limits,
             )?;
             stopped = sim.stopped;
@@ -590,6 +616,9 @@ fn run(args: RunArgs) -> Result<(), Error> {
     }
     if let Some(timeline) = timeline {
         timeline.commit()?;
+    }
+    if let Some((_, wave)) = wave {
+        wave.commit()?;
     }
     if let Some(m) = &memory {
         let md = pmsim::provenance::insert_after_title(

@@ -231,7 +231,7 @@ pub fn create_dir(dir: &Path) -> Result<(), Error> {
 
 /// The files a run may write into its output folder, and the folder of
 /// its plots: what [`Staging::publish`] replaces.
-pub const RUN_FILES: [&str; 7] = [
+pub const RUN_FILES: [&str; 9] = [
     "image.exr",
     "image.png",
     "report.json",
@@ -239,6 +239,8 @@ pub const RUN_FILES: [&str; 7] = [
     "config.toml",
     "trace.csv",
     "trace.perfetto.json",
+    "trace.fst",
+    "trace.vcd",
 ];
 /// The run's plot folder (`plots/*.svg`).
 pub const RUN_PLOTS: &str = "plots";

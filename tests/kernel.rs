@@ -1,6 +1,6 @@
 //! The event kernel against the reference kernel (`sim.kernel`): on every
 //! configuration here the two give byte-identical `trace.csv`, report,
-//! invariants, image and timeline. The reference loop compares every
+//! invariants, image, timeline and waveform. The reference loop compares every
 //! unit's inputs every cycle; the event kernel ticks a unit only when it is
 //! marked or due. An approximate kernel would blur the project's own
 //! findings, effects of 0.4-3%, so nothing less than identity passes.
@@ -25,6 +25,8 @@ struct Outputs {
     digest: String,
     cycles: u64,
     perfetto: Option<String>,
+    /// `trace.vcd`, written with the timeline.
+    waveform: Option<Vec<u8>>,
     error: Option<String>,
 }
 
@@ -32,10 +34,25 @@ fn run(scene: &Scene, config: &Config, timeline: bool) -> Outputs {
     let maps = trace_photon_maps(scene, &config.photons, config.seed);
     let mut trace = Vec::new();
     let mut perfetto = Vec::new();
+    let mut wave = std::io::Cursor::new(Vec::new());
     let sink = timeline.then_some(&mut perfetto as &mut dyn std::io::Write);
-    let result = pmsim::chip::simulate_to(scene, &maps, config, &|_, _| {}, &mut trace, sink);
+    let waveform = timeline.then_some(pmsim::chip::waveform::WaveformOut {
+        format: pmsim::chip::waveform::WaveFormat::Vcd,
+        out: &mut wave,
+    });
+    let result = pmsim::chip::simulate_with(
+        scene,
+        &maps,
+        config,
+        &|_, _| {},
+        &mut trace,
+        sink,
+        waveform,
+        pmsim::chip::Limits::default(),
+    );
     let trace = String::from_utf8(trace).expect("ASCII");
     let perfetto = timeline.then(|| String::from_utf8(perfetto).expect("UTF-8"));
+    let waveform = timeline.then(|| wave.into_inner());
     match result {
         Ok(sim) => Outputs {
             trace,
@@ -44,6 +61,7 @@ fn run(scene: &Scene, config: &Config, timeline: bool) -> Outputs {
             digest: image_digest(&sim.pixels),
             cycles: sim.cycles,
             perfetto,
+            waveform,
             error: sim.stopped.map(|e| e.to_string()),
         },
         Err(e) => Outputs {
@@ -53,6 +71,7 @@ fn run(scene: &Scene, config: &Config, timeline: bool) -> Outputs {
             digest: String::new(),
             cycles: 0,
             perfetto,
+            waveform,
             error: Some(e.to_string()),
         },
     }
@@ -96,6 +115,7 @@ fn same_outputs(scene: &Scene, sets: &[&str], timeline: bool) {
         "invariants, {sets:?}"
     );
     assert_eq!(event.perfetto, reference.perfetto, "timeline, {sets:?}");
+    assert!(event.waveform == reference.waveform, "waveform, {sets:?}");
 }
 
 #[test]

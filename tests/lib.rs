@@ -22,3 +22,4 @@ mod snapshots;
 mod switches;
 mod validation;
 mod watchdogs;
+mod waveform;

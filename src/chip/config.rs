@@ -226,6 +226,15 @@ pub struct SimConfig {
     pub perfetto_flow_x: u32,
     /// [pixels] Row of that pixel, from the top. Default 8.
     pub perfetto_flow_y: u32,
+    /// [cycles] First cycle `--waveform` records in `trace.fst` or
+    /// `trace.vcd`. Default 0.
+    pub waveform_start_cycle: u64,
+    /// [cycles] Cycles `--waveform` records from there. Default 200000.
+    pub waveform_cycles: u64,
+    /// [MiB] Largest waveform a run may write: a run whose waveform is
+    /// estimated larger is refused before it starts, and one that outgrows
+    /// it stops. Default 256.
+    pub max_waveform_mib: u32,
 }
 
 impl Default for ChipConfig {
@@ -322,6 +331,9 @@ impl Default for SimConfig {
             perfetto_sample_cycles: 100,
             perfetto_flow_x: 8,
             perfetto_flow_y: 8,
+            waveform_start_cycle: 0,
+            waveform_cycles: 200_000,
+            max_waveform_mib: 256,
         }
     }
 }

@@ -901,6 +901,7 @@ impl Unit for Controller {
         Probe {
             states: self.stats.states.counts,
             pipeline: Some((self.stats.datapath_busy_cycles, 1)),
+            busy_pipelines: Some(self.last_datapath_busy as u64),
             demand_bytes: Some({
                 let mut d = [0; 5];
                 d[DataKind::TileData as usize] = self.stats.tile_bytes_written;

@@ -447,6 +447,7 @@ impl<R> Engine<R> {
         Probe {
             states,
             pipeline: Some((self.stats.pipeline_busy_cycles, self.pipelines() as u64)),
+            busy_pipelines: Some(self.last_busy_pipelines), // waveform hook
             records_read: Some(self.stats.steps),
             demand_bytes: Some(self.stats.demand_bytes),
             ..Probe::default()

@@ -47,6 +47,7 @@ pub mod storage;
 pub mod system;
 pub mod trace;
 pub mod unit;
+pub mod waveform;
 
 use crate::config::Config;
 use crate::error::Error;
@@ -374,7 +375,25 @@ pub fn simulate_limited(
     perfetto: Option<&mut dyn std::io::Write>,
     limits: Limits,
 ) -> Result<Simulation, Error> {
+    simulate_with(scene, maps, config, progress, trace, perfetto, None, limits)
+}
+
+/// [`simulate_limited`] that also writes a waveform (`--waveform`).
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_with(
+    scene: &Scene,
+    maps: &PhotonMaps,
+    config: &Config,
+    progress: &dyn Fn(u64, u64),
+    trace: &mut dyn std::io::Write,
+    perfetto: Option<&mut dyn std::io::Write>,
+    waveform: Option<waveform::WaveformOut<'_>>,
+    limits: Limits,
+) -> Result<Simulation, Error> {
     check_config(config)?;
+    if let Some(w) = &waveform {
+        waveform::check(config, w.format)?;
+    }
     let world = World::new(scene, maps, config);
     let mut system = system::System::new(&world)?;
     system.stop_at = limits.max_cycles.unwrap_or(u64::MAX);
@@ -387,6 +406,11 @@ pub fn simulate_limited(
     let mut reported = 0;
     let mut timeline =
         perfetto.map(|out| perfetto::PerfettoRecorder::new(&system, std::io::BufWriter::new(out)));
+    let wave_file = waveform.as_ref().map(|w| w.format.file_name());
+    let mut wave = match waveform {
+        Some(w) => Some(waveform::WaveformRecorder::new(&system, w)?),
+        None => None,
+    };
     let outcome = system.run(interval, |s| {
         // Reading the clock every cycle would cost more than the cycle.
         calls = calls.wrapping_add(1);
@@ -409,6 +433,9 @@ pub fn simulate_limited(
         if let Some(t) = timeline.as_mut() {
             t.observe(s)?;
         }
+        if let Some(w) = wave.as_mut() {
+            w.observe(s)?;
+        }
         let done = s.host.stats.tiles_finished;
         if done != reported {
             reported = done;
@@ -428,6 +455,12 @@ pub fn simulate_limited(
     if let Some(t) = timeline {
         t.finish(&system).map_err(|e| Error::Output {
             path: "trace.perfetto.json".into(),
+            message: e.to_string(),
+        })?;
+    }
+    if let Some(w) = wave {
+        w.finish(&system).map_err(|e| Error::Output {
+            path: wave_file.unwrap_or("waveform").into(),
             message: e.to_string(),
         })?;
     }

@@ -73,6 +73,9 @@ pub struct Probe {
     /// `[pipeline x cycles, pipelines]`: pipeline-cycles that computed, and
     /// how many pipelines (engines, datapaths) the unit has.
     pub pipeline: Option<(u64, u64)>,
+    /// [pipelines] Pipelines that computed in the unit's last cycle (what a
+    /// sleeping unit repeats), for the waveform.
+    pub busy_pipelines: Option<u64>,
     /// Records (BVH nodes, triangles, kd nodes, photons) the unit read.
     pub records_read: Option<u64>,
     /// [bytes] Bytes of the records the unit read or wrote, by
