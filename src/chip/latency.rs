@@ -262,15 +262,15 @@ impl TileLatency {
 /// One distribution of `report.json`'s `latencies`.
 #[derive(Clone, Debug, Serialize, JsonSchema)]
 pub struct LatencyReport {
-    /// The chip; absent for the host's tiles (all chips).
+    /// The chip; `null` for the host's tiles (all chips).
     pub chip: Option<u32>,
-    /// The unit that measured it: `ray_cache`, `photon_cache` (their line
-    /// requests, as the unit above sent them), `dram`, `controller`, `host`.
-    pub unit: &'static str,
-    /// What: `hits`, `misses` (a cache's), `queue` (the DRAM's queueing
+    /// Whose latency: `ray_cache`, `photon_cache` (their line requests, as
+    /// the unit above sent them), `dram`, `controller`, `host`.
+    pub name: &'static str,
+    /// Of what: `hits`, `misses` (a cache's), `queue` (the DRAM's queueing
     /// delay), `eye_rays`, `caustic_gathers`, `importance_gathers`,
     /// `final_gather_rays` (the controller's), `tiles` (the host's).
-    pub what: &'static str,
+    pub of: &'static str,
     #[serde(flatten)]
     pub summary: LatencySummary,
 }
@@ -289,7 +289,7 @@ pub fn bottleneck_note(
     let find = |unit: &str, what: &str| {
         latencies
             .iter()
-            .find(|l| l.chip == chip && l.unit == unit && l.what == what && l.summary.count > 0)
+            .find(|l| l.chip == chip && l.name == unit && l.of == what && l.summary.count > 0)
     };
     let misses = find(cache, "misses")?;
     let hits = find(cache, "hits");

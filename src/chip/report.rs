@@ -267,8 +267,8 @@ impl Report {
             for (unit, what, log) in u.latencies() {
                 latencies.push(crate::chip::latency::LatencyReport {
                     chip,
-                    unit,
-                    what,
+                    name: unit,
+                    of: what,
                     summary: log.summary(),
                 });
             }
@@ -501,8 +501,8 @@ impl Report {
                 s,
                 "| {} | {} | {} | {} | {:.1} | {} | {} | {} | {} |",
                 chip(l.chip),
-                l.unit,
-                l.what,
+                l.name,
+                l.of,
                 m.count,
                 m.mean_cycles,
                 m.p50_cycles,

@@ -522,7 +522,7 @@ pub fn latency(
             let s = &l.summary;
             let chip = l.chip.map(|c| format!("chip {c} ")).unwrap_or_default();
             Series {
-                label: format!("{chip}{} {}", l.unit, l.what),
+                label: format!("{chip}{} {}", l.name, l.of),
                 points: [s.p50_cycles, s.p90_cycles, s.p99_cycles, s.max_cycles]
                     .iter()
                     .enumerate()
