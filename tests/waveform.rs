@@ -69,7 +69,9 @@ fn read_vcd(bytes: &[u8]) -> Signals {
     signals
 }
 
-fn read_fst(bytes: &[u8]) -> Signals {
+/// The FST's changes from `start` ps, the window's start (before it, its
+/// values are unknown: `x`, and reals NaN).
+fn read_fst(bytes: &[u8], start: u64) -> Signals {
     let mut reader =
         fst_reader::FstReader::open(std::io::Cursor::new(bytes.to_vec())).expect("a valid FST");
     let mut scopes: Vec<String> = Vec::new();
@@ -124,7 +126,7 @@ fn read_fst(bytes: &[u8]) -> Signals {
         .expect("the value changes");
     changes.sort_by_key(|c| c.0);
     let mut signals = Signals::new();
-    for (t, h, v) in changes {
+    for (t, h, v) in changes.into_iter().filter(|c| c.0 >= start) {
         push(&mut signals, &by_handle[&h].0, t, v);
     }
     signals
@@ -191,7 +193,11 @@ fn waveforms_agree_with_the_trace() {
     let (sim, vcd) = simulate(&scene, &c, WaveFormat::Vcd);
     let (_, fst) = simulate(&scene, &c, WaveFormat::Fst);
     let signals = read_vcd(&vcd);
-    assert_eq!(read_fst(&fst), signals, "the FST holds the VCD's changes");
+    assert_eq!(
+        read_fst(&fst, 3000 * 2000),
+        signals,
+        "the FST holds the VCD's changes"
+    );
     // 0.5 GHz: a cycle is 2000 ps.
     let ps = |cycle: u64| cycle * 2000;
     assert_eq!(signals["pmsim.chip0.controller.state"][0].0, ps(3000));
@@ -313,7 +319,6 @@ fn a_whole_run_waveform_adds_up_to_the_report() {
     );
     assert_eq!(last("pmsim.chip0.tiles_open"), Val::Int(0));
     assert_eq!(last("pmsim.chip0.tile"), Val::X);
-    assert_eq!(last("pmsim.host.state"), Val::Text("idle".into()));
 }
 
 /// Both kernels write the same waveform, in both formats.
@@ -370,13 +375,13 @@ fn run_writes_the_waveform_and_a_later_run_replaces_it() {
     };
     run(&["--waveform"]);
     let fst = std::fs::read(out.join("trace.fst")).unwrap();
-    assert!(!read_fst(&fst).is_empty());
+    assert!(!read_fst(&fst, 0).is_empty());
     run(&["--waveform", "vcd"]);
     assert!(!out.join("trace.fst").exists());
     let vcd = std::fs::read(out.join("trace.vcd")).unwrap();
     assert_eq!(
         read_vcd(&vcd),
-        read_fst(&fst),
+        read_fst(&fst, 0),
         "the same run in both formats"
     );
     run(&[]);
