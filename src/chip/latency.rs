@@ -50,6 +50,9 @@ pub struct LatencyLog {
     linear: Vec<u64>,
     /// Everything at or above the linear range.
     tail: Histogram<u64>,
+    /// [cycles] The longest recorded in the tail, exactly (the histogram
+    /// keeps three significant digits).
+    tail_max: u64,
 }
 
 impl Default for LatencyLog {
@@ -64,6 +67,7 @@ impl LatencyLog {
         LatencyLog {
             linear: vec![0; linear],
             tail: Histogram::new(3).expect("3 significant digits are valid"),
+            tail_max: 0,
         }
     }
 
@@ -72,7 +76,10 @@ impl LatencyLog {
     pub fn record(&mut self, cycles: u64) {
         match self.linear.get_mut(cycles as usize) {
             Some(n) => *n += 1,
-            None => self.tail.saturating_record(cycles),
+            None => {
+                record_n(&mut self.tail, cycles, 1);
+                self.tail_max = self.tail_max.max(cycles);
+            }
         }
     }
 
@@ -81,14 +88,31 @@ impl LatencyLog {
         let mut h = self.tail.clone();
         for (v, &n) in self.linear.iter().enumerate() {
             if n > 0 {
-                h.saturating_record_n(v as u64, n);
+                record_n(&mut h, v as u64, n);
             }
         }
         h
     }
 
     pub fn summary(&self) -> LatencySummary {
-        LatencySummary::of(&self.histogram())
+        let mut s = LatencySummary::of(&self.histogram());
+        let linear_max = self.linear.iter().rposition(|&n| n > 0).unwrap_or(0) as u64;
+        if s.count > 0 {
+            // A percentile is its bucket's highest value: never above the max.
+            s.max_cycles = self.tail_max.max(linear_max);
+            s.p50_cycles = s.p50_cycles.min(s.max_cycles);
+            s.p90_cycles = s.p90_cycles.min(s.max_cycles);
+            s.p99_cycles = s.p99_cycles.min(s.max_cycles);
+        }
+        s
+    }
+}
+
+/// Record `n` samples of `v`, growing the histogram's range as needed (a
+/// `saturating_record` would clip to the current range).
+fn record_n(h: &mut Histogram<u64>, v: u64, n: u64) {
+    if h.record_n(v, n).is_err() {
+        h.saturating_record_n(v, n);
     }
 }
 
@@ -325,10 +349,12 @@ mod tests {
             log.record(v);
         }
         log.record(1000);
+        log.record(123_456);
         let s = log.summary();
-        assert_eq!(s.count, 11);
+        assert_eq!(s.count, 12);
         assert_eq!(s.p50_cycles, 5);
-        assert_eq!(s.max_cycles, 1000);
+        // The max exactly, however long.
+        assert_eq!(s.max_cycles, 123_456);
     }
 
     #[test]
