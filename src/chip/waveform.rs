@@ -62,8 +62,8 @@ impl WaveFormat {
     /// [bytes] A generous size of one value change, for the estimate.
     fn change_bytes(self) -> u64 {
         match self {
-            WaveFormat::Fst => 6,
-            WaveFormat::Vcd => 24,
+            WaveFormat::Fst => 4,
+            WaveFormat::Vcd => 16,
         }
     }
 }
@@ -82,9 +82,10 @@ pub struct WaveformOut<'a> {
 pub const BANDWIDTH_CYCLES: u64 = 100;
 
 /// [changes/cycle] A generous mean of value changes per chip and cycle,
-/// for the size estimate (measured: about 5 at 64x64 on `era2007`, 7 on
-/// `modern`, with the default window).
-const CHANGES_PER_CHIP_CYCLE: u64 = 16;
+/// for the size estimate (measured over the default window at 32x32: 4.9
+/// on `era2007`, 3.6 on `modern`, at 12.4 bytes each in VCD with the
+/// timestamps, 2.4 in FST).
+const CHANGES_PER_CHIP_CYCLE: u64 = 10;
 
 /// [signals] Most signals a chip has (with an L2), for the estimate.
 const SIGNALS_PER_CHIP: u64 = 64;
