@@ -23,3 +23,4 @@ mod snapshots;
 mod switches;
 mod validation;
 mod watchdogs;
+mod waveform;

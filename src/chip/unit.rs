@@ -73,6 +73,9 @@ pub struct Probe {
     /// `[pipeline x cycles, pipelines]`: pipeline-cycles that computed, and
     /// how many pipelines (engines, datapaths) the unit has.
     pub pipeline: Option<(u64, u64)>,
+    /// [pipelines] Pipelines that computed in the unit's last cycle (what a
+    /// sleeping unit repeats), for the waveform.
+    pub busy_pipelines: Option<u64>,
     /// Records (BVH nodes, triangles, kd nodes, photons) the unit read.
     pub records_read: Option<u64>,
     /// [bytes] Bytes of the records the unit read or wrote, by
@@ -144,6 +147,12 @@ pub trait Unit {
     /// The steps of the followed pixel's requests this unit saw, in order.
     fn flow_marks(&self) -> &[FlowMark] {
         &[]
+    }
+
+    /// The latency distributions the unit measured, as `(unit, what, log)`
+    /// (see [`crate::chip::latency`]).
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        Vec::new()
     }
 
     /// One line for the deadlock message: the unit, its state, and what it holds.
@@ -230,6 +239,9 @@ pub struct FlowMark {
 pub struct FlowLog {
     pixel: u32,
     pub marks: Vec<FlowMark>,
+    /// Times every request (not only the followed pixel's) from its start
+    /// to its end, by kind (the controller's; see [`crate::chip::latency`]).
+    pub latency: Option<Box<crate::chip::latency::MessageLatency>>,
 }
 
 impl FlowLog {
@@ -237,12 +249,24 @@ impl FlowLog {
         FlowLog {
             pixel,
             marks: Vec::new(),
+            latency: None,
+        }
+    }
+
+    /// A log that also times every request it sees start and end.
+    pub fn timed(pixel: u32) -> Self {
+        FlowLog {
+            latency: Some(Default::default()),
+            ..FlowLog::new(pixel)
         }
     }
 
     /// Record a step of request `id` if it is for the followed pixel.
     #[inline]
     pub fn mark(&mut self, cycle: u64, pixel: u32, id: u64, phase: FlowPhase, what: &'static str) {
+        if let Some(l) = &mut self.latency {
+            l.mark(cycle, id, phase, what);
+        }
         if pixel == self.pixel {
             self.marks.push(FlowMark {
                 cycle,
