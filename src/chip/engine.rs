@@ -133,17 +133,18 @@ pub struct Engine<R> {
     /// Output class of each context's job.
     class: Vec<u8>,
     line_bytes: u64,
-    request_sequence: u64,
     waiting: usize,
     /// Pipelines that computed in the last tick (repeated when skipping).
     last_busy_pipelines: u64,
     pub stats: EngineStats,
     /// Latency of each line request, hits and misses apart.
-    pub latency: crate::chip::latency::RequestLatency, // latency hook
+    pub latency: crate::chip::latency::RequestLatency,
 }
 
-/// Bits of a memory request id that hold the context.
-const CONTEXT_BITS: u32 = 20;
+/// Bits of a memory request id that hold the context (the cycle the
+/// request was sent in is above them, and [`crate::chip::latency::MISS_BIT`]
+/// above that).
+pub const CONTEXT_BITS: u32 = 20;
 
 impl<R> Engine<R> {
     /// An engine whose results go to `classes` different outputs.
@@ -185,11 +186,10 @@ impl<R> Engine<R> {
             done: vec![IdRing::with_capacity(p * c); classes],
             class: vec![0; p * c],
             line_bytes: line_bytes as u64,
-            request_sequence: 0,
             waiting: 0,
             last_busy_pipelines: 0,
             stats: EngineStats::default(),
-            latency: crate::chip::latency::RequestLatency::new(p * c), // latency hook
+            latency: crate::chip::latency::RequestLatency::new(),
         }
     }
 
@@ -355,7 +355,7 @@ impl<R> Engine<R> {
         while let Some(r) = responses.pop(now) {
             activity.moved = true;
             let i = (r.id & ((1 << CONTEXT_BITS) - 1)) as u32;
-            self.latency.arrive(i, r.id, now); // latency hook
+            self.latency.arrive(r.id, now);
             let pipeline = self.pipeline_of[i as usize] as usize;
             let c = &mut self.contexts[i as usize];
             c.outstanding -= 1;
@@ -405,8 +405,9 @@ impl<R> Engine<R> {
             if requests.is_full() {
                 break;
             }
-            self.request_sequence += 1;
-            let id = (self.request_sequence << CONTEXT_BITS) | i as u64;
+            // The id carries the cycle it was sent in (for its latency) and
+            // the context (for its answer).
+            let id = (now << CONTEXT_BITS) | i as u64;
             let c = &mut self.contexts[i as usize];
             let step = c.steps[c.next];
             requests
@@ -422,7 +423,6 @@ impl<R> Engine<R> {
                 )
                 .expect("checked not full");
             self.stats.memory_requests += 1;
-            self.latency.issue(i, now); // latency hook
             activity.moved = true;
             if c.outstanding == 0 {
                 self.waiting += 1;

@@ -13,9 +13,8 @@
 //! that sees both ends):
 //! * a cache's line requests, hits and misses apart
 //!   ([`RequestLatency`], in the engine of the unit above the cache): from
-//!   the cycle the unit sent a request (the last its context sent, so a
-//!   record of two lines counts the second's issue) to the cycle it took
-//!   the answer. A cache marks the answers of misses (merged misses too)
+//!   the cycle the unit sent a request (its id carries it) to the cycle it
+//!   took the answer. A cache marks the answers of misses (merged misses too)
 //!   with [`MISS_BIT`], which the cache that receives a fill clears;
 //! * the fixed DRAM's queueing delay ([`QueueDelay`]): from a request's
 //!   admission into the DRAM queue to the start of its transfer on the bus;
@@ -150,34 +149,33 @@ impl LatencySummary {
     }
 }
 
-/// The line requests of an engine, per context: when each context last
-/// sent one, and the latencies of hits and misses.
+/// The latencies of an engine's line requests, hits and misses apart.
 #[derive(Clone, Debug)]
 pub struct RequestLatency {
-    issued: Vec<u64>,
     pub hits: LatencyLog,
     pub misses: LatencyLog,
 }
 
+impl Default for RequestLatency {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl RequestLatency {
-    pub fn new(contexts: usize) -> Self {
+    pub fn new() -> Self {
         RequestLatency {
-            issued: vec![0; contexts],
             hits: LatencyLog::new(LINEAR_CYCLES),
             misses: LatencyLog::new(LINEAR_CYCLES),
         }
     }
 
-    /// Context `context` sent a request in cycle `now`.
+    /// The answer `id` was taken in cycle `now`; the engine's request ids
+    /// carry the cycle they were sent in above the context's bits.
     #[inline(always)]
-    pub fn issue(&mut self, context: u32, now: u64) {
-        self.issued[context as usize] = now;
-    }
-
-    /// The answer `id` for context `context` was taken in cycle `now`.
-    #[inline(always)]
-    pub fn arrive(&mut self, context: u32, id: u64, now: u64) {
-        let cycles = now - self.issued[context as usize];
+    pub fn arrive(&mut self, id: u64, now: u64) {
+        let sent = (id & !MISS_BIT) >> super::engine::CONTEXT_BITS;
+        let cycles = now - sent;
         if id & MISS_BIT == 0 {
             self.hits.record(cycles);
         } else {
@@ -359,11 +357,12 @@ mod tests {
 
     #[test]
     fn a_request_is_a_hit_or_a_miss_by_its_answer() {
-        let mut r = RequestLatency::new(2);
-        r.issue(0, 10);
-        r.issue(1, 11);
-        r.arrive(1, 7, 14);
-        r.arrive(0, 5 | MISS_BIT, 60);
+        use crate::chip::engine::CONTEXT_BITS;
+        let mut r = RequestLatency::new();
+        // Context 1's request sent at 11 answered at 14; context 0's, sent
+        // at 10, answered at 60 through a fill.
+        r.arrive(11 << CONTEXT_BITS | 1, 14);
+        r.arrive((10 << CONTEXT_BITS) | MISS_BIT, 60);
         assert_eq!(r.hits.summary().max_cycles, 3);
         assert_eq!(r.misses.summary().max_cycles, 50);
     }
