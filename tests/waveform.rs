@@ -169,17 +169,12 @@ fn at(signals: &Signals, signal: &str, ps: u64) -> Val {
         .clone()
 }
 
-/// A tiny run with a trace row every cycle.
-const TINY: &[&str] = &[
-    "image.width=8",
-    "image.height=8",
-    "photons.global=3000",
-    "photons.caustic=2000",
-    "final_gather.rays=8",
-    "tile.size=4",
-    "sim.trace_interval_cycles=1",
-    "sim.max_trace_mib=1024",
-];
+/// The snapshots' tiny run with a trace row every cycle.
+fn tiny() -> Vec<&'static str> {
+    let mut sets = crate::snapshots::TINY.to_vec();
+    sets.push("sim.trace_interval_cycles=1");
+    sets
+}
 
 /// At sample cycles inside the window, every unit's state, every FIFO's
 /// occupancy, every cache's hits and misses and every DRAM's bytes are what
@@ -187,7 +182,7 @@ const TINY: &[&str] = &[
 #[test]
 fn waveforms_agree_with_the_trace() {
     let scene = scene::load_embedded_cornell().unwrap();
-    let mut sets = TINY.to_vec();
+    let mut sets = tiny();
     sets.extend(["sim.waveform_start_cycle=3000", "sim.waveform_cycles=4000"]);
     let c = config(&sets);
     let (sim, vcd) = simulate(&scene, &c, WaveFormat::Vcd);
@@ -268,7 +263,7 @@ fn waveforms_agree_with_the_trace() {
 #[test]
 fn a_whole_run_waveform_adds_up_to_the_report() {
     let scene = scene::load_embedded_cornell().unwrap();
-    let mut sets = TINY.to_vec();
+    let mut sets = tiny();
     sets.extend([
         "sim.trace_interval_cycles=1000",
         "sim.waveform_cycles=10000000",

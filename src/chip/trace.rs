@@ -107,10 +107,11 @@ pub fn rows_per_interval(chips: u64, units_per_chip: u64, fifos_per_chip: u64) -
     1 + chips * (units_per_chip + fifos_per_chip)
 }
 
-/// A writer that counts the bytes through it.
-struct Counting<W: Write> {
-    inner: W,
-    bytes: u64,
+/// A writer that counts the bytes through it (the trace's and the
+/// waveform's size limits read it).
+pub(crate) struct Counting<W: Write> {
+    pub(crate) inner: W,
+    pub(crate) bytes: u64,
 }
 
 impl<W: Write> Write for Counting<W> {

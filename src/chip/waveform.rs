@@ -33,6 +33,7 @@
 //! in its last cycle or a counter changed only by a tick, never a counter
 //! the event kernel accounts lazily, so both kernels write the same bytes.
 
+use crate::chip::trace::Counting;
 use std::collections::BTreeSet;
 use std::io::{BufWriter, Seek, Write};
 
@@ -272,24 +273,6 @@ fn layout(system: &System) -> (Vec<Def>, Vec<Source>, Vec<Meter>) {
     }
     defs.push(Def::Up);
     (defs, sources, meters)
-}
-
-/// A [`Write`] that counts the bytes through it.
-struct Counting<W: Write> {
-    inner: W,
-    bytes: u64,
-}
-
-impl<W: Write> Write for Counting<W> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.inner.write(buf)?;
-        self.bytes += n as u64;
-        Ok(n)
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
-    }
 }
 
 type Out<'a> = BufWriter<&'a mut dyn WaveOut>;
