@@ -182,7 +182,9 @@ pub struct Estimate {
     /// and final-gather rays (one per thread in functional and memory mode;
     /// the chip's tiles in flight, and the one its controller decides).
     pub tiles: u64,
-    /// [bytes] The chips' units and FIFOs (timing mode).
+    /// [bytes] The chips' units and FIFOs (timing mode), and with more than
+    /// one thread the indirect gathers computed ahead for each chip: up to
+    /// [`crate::chip::ahead::MAX_PENDING`] of them, their reads packed.
     pub chips: u64,
     /// [bytes] The caches' tag arrays, as far as the run can touch them: a
     /// set is touched only by a line of the data its cache holds (timing
@@ -247,6 +249,7 @@ impl Estimate {
         let rays = config.final_gather.rays as u64;
         let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
         let point_bytes = MEMORY_PER_HIT_POINT + MEMORY_PER_TABLE_CELL * cells;
+        let workers = crate::chip::ahead::workers(threads);
         let threads = (threads.max(1) as u64).min(tile_count);
         let (global, caustic) = (config.photons.global, config.photons.caustic);
         let photons = global as u64 + caustic as u64;
@@ -347,7 +350,14 @@ impl Estimate {
             photons: photons.saturating_mul(MEMORY_PER_PHOTON),
             tiles,
             chips: if mode == RunMode::Timing {
-                chips * MEMORY_PER_CHIP
+                let ahead = if workers > 0 {
+                    crate::chip::ahead::MAX_PENDING as u64
+                        * gather_reads(config.gather.k, global)
+                        * crate::chip::ahead::BYTES_PER_PACKED_READ
+                } else {
+                    0
+                };
+                chips * (MEMORY_PER_CHIP + ahead)
             } else {
                 0
             },

@@ -8,7 +8,11 @@
 //! The gatherer hands each hit to [`AheadPort::submit`] when it enters a
 //! hash queue and takes the work back with [`AheadPort::take`] when the
 //! gather starts; a job not done yet is waited for. Should the workers be
-//! gone, the gatherer computes inline, as it does with one thread.
+//! gone, the gatherer computes inline, as it does with one thread. A
+//! worker keeps the reads packed, 4 bytes each (the kind and the record),
+//! and at most [`MAX_PENDING`] jobs wait per chip, so the work held ahead
+//! stays a few MiB; the clocked thread turns the reads into [`Step`]s when
+//! the gather starts, as its own recorder would.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -20,7 +24,7 @@ use crate::chip::World;
 use crate::chip::engine::{Step, StepRecorder};
 use crate::chip::messages::SecondaryHit;
 use crate::math::Color;
-use crate::memory::MapRegion;
+use crate::memory::{DataKind, MapRegion, MemoryObserver};
 use crate::photon::KnnScratch;
 use crate::render::functional::indirect_contribution;
 
@@ -58,19 +62,73 @@ pub fn indirect_work(
     }
 }
 
+/// Jobs a chip may have submitted and not taken; a hit beyond them is
+/// gathered inline when it starts.
+pub const MAX_PENDING: usize = 4096;
+
+/// [bytes] What a worker holds per record read (the estimate counts it).
+pub const BYTES_PER_PACKED_READ: u64 = 4;
+
+/// Bits of a packed read that hold the record's index (the kind above).
+const INDEX_BITS: u32 = 29;
+
+/// The reads of a gather, packed: kind and record index in a `u32`.
+#[derive(Default)]
+struct PackedReads {
+    reads: Vec<u32>,
+    /// A record index too large to pack: the work is done inline instead.
+    overflow: bool,
+}
+
+impl MemoryObserver for PackedReads {
+    fn touch(&mut self, kind: DataKind, index: u32) {
+        if index >> INDEX_BITS != 0 {
+            self.overflow = true;
+        }
+        self.reads.push((kind as u32) << INDEX_BITS | index);
+    }
+}
+
+/// A worker's result: the packed reads and the two values.
+struct Packed {
+    reads: Vec<u32>,
+    radiance: Color,
+    irradiance: Color,
+}
+
 struct Job {
     chip: usize,
     hit: SecondaryHit,
-    step_cycles: [u32; 5],
+}
+
+/// The worker's side of [`indirect_work`]: the same gather, its reads
+/// packed; `None` if a record index does not pack.
+fn packed_work(world: &World, hit: &SecondaryHit, scratch: &mut KnnScratch) -> Option<Packed> {
+    let mut reads = PackedReads::default();
+    let (radiance, irradiance) = indirect_contribution(
+        &world.maps.global,
+        &hit.y,
+        hit.weight,
+        hit.irradiance_weight,
+        world.config.gather.k as usize,
+        world.resolved.max_radius,
+        scratch,
+        &mut reads,
+    );
+    (!reads.overflow).then_some(Packed {
+        reads: reads.reads,
+        radiance,
+        irradiance,
+    })
 }
 
 /// A gatherer's end of the workers: jobs out, work back by request id.
 pub struct AheadPort {
     jobs: Sender<Job>,
-    done: Receiver<(u64, IndirectWork)>,
+    done: Receiver<(u64, Option<Packed>)>,
     chip: usize,
     /// Work that came back before its gather started.
-    ready: HashMap<u64, IndirectWork>,
+    ready: HashMap<u64, Option<Packed>>,
     /// Jobs submitted and not yet taken.
     pending: usize,
     broken: bool,
@@ -78,14 +136,13 @@ pub struct AheadPort {
 
 impl AheadPort {
     /// Start the work of `hit` on a worker.
-    pub fn submit(&mut self, hit: SecondaryHit, step_cycles: [u32; 5]) {
-        if self.broken {
+    pub fn submit(&mut self, hit: SecondaryHit) {
+        if self.broken || self.pending >= MAX_PENDING {
             return;
         }
         let job = Job {
             chip: self.chip,
             hit,
-            step_cycles,
         };
         if self.jobs.send(job).is_ok() {
             self.pending += 1;
@@ -94,9 +151,31 @@ impl AheadPort {
         }
     }
 
-    /// The work of request `id`, waiting for it if a worker still has it;
-    /// `None` if it was never submitted or the workers are gone.
-    pub fn take(&mut self, id: u64) -> Option<IndirectWork> {
+    /// The work of request `id`, waiting for it if a worker still has it,
+    /// its reads recorded into `steps` with `step_cycles`; `None` if it was
+    /// never submitted or the workers are gone.
+    pub fn take(
+        &mut self,
+        id: u64,
+        world: &World,
+        step_cycles: [u32; 5],
+        mut steps: Vec<Step>,
+    ) -> Option<IndirectWork> {
+        let packed = self.wait(id)??;
+        let mut recorder =
+            StepRecorder::new(&mut steps, &world.layout, MapRegion::Global, step_cycles);
+        for &read in &packed.reads {
+            let kind = DataKind::ALL[(read >> INDEX_BITS) as usize];
+            recorder.touch(kind, read & ((1 << INDEX_BITS) - 1));
+        }
+        Some(IndirectWork {
+            steps,
+            radiance: packed.radiance,
+            irradiance: packed.irradiance,
+        })
+    }
+
+    fn wait(&mut self, id: u64) -> Option<Option<Packed>> {
         if let Some(work) = self.ready.remove(&id) {
             self.pending -= 1;
             return Some(work);
@@ -167,7 +246,7 @@ pub fn start<'scope, 'env>(
 fn work(
     world: &World,
     jobs: &Mutex<Receiver<Job>>,
-    done: &[Sender<(u64, IndirectWork)>],
+    done: &[Sender<(u64, Option<Packed>)>],
     stop: &AtomicBool,
 ) {
     let mut scratch = KnnScratch::default();
@@ -179,8 +258,7 @@ fn work(
         };
         match job {
             Ok(job) => {
-                let work =
-                    indirect_work(world, &job.hit, job.step_cycles, &mut scratch, Vec::new());
+                let work = packed_work(world, &job.hit, &mut scratch);
                 if done[job.chip].send((job.hit.id, work)).is_err() {
                     return;
                 }
@@ -251,17 +329,25 @@ mod tests {
             let (mut ports, _stop) = start(scope, &world, 1, 3);
             let port = &mut ports[0];
             for h in &hits {
-                port.submit(*h, cycles);
+                port.submit(*h);
             }
             // Taken backwards: every other result arrives before its turn.
             for (h, want) in hits.iter().zip(&inline).rev() {
-                let got = port.take(h.id).expect("submitted");
+                let got = port
+                    .take(h.id, &world, cycles, Vec::new())
+                    .expect("submitted");
                 assert_eq!(got.steps, want.steps);
                 assert_eq!(got.radiance, want.radiance);
                 assert_eq!(got.irradiance, want.irradiance);
             }
-            assert!(port.take(hits[3].id).is_none(), "taken already");
-            assert!(port.take(1000).is_none(), "never submitted");
+            assert!(
+                port.take(hits[3].id, &world, cycles, Vec::new()).is_none(),
+                "taken already"
+            );
+            assert!(
+                port.take(1000, &world, cycles, Vec::new()).is_none(),
+                "never submitted"
+            );
         });
     }
 }

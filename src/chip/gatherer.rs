@@ -230,8 +230,18 @@ impl Gatherer {
     }
 
     fn start_indirect(&mut self, world: &World, hit: SecondaryHit) {
-        let ahead = self.ahead.as_mut().and_then(|a| a.take(hit.id));
-        let work = ahead.unwrap_or_else(|| {
+        let steps = self.engine.step_buffer();
+        let work = match self.ahead.as_mut() {
+            Some(ahead) => ahead.take(hit.id, world, self.step_cycles, steps),
+            None => Some(indirect_work(
+                world,
+                &hit,
+                self.step_cycles,
+                &mut self.scratch,
+                steps,
+            )),
+        };
+        let work = work.unwrap_or_else(|| {
             let steps = self.engine.step_buffer();
             indirect_work(world, &hit, self.step_cycles, &mut self.scratch, steps)
         });
@@ -320,7 +330,7 @@ impl Unit for Gatherer {
             if self.hash.has_room(q) {
                 let hit = ch.secondary_hits.pop(now).expect("peeked");
                 if let Some(ahead) = &mut self.ahead {
-                    ahead.submit(hit, self.step_cycles);
+                    ahead.submit(hit);
                 }
                 self.hash.push(q, hit);
                 moved = true;
