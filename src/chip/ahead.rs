@@ -45,16 +45,7 @@ pub fn indirect_work(
     mut steps: Vec<Step>,
 ) -> IndirectWork {
     let mut recorder = StepRecorder::new(&mut steps, &world.layout, MapRegion::Global, step_cycles);
-    let (radiance, irradiance) = indirect_contribution(
-        &world.maps.global,
-        &hit.y,
-        hit.weight,
-        hit.irradiance_weight,
-        world.config.gather.k as usize,
-        world.resolved.max_radius,
-        scratch,
-        &mut recorder,
-    );
+    let (radiance, irradiance) = gather(world, hit, scratch, &mut recorder);
     IndirectWork {
         steps,
         radiance,
@@ -96,6 +87,26 @@ struct Packed {
     irradiance: Color,
 }
 
+/// The indirect gather of `hit`, its reads told to `observer`: the one
+/// computation behind [`indirect_work`] and [`packed_work`].
+fn gather<O: MemoryObserver>(
+    world: &World,
+    hit: &SecondaryHit,
+    scratch: &mut KnnScratch,
+    observer: &mut O,
+) -> (Color, Color) {
+    indirect_contribution(
+        &world.maps.global,
+        &hit.y,
+        hit.weight,
+        hit.irradiance_weight,
+        world.config.gather.k as usize,
+        world.resolved.max_radius,
+        scratch,
+        observer,
+    )
+}
+
 struct Job {
     chip: usize,
     hit: SecondaryHit,
@@ -105,16 +116,7 @@ struct Job {
 /// packed; `None` if a record index does not pack.
 fn packed_work(world: &World, hit: &SecondaryHit, scratch: &mut KnnScratch) -> Option<Packed> {
     let mut reads = PackedReads::default();
-    let (radiance, irradiance) = indirect_contribution(
-        &world.maps.global,
-        &hit.y,
-        hit.weight,
-        hit.irradiance_weight,
-        world.config.gather.k as usize,
-        world.resolved.max_radius,
-        scratch,
-        &mut reads,
-    );
+    let (radiance, irradiance) = gather(world, hit, scratch, &mut reads);
     (!reads.overflow).then_some(Packed {
         reads: reads.reads,
         radiance,
