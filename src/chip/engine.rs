@@ -14,8 +14,9 @@
 //! record and the test of the previous one within a job (the traversals are
 //! pointer chases).
 
+use crate::chip::answers::AnswerSource;
 use crate::chip::fifo::Fifo;
-use crate::chip::messages::{MemRequest, MemResponse};
+use crate::chip::messages::MemRequest;
 use crate::chip::ring::IdRing;
 use crate::chip::state::{StateCounts, UnitState};
 use crate::chip::unit::Probe;
@@ -348,14 +349,14 @@ impl<R> Engine<R> {
         &mut self,
         now: u64,
         requests: &mut Fifo<MemRequest>,
-        responses: &mut Fifo<MemResponse>,
+        responses: &mut impl AnswerSource,
     ) -> Activity {
         let mut activity = Activity::default();
         let mut busy_pipelines = 0;
-        while let Some(r) = responses.pop(now) {
+        while let Some(id) = responses.take(now) {
             activity.moved = true;
-            let i = (r.id & ((1 << CONTEXT_BITS) - 1)) as u32;
-            self.latency.arrive(r.id, now);
+            let i = (id & ((1 << CONTEXT_BITS) - 1)) as u32;
+            self.latency.arrive(id, now);
             let pipeline = self.pipeline_of[i as usize] as usize;
             let c = &mut self.contexts[i as usize];
             c.outstanding -= 1;
@@ -458,6 +459,7 @@ impl<R> Engine<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::chip::messages::MemResponse;
     use std::collections::VecDeque;
 
     fn step(address: u64, bytes: u32, cycles: u32) -> Step {

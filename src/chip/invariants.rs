@@ -155,9 +155,10 @@ fn memory_requests_answered_once(system: &System, c: usize) -> Vec<Check> {
     links
         .mem_requests
         .iter()
-        .zip(&links.mem_responses)
-        .map(|(q, r)| {
-            let (qs, rs) = (q.stats_until(system.cycle), r.stats_until(system.cycle));
+        .enumerate()
+        .map(|(c, q)| {
+            let rs = links.responses(c).fifo_stats(system.cycle);
+            let qs = q.stats_until(system.cycle);
             let failures = if qs.pushes == qs.pops && qs.pops == rs.pushes && rs.pushes == rs.pops {
                 Vec::new()
             } else {

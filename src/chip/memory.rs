@@ -24,6 +24,7 @@
 use std::collections::VecDeque;
 
 use crate::chip::World;
+use crate::chip::answers::AnswerSink;
 use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::fifo::Fifo;
 use crate::chip::messages::{MemRequest, MemResponse};
@@ -94,6 +95,10 @@ pub struct Cache {
     /// is due `hit_cycles` after the cycle it was decided in, so the queue
     /// is in time order.
     responses: VecDeque<(u64, u8, u64)>,
+    /// On the fused answer path (its answers in the links' [`crate::chip::answers::AnswerQueue`]
+    /// instead of `responses`): the queue's next due cycle and its answers
+    /// not yet sent, as of the last tick.
+    fused: Option<(Option<u64>, usize)>,
     up: Vec<CachePort>,
     down: Channel,
     arbiter: Arbiter,
@@ -124,6 +129,7 @@ impl Cache {
             mshrs: Vec::new(),
             spare_waiters: Vec::new(),
             responses: VecDeque::new(),
+            fused: None,
             up,
             down,
             arbiter,
@@ -133,23 +139,21 @@ impl Cache {
         }
     }
 
-    fn respond(&mut self, cycle: u64, port: u8, id: u64) {
-        debug_assert!(self.responses.back().is_none_or(|b| b.0 <= cycle));
-        self.responses.push_back((cycle, port, id));
-    }
-
-    /// Look `request` (from `port`) up, sending a miss below.
+    /// Look `request` (from `port`) up, sending a miss below; a hit's
+    /// answer goes to `answers`.
+    #[inline]
     fn accept(
         &mut self,
         now: u64,
         port: u8,
         request: MemRequest,
         below: &mut Fifo<MemRequest>,
+        answers: &mut impl AnswerSink,
     ) -> Result<(), Refusal> {
         let line = request.address >> self.line_shift;
         if self.tags.lookup(line) {
             self.stats.hits += 1;
-            self.respond(now + self.params.hit_cycles as u64, port, request.id);
+            answers.answer(now + self.params.hit_cycles as u64, port, request.id);
         } else if let Some(m) = self.mshrs.iter_mut().find(|m| m.line == line) {
             self.stats.merged_misses += 1;
             m.waiters.push((port, request.id));
@@ -174,8 +178,9 @@ impl Cache {
         Ok(())
     }
 
-    /// The fill of `line` arrived in cycle `now`.
-    fn fill(&mut self, now: u64, line: u64) {
+    /// The fill of `line` arrived in cycle `now`; its waiters' answers go
+    /// to `answers`.
+    fn fill(&mut self, now: u64, line: u64, answers: &mut impl AnswerSink) {
         let at = self
             .mshrs
             .iter()
@@ -186,7 +191,7 @@ impl Cache {
         self.stats.fills += 1;
         for &(port, id) in &m.waiters {
             let id = id | crate::chip::latency::MISS_BIT; // latency hook: answered by a fill
-            self.respond(now + self.params.hit_cycles as u64, port, id);
+            answers.answer(now + self.params.hit_cycles as u64, port, id);
         }
         m.waiters.clear();
         self.spare_waiters.push(m.waiters);
@@ -200,11 +205,12 @@ impl Cache {
         now: u64,
         upper: &mut Fifo<MemRequest>,
         below: &mut Fifo<MemRequest>,
+        answers: &mut impl AnswerSink,
         moved: &mut bool,
     ) -> Option<Refusal> {
         for _ in 0..self.params.ports {
             let request = *upper.peek(now)?;
-            if let Err(refusal) = self.accept(now, 0, request, below) {
+            if let Err(refusal) = self.accept(now, 0, request, below, answers) {
                 return Some(refusal);
             }
             upper.pop(now);
@@ -219,6 +225,7 @@ impl Cache {
         &mut self,
         now: u64,
         requests: &mut [Fifo<MemRequest>],
+        answers: &mut impl AnswerSink,
         moved: &mut bool,
     ) -> Option<Refusal> {
         for _ in 0..self.params.ports {
@@ -229,7 +236,7 @@ impl Cache {
             let channel = self.up[port].channel;
             let request = *requests[channel].peek(now).expect("chosen");
             let (upper, below) = pick_two(requests, channel, self.down);
-            if let Err(refusal) = self.accept(now, port as u8, request, below) {
+            if let Err(refusal) = self.accept(now, port as u8, request, below, answers) {
                 return Some(refusal);
             }
             upper.pop(now);
@@ -255,31 +262,55 @@ impl Unit for Cache {
         let active = links.chip_active(self.chip);
         let ch = &mut links.chips[self.chip];
         let mut moved = false;
-        while let Some(fill) = ch.mem_responses[self.down].pop(now) {
-            self.fill(now, fill.id & !crate::chip::latency::MISS_BIT); // latency hook
-            moved = true;
-        }
         let mut blocked = false;
-        while let Some(&(cycle, port, id)) = self.responses.front() {
-            if cycle > now {
-                break;
+        let refusal = if let [only] = self.up[..]
+            && let Some(answers) = &mut ch.answers[only.channel]
+        {
+            // The fused answer path (see `crate::chip::answers`).
+            while let Some(fill) = ch.mem_responses[self.down].pop(now) {
+                self.fill(now, fill.id & !crate::chip::latency::MISS_BIT, answers); // latency hook
+                moved = true;
             }
-            let out = &mut ch.mem_responses[self.up[port as usize].channel];
-            if out.push(now, MemResponse { id }).is_err() {
-                blocked = true;
-                break;
-            }
-            self.responses.pop_front();
-            moved = true;
-        }
-        let (mut no_mshr, mut below_full) = (false, false);
-        let refusal = if let [only] = self.up[..] {
-            // One requester (every L1): no arbitration to do.
+            let (sent, refused) = answers.send_due(now);
+            moved |= sent;
+            blocked |= refused;
             let (upper, below) = pick_two(&mut ch.mem_requests, only.channel, self.down);
-            self.accept_from_one(now, upper, below, &mut moved)
+            let refusal = self.accept_from_one(now, upper, below, answers, &mut moved);
+            self.fused = Some((answers.next_due(now), answers.queued()));
+            refusal
         } else {
-            self.accept_arbitrated(now, &mut ch.mem_requests, &mut moved)
+            let mut responses = std::mem::take(&mut self.responses);
+            while let Some(fill) = ch.mem_responses[self.down].pop(now) {
+                self.fill(
+                    now,
+                    fill.id & !crate::chip::latency::MISS_BIT,
+                    &mut responses,
+                ); // latency hook
+                moved = true;
+            }
+            while let Some(&(cycle, port, id)) = responses.front() {
+                if cycle > now {
+                    break;
+                }
+                let out = &mut ch.mem_responses[self.up[port as usize].channel];
+                if out.push(now, MemResponse { id }).is_err() {
+                    blocked = true;
+                    break;
+                }
+                responses.pop_front();
+                moved = true;
+            }
+            let refusal = if let [only] = self.up[..] {
+                // One requester (every L1): no arbitration to do.
+                let (upper, below) = pick_two(&mut ch.mem_requests, only.channel, self.down);
+                self.accept_from_one(now, upper, below, &mut responses, &mut moved)
+            } else {
+                self.accept_arbitrated(now, &mut ch.mem_requests, &mut responses, &mut moved)
+            };
+            self.responses = responses;
+            refusal
         };
+        let (mut no_mshr, mut below_full) = (false, false);
         match refusal {
             Some(Refusal::NoMshr) => no_mshr = true,
             Some(Refusal::BelowFull) => below_full = true,
@@ -309,7 +340,11 @@ impl Unit for Cache {
     }
 
     fn next_event(&self, now: u64) -> Option<u64> {
-        self.responses.front().map(|r| r.0).filter(|&c| c > now)
+        match self.fused {
+            // As of its last tick; only the cache adds answers to send.
+            Some((next_due, _)) => next_due.filter(|&c| c > now),
+            None => self.responses.front().map(|r| r.0).filter(|&c| c > now),
+        }
     }
 
     fn states(&self) -> &StateRecord {
@@ -340,7 +375,8 @@ impl Unit for Cache {
             self.name,
             self.states.last.name(),
             self.mshrs.len(),
-            self.responses.len()
+            self.fused
+                .map_or(self.responses.len(), |(_, queued)| queued)
         )
     }
 }

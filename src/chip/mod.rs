@@ -25,6 +25,7 @@
 //! is the functional renderer's, byte for byte.
 
 pub mod ahead;
+pub mod answers;
 pub mod arbiter;
 pub mod config;
 pub mod controller;

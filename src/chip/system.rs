@@ -19,6 +19,7 @@
 //! FIFOs account their occupancy lazily, at each push and pop.
 
 use crate::chip::World;
+use crate::chip::answers::AnswerQueue;
 use crate::chip::config::{DramModel, Kernel};
 use crate::chip::controller::Controller;
 use crate::chip::fifo::{Fifo, Mark};
@@ -720,7 +721,14 @@ fn wire_chip(world: &World, c: usize, depth: u32) -> Result<Wired, Error> {
     });
     debug_assert_eq!(units.len(), dram + 1, "the DRAM ticks last");
     let width = config.fifos.link_bytes_per_cycle;
-    let links = ChipLinks::new(depth, width, ch.requests, ch.responses);
+    let mut links = ChipLinks::new(depth, width, ch.requests, ch.responses);
+    if config.sim.kernel == Kernel::Event {
+        // The first-level caches answer their engines on the fused path.
+        for l1 in [ray_mem, photon_mem] {
+            let f = &links.mem_responses[l1];
+            links.answers[l1] = Some(AnswerQueue::new(f.name, f.capacity() as u32));
+        }
+    }
     Ok((links, units, ch.ends))
 }
 

@@ -29,6 +29,7 @@
 //! had ticked them.
 
 use crate::chip::World;
+use crate::chip::answers::AnswerQueue;
 use crate::chip::fifo::Fifo;
 use crate::chip::memory::{CacheStats, DramPort, DramStats};
 use crate::chip::messages::*;
@@ -207,8 +208,21 @@ impl Watch {
     /// Add both FIFOs of a memory channel of `links`.
     #[inline]
     pub fn channel(self, links: &ChipLinks, channel: Channel, now: u64) -> Self {
-        self.fifo(&links.mem_requests[channel], now)
-            .fifo(&links.mem_responses[channel], now)
+        let w = self.fifo(&links.mem_requests[channel], now);
+        match &links.answers[channel] {
+            Some(a) => w.answers(a, now),
+            None => w.fifo(&links.mem_responses[channel], now),
+        }
+    }
+
+    /// Add a fused answer path (as the response FIFO it stands for).
+    #[inline]
+    fn answers(mut self, a: &AnswerQueue, now: u64) -> Self {
+        self.ops += a.ops();
+        if let Some(at) = FifoView::arrival_after(a, now) {
+            self.arrival = self.arrival.min(at);
+        }
+        self
     }
 }
 
@@ -361,6 +375,11 @@ pub struct ChipLinks {
     /// [`Channel`]; the wiring decides who sits at either end.
     pub mem_requests: Vec<Fifo<MemRequest>>,
     pub mem_responses: Vec<Fifo<MemResponse>>,
+    /// Per channel: the fused answer path standing for its response FIFO
+    /// (a first-level cache's answers to its engine, in the event kernel;
+    /// see [`crate::chip::answers`]). That channel's `mem_responses` FIFO
+    /// then stays empty and unseen.
+    pub answers: Vec<Option<AnswerQueue>>,
     /// Set by the controller each cycle: tiles in its records.
     pub tiles_in_flight: usize,
 }
@@ -427,6 +446,7 @@ impl ChipLinks {
             secondary_hits: link("secondary_hits", depth, width),
             final_gather_misses: link("final_gather_misses", depth, width),
             indirect_results: link("indirect_results", depth, width),
+            answers: (0..mem_responses.len()).map(|_| None).collect(),
             mem_requests,
             mem_responses,
             tiles_in_flight: 0,
@@ -449,8 +469,14 @@ impl ChipLinks {
         let memory = self
             .mem_requests
             .iter_mut()
-            .zip(self.mem_responses.iter_mut())
-            .flat_map(|(q, r)| [q as &mut dyn FifoView, r as &mut dyn FifoView]);
+            .zip(self.mem_responses.iter_mut().zip(self.answers.iter_mut()))
+            .flat_map(|(q, (r, a))| {
+                let r: &mut dyn FifoView = match a {
+                    Some(a) => a,
+                    None => r,
+                };
+                [q as &mut dyn FifoView, r]
+            });
         links.into_iter().chain(memory)
     }
 
@@ -471,8 +497,17 @@ impl ChipLinks {
         let memory = self
             .mem_requests
             .iter()
-            .zip(&self.mem_responses)
-            .flat_map(|(q, r)| [q as &dyn FifoView, r as &dyn FifoView]);
+            .enumerate()
+            .flat_map(|(c, q)| [q as &dyn FifoView, self.responses(c)]);
         links.into_iter().chain(memory)
+    }
+
+    /// The response side of memory channel `c`: its FIFO, or the fused
+    /// answer path standing for it.
+    pub fn responses(&self, c: Channel) -> &dyn FifoView {
+        match &self.answers[c] {
+            Some(a) => a,
+            None => &self.mem_responses[c],
+        }
     }
 }
