@@ -199,6 +199,9 @@ impl crate::chip::unit::FifoView for AnswerQueue {
     fn connect(&mut self, ends: Ends) {
         self.ends = Some(ends);
     }
+    fn ops(&self) -> u64 {
+        AnswerQueue::ops(self)
+    }
 }
 
 #[cfg(test)]

@@ -57,7 +57,7 @@ use crate::chip::messages::{
 use crate::chip::state::{StateRecord, UnitState};
 use crate::chip::storage::Storage;
 use crate::chip::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, Watch, record,
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
 };
 use crate::config::Config;
 use crate::memory::DataKind;
@@ -876,25 +876,6 @@ impl Unit for Controller {
 
     fn states(&self) -> &StateRecord {
         &self.stats.states
-    }
-
-    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        let c = self.chip;
-        let ch = &links.chips[c];
-        Some(
-            Watch::new(links.chip_active(c))
-                .fifo(&links.assign[c], now)
-                .fifo(&links.finished[c], now)
-                .fifo(&ch.eye_requests, now)
-                .fifo(&ch.eye_hits, now)
-                .fifo(&ch.caustic_gathers, now)
-                .fifo(&ch.importance_gathers, now)
-                .fifo(&ch.gather_results, now)
-                .fifo(&ch.final_gather_rays, now)
-                .fifo(&ch.final_gather_misses, now)
-                .fifo(&ch.indirect_results, now)
-                .channel(ch, self.memory, now),
-        )
     }
 
     fn probe(&self) -> Probe {

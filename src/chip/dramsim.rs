@@ -50,7 +50,7 @@ use dramsim3::MemorySystem;
 use crate::chip::World;
 use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::dram_parts::{PartSpec, dramsim3_ini};
-use crate::chip::memory::{DramPort, DramStats, dram_state, dram_watch};
+use crate::chip::memory::{DramPort, DramStats, dram_state};
 use crate::chip::messages::MemResponse;
 use crate::chip::state::StateRecord;
 use crate::chip::unit::{Links, Probe, Role, Tick, Unit, Watch, record};
@@ -395,10 +395,6 @@ impl Unit for Dramsim {
 
     fn states(&self) -> &StateRecord {
         &self.states
-    }
-
-    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        Some(dram_watch(self.chip, &self.ports, now, links))
     }
 
     fn probe(&self) -> Probe {

@@ -51,8 +51,7 @@ use crate::chip::messages::{
 use crate::chip::state::StateRecord;
 use crate::chip::storage::Storage;
 use crate::chip::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, Watch,
-    record,
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, record,
 };
 use crate::memory::DataKind;
 use crate::memory::MapRegion;
@@ -410,19 +409,6 @@ impl Unit for Gatherer {
 
     fn states(&self) -> &StateRecord {
         &self.stats.states
-    }
-
-    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        let ch = &links.chips[self.chip];
-        Some(
-            Watch::new(links.chip_active(self.chip))
-                .fifo(&ch.caustic_gathers, now)
-                .fifo(&ch.importance_gathers, now)
-                .fifo(&ch.secondary_hits, now)
-                .fifo(&ch.gather_results, now)
-                .fifo(&ch.indirect_results, now)
-                .channel(ch, self.memory, now),
-        )
     }
 
     fn probe(&self) -> Probe {

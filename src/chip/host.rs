@@ -9,7 +9,7 @@ use crate::chip::World;
 use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::messages::TileAssignment;
 use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::unit::{Links, Probe, Role, Tick, Unit, Watch, record};
+use crate::chip::unit::{Links, Probe, Role, Tick, Unit, record};
 use crate::invariants::PixelWrites;
 use crate::math::Color;
 use crate::render::functional::{Tile, Work};
@@ -142,14 +142,6 @@ impl Unit for Host {
 
     fn states(&self) -> &StateRecord {
         &self.stats.states
-    }
-
-    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        let w = links
-            .assign
-            .iter()
-            .fold(Watch::new(true), |w, f| w.fifo(f, now));
-        Some(links.finished.iter().fold(w, |w, f| w.fifo(f, now)))
     }
 
     fn probe(&self) -> Probe {

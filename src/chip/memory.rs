@@ -29,7 +29,7 @@ use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::fifo::Fifo;
 use crate::chip::messages::{MemRequest, MemResponse};
 use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, Watch, record};
+use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
 use crate::memory::{DataKind, TagStore};
 
 /// Sub-cycle resolution of the DRAM bus clock (so fractional bytes per
@@ -351,12 +351,6 @@ impl Unit for Cache {
         &self.states
     }
 
-    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        let ch = &links.chips[self.chip];
-        let w = Watch::new(links.chip_active(self.chip)).channel(ch, self.down, now);
-        Some(self.up.iter().fold(w, |w, p| w.channel(ch, p.channel, now)))
-    }
-
     fn probe(&self) -> Probe {
         Probe {
             states: self.states.counts,
@@ -425,17 +419,6 @@ pub struct DramStats {
 pub struct DramPort {
     pub name: &'static str,
     pub channel: Channel,
-}
-
-/// What a DRAM of chip `chip` on `ports` watches ([`Unit::watch`]): its
-/// channels and its chip's activity (either DRAM model).
-pub fn dram_watch(chip: usize, ports: &[DramPort], now: u64, links: &Links) -> Watch {
-    let ch = &links.chips[chip];
-    ports
-        .iter()
-        .fold(Watch::new(links.chip_active(chip)), |w, p| {
-            w.channel(ch, p.channel, now)
-        })
 }
 
 /// A DRAM's state in a cycle (either DRAM model): `busy` if it moved or
@@ -660,10 +643,6 @@ impl Unit for Dram {
 
     fn states(&self) -> &StateRecord {
         &self.states
-    }
-
-    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        Some(dram_watch(self.chip, &self.ports, now, links))
     }
 
     fn probe(&self) -> Probe {

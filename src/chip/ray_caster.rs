@@ -22,7 +22,7 @@ use crate::chip::messages::{
 use crate::chip::state::StateRecord;
 use crate::chip::storage::Storage;
 use crate::chip::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, Watch, record,
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
 };
 use crate::memory::DataKind;
 use crate::memory::MapRegion;
@@ -286,19 +286,6 @@ impl Unit for RayCaster {
 
     fn states(&self) -> &StateRecord {
         &self.stats.states
-    }
-
-    fn watch(&self, now: u64, links: &Links) -> Option<Watch> {
-        let ch = &links.chips[self.chip];
-        Some(
-            Watch::new(links.chip_active(self.chip))
-                .fifo(&ch.eye_requests, now)
-                .fifo(&ch.final_gather_rays, now)
-                .fifo(&ch.eye_hits, now)
-                .fifo(&ch.secondary_hits, now)
-                .fifo(&ch.final_gather_misses, now)
-                .channel(ch, self.memory, now),
-        )
     }
 
     fn probe(&self) -> Probe {

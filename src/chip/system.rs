@@ -40,13 +40,17 @@ pub struct Chip {
     /// Per unit: what it watched after a tick in which it did not move, and
     /// the cycle its next timer fires; while both hold, it is not ticked.
     asleep: Vec<Option<(Watch, u64)>>,
+    /// Per unit: the FIFOs it touches.
+    touches: Vec<Touches>,
 }
 
 /// Tick `unit` in cycle `now`, or replay its last cycle if it sleeps (see
 /// [`Watch`]); returns `(state, moved)`.
 #[inline]
+#[allow(clippy::too_many_arguments)] // the reference kernel's one call
 fn tick_or_replay(
     unit: &mut dyn Unit,
+    touches: &Touches,
     asleep: &mut Option<(Watch, u64)>,
     now: u64,
     links: &mut Links,
@@ -55,20 +59,84 @@ fn tick_or_replay(
 ) -> (UnitState, bool) {
     if let Some((watch, wake)) = *asleep
         && now < wake
-        && unit.watch(now, links) == Some(watch)
+        && touches.watch(links, now) == watch
     {
         unit.repeat_last(1);
         return (unit.states().last, false);
     }
     let t = unit.tick(now, links, world);
     *asleep = None;
-    if sleep
-        && !t.moved
-        && let Some(watch) = unit.watch(now, links)
-    {
+    if sleep && !t.moved {
+        let watch = touches.watch(links, now);
         *asleep = Some((watch, unit.next_event(now).unwrap_or(u64::MAX)));
     }
     (t.state, t.moved)
+}
+
+/// A host link by where it sits in [`Links`]: the assignments to chip
+/// `c`, or chip `c`'s finished tiles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum HostLink {
+    Assign(usize),
+    Finished(usize),
+}
+
+/// What one unit's tick depends on outside itself, from the wiring: the
+/// FIFOs it reads or writes, and whose activity it sees (its chip's; the
+/// host sees none). No unit lists its FIFOs: a FIFO a unit uses is in the
+/// wiring, so it is here.
+#[derive(Clone, Debug, Default)]
+struct Touches {
+    /// The chip of a chip's unit (`None`: the host).
+    chip: Option<usize>,
+    host_links: Vec<HostLink>,
+    /// Places in the chip's [`ChipLinks::view`].
+    chip_links: Vec<usize>,
+}
+
+impl Touches {
+    /// The unit's [`Watch`] in cycle `now`.
+    fn watch(&self, links: &Links, now: u64) -> Watch {
+        let active = self.chip.is_none_or(|c| links.chip_active(c));
+        let w = self
+            .host_links
+            .iter()
+            .fold(Watch::new(active), |w, &r| match r {
+                HostLink::Assign(c) => w.fifo(&links.assign[c], now),
+                HostLink::Finished(c) => w.fifo(&links.finished[c], now),
+            });
+        match self.chip {
+            Some(c) => {
+                let ch = &links.chips[c];
+                self.chip_links
+                    .iter()
+                    .fold(w, |w, &k| w.fifo(ch.view(k), now))
+            }
+            None => w,
+        }
+    }
+
+    /// The first cycle after `now` in which a message not yet visible in
+    /// one of the unit's FIFOs arrives (`u64::MAX`: none); all the event
+    /// kernel needs of the watch.
+    #[inline]
+    fn arrival(&self, links: &Links, now: u64) -> u64 {
+        let mut first = u64::MAX;
+        for &r in &self.host_links {
+            let at = match r {
+                HostLink::Assign(c) => links.assign[c].arrival_after(now),
+                HostLink::Finished(c) => links.finished[c].arrival_after(now),
+            };
+            first = first.min(at.unwrap_or(u64::MAX));
+        }
+        if let Some(c) = self.chip {
+            let ch = &links.chips[c];
+            for &k in &self.chip_links {
+                first = first.min(ch.arrival_after(k, now).unwrap_or(u64::MAX));
+            }
+        }
+        first
+    }
 }
 
 /// The host and its chips.
@@ -82,6 +150,8 @@ pub struct System<'w> {
     host_asleep: Option<(Watch, u64)>,
     kernel: Kernel,
     scheduler: Scheduler,
+    /// The FIFOs the host touches.
+    host_touches: Touches,
     /// Units per chip (every chip is wired alike).
     units_per_chip: usize,
     /// [cycles] The run stops with [`Error::Stopped`] on reaching this cycle
@@ -131,7 +201,7 @@ pub mod place {
 /// the reader on a push and the writer on a pop from a full link
 /// (`the_link_table_names_the_wiring_s_links` holds the names to the
 /// wiring's).
-pub const UNIT_LINKS: [(&str, usize, usize); 9] = {
+pub const UNIT_LINKS: [(&str, usize, usize); crate::chip::unit::UNIT_LINK_COUNT] = {
     use place::*;
     [
         ("eye_requests", CONTROLLER, RAY_CASTER),
@@ -146,18 +216,34 @@ pub const UNIT_LINKS: [(&str, usize, usize); 9] = {
     ]
 };
 
+/// What the event kernel keeps of one unit.
+struct Slot {
+    /// Set by a change of a FIFO the unit reads or writes.
+    mark: Mark,
+    /// The unit did not move in its last tick and its inputs have not
+    /// changed since: it is not ticked until marked or `wake`.
+    asleep: bool,
+    /// While asleep: the first cycle not yet accounted by `repeat_last`.
+    since: u64,
+    /// While asleep: its next timer, or the next arrival on one of its links.
+    wake: u64,
+}
+
+impl Slot {
+    fn new(mark: Mark) -> Self {
+        Slot {
+            mark,
+            asleep: false,
+            since: 0,
+            wake: 0,
+        }
+    }
+}
+
 /// What the event kernel keeps per unit (indexed as [`System::units`]
 /// lists them: the host, then each chip's units in tick order).
 struct Scheduler {
-    /// Set by a change of a FIFO the unit reads or writes.
-    marks: Vec<Mark>,
-    /// The unit did not move in its last tick and its inputs have not
-    /// changed since: it is not ticked until marked or `wake`.
-    asleep: Vec<bool>,
-    /// While asleep: the first cycle not yet accounted by `repeat_last`.
-    since: Vec<u64>,
-    /// While asleep: its next timer, or the next arrival on one of its links.
-    wake: Vec<u64>,
+    slots: Vec<Slot>,
     /// Sleeping units whose last state was busy (each cycle counts as
     /// progress for the deadlock detector, as the reference's replays do).
     sleeping_busy: usize,
@@ -169,39 +255,40 @@ impl Scheduler {
     /// Unit `g` sleeps in cycle `now`: not marked, and no timer due.
     #[inline(always)]
     fn sleeps(&self, g: usize, now: u64) -> bool {
-        self.asleep[g] && now < self.wake[g] && !self.marks[g].load(Ordering::Relaxed)
+        let slot = &self.slots[g];
+        slot.asleep && now < slot.wake && !slot.mark.load(Ordering::Relaxed)
     }
 
     /// Tick unit `g` in cycle `now` (it does not sleep, see
     /// [`Scheduler::sleeps`]), first accounting the cycles it slept;
     /// returns `(state, moved)`.
     #[inline]
+    #[allow(clippy::too_many_arguments)] // the event kernel's hot call, kept flat
     fn step(
         &mut self,
         g: usize,
         unit: &mut dyn Unit,
+        touches: &Touches,
         now: u64,
         links: &mut Links,
         world: &World,
         sleep: bool,
     ) -> (UnitState, bool) {
-        if self.asleep[g] {
-            unit.repeat_last(now - self.since[g]);
-            self.asleep[g] = false;
+        let slot = &mut self.slots[g];
+        if slot.asleep {
+            unit.repeat_last(now - slot.since);
+            slot.asleep = false;
             self.sleeping_busy -= (unit.states().last == UnitState::Busy) as usize;
         }
         let t = unit.tick(now, links, world);
-        self.marks[g].store(false, Ordering::Relaxed);
-        if sleep
-            && !t.moved
-            && let Some(watch) = unit.watch(now, links)
-        {
-            self.asleep[g] = true;
-            self.since[g] = now + 1;
-            self.wake[g] = unit
+        slot.mark.store(false, Ordering::Relaxed);
+        if sleep && !t.moved {
+            slot.asleep = true;
+            slot.since = now + 1;
+            slot.wake = unit
                 .next_event(now)
                 .unwrap_or(u64::MAX)
-                .min(watch.arrival());
+                .min(touches.arrival(links, now));
             self.sleeping_busy += (t.state == UnitState::Busy) as usize;
         }
         (t.state, t.moved)
@@ -215,17 +302,18 @@ impl Scheduler {
         if active != self.active[c] {
             self.active[c] = active;
             let base = 1 + c * per_chip;
-            for mark in &self.marks[base..base + per_chip] {
-                mark.store(true, Ordering::Relaxed);
+            for slot in &self.slots[base..base + per_chip] {
+                slot.mark.store(true, Ordering::Relaxed);
             }
         }
     }
 
     /// Account the cycles a sleeping unit `g` slept up to `now`.
     fn settle(&mut self, g: usize, unit: &mut dyn Unit, now: u64) {
-        if self.asleep[g] && now > self.since[g] {
-            unit.repeat_last(now - self.since[g]);
-            self.since[g] = now;
+        let slot = &mut self.slots[g];
+        if slot.asleep && now > slot.since {
+            unit.repeat_last(now - slot.since);
+            slot.since = now;
         }
     }
 }
@@ -247,6 +335,7 @@ impl<'w> System<'w> {
             chips.push(Chip {
                 index: c as u32,
                 asleep: vec![None; units.len()],
+                touches: Vec::new(),
                 units,
             });
         }
@@ -269,17 +358,32 @@ impl<'w> System<'w> {
                 marks[reader as usize].clone(),
             ]
         };
+        let mut touches = vec![Touches::default(); total];
         for c in 0..n {
             let controller = global(c, place::CONTROLLER);
             links.assign[c].connect(ends([0, controller]));
             links.finished[c].connect(ends([controller, 0]));
+            for r in [HostLink::Assign(c), HostLink::Finished(c)] {
+                touches[0].host_links.push(r);
+                touches[controller as usize].host_links.push(r);
+            }
             let unit_links = UNIT_LINKS.iter().map(|&(_, from, to)| [from, to]);
             let channels = channel_ends
                 .iter()
                 .flat_map(|&[requester, server]| [[requester, server], [server, requester]]);
-            for (fifo, [from, to]) in links.chips[c].views_mut().zip(unit_links.chain(channels)) {
-                fifo.connect(ends([global(c, from), global(c, to)]));
+            let fifos = links.chips[c].views_mut().zip(unit_links.chain(channels));
+            for (k, (fifo, [from, to])) in fifos.enumerate() {
+                let [from, to] = [global(c, from), global(c, to)];
+                fifo.connect(ends([from, to]));
+                for g in [from, to] {
+                    touches[g as usize].chip_links.push(k);
+                    touches[g as usize].chip = Some(c);
+                }
             }
+        }
+        for (c, chip) in chips.iter_mut().enumerate() {
+            let first = global(c, 0) as usize;
+            chip.touches = touches[first..first + units_per_chip].to_vec();
         }
         let active = (0..n).map(|c| links.chip_active(c)).collect();
         Ok(System {
@@ -294,13 +398,11 @@ impl<'w> System<'w> {
             host_asleep: None,
             kernel: config.sim.kernel,
             scheduler: Scheduler {
-                marks,
-                asleep: vec![false; total],
-                since: vec![0; total],
-                wake: vec![0; total],
+                slots: marks.into_iter().map(Slot::new).collect(),
                 sleeping_busy: 0,
                 active,
             },
+            host_touches: touches[0].clone(),
             units_per_chip,
         })
     }
@@ -446,7 +548,7 @@ impl<'w> System<'w> {
     /// unit not asleep (a sleeping one accounts them when it wakes).
     fn repeat_awake(&mut self, cycles: u64) {
         let per_chip = self.units_per_chip;
-        let asleep = |g: usize| self.kernel == Kernel::Event && self.scheduler.asleep[g];
+        let asleep = |g: usize| self.kernel == Kernel::Event && self.scheduler.slots[g].asleep;
         if !asleep(0) {
             self.host.repeat_last(cycles);
         }
@@ -475,6 +577,7 @@ impl<'w> System<'w> {
         let sleep = world.config.sim.skip_idle_cycles;
         let (state, moved) = tick_or_replay(
             &mut self.host,
+            &self.host_touches,
             &mut self.host_asleep,
             now,
             &mut self.links,
@@ -483,9 +586,10 @@ impl<'w> System<'w> {
         );
         let (mut progress, mut any_moved) = (state == UnitState::Busy || moved, moved);
         for chip in &mut self.chips {
-            for (u, asleep) in chip.units.iter_mut().zip(&mut chip.asleep) {
+            let units = chip.units.iter_mut().zip(&mut chip.asleep);
+            for ((u, asleep), t) in units.zip(&chip.touches) {
                 let (state, moved) =
-                    tick_or_replay(u.as_mut(), asleep, now, &mut self.links, world, sleep);
+                    tick_or_replay(u.as_mut(), t, asleep, now, &mut self.links, world, sleep);
                 progress |= state == UnitState::Busy || moved;
                 any_moved |= moved;
             }
@@ -506,7 +610,8 @@ impl<'w> System<'w> {
         let s = &mut self.scheduler;
         let (mut progress, mut any_moved) = (false, false);
         if !s.sleeps(0, now) {
-            let (state, moved) = s.step(0, &mut self.host, now, &mut self.links, world, sleep);
+            let t = &self.host_touches;
+            let (state, moved) = s.step(0, &mut self.host, t, now, &mut self.links, world, sleep);
             progress |= state == UnitState::Busy || moved;
             any_moved |= moved;
             for c in 0..self.chips.len() {
@@ -515,12 +620,12 @@ impl<'w> System<'w> {
         }
         for (c, chip) in self.chips.iter_mut().enumerate() {
             let base = 1 + c * per_chip;
-            for (j, u) in chip.units.iter_mut().enumerate() {
+            for (j, (u, t)) in chip.units.iter_mut().zip(&chip.touches).enumerate() {
                 if s.sleeps(base + j, now) {
                     continue;
                 }
                 let (state, moved) =
-                    s.step(base + j, u.as_mut(), now, &mut self.links, world, sleep);
+                    s.step(base + j, u.as_mut(), t, now, &mut self.links, world, sleep);
                 progress |= state == UnitState::Busy || moved;
                 any_moved |= moved;
                 if j == place::CONTROLLER {
@@ -809,9 +914,6 @@ mod tests {
         fn states(&self) -> &StateRecord {
             &self.states
         }
-        fn watch(&self, _now: u64, _links: &Links) -> Option<Watch> {
-            Some(Watch::new(true))
-        }
         fn probe(&self) -> Probe {
             Probe::default()
         }
@@ -819,12 +921,9 @@ mod tests {
 
     fn scheduler(units: usize) -> Scheduler {
         Scheduler {
-            marks: (0..units)
-                .map(|_| Arc::new(AtomicBool::new(false)))
+            slots: (0..units)
+                .map(|_| Slot::new(Arc::new(AtomicBool::new(false))))
                 .collect(),
-            asleep: vec![false; units],
-            since: vec![0; units],
-            wake: vec![0; units],
             sleeping_busy: 0,
             active: vec![true],
         }
@@ -839,10 +938,10 @@ mod tests {
         let mut s = scheduler(1);
         for now in 0..cycles {
             if marked.contains(&now) {
-                s.marks[0].store(true, Ordering::Relaxed);
+                s.slots[0].mark.store(true, Ordering::Relaxed);
             }
             if !s.sleeps(0, now) {
-                s.step(0, unit, now, &mut links, &world, true);
+                s.step(0, unit, &Touches::default(), now, &mut links, &world, true);
             }
         }
         s.settle(0, unit, cycles);

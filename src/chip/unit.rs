@@ -121,12 +121,6 @@ pub trait Unit {
 
     fn states(&self) -> &StateRecord;
 
-    /// What the unit's tick depends on outside itself (see [`Watch`]);
-    /// `None` if the unit does not say, and is ticked every cycle.
-    fn watch(&self, _now: u64, _links: &Links) -> Option<Watch> {
-        None
-    }
-
     fn probe(&self) -> Probe;
 
     /// A cache's channels: those it serves, and the one it misses into
@@ -191,7 +185,7 @@ impl Watch {
 
     /// Add a FIFO the unit reads or writes.
     #[inline]
-    pub fn fifo<T>(mut self, f: &Fifo<T>, now: u64) -> Self {
+    pub fn fifo(mut self, f: &dyn FifoView, now: u64) -> Self {
         self.ops += f.ops();
         if let Some(at) = f.arrival_after(now) {
             self.arrival = self.arrival.min(at);
@@ -203,26 +197,6 @@ impl Watch {
     /// visible in one of the FIFOs arrives (`u64::MAX`: none).
     pub fn arrival(&self) -> u64 {
         self.arrival
-    }
-
-    /// Add both FIFOs of a memory channel of `links`.
-    #[inline]
-    pub fn channel(self, links: &ChipLinks, channel: Channel, now: u64) -> Self {
-        let w = self.fifo(&links.mem_requests[channel], now);
-        match &links.answers[channel] {
-            Some(a) => w.answers(a, now),
-            None => w.fifo(&links.mem_responses[channel], now),
-        }
-    }
-
-    /// Add a fused answer path (as the response FIFO it stands for).
-    #[inline]
-    fn answers(mut self, a: &AnswerQueue, now: u64) -> Self {
-        self.ops += a.ops();
-        if let Some(at) = FifoView::arrival_after(a, now) {
-            self.arrival = self.arrival.min(at);
-        }
-        self
     }
 }
 
@@ -358,6 +332,10 @@ impl Links {
     }
 }
 
+/// The links between a chip's units (before its memory channels in
+/// [`ChipLinks::views`]).
+pub const UNIT_LINK_COUNT: usize = 9;
+
 /// The links of one chip.
 pub struct ChipLinks {
     pub eye_requests: Fifo<EyeRayRequest>,
@@ -397,6 +375,8 @@ pub trait FifoView {
     fn width(&self) -> u32;
     /// Mark `ends` on every change (see [`Fifo::connect`]).
     fn connect(&mut self, ends: crate::chip::fifo::Ends);
+    /// See [`Fifo::ops`].
+    fn ops(&self) -> u64;
 }
 
 impl<T: Message> FifoView for Fifo<T> {
@@ -420,6 +400,9 @@ impl<T: Message> FifoView for Fifo<T> {
     }
     fn connect(&mut self, ends: crate::chip::fifo::Ends) {
         Fifo::connect(self, ends)
+    }
+    fn ops(&self) -> u64 {
+        Fifo::ops(self)
     }
 }
 
@@ -455,7 +438,7 @@ impl ChipLinks {
 
     /// The unit links in [`ChipLinks::views`] order (then the channels), to wire.
     pub fn views_mut(&mut self) -> impl Iterator<Item = &mut dyn FifoView> {
-        let links: [&mut dyn FifoView; 9] = [
+        let links: [&mut dyn FifoView; UNIT_LINK_COUNT] = [
             &mut self.eye_requests,
             &mut self.eye_hits,
             &mut self.caustic_gathers,
@@ -483,7 +466,7 @@ impl ChipLinks {
     /// Every FIFO of the chip: the unit links, then each memory channel's
     /// requests and responses in channel order.
     pub fn views(&self) -> impl Iterator<Item = &dyn FifoView> {
-        let links: [&dyn FifoView; 9] = [
+        let links: [&dyn FifoView; UNIT_LINK_COUNT] = [
             &self.eye_requests,
             &self.eye_hits,
             &self.caustic_gathers,
@@ -500,6 +483,51 @@ impl ChipLinks {
             .enumerate()
             .flat_map(|(c, q)| [q as &dyn FifoView, self.responses(c)]);
         links.into_iter().chain(memory)
+    }
+
+    /// The FIFO at place `k` of [`ChipLinks::views`].
+    pub fn view(&self, k: usize) -> &dyn FifoView {
+        match k {
+            0 => &self.eye_requests,
+            1 => &self.eye_hits,
+            2 => &self.caustic_gathers,
+            3 => &self.importance_gathers,
+            4 => &self.gather_results,
+            5 => &self.final_gather_rays,
+            6 => &self.secondary_hits,
+            7 => &self.final_gather_misses,
+            8 => &self.indirect_results,
+            k if (k - UNIT_LINK_COUNT) % 2 == 0 => &self.mem_requests[(k - UNIT_LINK_COUNT) / 2],
+            k => self.responses((k - UNIT_LINK_COUNT) / 2),
+        }
+    }
+
+    /// [`FifoView::arrival_after`] of the FIFO at place `k` of
+    /// [`ChipLinks::views`], without the dynamic call (the event kernel
+    /// asks it of every link of a unit that goes to sleep).
+    #[inline]
+    pub fn arrival_after(&self, k: usize, now: u64) -> Option<u64> {
+        match k {
+            0 => self.eye_requests.arrival_after(now),
+            1 => self.eye_hits.arrival_after(now),
+            2 => self.caustic_gathers.arrival_after(now),
+            3 => self.importance_gathers.arrival_after(now),
+            4 => self.gather_results.arrival_after(now),
+            5 => self.final_gather_rays.arrival_after(now),
+            6 => self.secondary_hits.arrival_after(now),
+            7 => self.final_gather_misses.arrival_after(now),
+            8 => self.indirect_results.arrival_after(now),
+            k => {
+                let c = (k - UNIT_LINK_COUNT) / 2;
+                if (k - UNIT_LINK_COUNT) % 2 == 0 {
+                    self.mem_requests[c].arrival_after(now)
+                } else if let Some(a) = &self.answers[c] {
+                    FifoView::arrival_after(a, now)
+                } else {
+                    self.mem_responses[c].arrival_after(now)
+                }
+            }
+        }
     }
 
     /// The response side of memory channel `c`: its FIFO, or the fused
