@@ -125,14 +125,14 @@ impl AnswerQueue {
             self.sent, 0,
             "the engine takes every answer the cycle after"
         );
-        let mut k = 0;
-        while k < self.capacity {
-            match self.items.get(k) {
-                Some(&(due, _)) if due <= now => k += 1,
-                _ => break,
-            }
-        }
-        let blocked = k == self.capacity && self.items.get(k).is_some_and(|&(due, _)| due <= now);
+        // One more than the capacity tells whether any are left over.
+        let due = self
+            .items
+            .iter()
+            .take(self.capacity + 1)
+            .take_while(|&&(due, _)| due <= now)
+            .count();
+        let (k, blocked) = (due.min(self.capacity), due > self.capacity);
         if k > 0 {
             self.sent = k;
             self.sent_at = now;
