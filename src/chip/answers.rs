@@ -21,7 +21,7 @@
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
 
-use crate::chip::fifo::{Ends, FifoStats};
+use crate::chip::fifo::{Ends, FifoStats, FifoView};
 use crate::chip::messages::{MemResponse, Message};
 
 /// Answers of a cache to its only requester, an engine.
@@ -170,7 +170,7 @@ impl AnswerQueue {
     }
 }
 
-impl crate::chip::unit::FifoView for AnswerQueue {
+impl FifoView for AnswerQueue {
     fn name(&self) -> &'static str {
         self.name
     }
@@ -208,7 +208,6 @@ impl crate::chip::unit::FifoView for AnswerQueue {
 mod tests {
     use super::*;
     use crate::chip::fifo::Fifo;
-    use crate::chip::unit::FifoView;
 
     /// The reference path: a cache queue of `(due, id)` sent into a FIFO of
     /// `capacity` while it takes them, an engine popping all it sees. The

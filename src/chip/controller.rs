@@ -71,10 +71,7 @@ use crate::render::importance::{
 };
 use crate::render::irradiance_cache::CacheDecision;
 
-/// [bytes] One hit point's record: position, shading and geometric normals,
-/// view direction, BRDF parameters, throughput, emitted, direct and caustic
-/// radiance (32-bit floats).
-pub const HIT_RECORD_BYTES: u64 = 96;
+use crate::chip::messages::HIT_RECORD_BYTES;
 /// [bytes] `Ravg`, and the radiance and irradiance accumulators.
 pub const POINT_RESULT_BYTES: u64 = 4 + 2 * 12;
 /// [bytes] One energy-table cell.

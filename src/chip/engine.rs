@@ -142,10 +142,7 @@ pub struct Engine<R> {
     pub latency: crate::chip::latency::RequestLatency,
 }
 
-/// Bits of a memory request id that hold the context (the cycle the
-/// request was sent in is above them, and [`crate::chip::latency::MISS_BIT`]
-/// above that).
-pub const CONTEXT_BITS: u32 = 20;
+pub use crate::chip::latency::CONTEXT_BITS;
 
 impl<R> Engine<R> {
     /// An engine whose results go to `classes` different outputs.

@@ -301,6 +301,50 @@ impl<T: Message> Fifo<T> {
     }
 }
 
+/// A FIFO seen without its message type.
+pub trait FifoView {
+    fn name(&self) -> &'static str;
+    fn occupancy(&self) -> usize;
+    fn capacity_messages(&self) -> usize;
+    /// Counters over cycles `0..end`.
+    fn fifo_stats(&self, end: u64) -> FifoStats;
+    /// See [`Fifo::arrival_after`].
+    fn arrival_after(&self, now: u64) -> Option<u64>;
+    /// [bytes/cycle] The link's width; 0 = none.
+    fn width(&self) -> u32;
+    /// Mark `ends` on every change (see [`Fifo::connect`]).
+    fn connect(&mut self, ends: Ends);
+    /// See [`Fifo::ops`].
+    fn ops(&self) -> u64;
+}
+
+impl<T: Message> FifoView for Fifo<T> {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+    fn occupancy(&self) -> usize {
+        self.len()
+    }
+    fn capacity_messages(&self) -> usize {
+        self.capacity()
+    }
+    fn fifo_stats(&self, end: u64) -> FifoStats {
+        self.stats_until(end)
+    }
+    fn arrival_after(&self, now: u64) -> Option<u64> {
+        Fifo::arrival_after(self, now)
+    }
+    fn width(&self) -> u32 {
+        Fifo::width(self)
+    }
+    fn connect(&mut self, ends: Ends) {
+        Fifo::connect(self, ends)
+    }
+    fn ops(&self) -> u64 {
+        Fifo::ops(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -33,6 +33,11 @@ use serde::Serialize;
 
 use crate::chip::unit::FlowPhase;
 
+/// Bits of a memory request id that hold the context (the cycle the
+/// request was sent in is above them, and [`MISS_BIT`]
+/// above that).
+pub const CONTEXT_BITS: u32 = 20;
+
 /// Set in a memory answer's id by a cache that answers through a line
 /// fill (a miss or a merged miss); the requesting engine reads it, and a
 /// cache receiving a fill from below clears it.
@@ -174,7 +179,7 @@ impl RequestLatency {
     /// carry the cycle they were sent in above the context's bits.
     #[inline(always)]
     pub fn arrive(&mut self, id: u64, now: u64) {
-        let sent = (id & !MISS_BIT) >> super::engine::CONTEXT_BITS;
+        let sent = (id & !MISS_BIT) >> CONTEXT_BITS;
         let cycles = now - sent;
         if id & MISS_BIT == 0 {
             self.hits.record(cycles);
@@ -357,7 +362,6 @@ mod tests {
 
     #[test]
     fn a_request_is_a_hit_or_a_miss_by_its_answer() {
-        use crate::chip::engine::CONTEXT_BITS;
         let mut r = RequestLatency::new();
         // Context 1's request sent at 11 answered at 14; context 0's, sent
         // at 10, answered at 60 through a fill.

@@ -27,6 +27,7 @@ use crate::chip::World;
 use crate::chip::answers::AnswerSink;
 use crate::chip::arbiter::{Arbiter, Policy};
 use crate::chip::fifo::Fifo;
+pub use crate::chip::memory_probe::{CacheStats, DramPort, DramStats};
 use crate::chip::messages::{MemRequest, MemResponse};
 use crate::chip::state::{StateRecord, UnitState};
 use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
@@ -46,21 +47,6 @@ pub struct CacheParams {
     pub mshrs: u32,
     /// [requests/cycle] Requests accepted per cycle (banks).
     pub ports: u32,
-}
-
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct CacheStats {
-    pub hits: u64,
-    /// Misses that started a line fill.
-    pub misses: u64,
-    /// Misses to a line already being filled (no extra traffic below).
-    pub merged_misses: u64,
-    /// [cycles] Cycles a request waited because every MSHR was taken.
-    pub mshr_full_cycles: u64,
-    /// [cycles] Cycles a miss waited for room in the channel below.
-    pub below_full_cycles: u64,
-    /// Fills received from below.
-    pub fills: u64,
 }
 
 /// A requester above a cache: where its requests come from and its answers go.
@@ -395,30 +381,6 @@ struct DramRequest {
     bytes: u32,
     kind: DataKind,
     write: bool,
-}
-
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct DramStats {
-    pub bytes_read: u64,
-    pub bytes_written: u64,
-    /// [bytes] `[port][DataKind index]`.
-    pub bytes_by_port_kind: Vec<[u64; 5]>,
-    /// [cycles] Cycles in which the bus carried data.
-    pub busy_cycles: u64,
-    pub requests: u64,
-    /// [cycles] Cycles in which a request waited in a channel because the
-    /// DRAM queue was full.
-    pub queue_full_cycles: u64,
-    /// [requests] Most requests in the DRAM queue at once.
-    pub max_queued: u64,
-}
-
-/// A requester of the DRAM: the channel its requests arrive on and its
-/// answers (fills, write acknowledgements) leave by.
-#[derive(Clone, Copy, Debug)]
-pub struct DramPort {
-    pub name: &'static str,
-    pub channel: Channel,
 }
 
 /// A DRAM's state in a cycle (either DRAM model): `busy` if it moved or

@@ -80,10 +80,14 @@ impl Message for EyeRayRequest {
     const FIXED_BYTES: Option<u32> = Some(HEADER_BYTES + 4 + 4);
 }
 
+/// [bytes] One hit point's record: position, shading and geometric normals,
+/// view direction, BRDF parameters, throughput, emitted, direct and caustic
+/// radiance (32-bit floats).
+pub const HIT_RECORD_BYTES: u64 = 96;
+
 /// [bytes] An eye hit at a surface: the header, the hit record without its
 /// caustic radiance (not known yet), the bounce and shadow ray counts (2 each).
-pub const EYE_HIT_BYTES: u32 =
-    HEADER_BYTES + crate::chip::controller::HIT_RECORD_BYTES as u32 - RGB + 2 * 2;
+pub const EYE_HIT_BYTES: u32 = HEADER_BYTES + HIT_RECORD_BYTES as u32 - RGB + 2 * 2;
 
 /// [bytes] An importance result with a table of `cells` cells: the header,
 /// `Ravg` (4) and the table ([`crate::render::importance::EnergyTable::bytes`]).

@@ -39,6 +39,7 @@ pub mod host;
 pub mod invariants;
 pub mod latency;
 pub mod memory;
+pub mod memory_probe;
 pub mod messages;
 pub mod perfetto;
 pub mod ray_caster;

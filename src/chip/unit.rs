@@ -31,7 +31,8 @@
 use crate::chip::World;
 use crate::chip::answers::AnswerQueue;
 use crate::chip::fifo::Fifo;
-use crate::chip::memory::{CacheStats, DramPort, DramStats};
+pub use crate::chip::fifo::FifoView;
+use crate::chip::memory_probe::{CacheStats, DramPort, DramStats};
 use crate::chip::messages::*;
 use crate::chip::state::{StateCounts, StateRecord, UnitState};
 use crate::chip::storage::Storage;
@@ -360,50 +361,6 @@ pub struct ChipLinks {
     pub answers: Vec<Option<AnswerQueue>>,
     /// Set by the controller each cycle: tiles in its records.
     pub tiles_in_flight: usize,
-}
-
-/// A FIFO seen without its message type.
-pub trait FifoView {
-    fn name(&self) -> &'static str;
-    fn occupancy(&self) -> usize;
-    fn capacity_messages(&self) -> usize;
-    /// Counters over cycles `0..end`.
-    fn fifo_stats(&self, end: u64) -> crate::chip::fifo::FifoStats;
-    /// See [`Fifo::arrival_after`].
-    fn arrival_after(&self, now: u64) -> Option<u64>;
-    /// [bytes/cycle] The link's width; 0 = none.
-    fn width(&self) -> u32;
-    /// Mark `ends` on every change (see [`Fifo::connect`]).
-    fn connect(&mut self, ends: crate::chip::fifo::Ends);
-    /// See [`Fifo::ops`].
-    fn ops(&self) -> u64;
-}
-
-impl<T: Message> FifoView for Fifo<T> {
-    fn name(&self) -> &'static str {
-        self.name
-    }
-    fn occupancy(&self) -> usize {
-        self.len()
-    }
-    fn capacity_messages(&self) -> usize {
-        self.capacity()
-    }
-    fn fifo_stats(&self, end: u64) -> crate::chip::fifo::FifoStats {
-        self.stats_until(end)
-    }
-    fn arrival_after(&self, now: u64) -> Option<u64> {
-        Fifo::arrival_after(self, now)
-    }
-    fn width(&self) -> u32 {
-        Fifo::width(self)
-    }
-    fn connect(&mut self, ends: crate::chip::fifo::Ends) {
-        Fifo::connect(self, ends)
-    }
-    fn ops(&self) -> u64 {
-        Fifo::ops(self)
-    }
 }
 
 impl ChipLinks {
