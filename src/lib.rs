@@ -46,12 +46,12 @@ pub mod memory;
 pub mod memsim;
 pub mod output;
 pub mod photon;
-pub mod provenance;
 pub mod render;
 pub mod rng;
-pub mod run_report;
+pub mod run;
 pub mod scene;
-pub mod setup;
 
 pub use config::{Config, ConfigBuilder};
 pub use error::Error;
+/// The path `tests/memory_estimate.rs` names the run's setup by.
+pub use run::setup;

@@ -1,15 +1,11 @@
-//! Output files: the EXR image, the PNG preview, the report and the
-//! effective configuration. Every file is written to a temporary name and
+//! Output files: the EXR image, the PNG preview, and any file written
+//! whole or streamed. Every file is written to a temporary name and
 //! renamed into place, so a failed run never leaves a half-written file
 //! under a final name; a path that exists and is not a regular file (a
 //! folder, a named pipe, a device) is refused, never replaced.
 //!
-//! A run writes all its files into a [`Staging`] folder beside `--out` and
-//! moves them into `--out` only once every one was written: a run that
-//! fails leaves the previous contents of `--out` as they were, and a run
-//! that succeeds or stops replaces them whole (files of an earlier run
-//! that it does not write are removed, so a stopped run's report never
-//! sits beside an older run's image or plots).
+//! What a run writes into its folder, and how it replaces an earlier
+//! run's files whole, is [`crate::run::folder`]'s.
 
 use std::fs;
 use std::io::Write;
@@ -18,7 +14,7 @@ use std::path::{Path, PathBuf};
 use crate::error::Error;
 use crate::math::Color;
 
-fn output_error(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(crate) fn output_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::Output {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -227,163 +223,6 @@ pub fn create_dir(dir: &Path) -> Result<(), Error> {
     }
     fs::create_dir_all(dir)
         .map_err(|e| output_error(dir, format!("cannot create the output folder: {e}")))
-}
-
-/// The files a run may write into its output folder, and the folder of
-/// its plots: what [`Staging::publish`] replaces.
-pub const RUN_FILES: [&str; 9] = [
-    "image.exr",
-    "image.png",
-    "report.json",
-    "report.md",
-    "config.toml",
-    "trace.csv",
-    "trace.perfetto.json",
-    "trace.fst",
-    "trace.vcd",
-];
-/// The run's plot folder (`plots/*.svg`).
-pub const RUN_PLOTS: &str = "plots";
-
-/// Check the output folder before a run: it must be a folder (new or
-/// existing), and each output a run writes into it must be a regular
-/// file where it exists. Creates the folder.
-pub fn check_run_dir(dir: &Path) -> Result<(), Error> {
-    create_dir(dir)?;
-    for name in RUN_FILES {
-        check_writable(&dir.join(name))?;
-    }
-    let plots = dir.join(RUN_PLOTS);
-    if plots.exists() && !plots.is_dir() {
-        return Err(output_error(
-            &plots,
-            "exists and is not a folder; a timing run writes its plots there: move it away",
-        ));
-    }
-    Ok(())
-}
-
-/// Where a run writing into `out` stages its files: `.<name>.pmsim-partial`
-/// beside `out`, on the same filesystem (so each file moves by a rename),
-/// or inside `out` when `out` is a mount point of its own.
-pub fn staging_dir(out: &Path) -> PathBuf {
-    // Lexically, so that the path is the same before and after `out` exists.
-    let out = std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
-    let beside = match (out.parent(), out.file_name().and_then(|n| n.to_str())) {
-        (Some(parent), Some(name)) if !out.exists() || same_filesystem(parent, &out) => {
-            Some(parent.join(format!(".{name}.pmsim-partial")))
-        }
-        _ => None,
-    };
-    beside.unwrap_or_else(|| out.join(".pmsim-partial"))
-}
-
-#[cfg(unix)]
-fn same_filesystem(a: &Path, b: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
-    match (fs::metadata(a), fs::metadata(b)) {
-        (Ok(a), Ok(b)) => a.dev() == b.dev(),
-        _ => false,
-    }
-}
-
-#[cfg(not(unix))]
-fn same_filesystem(_: &Path, _: &Path) -> bool {
-    true
-}
-
-/// A run's outputs on their way to the output folder: written into
-/// [`staging_dir`], moved into place by [`Staging::publish`]. Dropped
-/// unpublished (the run failed), the staging folder is removed and the
-/// output folder is left as it was.
-pub struct Staging {
-    out: PathBuf,
-    dir: PathBuf,
-    published: bool,
-}
-
-impl Staging {
-    /// A fresh staging folder for `out` (which [`check_run_dir`] made);
-    /// one an earlier run left behind (killed) is removed first.
-    pub fn new(out: &Path) -> Result<Staging, Error> {
-        let dir = staging_dir(out);
-        if dir.exists() {
-            fs::remove_dir_all(&dir).map_err(|e| {
-                output_error(
-                    &dir,
-                    format!("cannot remove an earlier run's staging folder: {e}"),
-                )
-            })?;
-        }
-        fs::create_dir_all(&dir)
-            .map_err(|e| output_error(&dir, format!("cannot create the staging folder: {e}")))?;
-        Ok(Staging {
-            out: out.to_path_buf(),
-            dir,
-            published: false,
-        })
-    }
-
-    /// The folder to write the run's files into.
-    pub fn dir(&self) -> &Path {
-        &self.dir
-    }
-
-    /// Move every staged file into the output folder, and remove the files
-    /// of an earlier run that this one did not write.
-    pub fn publish(mut self) -> Result<(), Error> {
-        create_dir(&self.out)?;
-        let staged_plots = self.dir.join(RUN_PLOTS);
-        for name in RUN_FILES {
-            let (from, to) = (self.dir.join(name), self.out.join(name));
-            if from.is_file() {
-                check_writable(&to)?;
-                fs::rename(&from, &to).map_err(|e| output_error(&to, e))?;
-            } else if to.is_file() {
-                fs::remove_file(&to).map_err(|e| output_error(&to, e))?;
-            }
-        }
-        let plots = self.out.join(RUN_PLOTS);
-        let mut new_plots = Vec::new();
-        if staged_plots.is_dir() {
-            create_dir(&plots)?;
-            for entry in fs::read_dir(&staged_plots).map_err(|e| output_error(&staged_plots, e))? {
-                let from = entry.map_err(|e| output_error(&staged_plots, e))?.path();
-                let Some(name) = from.file_name().map(|n| n.to_owned()) else {
-                    continue;
-                };
-                let to = plots.join(&name);
-                check_writable(&to)?;
-                fs::rename(&from, &to).map_err(|e| output_error(&to, e))?;
-                new_plots.push(name);
-            }
-        }
-        // Only the SVGs pmsim writes there; anything else a user put in is kept.
-        if let Ok(entries) = fs::read_dir(&plots) {
-            for entry in entries.flatten() {
-                let path = entry.path();
-                let stale = path.extension().is_some_and(|e| e == "svg")
-                    && path.is_file()
-                    && !new_plots.iter().any(|n| *n == entry.file_name());
-                if stale {
-                    fs::remove_file(&path).map_err(|e| output_error(&path, e))?;
-                }
-            }
-            // Left empty by this run: removed (it fails harmlessly if not empty).
-            let _ = fs::remove_dir(&plots);
-        }
-        self.published = true;
-        let _ = fs::remove_dir_all(&self.dir);
-        Ok(())
-    }
-}
-
-impl Drop for Staging {
-    fn drop(&mut self) {
-        if !self.published {
-            let _ = fs::remove_dir_all(&self.dir);
-        }
-    }
 }
 
 /// A 64-bit FNV-1a digest of the image's float bits (for reports and snapshots).

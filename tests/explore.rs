@@ -805,7 +805,7 @@ fn a_run_reproduces_from_its_config_toml() {
     let names: Vec<&String> = files.keys().collect();
     assert_eq!(names, ["cornell.mtl", "cornell.obj", "scene.toml"]);
     let obj = read(repo().join("scenes/cornell/cornell.obj"));
-    assert_eq!(files["cornell.obj"], pmsim::provenance::sha256_hex(&obj));
+    assert_eq!(files["cornell.obj"], pmsim::run::provenance::sha256_hex(&obj));
     // The configuration hash is that of config.toml's lines below the comments.
     let text = String::from_utf8(read(&config)).unwrap();
     let body: String = text
@@ -815,7 +815,7 @@ fn a_run_reproduces_from_its_config_toml() {
         .collect();
     assert_eq!(
         pa["config_sha256"],
-        pmsim::provenance::sha256_hex(body.as_bytes())
+        pmsim::run::provenance::sha256_hex(body.as_bytes())
     );
     assert!(
         text.starts_with("# Provenance") && text.contains("# preset: modern\n"),

@@ -101,7 +101,7 @@ fn an_output_that_is_not_a_regular_file_is_refused_before_the_run() {
         .map(|e| e.file_name())
         .collect();
     assert_eq!(left, ["report.json"]);
-    assert!(!pmsim::output::staging_dir(&out).exists());
+    assert!(!pmsim::run::folder::staging_dir(&out).exists());
     // A named pipe as --diff-image is not replaced.
     let pipe = dir.join("diff.exr");
     mkfifo(&pipe);
@@ -154,7 +154,7 @@ fn a_stopped_run_replaces_an_earlier_runs_files_whole() {
         );
     }
     assert!(out.join("trace.csv").is_file() && out.join("plots/mine.txt").is_file());
-    assert!(!pmsim::output::staging_dir(&out).exists());
+    assert!(!pmsim::run::folder::staging_dir(&out).exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -220,7 +220,7 @@ fn sigterm_ends_loading_and_planning_within_a_second() {
         "{err}"
     );
     assert!(took < Duration::from_secs(1), "{took:?}");
-    assert!(!pmsim::output::staging_dir(&out).exists());
+    assert!(!pmsim::run::folder::staging_dir(&out).exists());
     // A sweep of a million points, interrupted while it is planned.
     let values: Vec<String> = (1..=1000).map(|v| (16 * v).to_string()).collect();
     let grid_a = format!("memory.photon_cache_kib={}", values.join(","));

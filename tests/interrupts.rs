@@ -55,7 +55,7 @@ fn an_interrupted_timing_run_keeps_its_counts_marked_incomplete() {
     ]);
     // The trace streams to its temporary name in the run's staging folder
     // (beside --out) once the chip model runs.
-    let staged = pmsim::output::staging_dir(&out);
+    let staged = pmsim::run::folder::staging_dir(&out);
     signal_when(&child, &staged.join(".trace.csv.partial"), libc::SIGINT);
     let (code, stderr) = finish(child);
     assert_eq!(code, Some(130), "{stderr}");
@@ -124,7 +124,7 @@ fn an_interrupted_sweep_says_what_finished_and_marks_the_rest() {
     ]);
     // Only the sweep gets the signal (as from `kill -INT`): it passes it on.
     let first = out.join("memory.photon_cache_kib=16");
-    let staged = pmsim::output::staging_dir(&first);
+    let staged = pmsim::run::folder::staging_dir(&first);
     signal_when(&child, &staged.join(".trace.csv.partial"), libc::SIGINT);
     let (code, stderr) = finish(child);
     assert_eq!(code, Some(130), "{stderr}");

@@ -108,11 +108,11 @@ fn perfetto_slices_never_overlap_on_a_track() {
 
 /// `docs/report.schema.json` is what the report types generate. Set
 /// `PMSIM_WRITE_SCHEMA=1` to write it after changing them (and raise
-/// `pmsim::run_report::SCHEMA_VERSION`).
+/// `pmsim::run::report::SCHEMA_VERSION`).
 #[test]
 fn the_committed_report_schema_is_the_generated_one() {
-    let path = crate::common::repo().join(pmsim::run_report::SCHEMA_PATH);
-    let generated = pmsim::run_report::json_schema();
+    let path = crate::common::repo().join(pmsim::run::report::SCHEMA_PATH);
+    let generated = pmsim::run::report::json_schema();
     if std::env::var_os("PMSIM_WRITE_SCHEMA").is_some() {
         std::fs::write(&path, &generated).unwrap();
     }
@@ -126,7 +126,7 @@ fn the_committed_report_schema_is_the_generated_one() {
 }
 
 fn report_schema() -> serde_json::Value {
-    read_json(&crate::common::repo().join(pmsim::run_report::SCHEMA_PATH))
+    read_json(&crate::common::repo().join(pmsim::run::report::SCHEMA_PATH))
 }
 
 /// Why `report` breaks `schema`, one line per error (empty if it holds).
@@ -173,7 +173,7 @@ fn every_modes_report_matches_the_schema() {
         let report = read_json(&out.join("report.json"));
         assert_eq!(
             report["schema_version"],
-            pmsim::run_report::SCHEMA_VERSION,
+            pmsim::run::report::SCHEMA_VERSION,
             "{name}"
         );
         let errors = schema_errors(&schema, &report);

@@ -133,7 +133,7 @@ pub fn collect(args: CollectArgs) -> Result<(), Error> {
             1 => "1 configuration key differs between them".to_string(),
             n => format!("{n} configuration keys differ between them"),
         },
-        rebuild: crate::provenance::shell_join(&command),
+        rebuild: crate::run::provenance::shell_join(&command),
         keys,
     };
     summary.write_tables(&args.out, &page, &[])?;

@@ -604,7 +604,7 @@ fn spec(name: &str) -> Spec {
 /// The scene.toml of a scene folder, or `None` for the embedded box.
 fn scene_path(scene: &str) -> Option<PathBuf> {
     (scene != "cornell")
-        .then(|| crate::setup::absolute(&Path::new("scenes").join(scene).join("scene.toml")))
+        .then(|| crate::run::setup::absolute(&Path::new("scenes").join(scene).join("scene.toml")))
 }
 
 fn number(report: &Value, path: &[&str]) -> f64 {
@@ -931,7 +931,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     let jobs = runner::jobs_or_cores(args.jobs)?;
     let started = std::time::Instant::now();
     output::create_dir(&args.out)?;
-    let out = crate::setup::absolute(&args.out);
+    let out = crate::run::setup::absolute(&args.out);
     let series: Vec<Option<&str>> = match &spec.series {
         Some(s) => s.values.iter().map(|v| Some(*v)).collect(),
         None => vec![None],

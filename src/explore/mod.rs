@@ -115,14 +115,14 @@ fn sram_markdown(report: &serde_json::Value) -> String {
 pub fn write_timing_extras(
     out: &Path,
     chip_markdown: &str,
-    report: &crate::run_report::RunReport,
-    provenance: &crate::provenance::Provenance,
+    report: &crate::run::report::RunReport,
+    provenance: &crate::run::provenance::Provenance,
     trace: &Path,
     config: &crate::Config,
 ) -> Result<(), Error> {
-    let mut md = crate::provenance::insert_after_title(chip_markdown, &provenance.markdown());
+    let mut md = crate::run::provenance::insert_after_title(chip_markdown, &provenance.markdown());
     let latencies = match &report.results {
-        crate::run_report::ModeResults::Timing(r) => r.latencies.as_slice(),
+        crate::run::report::ModeResults::Timing(r) => r.latencies.as_slice(),
         _ => &[],
     };
     let report = serde_json::to_value(report).expect("report serialises");

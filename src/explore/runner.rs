@@ -15,10 +15,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::error::Error;
-use crate::{interrupt, output};
-
-/// Why a point has no report: written by the runner into the point's folder.
-pub const ERROR_FILE: &str = "error.txt";
+use crate::interrupt;
+pub use crate::run::folder::{ERROR_FILE, clear_error};
 
 /// What every point of a sweep shares: `pmsim run`'s arguments before the point's own.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -59,8 +57,8 @@ impl BaseArgs {
     /// The base configuration as a run would resolve it; checking it
     /// first makes a typo fail once, not once per point.
     pub fn config(&self) -> Result<crate::Config, Error> {
-        let scene = crate::setup::load_scene(self.scene.as_deref())?;
-        crate::setup::build_config(
+        let scene = crate::run::setup::load_scene(self.scene.as_deref())?;
+        crate::run::setup::build_config(
             &scene,
             self.preset.as_deref(),
             self.config.as_deref(),
@@ -73,8 +71,8 @@ impl BaseArgs {
         RunBase {
             mode: mode.to_string(),
             preset: self.preset.clone(),
-            config: self.config.as_deref().map(crate::setup::absolute),
-            scene: self.scene.as_deref().map(crate::setup::absolute),
+            config: self.config.as_deref().map(crate::run::setup::absolute),
+            scene: self.scene.as_deref().map(crate::run::setup::absolute),
             sets: self.sets.clone(),
         }
     }
@@ -136,7 +134,7 @@ pub fn point_name(assignments: &[(String, String)]) -> String {
         .collect();
     // File names are limited to 255 bytes on common filesystems.
     if name.len() > 200 {
-        let hash = crate::provenance::sha256_hex(name.as_bytes());
+        let hash = crate::run::provenance::sha256_hex(name.as_bytes());
         format!("{}~{}", &name[..180], &hash[..16])
     } else {
         name
@@ -185,28 +183,15 @@ pub fn jobs_or_cores(jobs: Option<usize>) -> Result<usize, Error> {
             key: "--jobs".into(),
             message: "must be at least 1".into(),
         }),
-        Some(n) if n > crate::setup::MAX_THREADS => Err(Error::Config {
+        Some(n) if n > crate::run::setup::MAX_THREADS => Err(Error::Config {
             key: "--jobs".into(),
             message: format!(
                 "must be at most {} (got {n}); each job is a pmsim process",
-                crate::setup::MAX_THREADS
+                crate::run::setup::MAX_THREADS
             ),
         }),
         Some(n) => Ok(n),
         None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
-    }
-}
-
-/// Forget a point's earlier error, so that a folder's `error.txt` always
-/// belongs to its latest run.
-pub fn clear_error(point_dir: &Path) -> Result<(), Error> {
-    let path = point_dir.join(ERROR_FILE);
-    match std::fs::remove_file(&path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Output {
-            path,
-            message: e.to_string(),
-        }),
-        _ => Ok(()),
     }
 }
 
@@ -234,12 +219,7 @@ fn run_one(exe: &Path, base: &RunBase, dir: &Path, point: &Point) -> Result<Outc
         }
         Err(e) => (None, format!("cannot start {}: {e}", exe.display())),
     };
-    output::create_dir(&point_dir)?;
-    let code = exit_code.map_or("none (killed)".to_string(), |c| c.to_string());
-    output::write_atomic(
-        &point_dir.join(ERROR_FILE),
-        format!("exit code {code}\n{message}\n").as_bytes(),
-    )?;
+    crate::run::folder::write_error(&point_dir, exit_code, &message)?;
     Ok(Outcome::Failed { exit_code, message })
 }
 

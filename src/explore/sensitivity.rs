@@ -117,7 +117,7 @@ pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
         });
         changes.push((key, old.to_string(), new_value));
     }
-    let out = crate::setup::absolute(&args.out);
+    let out = crate::run::setup::absolute(&args.out);
     output::create_dir(&out)?;
     let base = args.base.run_base("timing");
     let jobs = runner::jobs_or_cores(args.jobs)?;

@@ -224,7 +224,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         output::check_writable(path)?;
     }
     output::create_dir(out)?;
-    let out = crate::setup::absolute(out);
+    let out = crate::run::setup::absolute(out);
     let text = format!(
         "# Written by `pmsim sweep`; `pmsim sweep --collect` reads it.\n{}",
         toml::to_string(&file).expect("sweep file serialises")
@@ -255,7 +255,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
             runner::clear_error(&out.join(&p.name))?;
             let mut command = vec![exe.display().to_string()];
             command.extend(file.base.run_args(p, &out.join(&p.name)));
-            lines.push_str(&crate::provenance::shell_join(&command));
+            lines.push_str(&crate::run::provenance::shell_join(&command));
             lines.push('\n');
         }
         output::write_atomic(jobs_file, lines.as_bytes())?;
@@ -290,10 +290,11 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
 /// would run now (by their SHA-256 in the report's provenance).
 fn points_to_resume(file: &SweepFile, out: &Path, points: Vec<Point>) -> Result<Vec<Point>, Error> {
     let base = &file.base;
-    let scene = crate::setup::load_scene(base.scene.as_deref())?;
-    let scene_sha256 = crate::provenance::Provenance::new(base.scene.as_deref(), None, None, "")?
-        .scene
-        .sha256;
+    let scene = crate::run::setup::load_scene(base.scene.as_deref())?;
+    let scene_sha256 =
+        crate::run::provenance::Provenance::new(base.scene.as_deref(), None, None, "")?
+            .scene
+            .sha256;
     let done = |p: &Point| -> bool {
         let dir = out.join(&p.name);
         if dir.join(ERROR_FILE).exists() {
@@ -304,7 +305,7 @@ fn points_to_resume(file: &SweepFile, out: &Path, points: Vec<Point>) -> Result<
         };
         let sets: Vec<String> = base.sets.iter().chain(&p.sets).cloned().collect();
         // A point whose configuration does not build runs, to fail as itself.
-        let Ok(config) = crate::setup::build_config(
+        let Ok(config) = crate::run::setup::build_config(
             &scene,
             base.preset.as_deref(),
             base.config.as_deref(),
@@ -312,10 +313,10 @@ fn points_to_resume(file: &SweepFile, out: &Path, points: Vec<Point>) -> Result<
         ) else {
             return false;
         };
-        let config_sha256 = crate::provenance::sha256_hex(config.to_toml().as_bytes());
+        let config_sha256 = crate::run::provenance::sha256_hex(config.to_toml().as_bytes());
         let provenance = &report["provenance"];
         report["complete"] == Value::Bool(true)
-            && report["schema_version"] == crate::run_report::SCHEMA_VERSION
+            && report["schema_version"] == crate::run::report::SCHEMA_VERSION
             && report["mode"] == base.mode.as_str()
             && provenance["config_sha256"] == config_sha256.as_str()
             && provenance["scene"]["sha256"] == scene_sha256.as_str()

@@ -3,13 +3,76 @@
 //! Each measurement is a child `pmsim run` (functional, then timing mode,
 //! same `--threads`), timed from outside and reaped with `wait4` for its
 //! peak resident memory; the simulated cycles and memory requests come from
-//! the child's `report.json`.
+//! the child's `report.json`. With `--frame`, photon tracing and the
+//! functional frame are timed in this process instead ([`frame`]).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-use pmsim::error::Error;
+use crate::chip::simulate;
+use crate::error::Error;
+use crate::photon::trace_photon_maps;
+use crate::render::functional::render_with_maps;
+use crate::run::checks::thread_pool;
+use crate::run::setup::{build_config, load_scene};
+
+/// The arguments of `pmsim bench`.
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// A workload to measure (repeatable; default all): cornell-128,
+    /// cornell-256, large-128, cornell-128-2chips.
+    #[arg(long = "workload")]
+    pub workloads: Vec<String>,
+    /// Override one configuration key in every run (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Worker threads of every run (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// A chip preset for every run.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Instead: time photon tracing and the functional frame in-process,
+    /// with rays and gathers per second.
+    #[arg(long)]
+    pub frame: bool,
+    /// After the table: the chip kernel's instructions per memory line
+    /// request on a 32x32 frame (`perf stat` where the machine counts
+    /// instructions, else callgrind: about 5 minutes).
+    #[arg(long)]
+    pub instructions: bool,
+    /// With --frame: scene.toml of a scene folder (default: the embedded Cornell box).
+    #[arg(long, requires = "frame")]
+    pub scene: Option<PathBuf>,
+    /// With --frame: frames to render; the median is reported.
+    #[arg(long, default_value_t = 3, requires = "frame")]
+    pub repeat: u32,
+    /// With --frame: also simulate the chip once and report simulated cycles per second.
+    #[arg(long, requires = "frame")]
+    pub timing: bool,
+}
+
+/// `pmsim bench`: the table of workloads (and the instruction count), or
+/// with `--frame` one frame in detail.
+pub fn bench(args: BenchArgs) -> Result<(), Error> {
+    if args.frame {
+        let timing = args.timing.then_some(args.preset);
+        return frame(args.scene, args.sets, args.repeat, args.threads, timing);
+    }
+    let mut extra = Vec::new();
+    if let Some(p) = args.preset {
+        extra.extend(["--preset".to_string(), p]);
+    }
+    for s in args.sets {
+        extra.extend(["--set".to_string(), s]);
+    }
+    run(&args.workloads, args.threads, &extra)?;
+    if args.instructions {
+        instructions(&extra)?;
+    }
+    Ok(())
+}
 
 /// A benchmark workload: a name and the `pmsim run` arguments that make it.
 pub struct Workload {
@@ -310,5 +373,89 @@ pub fn instructions(extra: &[String]) -> Result<(), Error> {
         report["cycles"].as_u64().unwrap_or(0)
     );
     let _ = std::fs::remove_dir_all(&scratch);
+    Ok(())
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+/// `pmsim bench --frame`: photon tracing and the functional frame of
+/// `scene_path`, timed in this process (the median of `repeat`), and with
+/// `timing` (its preset) the chip model once.
+fn frame(
+    scene_path: Option<PathBuf>,
+    sets: Vec<String>,
+    repeat: u32,
+    threads: Option<usize>,
+    timing: Option<Option<String>>,
+) -> Result<(), Error> {
+    let t = Instant::now();
+    let scene = load_scene(scene_path.as_deref())?;
+    let load_s = t.elapsed().as_secs_f64();
+    let preset = timing.clone().flatten();
+    let config = build_config(&scene, preset.as_deref(), None, &sets)?;
+    let pool = thread_pool(threads)?;
+    let repeat = repeat.max(1);
+    let (mut photon_s, mut frame_s) = (Vec::new(), Vec::new());
+    let mut last = None;
+    for _ in 0..repeat {
+        let t = Instant::now();
+        let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
+        photon_s.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let rendered = pool.install(|| render_with_maps(&scene, &maps, &config, &|_, _| {}));
+        frame_s.push(t.elapsed().as_secs_f64());
+        last = Some(rendered.work);
+    }
+    let w = last.expect("at least one frame");
+    let (photon, frame) = (median(photon_s), median(frame_s));
+    let rays = w.eye_rays
+        + w.eye_bounce_rays
+        + w.shadow_rays
+        + w.final_gather_rays
+        + w.final_gather_bounce_rays;
+    let gathers = w.caustic_gathers + w.importance_gathers + w.indirect_gathers;
+    println!(
+        "scene {} ({} triangles), {}x{}, {} threads, median of {repeat}",
+        scene.name,
+        scene.triangles.len(),
+        config.image.width,
+        config.image.height,
+        pool.current_num_threads()
+    );
+    println!("  load + BVH build      {:>10.3} s", load_s);
+    println!(
+        "  photon tracing        {:>10.3} s  {:>12.0} photon rays/s",
+        photon,
+        w.photon_rays as f64 / photon
+    );
+    println!("  frame (after maps)    {:>10.3} s", frame);
+    println!(
+        "  rays                  {:>10}    {:>12.0} rays per frame-second",
+        rays,
+        rays as f64 / frame
+    );
+    println!(
+        "  gathers               {:>10}    {:>12.0} gathers per frame-second",
+        gathers,
+        gathers as f64 / frame
+    );
+    if timing.is_some() {
+        let maps = pool.install(|| trace_photon_maps(&scene, &config.photons, config.seed));
+        let t = Instant::now();
+        let sim = simulate(&scene, &maps, &config, &|_, _| {})?;
+        let s = t.elapsed().as_secs_f64();
+        let reads: u64 = sim.report.units.iter().filter_map(|u| u.records_read).sum();
+        println!(
+            "  chip simulation       {:>10.3} s  {:>12.0} cycles/s, {:.0} memory reads/s ({} cycles, {:.3} ms simulated)",
+            s,
+            sim.cycles as f64 / s,
+            reads as f64 / s,
+            sim.cycles,
+            sim.report.frame_time_ms
+        );
+    }
     Ok(())
 }

@@ -13,8 +13,8 @@ use serde::Serialize;
 use crate::chip::report::Report as ChipReport;
 use crate::invariants::Invariants;
 use crate::memsim::MemoryReport;
-use crate::provenance::Provenance;
 use crate::render::functional::Work;
+use crate::run::provenance::Provenance;
 
 /// The version of the `report.json` format: raised whenever a field is
 /// renamed, removed or changes its meaning or unit (adding a field raises

@@ -49,14 +49,17 @@ pub struct Invocation {
 
 /// The scene files of the embedded Cornell box (as `scene::load_embedded_cornell` reads them).
 const EMBEDDED_CORNELL: &[(&str, &[u8])] = &[
-    ("scene.toml", include_bytes!("../scenes/cornell/scene.toml")),
+    (
+        "scene.toml",
+        include_bytes!("../../scenes/cornell/scene.toml"),
+    ),
     (
         "cornell.obj",
-        include_bytes!("../scenes/cornell/cornell.obj"),
+        include_bytes!("../../scenes/cornell/cornell.obj"),
     ),
     (
         "cornell.mtl",
-        include_bytes!("../scenes/cornell/cornell.mtl"),
+        include_bytes!("../../scenes/cornell/cornell.mtl"),
     ),
 ];
 
@@ -135,7 +138,7 @@ impl Provenance {
     ) -> Result<Provenance, Error> {
         let (path, files) = match scene_toml {
             Some(p) => (
-                crate::setup::absolute(p).display().to_string(),
+                crate::run::setup::absolute(p).display().to_string(),
                 scene_files(p)?,
             ),
             None => (
@@ -165,7 +168,8 @@ impl Provenance {
             invocation: Invocation {
                 command_line: shell_join(&args),
                 preset: preset.map(str::to_string),
-                config_file: config_file.map(|p| crate::setup::absolute(p).display().to_string()),
+                config_file: config_file
+                    .map(|p| crate::run::setup::absolute(p).display().to_string()),
             },
         })
     }
