@@ -147,7 +147,7 @@ fn the_chip_refuses_the_orders_it_cannot_issue() {
 fn an_experiment_is_one_command_with_a_table_and_a_plot() {
     let dir = crate::common::temp_dir("experiment-orders");
     let out = dir.join("orders");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+    let status = crate::common::pmsim_command(&[])
         .args(["experiment", "orders", "--out"])
         .arg(&out)
         .args(["--jobs", "2"])
@@ -222,7 +222,11 @@ fn the_noise_experiment_runs_its_reference_and_takes_a_scene() {
         crate::common::run_experiment(
             "sampling-noise",
             &out,
-            &[&["--scene", scene][..], &crate::common::TINY_EXPERIMENT].concat(),
+            &[
+                &["--scene", scene][..],
+                &crate::common::set_args(crate::common::TINY_EXPERIMENT),
+            ]
+            .concat(),
         )
     };
     let o = run("indirect");

@@ -7,23 +7,7 @@ use pmsim::photon::trace_photon_maps;
 use pmsim::scene::{self, Scene};
 use pmsim::{Config, Error};
 
-use crate::common::{committed_scene, config, render_quiet};
-
-/// A small workload: 16x16 pixels, few photons and final-gather rays.
-pub const SMALL: &[&str] = &[
-    "image.width=16",
-    "image.height=16",
-    "tile.size=8",
-    "photons.global=4000",
-    "photons.caustic=2000",
-    "direct.shadow_rays=4",
-    "gather.k=16",
-    "gather.importance_k=32",
-    "gather.caustic_k=16",
-    "final_gather.rays=16",
-    "reorder.hash_queues=16",
-    "reorder.queue_depth=8",
-];
+use crate::common::{SMALL, committed_scene, config, render_quiet};
 
 pub fn small(extra: &[&str]) -> Config {
     let sets: Vec<&str> = SMALL.iter().chain(extra).copied().collect();
@@ -167,7 +151,7 @@ fn a_controller_that_stops_reading_when_blocked_deadlocks_and_is_named() {
         args.extend(["--set", s]);
     }
     let t = std::time::Instant::now();
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+    let o = crate::common::pmsim_command(&[])
         .args(&args)
         .env("PMSIM_INJECT_FAULT", "stalling-controller")
         .output()

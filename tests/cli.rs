@@ -1,8 +1,6 @@
 //! The `pmsim` binary: outputs, exit codes, and no half-written files.
 
-use std::process::Command;
-
-use crate::common::{temp_dir, write_scene};
+use crate::common::{SMALL, pmsim, pmsim_command, stderr, stdout, temp_dir, write_scene};
 
 /// The files a timing run writes.
 const TIMING_OUTPUTS: [&str; 6] = [
@@ -13,13 +11,6 @@ const TIMING_OUTPUTS: [&str; 6] = [
     "trace.csv",
     "config.toml",
 ];
-
-fn pmsim(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_pmsim"))
-        .args(args)
-        .output()
-        .expect("pmsim runs")
-}
 
 #[test]
 fn run_writes_every_output() {
@@ -128,7 +119,7 @@ fn outputs_are_byte_identical_whatever_the_thread_count() {
                 "--set",
                 "sim.trace_interval_cycles=500",
             ]);
-            for s in crate::chip::SMALL {
+            for s in SMALL {
                 args.extend(["--set", s]);
             }
             let r = pmsim(&args);
@@ -138,8 +129,8 @@ fn outputs_are_byte_identical_whatever_the_thread_count() {
         .collect();
     // The provenance's command line names --threads and --out; the rest must agree.
     for f in TIMING_OUTPUTS {
-        let a = crate::explore::without_invocation(&runs[0], f);
-        let b = crate::explore::without_invocation(&runs[1], f);
+        let a = crate::common::without_invocation(&runs[0], f);
+        let b = crate::common::without_invocation(&runs[1], f);
         assert!(a == b, "{f} differs between 1 and 2 threads");
     }
     for out in runs {
@@ -150,7 +141,7 @@ fn outputs_are_byte_identical_whatever_the_thread_count() {
 #[test]
 fn the_embedded_scene_needs_no_files() {
     let dir = temp_dir("cli-anywhere");
-    let r = Command::new(env!("CARGO_BIN_EXE_pmsim"))
+    let r = pmsim_command(&[])
         .current_dir(&dir)
         .args([
             "run",
@@ -172,7 +163,7 @@ fn timing_run_is_the_default_and_writes_trace_and_reports() {
     let out = temp_dir("cli-timing");
     let o = out.to_str().unwrap();
     let mut args = vec!["run", "--out", o, "--quiet", "--preset", "modern"];
-    for s in crate::chip::SMALL {
+    for s in SMALL {
         args.extend(["--set", s]);
     }
     args.extend([
@@ -249,6 +240,30 @@ fn presets_are_listed_and_unknown_ones_refused() {
         assert!(
             std::fs::read_dir(&out).unwrap().next().is_none(),
             "{set}: wrote output"
+        );
+    }
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in [
+        &["run"][..],
+        &["presets"],
+        &["presets", "show"],
+        &["bench"],
+        &["compare"],
+        &["sweep"],
+        &["sensitivity"],
+        &["keys"],
+    ] {
+        let mut args = sub.to_vec();
+        args.push("--help");
+        let r = pmsim(&args);
+        assert!(r.status.success(), "{sub:?}: {}", stderr(&r));
+        assert!(
+            stdout(&r).contains("Usage: pmsim"),
+            "{sub:?}: {}",
+            stdout(&r)
         );
     }
 }

@@ -4,11 +4,10 @@
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde::Deserialize;
 
-use crate::common::{repo, temp_dir};
+use crate::common::{FOUR_PIXELS, pmsim_command, repo, temp_dir};
 
 #[derive(Deserialize)]
 struct Table {
@@ -41,16 +40,6 @@ struct Generate {
 }
 
 const GROUPS: [&str; 6] = ["obj", "mtl", "scene.toml", "set", "config", "cli"];
-
-/// Settings that make a run that gets as far as rendering take milliseconds.
-const TINY: [&str; 6] = [
-    "image.width=4",
-    "image.height=4",
-    "photons.global=200",
-    "photons.caustic=0",
-    "final_gather.rays=4",
-    "direct.shadow_rays=1",
-];
 
 fn corpus() -> PathBuf {
     repo().join("tests/corpus")
@@ -178,16 +167,13 @@ fn run_case(case: &Case, scratch: &Path) -> Result<(), String> {
             extra.extend(["--out".into(), out.to_str().unwrap().into()]);
         }
         if case.tiny {
-            for s in TINY {
-                extra.extend(["--set".into(), s.into()]);
+            for s in FOUR_PIXELS {
+                extra.extend(["--set".into(), s.to_string()]);
             }
         }
         args.splice(1..1, extra);
     }
-    let r = Command::new(env!("CARGO_BIN_EXE_pmsim"))
-        .args(&args)
-        .output()
-        .expect("pmsim runs");
+    let r = pmsim_command(&[]).args(&args).output().expect("pmsim runs");
     let stderr = String::from_utf8_lossy(&r.stderr);
     let code = r.status.code();
     let mut problems = Vec::new();

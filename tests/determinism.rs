@@ -7,7 +7,7 @@
 use pmsim::output::image_digest;
 use pmsim::scene::load_embedded_cornell;
 
-use crate::common::{config, render_quiet};
+use crate::common::{config, pmsim_ok, render_quiet, set_args};
 
 const SMALL: &[&str] = &[
     "image.width=32",
@@ -95,28 +95,17 @@ fn assert_same_run(a: &std::path::Path, b: &std::path::Path, what: &str) {
     assert!(names.contains(&"report.json".to_string()), "{names:?}");
     for f in &names {
         assert!(
-            crate::explore::without_invocation(a, f) == crate::explore::without_invocation(b, f),
+            crate::common::without_invocation(a, f) == crate::common::without_invocation(b, f),
             "{what}: {f} differs"
         );
     }
 }
 
-fn pmsim(args: &[&str]) {
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
-
-const TINY_SETS: [&str; 8] = [
-    "--set",
+/// A 16x16 run with a trace row every 2000 cycles.
+const TINY_SETS: &[&str] = &[
     "image.width=16",
-    "--set",
     "image.height=16",
-    "--set",
     "photons.global=3000",
-    "--set",
     "sim.trace_interval_cycles=2000",
 ];
 
@@ -129,8 +118,8 @@ fn every_mode_writes_the_same_bytes_on_a_repeat_and_on_more_threads() {
             let mut args = vec!["run", "--quiet", "--mode", mode, "--threads", threads];
             let out_s = out.to_str().unwrap().to_string();
             args.extend(["--out", &out_s]);
-            args.extend(TINY_SETS);
-            pmsim(&args);
+            args.extend(set_args(TINY_SETS));
+            pmsim_ok(&args);
             out
         };
         let one = run("one", "1");
@@ -152,14 +141,14 @@ fn a_sweep_point_is_the_same_run_alone() {
     let dir = crate::common::temp_dir("determinism-sweep-point");
     let sweep = dir.join("sweep");
     let mut args = vec!["sweep", "--out", sweep.to_str().unwrap(), "--jobs", "2"];
-    args.extend(TINY_SETS);
+    args.extend(set_args(TINY_SETS));
     args.extend(["--grid", "memory.photon_cache_kib=4,64"]);
-    pmsim(&args);
+    pmsim_ok(&args);
     let alone = dir.join("alone");
     let mut args = vec!["run", "--quiet", "--out", alone.to_str().unwrap()];
-    args.extend(TINY_SETS);
+    args.extend(set_args(TINY_SETS));
     args.extend(["--set", "memory.photon_cache_kib=4"]);
-    pmsim(&args);
+    pmsim_ok(&args);
     assert_same_run(
         &sweep.join("memory.photon_cache_kib=4"),
         &alone,
@@ -176,8 +165,8 @@ fn an_experiment_writes_the_same_table_and_plot_whatever_the_jobs() {
         let out = dir.join(format!("jobs{jobs}"));
         let out_s = out.to_str().unwrap().to_string();
         let mut args = vec!["experiment", "cache", "--out", &out_s, "--jobs", jobs];
-        args.extend(TINY_SETS);
-        pmsim(&args);
+        args.extend(set_args(TINY_SETS));
+        pmsim_ok(&args);
         outs.push(out);
     }
     for f in ["results.md", "cache.svg"] {

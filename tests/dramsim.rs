@@ -112,7 +112,7 @@ mod with_the_feature {
 #[test]
 fn dramsim3_without_the_feature_is_a_configuration_error() {
     let out = crate::common::temp_dir("dramsim3-missing");
-    let r = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+    let r = crate::common::pmsim_command(&[])
         .args([
             "run",
             "--quiet",

@@ -4,40 +4,16 @@
 //! a NaN image, and the OBJ and MTL loaders on arbitrary bytes.
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use proptest::prelude::*;
 
-use crate::common::{temp_dir, write_scene};
-
-const TINY: [&str; 10] = [
-    "--set",
-    "image.width=4",
-    "--set",
-    "image.height=4",
-    "--set",
-    "photons.global=200",
-    "--set",
-    "photons.caustic=0",
-    "--set",
-    "final_gather.rays=4",
-];
+use crate::common::{
+    FOUR_PIXELS, pmsim, pmsim_command, pmsim_with_fault, set_args, stderr, temp_dir, write_scene,
+};
 
 const MTL: &str = "newmtl white\nKd 0.5 0.5 0.5\nnewmtl light\nKe 1 1 1\n";
-
-fn pmsim(args: &[&str], fault: Option<&str>) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pmsim"));
-    c.args(args).stdin(Stdio::null());
-    if let Some(f) = fault {
-        c.env("PMSIM_INJECT_FAULT", f);
-    }
-    c.output().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into()
-}
 
 fn mkfifo(path: &Path) {
     let c = std::ffi::CString::new(path.to_str().unwrap()).unwrap();
@@ -47,7 +23,7 @@ fn mkfifo(path: &Path) {
 
 fn run_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec!["run", "--quiet", "--out", out];
-    args.extend(TINY);
+    args.extend(set_args(FOUR_PIXELS));
     args.extend(extra);
     args
 }
@@ -60,10 +36,10 @@ fn a_named_pipe_as_an_input_is_refused_at_once() {
     mkfifo(&dir.join("scene.obj"));
     let out = dir.join("out");
     let started = Instant::now();
-    let o = pmsim(
-        &run_args(out.to_str().unwrap(), &["--scene", toml.to_str().unwrap()]),
-        None,
-    );
+    let o = pmsim(&run_args(
+        out.to_str().unwrap(),
+        &["--scene", toml.to_str().unwrap()],
+    ));
     assert!(started.elapsed() < Duration::from_secs(10));
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(
@@ -74,7 +50,7 @@ fn a_named_pipe_as_an_input_is_refused_at_once() {
     // --config too.
     let config = dir.join("c.toml");
     mkfifo(&config);
-    let o = pmsim(&["run", "--config", config.to_str().unwrap()], None);
+    let o = pmsim(&["run", "--config", config.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("is a named pipe"), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).unwrap();
@@ -85,10 +61,7 @@ fn an_output_that_is_not_a_regular_file_is_refused_before_the_run() {
     let dir = temp_dir("hostile-out-folder");
     let out = dir.join("out");
     std::fs::create_dir_all(out.join("report.json")).unwrap();
-    let o = pmsim(
-        &run_args(out.to_str().unwrap(), &["--mode", "functional"]),
-        None,
-    );
+    let o = pmsim(&run_args(out.to_str().unwrap(), &["--mode", "functional"]));
     assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("report.json: exists and is a folder"),
@@ -107,10 +80,7 @@ fn an_output_that_is_not_a_regular_file_is_refused_before_the_run() {
     mkfifo(&pipe);
     let reference = crate::common::repo().join("scenes/cornell/reference_64.exr");
     let r = reference.to_str().unwrap();
-    let o = pmsim(
-        &["compare", r, r, "--diff-image", pipe.to_str().unwrap()],
-        None,
-    );
+    let o = pmsim(&["compare", r, r, "--diff-image", pipe.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("exists and is a named pipe"),
@@ -125,7 +95,7 @@ fn a_stopped_run_replaces_an_earlier_runs_files_whole() {
     let dir = temp_dir("hostile-stale");
     let out = dir.join("out");
     let o_str = out.to_str().unwrap();
-    let o = pmsim(&run_args(o_str, &["--perfetto"]), None);
+    let o = pmsim(&run_args(o_str, &["--perfetto"]));
     assert!(o.status.success(), "{}", stderr(&o));
     for f in [
         "image.exr",
@@ -136,7 +106,7 @@ fn a_stopped_run_replaces_an_earlier_runs_files_whole() {
         assert!(out.join(f).is_file(), "{f}");
     }
     std::fs::write(out.join("plots/mine.txt"), "a user's file").unwrap();
-    let o = pmsim(&run_args(o_str, &["--max-cycles", "1"]), None);
+    let o = pmsim(&run_args(o_str, &["--max-cycles", "1"]));
     assert_eq!(o.status.code(), Some(7), "{}", stderr(&o));
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
@@ -163,9 +133,9 @@ fn a_non_finite_pixel_fails_the_run_in_every_mode() {
     let dir = temp_dir("hostile-nan");
     for mode in ["timing", "functional", "memory"] {
         let out = dir.join(mode);
-        let o = pmsim(
+        let o = pmsim_with_fault(
             &run_args(out.to_str().unwrap(), &["--mode", mode]),
-            Some("nan-pixel"),
+            "nan-pixel",
         );
         assert_eq!(o.status.code(), Some(8), "{mode}: {}", stderr(&o));
         assert!(
@@ -186,8 +156,7 @@ fn a_non_finite_pixel_fails_the_run_in_every_mode() {
 /// SIGTERM `args` once `ready` holds, and return the exit code, stderr and
 /// how long the exit took after the signal.
 fn terminate(args: &[&str], ready: impl Fn() -> bool) -> (Option<i32>, String, Duration) {
-    let child = Command::new(env!("CARGO_BIN_EXE_pmsim"))
-        .args(args)
+    let child = pmsim_command(args)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -402,7 +371,7 @@ fn a_full_disk_leaves_the_earlier_run_whole_and_exits_4() {
     let _unmount = Tmpfs(disk.clone());
     let out = disk.join("out");
     let out_s = out.to_str().unwrap();
-    let small = pmsim(&run_args(out_s, &["--mode", "functional"]), None);
+    let small = pmsim(&run_args(out_s, &["--mode", "functional"]));
     assert!(small.status.success(), "{}", stderr(&small));
     let before: Vec<(String, Vec<u8>)> = {
         let mut files: Vec<_> = std::fs::read_dir(&out)
@@ -417,7 +386,7 @@ fn a_full_disk_leaves_the_earlier_run_whole_and_exits_4() {
     };
     let mut args = run_args(out_s, &["--mode", "functional"]);
     args.extend(["--set", "image.width=256", "--set", "image.height=256"]);
-    let full = pmsim(&args, None);
+    let full = pmsim(&args);
     assert_eq!(full.status.code(), Some(4), "{}", stderr(&full));
     assert!(
         stderr(&full).contains("No space left on device"),

@@ -3,13 +3,13 @@
 //! says what finished.
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::temp_dir;
+use crate::common::{read_json, temp_dir};
 
 fn spawn(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_pmsim"))
+    crate::common::pmsim_command(&[])
         .args(args)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -35,10 +35,6 @@ fn finish(child: Child) -> (Option<i32>, String) {
     (o.status.code(), String::from_utf8_lossy(&o.stderr).into())
 }
 
-fn read_json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
-}
-
 #[test]
 fn an_interrupted_timing_run_keeps_its_counts_marked_incomplete() {
     let dir = temp_dir("interrupt-timing");
@@ -60,7 +56,7 @@ fn an_interrupted_timing_run_keeps_its_counts_marked_incomplete() {
     let (code, stderr) = finish(child);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(stderr.contains("error: interrupted: at cycle"), "{stderr}");
-    let report = read_json(&out.join("report.json"));
+    let report = read_json(out.join("report.json"));
     assert_eq!(report["complete"], false);
     assert!(
         report["stopped"]
@@ -139,7 +135,7 @@ fn an_interrupted_sweep_says_what_finished_and_marks_the_rest() {
         .map(|l| l.split(',').nth(1).unwrap())
         .collect();
     assert_eq!(statuses, ["stopped", "missing", "missing"], "{csv}");
-    assert_eq!(read_json(&first.join("report.json"))["complete"], false);
+    assert_eq!(read_json(first.join("report.json"))["complete"], false);
     let error = std::fs::read_to_string(first.join("error.txt")).unwrap();
     assert!(
         error.starts_with("exit code 130\ninterrupted: at cycle"),

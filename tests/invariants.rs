@@ -2,16 +2,13 @@
 //! broken one is an error with exit code 8 and leaves no image.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-use crate::common::temp_dir;
-use crate::watchdogs::TINY;
+use crate::common::{SIXTEEN, pmsim_command, set_args, temp_dir};
 
 fn run(out: &Path, extra: &[&str], fault: Option<&str>) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pmsim"));
-    c.args(["run", "--quiet", "--out", out.to_str().unwrap()])
-        .args(TINY)
-        .args(extra);
+    let mut c = pmsim_command(&["run", "--quiet", "--out", out.to_str().unwrap()]);
+    c.args(set_args(SIXTEEN)).args(extra);
     match fault {
         Some(f) => c.env("PMSIM_INJECT_FAULT", f),
         None => c.env_remove("PMSIM_INJECT_FAULT"),
@@ -156,9 +153,8 @@ fn a_stopped_run_skips_the_checks_of_a_finished_one() {
 fn in_a_sweep_a_broken_invariant_is_a_failed_point() {
     let dir = temp_dir("invariants-sweep");
     let out = dir.join("sweep");
-    let o = Command::new(env!("CARGO_BIN_EXE_pmsim"))
-        .args(["sweep", "--out", out.to_str().unwrap(), "--jobs", "1"])
-        .args(TINY)
+    let o = pmsim_command(&["sweep", "--out", out.to_str().unwrap(), "--jobs", "1"])
+        .args(set_args(SIXTEEN))
         .args(["--grid", "memory.photon_cache_kib=16"])
         .env("PMSIM_INJECT_FAULT", "pixel")
         .output()

@@ -124,7 +124,7 @@ fn the_kernels_agree_on_the_snapshot_configurations() {
     let caustics = committed_scene("caustics");
     // The configurations behind `traces/*.snap` (see `tests/snapshots.rs`).
     let with = |extra: &[&'static str]| -> Vec<&'static str> {
-        crate::snapshots::TINY
+        crate::common::TINY
             .iter()
             .chain(extra)
             .chain(&["sim.trace_interval_cycles=2000"])
@@ -177,7 +177,7 @@ fn the_kernels_agree_cycle_by_cycle() {
 fn the_kernels_agree_on_hostile_configurations() {
     let cornell = scene::load_embedded_cornell().unwrap();
     for (what, sets) in crate::hostile::hostile() {
-        let mut all: Vec<&str> = crate::chip::SMALL.to_vec();
+        let mut all: Vec<&str> = crate::common::SMALL.to_vec();
         all.extend(sets.iter().copied());
         println!("{what}");
         same_outputs(&cornell, &all, false);

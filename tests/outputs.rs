@@ -4,46 +4,18 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Command, Output};
 
-use crate::common::temp_dir;
-
-fn pmsim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pmsim"))
-        .args(args)
-        .output()
-        .expect("pmsim runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// `args` with `--set` of every key of the chip tests' small workload.
-fn with_small<'a>(args: &[&'a str]) -> Vec<&'a str> {
-    let mut v = args.to_vec();
-    for s in crate::chip::SMALL {
-        v.extend(["--set", s]);
-    }
-    v
-}
+use crate::common::{SMALL, pmsim, pmsim_command, read_json, stderr, temp_dir, with_sets};
 
 /// A small timing run into `dir/run`, which it returns.
 fn small_run(dir: &Path) -> std::path::PathBuf {
     let run = dir.join("run");
-    let r = pmsim(&with_small(&[
-        "run",
-        "--quiet",
-        "--out",
-        run.to_str().unwrap(),
-    ]));
+    let r = pmsim(&with_sets(
+        &["run", "--quiet", "--out", run.to_str().unwrap()],
+        SMALL,
+    ));
     assert!(r.status.success(), "{}", stderr(&r));
     run
-}
-
-fn read_json(path: &Path) -> serde_json::Value {
-    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_slice(&bytes).unwrap()
 }
 
 /// [ns] A trace-event time as Perfetto's JSON importer takes it:
@@ -61,17 +33,20 @@ fn perfetto_slices_never_overlap_on_a_track() {
     for clock in ["0.5", "0.7", "1.5"] {
         let out = dir.join(clock);
         let clock_key = format!("chip.clock_ghz={clock}");
-        let r = pmsim(&with_small(&[
-            "run",
-            "--perfetto",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-            "--set",
-            &clock_key,
-        ]));
+        let r = pmsim(&with_sets(
+            &[
+                "run",
+                "--perfetto",
+                "--quiet",
+                "--out",
+                out.to_str().unwrap(),
+                "--set",
+                &clock_key,
+            ],
+            SMALL,
+        ));
         assert!(r.status.success(), "{clock} GHz: {}", stderr(&r));
-        let timeline = read_json(&out.join("trace.perfetto.json"));
+        let timeline = read_json(out.join("trace.perfetto.json"));
         let mut tracks: BTreeMap<(u64, u64), Vec<(i64, i64)>> = BTreeMap::new();
         for e in timeline["traceEvents"].as_array().unwrap() {
             // Every time is a whole nanosecond, so no reader rounds it differently.
@@ -126,7 +101,7 @@ fn the_committed_report_schema_is_the_generated_one() {
 }
 
 fn report_schema() -> serde_json::Value {
-    read_json(&crate::common::repo().join(pmsim::run::report::SCHEMA_PATH))
+    read_json(crate::common::repo().join(pmsim::run::report::SCHEMA_PATH))
 }
 
 /// Why `report` breaks `schema`, one line per error (empty if it holds).
@@ -168,9 +143,9 @@ fn every_modes_report_matches_the_schema() {
         let out = dir.join(name);
         let mut args = vec!["run", "--quiet", "--out", out.to_str().unwrap()];
         args.extend(extra);
-        let r = pmsim(&with_small(&args));
+        let r = pmsim(&with_sets(&args, SMALL));
         assert_eq!(r.status.code(), code, "{name}: {}", stderr(&r));
-        let report = read_json(&out.join("report.json"));
+        let report = read_json(out.join("report.json"));
         assert_eq!(
             report["schema_version"],
             pmsim::run::report::SCHEMA_VERSION,
@@ -294,7 +269,7 @@ fn a_closed_pipe_ends_every_command_quietly() {
         &["--help"],
     ];
     for args in commands {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        let mut child = pmsim_command(&[])
             .args(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())

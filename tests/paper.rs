@@ -212,7 +212,7 @@ fn the_sequential_cache_makes_no_more_records_than_the_per_tile_one() {
 fn the_chip_experiment_gives_frames_per_second_and_sram_area() {
     let dir = crate::common::temp_dir("experiment-chip-512");
     let out = dir.join("chip-512");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+    let status = crate::common::pmsim_command(&[])
         .args(["experiment", "chip-512", "--out"])
         .arg(&out)
         .args([
@@ -305,7 +305,11 @@ fn tiles_cut_photon_traffic_less_on_the_forest_than_on_the_box() {
 fn the_importance_experiment_gives_the_rays_for_equal_noise() {
     let dir = crate::common::temp_dir("experiment-importance");
     let out = dir.join("importance");
-    let o = crate::common::run_experiment("importance", &out, &crate::common::TINY_EXPERIMENT);
+    let o = crate::common::run_experiment(
+        "importance",
+        &out,
+        &crate::common::set_args(crate::common::TINY_EXPERIMENT),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let md = std::fs::read_to_string(out.join("results.md")).unwrap();
     assert!(md.contains("scene `skylight`"), "{md}");

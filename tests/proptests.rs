@@ -2,7 +2,9 @@
 //! the configuration validator panic, each refusal is a documented error
 //! (exit code 3 for scenes, 2 for configurations), what they accept is sane,
 //! and every configuration the validator accepts renders a tiny scene to
-//! the end, in both modes, or stops with a documented error.
+//! the end in both modes, with the chip's image equal to the functional
+//! one, unless the chip model refuses it up front (exit code 2): a deadlock
+//! fails the test.
 //!
 //! The runs are deterministic: the seed is fixed unless `PROPTEST_RNG_SEED`
 //! is set, and each property has its own number of cases unless
@@ -737,14 +739,12 @@ proptest! {
                 sim.pixels == functional.pixels,
                 "the chip's image differs from the functional image"
             ),
-            Err(e) => {
-                // A refused configuration (2) or a deadlock (5); no other error
-                // can come from a run that writes nothing.
-                prop_assert!(matches!(e.exit_code(), 2 | 5), "{}", e);
-                if e.exit_code() == 5 {
-                    prop_assert!(e.to_string().contains("deadlock"), "{}", e);
-                }
-            }
+            // A refused configuration (exit code 2) is the only error a run
+            // that writes nothing may end with. A deadlock (5) fails the
+            // case: docs/architecture.md ("Why the chip cannot deadlock")
+            // argues that no accepted configuration can deadlock, and this
+            // test is what holds it to that.
+            Err(e) => prop_assert_eq!(e.exit_code(), 2, "{}", e),
         }
     }
 }

@@ -6,16 +6,7 @@ use pmsim::output::image_digest;
 use pmsim::scene::load_embedded_cornell;
 
 use crate::chip::simulate_quiet;
-use crate::common::{committed_scene, config, render_quiet};
-
-pub const TINY: &[&str] = &[
-    "image.width=8",
-    "image.height=8",
-    "photons.global=3000",
-    "photons.caustic=2000",
-    "final_gather.rays=8",
-    "tile.size=4",
-];
+use crate::common::{TINY, committed_scene, config, render_quiet};
 
 fn tiny(scene: &pmsim::scene::Scene) -> serde_json::Value {
     let c = config(TINY);

@@ -1,26 +1,7 @@
 //! `--max-cycles` and `--timeout`: a stopped run says so with its own exit
 //! code and a report marked incomplete; in a sweep it is a row of its own.
 
-use std::process::Command;
-
-use crate::common::temp_dir;
-
-fn pmsim(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_pmsim"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-/// `--set`s of a 16x16 run with few photons.
-pub const TINY: [&str; 6] = [
-    "--set",
-    "image.width=16",
-    "--set",
-    "image.height=16",
-    "--set",
-    "photons.global=2000",
-];
+use crate::common::{SIXTEEN, pmsim, set_args, temp_dir};
 
 #[test]
 fn max_cycles_stops_the_run_with_a_report_marked_incomplete() {
@@ -29,7 +10,7 @@ fn max_cycles_stops_the_run_with_a_report_marked_incomplete() {
     let mut args = vec!["run", "--quiet", "--max-cycles", "5000", "--out"];
     let out_s = out.to_str().unwrap();
     args.push(out_s);
-    args.extend(TINY);
+    args.extend(set_args(SIXTEEN));
     let o = pmsim(&args);
     assert_eq!(o.status.code(), Some(7));
     let stderr = String::from_utf8_lossy(&o.stderr);
@@ -48,7 +29,7 @@ fn max_cycles_stops_the_run_with_a_report_marked_incomplete() {
     // The same run without the watchdog is complete.
     let full = dir.join("full");
     let mut args = vec!["run", "--quiet", "--out", full.to_str().unwrap()];
-    args.extend(TINY);
+    args.extend(set_args(SIXTEEN));
     assert!(pmsim(&args).status.success());
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(full.join("report.json")).unwrap()).unwrap();
@@ -71,7 +52,7 @@ fn a_stopped_point_of_a_sweep_is_a_row_and_the_others_go_on() {
         "--jobs",
         "1",
     ];
-    args.extend(TINY);
+    args.extend(set_args(SIXTEEN));
     let o = pmsim(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // Stop one point by hand as a watchdog would, then collect.
@@ -88,7 +69,7 @@ fn a_stopped_point_of_a_sweep_is_a_row_and_the_others_go_on() {
         "--out",
         point.to_str().unwrap(),
     ];
-    run.extend(TINY);
+    run.extend(set_args(SIXTEEN));
     let o = pmsim(&run);
     assert_eq!(o.status.code(), Some(7));
     std::fs::write(

@@ -171,7 +171,7 @@ fn at(signals: &Signals, signal: &str, ps: u64) -> Val {
 
 /// The snapshots' tiny run with a trace row every cycle.
 fn tiny() -> Vec<&'static str> {
-    let mut sets = crate::snapshots::TINY.to_vec();
+    let mut sets = crate::common::TINY.to_vec();
     sets.push("sim.trace_interval_cycles=1");
     sets
 }
@@ -322,7 +322,7 @@ fn the_kernels_write_the_same_waveform() {
     let scene = scene::load_embedded_cornell().unwrap();
     for format in [WaveFormat::Vcd, WaveFormat::Fst] {
         let run = |kernel: &str| {
-            let mut sets = crate::snapshots::TINY.to_vec();
+            let mut sets = crate::common::TINY.to_vec();
             let kernel = format!("sim.kernel={kernel}");
             sets.push(&kernel);
             simulate(&scene, &config(&sets), format).1
