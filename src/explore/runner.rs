@@ -15,8 +15,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::error::Error;
-use crate::interrupt;
-pub use crate::run::folder::{ERROR_FILE, clear_error};
+use crate::{interrupt, output};
+
+/// Why a point has no report: written by the runner into the point's folder.
+pub const ERROR_FILE: &str = "error.txt";
 
 /// What every point of a sweep shares: `pmsim run`'s arguments before the point's own.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -195,6 +197,19 @@ pub fn jobs_or_cores(jobs: Option<usize>) -> Result<usize, Error> {
     }
 }
 
+/// Forget a point's earlier error, so that a folder's `error.txt` always
+/// belongs to its latest run.
+pub fn clear_error(point_dir: &Path) -> Result<(), Error> {
+    let path = point_dir.join(ERROR_FILE);
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Output {
+            path,
+            message: e.to_string(),
+        }),
+        _ => Ok(()),
+    }
+}
+
 fn run_one(exe: &Path, base: &RunBase, dir: &Path, point: &Point) -> Result<Outcome, Error> {
     let point_dir = dir.join(&point.name);
     clear_error(&point_dir)?;
@@ -219,7 +234,12 @@ fn run_one(exe: &Path, base: &RunBase, dir: &Path, point: &Point) -> Result<Outc
         }
         Err(e) => (None, format!("cannot start {}: {e}", exe.display())),
     };
-    crate::run::folder::write_error(&point_dir, exit_code, &message)?;
+    output::create_dir(&point_dir)?;
+    let code = exit_code.map_or("none (killed)".to_string(), |c| c.to_string());
+    output::write_atomic(
+        &point_dir.join(ERROR_FILE),
+        format!("exit code {code}\n{message}\n").as_bytes(),
+    )?;
     Ok(Outcome::Failed { exit_code, message })
 }
 

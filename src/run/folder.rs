@@ -1,8 +1,8 @@
 //! A run folder (`--out`): the files a run leaves there, and the one
 //! writer of them, [`RunFolder`]. `pmsim run` writes through it; sweeps,
 //! experiments, sensitivity and bench start `pmsim run` for each point, so
-//! their points' folders are written by it too, and a point whose run
-//! failed gets its [`ERROR_FILE`] from [`write_error`] here.
+//! their points' folders are written by it too (a point whose run failed
+//! gets the runner's `error.txt` instead, [`crate::explore::runner`]).
 //!
 //! A run writes all its files into a [`Staging`] folder beside `--out` and
 //! moves them into `--out` only once every one was written: a run that
@@ -178,33 +178,6 @@ impl Drop for Staging {
     }
 }
 
-/// Why a point has no report: written by the runner into the point's folder.
-pub const ERROR_FILE: &str = "error.txt";
-
-/// Forget a point's earlier error, so that a folder's `error.txt` always
-/// belongs to its latest run.
-pub fn clear_error(point_dir: &Path) -> Result<(), Error> {
-    let path = point_dir.join(ERROR_FILE);
-    match fs::remove_file(&path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Output {
-            path,
-            message: e.to_string(),
-        }),
-        _ => Ok(()),
-    }
-}
-
-/// Write a point's [`ERROR_FILE`]: the exit code of its run (None: killed)
-/// and its error message.
-pub fn write_error(point_dir: &Path, exit_code: Option<i32>, message: &str) -> Result<(), Error> {
-    create_dir(point_dir)?;
-    let code = exit_code.map_or("none (killed)".to_string(), |c| c.to_string());
-    output::write_atomic(
-        &point_dir.join(ERROR_FILE),
-        format!("exit code {code}\n{message}\n").as_bytes(),
-    )
-}
-
 /// The files a timing run streams while the chip runs: `trace.csv`, and
 /// the timeline and the waveform when asked for. They are renamed into
 /// place only if the run gets as far as writing its report.
@@ -330,6 +303,9 @@ impl RunFolder {
                 output::write_atomic(&out.join("report.md"), md.as_bytes())?;
             }
             ModeResults::Timing(t) => {
+                // An import up, to the exploration layer: a run's plots and
+                // its multi-chip balance are drawn by the code that draws a
+                // sweep's.
                 crate::explore::write_timing_extras(
                     out,
                     &t.to_markdown(&report.scene),

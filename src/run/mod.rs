@@ -223,6 +223,29 @@ struct Frame {
     stopped: Option<Error>,
 }
 
+impl Frame {
+    /// A functional mode's frame: no checks of its own, nothing stopped.
+    fn new(
+        width: u32,
+        height: u32,
+        pixels: Vec<crate::math::Color>,
+        pixel_writes: crate::invariants::PixelWrites,
+        work: crate::render::functional::Work,
+    ) -> Frame {
+        Frame {
+            width,
+            height,
+            pixels,
+            pixel_writes,
+            work,
+            checks: Vec::new(),
+            results: ModeResults::Functional,
+            reorder_storage: None,
+            stopped: None,
+        }
+    }
+}
+
 /// Run `args`: load and check the inputs, trace the photon maps, render
 /// the frame in the mode, check the invariants, and write the run folder
 /// `args.out`. A run stopped by a watchdog or an interrupt, or that broke
@@ -265,30 +288,17 @@ pub fn execute(args: &RunArgs, observer: &dyn Observer) -> Result<RunOutcome, Er
         Mode::Functional => {
             let r = pool.install(|| render_with_maps(&scene, &maps, &config, &progress));
             Frame {
-                width: r.width,
-                height: r.height,
-                pixels: r.pixels,
-                pixel_writes: r.pixel_writes,
-                work: r.work,
-                checks: Vec::new(),
-                results: ModeResults::Functional,
                 reorder_storage: Some(r.storage),
-                stopped: None,
+                ..Frame::new(r.width, r.height, r.pixels, r.pixel_writes, r.work)
             }
         }
         Mode::Memory => {
             let r =
                 pool.install(|| crate::memsim::simulate_memory(&scene, &maps, &config, &progress))?;
             Frame {
-                width: r.width,
-                height: r.height,
-                pixels: r.pixels,
-                pixel_writes: r.pixel_writes,
-                work: r.work,
                 checks: r.invariants,
                 results: ModeResults::Memory(Box::new(r.report)),
-                reorder_storage: None,
-                stopped: None,
+                ..Frame::new(r.width, r.height, r.pixels, r.pixel_writes, r.work)
             }
         }
         Mode::Timing => {
@@ -300,15 +310,16 @@ pub fn execute(args: &RunArgs, observer: &dyn Observer) -> Result<RunOutcome, Er
                 &scene, &maps, &config, &progress, trace, timeline, wave, limits,
             )?;
             Frame {
-                width: sim.width,
-                height: sim.height,
-                pixels: sim.pixels,
-                pixel_writes: sim.pixel_writes,
-                work: sim.work,
                 checks: sim.invariants,
                 results: ModeResults::Timing(Box::new(sim.report)),
-                reorder_storage: None,
                 stopped: sim.stopped,
+                ..Frame::new(
+                    sim.width,
+                    sim.height,
+                    sim.pixels,
+                    sim.pixel_writes,
+                    sim.work,
+                )
             }
         }
     };
