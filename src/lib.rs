@@ -28,6 +28,8 @@
 //! stages, the [`photon`] maps, the [`scene`]) as plain functions that also
 //! report the memory they touch ([`memory`]), and the cycle-level model of
 //! the chip ([`chip`]), whose units call those functions and charge the time.
+//! A run of either, as `pmsim run` makes it, is [`run::execute`]; the
+//! exploration commands ([`explore`]) start runs and read their folders.
 
 pub mod chip;
 pub mod compare;

@@ -12,7 +12,9 @@ use pmsim::scene::{Scene, load_embedded_cornell};
 
 use crate::common::config;
 
-const SMALL: &[&str] = &[
+/// The memory-mode workload of these tests: 32x32 pixels, 25 000 global
+/// photons, a 64 KiB photon cache.
+const MEMORY_32: &[&str] = &[
     "image.width=32",
     "image.height=32",
     "photons.global=25000",
@@ -25,7 +27,7 @@ fn memory_run(scene: &Scene, config: &Config) -> MemoryRun {
 }
 
 fn small(order: Order, extra: &[&str]) -> Config {
-    let mut sets = SMALL.to_vec();
+    let mut sets = MEMORY_32.to_vec();
     let order = format!("reorder.order={}", order.name());
     sets.push(&order);
     sets.extend_from_slice(extra);

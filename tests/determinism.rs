@@ -9,7 +9,9 @@ use pmsim::scene::load_embedded_cornell;
 
 use crate::common::{config, pmsim_ok, render_quiet, set_args};
 
-const SMALL: &[&str] = &[
+/// The functional frame of the thread-count tests: 32x24 pixels, 20 000
+/// global photons, 16 final-gather rays.
+const FRAME_32: &[&str] = &[
     "image.width=32",
     "image.height=24",
     "photons.global=20000",
@@ -18,7 +20,7 @@ const SMALL: &[&str] = &[
 
 fn digest(sets: &[&str], threads: usize) -> String {
     let scene = load_embedded_cornell().unwrap();
-    let mut all = SMALL.to_vec();
+    let mut all = FRAME_32.to_vec();
     all.extend_from_slice(sets);
     let c = config(&all);
     let pool = rayon::ThreadPoolBuilder::new()
