@@ -706,7 +706,7 @@ proptest! {
     #![proptest_config(ProptestConfig { timeout: 60_000, ..cases(64) })]
 
     #[test]
-    fn accepted_configurations_run_to_the_end_or_stop_with_a_documented_error(
+    fn accepted_configurations_run_to_the_end_with_the_functional_image_or_are_refused(
         sets in prop::collection::vec(run_assignment(), 0..12),
         caustics in any::<bool>(),
         timeline in any::<bool>(),
