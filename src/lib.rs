@@ -28,6 +28,8 @@
 //! stages, the [`photon`] maps, the [`scene`]) as plain functions that also
 //! report the memory they touch ([`memory`]), and the cycle-level model of
 //! the chip ([`chip`]), whose units call those functions and charge the time.
+//! A run of either, as `pmsim run` makes it, is [`run::execute`]; the
+//! exploration commands ([`explore`]) start runs and read their folders.
 
 pub mod chip;
 pub mod compare;
@@ -46,12 +48,12 @@ pub mod memory;
 pub mod memsim;
 pub mod output;
 pub mod photon;
-pub mod provenance;
 pub mod render;
 pub mod rng;
-pub mod run_report;
+pub mod run;
 pub mod scene;
-pub mod setup;
 
 pub use config::{Config, ConfigBuilder};
 pub use error::Error;
+/// The path `tests/memory_estimate.rs` names the run's setup by.
+pub use run::setup;

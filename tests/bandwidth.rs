@@ -12,7 +12,9 @@ use pmsim::scene::{Scene, load_embedded_cornell};
 
 use crate::common::config;
 
-const SMALL: &[&str] = &[
+/// The memory-mode workload of these tests: 32x32 pixels, 25 000 global
+/// photons, a 64 KiB photon cache.
+const MEMORY_32: &[&str] = &[
     "image.width=32",
     "image.height=32",
     "photons.global=25000",
@@ -25,7 +27,7 @@ fn memory_run(scene: &Scene, config: &Config) -> MemoryRun {
 }
 
 fn small(order: Order, extra: &[&str]) -> Config {
-    let mut sets = SMALL.to_vec();
+    let mut sets = MEMORY_32.to_vec();
     let order = format!("reorder.order={}", order.name());
     sets.push(&order);
     sets.extend_from_slice(extra);
@@ -147,7 +149,7 @@ fn the_chip_refuses_the_orders_it_cannot_issue() {
 fn an_experiment_is_one_command_with_a_table_and_a_plot() {
     let dir = crate::common::temp_dir("experiment-orders");
     let out = dir.join("orders");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+    let status = crate::common::pmsim_command(&[])
         .args(["experiment", "orders", "--out"])
         .arg(&out)
         .args(["--jobs", "2"])
@@ -222,7 +224,11 @@ fn the_noise_experiment_runs_its_reference_and_takes_a_scene() {
         crate::common::run_experiment(
             "sampling-noise",
             &out,
-            &[&["--scene", scene][..], &crate::common::TINY_EXPERIMENT].concat(),
+            &[
+                &["--scene", scene][..],
+                &crate::common::set_args(crate::common::TINY_EXPERIMENT),
+            ]
+            .concat(),
         )
     };
     let o = run("indirect");

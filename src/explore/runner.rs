@@ -59,8 +59,8 @@ impl BaseArgs {
     /// The base configuration as a run would resolve it; checking it
     /// first makes a typo fail once, not once per point.
     pub fn config(&self) -> Result<crate::Config, Error> {
-        let scene = crate::setup::load_scene(self.scene.as_deref())?;
-        crate::setup::build_config(
+        let scene = crate::run::setup::load_scene(self.scene.as_deref())?;
+        crate::run::setup::build_config(
             &scene,
             self.preset.as_deref(),
             self.config.as_deref(),
@@ -73,8 +73,8 @@ impl BaseArgs {
         RunBase {
             mode: mode.to_string(),
             preset: self.preset.clone(),
-            config: self.config.as_deref().map(crate::setup::absolute),
-            scene: self.scene.as_deref().map(crate::setup::absolute),
+            config: self.config.as_deref().map(crate::run::setup::absolute),
+            scene: self.scene.as_deref().map(crate::run::setup::absolute),
             sets: self.sets.clone(),
         }
     }
@@ -136,7 +136,7 @@ pub fn point_name(assignments: &[(String, String)]) -> String {
         .collect();
     // File names are limited to 255 bytes on common filesystems.
     if name.len() > 200 {
-        let hash = crate::provenance::sha256_hex(name.as_bytes());
+        let hash = crate::run::provenance::sha256_hex(name.as_bytes());
         format!("{}~{}", &name[..180], &hash[..16])
     } else {
         name
@@ -185,11 +185,11 @@ pub fn jobs_or_cores(jobs: Option<usize>) -> Result<usize, Error> {
             key: "--jobs".into(),
             message: "must be at least 1".into(),
         }),
-        Some(n) if n > crate::setup::MAX_THREADS => Err(Error::Config {
+        Some(n) if n > crate::run::setup::MAX_THREADS => Err(Error::Config {
             key: "--jobs".into(),
             message: format!(
                 "must be at most {} (got {n}); each job is a pmsim process",
-                crate::setup::MAX_THREADS
+                crate::run::setup::MAX_THREADS
             ),
         }),
         Some(n) => Ok(n),
