@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::chip::state::{StateCounts, UnitState};
 use crate::chip::system::System;
 use crate::chip::unit::Role;
+use crate::config::key_name;
 use crate::memory::DataKind;
 use crate::render::functional::Work;
 
@@ -604,11 +605,11 @@ impl Report {
 fn unit_resources(unit: &str) -> Option<(&'static str, &'static str, &'static str)> {
     match unit {
         "photon_gatherer" => Some((
-            "gatherer.engines",
+            key_name!(gatherer.engines),
             "photon_cache",
-            "memory.photon_cache_kib",
+            key_name!(memory.photon_cache_kib),
         )),
-        "ray_caster" => Some(("ray_caster.pipelines", "ray_cache", "memory.ray_cache_kib")),
+        "ray_caster" => Some((key_name!(ray_caster.pipelines), "ray_cache", key_name!(memory.ray_cache_kib))),
         _ => None,
     }
 }
@@ -670,14 +671,14 @@ fn bottleneck(
                     "{waiting}, with the DRAM bus busy {}: bound by DRAM bandwidth",
                     pct(dram.bus_utilization)
                 ),
-                std::iter::once("memory.dram_gbps")
+                std::iter::once(key_name!(memory.dram_gbps))
                     .chain(cache_lever)
                     .collect(),
             )
         } else {
             let miss_cycles = miss_rate * m.dram_latency_cycles(config.chip.clock_ghz) as f64;
             let levers = if miss_cycles > m.hit_cycles as f64 {
-                std::iter::once("memory.dram_latency_ns")
+                std::iter::once(key_name!(memory.dram_latency_ns))
                     .chain(cache_lever)
                     .collect()
             } else {

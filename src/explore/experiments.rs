@@ -9,7 +9,10 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
+use crate::config::{Choice, Order, Sampling, key_name};
+use crate::chip::config::DramModel;
 use crate::error::Error;
+use crate::photon::order::KdLayout;
 use crate::explore::plots::{self, Chart, Series};
 use crate::explore::read_report;
 use crate::explore::runner::{self, Outcome, Point, RunBase, point_name};
@@ -190,7 +193,10 @@ struct Spec {
 /// The folder of an experiment's reference run ([`Spec::reference`]).
 const REFERENCE: &str = "reference";
 
-const ORDERS: [&str; 6] = ["naive", "tiled", "bins", "hashed", "both", "hilbert"];
+/// The names of some values of an enum key, as an axis takes them.
+fn choices<T: Choice>(values: &[T]) -> Vec<&'static str> {
+    values.iter().map(|v| v.name()).collect()
+}
 
 fn spec(name: &str) -> Spec {
     let axis = |key, values: &[&'static str]| Axis {
@@ -219,7 +225,7 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=512", "image.height=512"],
-            x: axis("reorder.order", &ORDERS),
+            x: axis(key_name!(reorder.order), &Order::names()),
             x_log: false,
             series: None,
             y: Metric::PhotonDram,
@@ -244,7 +250,7 @@ fn spec(name: &str) -> Spec {
                 "memory.kd_layout=heap",
                 "reorder.storage_kib=1024",
             ],
-            x: axis("reorder.order", &ORDERS),
+            x: axis(key_name!(reorder.order), &Order::names()),
             x_log: false,
             series: None,
             y: Metric::PhotonDram,
@@ -271,12 +277,12 @@ fn spec(name: &str) -> Spec {
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
-                "reorder.storage_kib",
+                key_name!(reorder.storage_kib),
                 // 8 KiB is the least `both` takes (one entry per queue in its half).
                 &["8", "16", "64", "256", "1024", "4096"],
             ),
             x_log: true,
-            series: Some(axis("reorder.order", &["hashed", "both"])),
+            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Hashed, Order::Both]))),
             y: Metric::PhotonDram,
             y_log: false,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
@@ -291,11 +297,11 @@ fn spec(name: &str) -> Spec {
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
             x: axis(
-                "memory.photon_cache_kib",
+                key_name!(memory.photon_cache_kib),
                 &["16", "64", "256", "1024", "4096"],
             ),
             x_log: true,
-            series: Some(axis("reorder.order", &["naive", "both", "hilbert"])),
+            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Naive, Order::Both, Order::Hilbert]))),
             y: Metric::PhotonDram,
             y_log: true,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
@@ -310,9 +316,9 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=512", "image.height=512"],
-            x: axis("memory.kd_layout", &["heap", "depth-first", "veb"]),
+            x: axis(key_name!(memory.kd_layout), &KdLayout::names()),
             x_log: false,
-            series: Some(axis("reorder.order", &["naive", "both", "hilbert"])),
+            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Naive, Order::Both, Order::Hilbert]))),
             y: Metric::PhotonDram,
             y_log: true,
             columns: vec![
@@ -335,9 +341,9 @@ fn spec(name: &str) -> Spec {
                 "image.height=64",
                 "eye.samples_per_pixel=8",
             ],
-            x: axis("irradiance_cache.enabled", &["false", "true"]),
+            x: axis(key_name!(irradiance_cache.enabled), &["false", "true"]),
             x_log: false,
-            series: Some(axis("reorder.order", &["tiled", "both"])),
+            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Both]))),
             y: Metric::PhotonDram,
             y_log: false,
             columns: vec![
@@ -354,7 +360,10 @@ fn spec(name: &str) -> Spec {
             question: "What does removing the sequential dependency cost? Ward's sequential \
                        cache over the whole image against the seed's per-tile cache: records, \
                        indirect gathers, bytes and image error, with and without reordering.",
-            x: axis("irradiance_cache.kind", &["per-tile", "sequential"]),
+            x: axis(
+                key_name!(irradiance_cache.kind),
+                &crate::config::IrradianceCacheKind::names(),
+            ),
             columns: vec![
                 Metric::Records,
                 Metric::IndirectGathers,
@@ -377,12 +386,9 @@ fn spec(name: &str) -> Spec {
                 "image.height=64",
                 "eye.samples_per_pixel=8",
             ],
-            x: axis("final_gather.rays", &["8", "16", "32", "64", "128"]),
+            x: axis(key_name!(final_gather.rays), &["8", "16", "32", "64", "128"]),
             x_log: true,
-            series: Some(axis(
-                "sampling",
-                &["brdf", "photon", "cis-mixture", "cis-product"],
-            )),
+            series: Some(axis(key_name!(sampling), &Sampling::names())),
             y: Metric::ImageError,
             y_log: false,
             columns: vec![Metric::ImageError, Metric::PhotonDemand, Metric::PhotonDram],
@@ -398,7 +404,7 @@ fn spec(name: &str) -> Spec {
             y_log: true,
             columns: vec![Metric::Noise, Metric::PhotonDemand, Metric::PhotonDram],
             reference: Some(vec!["final_gather.rays=2048", "sampling=cis-mixture"]),
-            equal_noise: Some("brdf"),
+            equal_noise: Some(Sampling::Brdf.name()),
             // The grid of `sampling`.
             ..spec("sampling")
         },
@@ -443,9 +449,12 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "glossy".into(),
             sets: vec!["image.width=128", "image.height=128"],
-            x: axis("reorder.order", &["tiled", "bins", "both"]),
+            x: axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Bins, Order::Both])),
             x_log: false,
-            series: Some(axis("sampling", &["brdf", "cis-mixture"])),
+            series: Some(axis(
+                key_name!(sampling),
+                &choices(&[Sampling::Brdf, Sampling::CisMixture]),
+            )),
             y: Metric::PhotonDram,
             y_log: false,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
@@ -459,7 +468,7 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=256", "image.height=256"],
-            x: axis("reorder.order", &ORDERS),
+            x: axis(key_name!(reorder.order), &Order::names()),
             x_log: false,
             series: Some(axis("scene", &["large", "glossy", "caustics"])),
             y: Metric::PhotonDram,
@@ -476,9 +485,9 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
-            x: axis("chips", &["1", "2", "4", "8", "16"]),
+            x: axis(key_name!(chips), &["1", "2", "4", "8", "16"]),
             x_log: true,
-            series: Some(axis("reorder.order", &["tiled", "both"])),
+            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Both]))),
             y: Metric::FrameTimeMs,
             y_log: true,
             columns: chip,
@@ -492,9 +501,9 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
-            x: axis("memory.dram_gbps", &["3.2", "6.4", "12.8", "25.6", "51.2"]),
+            x: axis(key_name!(memory.dram_gbps), &["3.2", "6.4", "12.8", "25.6", "51.2"]),
             x_log: true,
-            series: Some(axis("reorder.order", &["tiled", "both"])),
+            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Both]))),
             y: Metric::FrameTimeMs,
             y_log: false,
             columns: chip,
@@ -509,9 +518,9 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
-            x: axis("reorder.order", &["tiled", "bins", "hashed", "both"]),
+            x: axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Bins, Order::Hashed, Order::Both])),
             x_log: false,
-            series: Some(axis("memory.dram_model", &["fixed", "dramsim3"])),
+            series: Some(axis(key_name!(memory.dram_model), &DramModel::names())),
             y: Metric::FrameTimeMs,
             y_log: false,
             columns: chip,
@@ -527,9 +536,9 @@ fn spec(name: &str) -> Spec {
             preset: Some("era2007"),
             scene: "cornell".into(),
             sets: vec!["image.width=512", "image.height=512"],
-            x: axis("chips", &["1", "2", "4", "8", "16"]),
+            x: axis(key_name!(chips), &["1", "2", "4", "8", "16"]),
             x_log: true,
-            series: Some(axis("reorder.order", &["tiled", "both"])),
+            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Both]))),
             y: Metric::FrameTimeMs,
             y_log: true,
             columns: vec![
@@ -558,7 +567,7 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
-            x: axis("tile.size", &["4", "8", "16", "32", "64"]),
+            x: axis(key_name!(tile.size), &["4", "8", "16", "32", "64"]),
             x_log: true,
             series: Some(axis("scene", &["forest", "cornell"])),
             y: Metric::PhotonDram,
@@ -586,7 +595,7 @@ fn spec(name: &str) -> Spec {
                 // Two 32x32 tiles' records in flight (2300 KiB each, worst case).
                 "controller.tile_memory_kib=5120",
             ],
-            x: axis("tile.size", &["4", "8", "16", "32"]),
+            x: axis(key_name!(tile.size), &["4", "8", "16", "32"]),
             y: Metric::FrameTimeMs,
             columns: vec![
                 Metric::FrameTimeMs,
@@ -1216,6 +1225,28 @@ mod tests {
         assert_eq!(interpolate(&points, 12.0), (140.0, false));
         assert_eq!(interpolate(&points, 64.0), (660.0, true));
         assert_eq!(interpolate(&points, 4.0), (60.0, true));
+    }
+
+    /// Every key an experiment sets is a key of the registry, and every
+    /// value one of its type, as `pmsim run --set` will take it.
+    #[test]
+    fn every_experiment_sets_known_keys_to_values_of_their_type() {
+        for name in NAMES {
+            let spec = spec(name);
+            let mut sets: Vec<String> = spec.sets.iter().map(|s| s.to_string()).collect();
+            sets.extend(spec.reference.iter().flatten().map(|s| s.to_string()));
+            for axis in std::iter::once(&spec.x).chain(&spec.series) {
+                for v in &axis.values {
+                    sets.extend(axis.assignments(v).iter().map(|(k, v)| format!("{k}={v}")));
+                }
+            }
+            let mut b = crate::config::ConfigBuilder::new();
+            for set in &sets {
+                if let Err(e) = b.set(set) {
+                    panic!("experiment {name}: {set}: {e}");
+                }
+            }
+        }
     }
 
     /// A settings axis splits each value into its assignments; a scene

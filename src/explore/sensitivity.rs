@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use super::runner::{self, BaseArgs, Outcome, Point};
 use super::sweep::read_point;
+use crate::config::key_name;
 use crate::error::Error;
 use crate::output;
 
@@ -33,21 +34,24 @@ enum Change {
 
 /// The resources, in the order ties are listed.
 const RESOURCES: &[(&str, Change)] = &[
-    ("ray_caster.pipelines", Change::Double),
-    ("ray_caster.rays_per_pipeline", Change::Double),
-    ("gatherer.engines", Change::Double),
-    ("gatherer.gathers_per_engine", Change::Double),
-    ("memory.ray_cache_kib", Change::Double),
-    ("memory.photon_cache_kib", Change::Double),
-    ("memory.dram_gbps", Change::Double),
-    ("memory.dram_latency_ns", Change::Halve),
-    ("fifos.depth", Change::Double),
-    ("controller.tiles_in_flight", Change::Double),
+    (key_name!(ray_caster.pipelines), Change::Double),
+    (key_name!(ray_caster.rays_per_pipeline), Change::Double),
+    (key_name!(gatherer.engines), Change::Double),
+    (key_name!(gatherer.gathers_per_engine), Change::Double),
+    (key_name!(memory.ray_cache_kib), Change::Double),
+    (key_name!(memory.photon_cache_kib), Change::Double),
+    (key_name!(memory.dram_gbps), Change::Double),
+    (key_name!(memory.dram_latency_ns), Change::Halve),
+    (key_name!(fifos.depth), Change::Double),
+    (key_name!(controller.tiles_in_flight), Change::Double),
 ];
 
 /// Keys that grow with a resource, because the resource cannot grow alone:
 /// more tiles in flight need room for their records.
-const COMPANIONS: &[(&str, &str)] = &[("controller.tiles_in_flight", "controller.tile_memory_kib")];
+const COMPANIONS: &[(&str, &str)] = &[(
+    key_name!(controller.tiles_in_flight),
+    key_name!(controller.tile_memory_kib),
+)];
 
 /// The changed value as TOML, or None if the key is missing or not a number.
 fn changed(value: &toml::Value, change: Change) -> Option<toml::Value> {
