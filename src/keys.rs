@@ -4,9 +4,7 @@
 
 use std::fmt::Write;
 
-pub use crate::config::registry::{
-    Allowed, KEYS, Key, Value, default_keys, flatten_toml, nearest,
-};
+pub use crate::config::registry::{Allowed, KEYS, Key, Value, default_keys, flatten_toml, nearest};
 
 /// One row of the reference: a [`Key`] with its type and default as printed.
 pub struct KeyRow {
@@ -19,7 +17,11 @@ pub struct KeyRow {
 /// registry declares twice.
 pub fn reference() -> Result<Vec<KeyRow>, String> {
     let mut seen = std::collections::BTreeSet::new();
-    let twice: Vec<&str> = KEYS.iter().map(|k| k.key).filter(|k| !seen.insert(*k)).collect();
+    let twice: Vec<&str> = KEYS
+        .iter()
+        .map(|k| k.key)
+        .filter(|k| !seen.insert(*k))
+        .collect();
     if !twice.is_empty() {
         return Err(format!(
             "the key registry (src/config/registry.rs) declares [{}] twice",
@@ -93,4 +95,3 @@ pub fn to_text(rows: &[KeyRow]) -> String {
     }
     s
 }
-

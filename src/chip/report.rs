@@ -609,7 +609,11 @@ fn unit_resources(unit: &str) -> Option<(&'static str, &'static str, &'static st
             "photon_cache",
             key_name!(memory.photon_cache_kib),
         )),
-        "ray_caster" => Some((key_name!(ray_caster.pipelines), "ray_cache", key_name!(memory.ray_cache_kib))),
+        "ray_caster" => Some((
+            key_name!(ray_caster.pipelines),
+            "ray_cache",
+            key_name!(memory.ray_cache_kib),
+        )),
         _ => None,
     }
 }

@@ -11,7 +11,6 @@ use super::registry::{flatten_toml, nearest};
 use crate::error::Error;
 use crate::input::line_of;
 
-
 /// Builds a [`Config`] layer by layer, checking every key against the defaults.
 pub struct ConfigBuilder {
     value: toml::Table,
@@ -225,4 +224,3 @@ fn with_article(noun: &str) -> String {
     };
     format!("{article} {noun}")
 }
-

@@ -47,11 +47,33 @@ macro_rules! choice {
     };
 }
 
-choice!(Sampling { Brdf, Photon, CisMixture, CisProduct });
-choice!(IrradianceCacheKind { PerTile, Sequential });
-choice!(Order { Naive, Tiled, Bins, Hashed, Both, Hilbert });
-choice!(Policy { RoundRobin, Priority });
-choice!(KdLayout { Heap, DepthFirst, Veb });
+choice!(Sampling {
+    Brdf,
+    Photon,
+    CisMixture,
+    CisProduct
+});
+choice!(IrradianceCacheKind {
+    PerTile,
+    Sequential
+});
+choice!(Order {
+    Naive,
+    Tiled,
+    Bins,
+    Hashed,
+    Both,
+    Hilbert
+});
+choice!(Policy {
+    RoundRobin,
+    Priority
+});
+choice!(KdLayout {
+    Heap,
+    DepthFirst,
+    Veb
+});
 choice!(PhotonLayout { Split, Jensen20 });
 choice!(DramModel { Fixed, Dramsim3 });
 choice!(DramPart { Ddr3_1600, Hbm2 });
@@ -188,6 +210,7 @@ mod tests {
             ["naive", "tiled", "bins", "hashed", "both", "hilbert"]
         );
         assert_eq!(DramPart::names(), ["DDR3_1600", "HBM2"]);
+        assert_eq!(Order::ALL, <Order as Choice>::ALL);
     }
 
     /// The layouts' own `name` (in files of their own) agrees with serde.

@@ -19,8 +19,8 @@ pub mod registry;
 pub mod types;
 pub mod validate;
 
-pub use builder::{ConfigBuilder, unknown_key};
 pub(crate) use builder::key_lines;
+pub use builder::{ConfigBuilder, unknown_key};
 pub use choice::Choice;
 pub(crate) use registry::key_name;
 pub use registry::{KEYS, Key, KeyType, MAX_IMAGE_SIDE};

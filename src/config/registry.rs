@@ -661,7 +661,10 @@ mod tests {
     fn the_registry_names_every_field_once() {
         let fields: Vec<String> = default_keys().into_iter().map(|(k, _)| k).collect();
         assert_eq!(names(), fields);
-        assert_eq!(Config::default().limits, crate::limits::LimitsConfig::default());
+        assert_eq!(
+            Config::default().limits,
+            crate::limits::LimitsConfig::default()
+        );
     }
 
     /// The defaults read back as the registry's values.
@@ -690,7 +693,10 @@ mod tests {
 
     #[test]
     fn key_name_is_the_field_path() {
-        assert_eq!(key_name!(memory.photon_cache_kib), "memory.photon_cache_kib");
+        assert_eq!(
+            key_name!(memory.photon_cache_kib),
+            "memory.photon_cache_kib"
+        );
         assert_eq!(key_name!(seed), "seed");
         assert!(find(key_name!(reorder.order)).is_some());
     }
@@ -716,7 +722,10 @@ mod tests {
              to 1000000 (got 0.0000001)"
         );
         assert_eq!(
-            refused(&|c| c.reorder.bin_storage_share = 0.995, "reorder.bin_storage_share"),
+            refused(
+                &|c| c.reorder.bin_storage_share = 0.995,
+                "reorder.bin_storage_share"
+            ),
             "configuration key `reorder.bin_storage_share`: must be a finite number from 0.01 \
              to 0.99 (got 0.995)"
         );

@@ -180,6 +180,16 @@ pub enum Order {
 }
 
 impl Order {
+    /// Every order (also [`super::Choice::ALL`], which a test holds equal).
+    pub const ALL: [Order; 6] = [
+        Order::Naive,
+        Order::Tiled,
+        Order::Bins,
+        Order::Hashed,
+        Order::Both,
+        Order::Hilbert,
+    ];
+
     /// Its name in `config.toml` ([`super::Choice`]).
     pub fn name(self) -> &'static str {
         super::Choice::name(self)

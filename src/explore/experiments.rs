@@ -9,14 +9,14 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use crate::config::{Choice, Order, Sampling, key_name};
 use crate::chip::config::DramModel;
+use crate::config::{Choice, Order, Sampling, key_name};
 use crate::error::Error;
-use crate::photon::order::KdLayout;
 use crate::explore::plots::{self, Chart, Series};
 use crate::explore::read_report;
 use crate::explore::runner::{self, Outcome, Point, RunBase, point_name};
 use crate::output;
+use crate::photon::order::KdLayout;
 
 #[derive(clap::Args)]
 pub struct ExperimentArgs {
@@ -282,7 +282,10 @@ fn spec(name: &str) -> Spec {
                 &["8", "16", "64", "256", "1024", "4096"],
             ),
             x_log: true,
-            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Hashed, Order::Both]))),
+            series: Some(axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Hashed, Order::Both]),
+            )),
             y: Metric::PhotonDram,
             y_log: false,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
@@ -301,7 +304,10 @@ fn spec(name: &str) -> Spec {
                 &["16", "64", "256", "1024", "4096"],
             ),
             x_log: true,
-            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Naive, Order::Both, Order::Hilbert]))),
+            series: Some(axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Naive, Order::Both, Order::Hilbert]),
+            )),
             y: Metric::PhotonDram,
             y_log: true,
             columns: vec![Metric::PhotonDram, Metric::DramPerGather],
@@ -318,7 +324,10 @@ fn spec(name: &str) -> Spec {
             sets: vec!["image.width=512", "image.height=512"],
             x: axis(key_name!(memory.kd_layout), &KdLayout::names()),
             x_log: false,
-            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Naive, Order::Both, Order::Hilbert]))),
+            series: Some(axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Naive, Order::Both, Order::Hilbert]),
+            )),
             y: Metric::PhotonDram,
             y_log: true,
             columns: vec![
@@ -343,7 +352,10 @@ fn spec(name: &str) -> Spec {
             ],
             x: axis(key_name!(irradiance_cache.enabled), &["false", "true"]),
             x_log: false,
-            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Both]))),
+            series: Some(axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Tiled, Order::Both]),
+            )),
             y: Metric::PhotonDram,
             y_log: false,
             columns: vec![
@@ -386,7 +398,10 @@ fn spec(name: &str) -> Spec {
                 "image.height=64",
                 "eye.samples_per_pixel=8",
             ],
-            x: axis(key_name!(final_gather.rays), &["8", "16", "32", "64", "128"]),
+            x: axis(
+                key_name!(final_gather.rays),
+                &["8", "16", "32", "64", "128"],
+            ),
             x_log: true,
             series: Some(axis(key_name!(sampling), &Sampling::names())),
             y: Metric::ImageError,
@@ -449,7 +464,10 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "glossy".into(),
             sets: vec!["image.width=128", "image.height=128"],
-            x: axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Bins, Order::Both])),
+            x: axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Tiled, Order::Bins, Order::Both]),
+            ),
             x_log: false,
             series: Some(axis(
                 key_name!(sampling),
@@ -487,7 +505,10 @@ fn spec(name: &str) -> Spec {
             sets: vec!["image.width=128", "image.height=128"],
             x: axis(key_name!(chips), &["1", "2", "4", "8", "16"]),
             x_log: true,
-            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Both]))),
+            series: Some(axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Tiled, Order::Both]),
+            )),
             y: Metric::FrameTimeMs,
             y_log: true,
             columns: chip,
@@ -501,9 +522,15 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
-            x: axis(key_name!(memory.dram_gbps), &["3.2", "6.4", "12.8", "25.6", "51.2"]),
+            x: axis(
+                key_name!(memory.dram_gbps),
+                &["3.2", "6.4", "12.8", "25.6", "51.2"],
+            ),
             x_log: true,
-            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Both]))),
+            series: Some(axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Tiled, Order::Both]),
+            )),
             y: Metric::FrameTimeMs,
             y_log: false,
             columns: chip,
@@ -518,7 +545,10 @@ fn spec(name: &str) -> Spec {
             preset: None,
             scene: "cornell".into(),
             sets: vec!["image.width=128", "image.height=128"],
-            x: axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Bins, Order::Hashed, Order::Both])),
+            x: axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Tiled, Order::Bins, Order::Hashed, Order::Both]),
+            ),
             x_log: false,
             series: Some(axis(key_name!(memory.dram_model), &DramModel::names())),
             y: Metric::FrameTimeMs,
@@ -538,7 +568,10 @@ fn spec(name: &str) -> Spec {
             sets: vec!["image.width=512", "image.height=512"],
             x: axis(key_name!(chips), &["1", "2", "4", "8", "16"]),
             x_log: true,
-            series: Some(axis(key_name!(reorder.order), &choices(&[Order::Tiled, Order::Both]))),
+            series: Some(axis(
+                key_name!(reorder.order),
+                &choices(&[Order::Tiled, Order::Both]),
+            )),
             y: Metric::FrameTimeMs,
             y_log: true,
             columns: vec![
