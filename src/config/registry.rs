@@ -80,29 +80,18 @@ pub trait KeyType: Serialize + Copy {
     }
 }
 
-impl KeyType for u32 {
-    fn value(self) -> Value {
-        Value::Int(self as u64)
-    }
+/// `KeyType` for the numbers, each its kind of [`Value`].
+macro_rules! numbers {
+    ($($type:ty => $kind:ident),+ $(,)?) => {
+        $(impl KeyType for $type {
+            fn value(self) -> Value {
+                Value::$kind(self.into())
+            }
+        })+
+    };
 }
 
-impl KeyType for u64 {
-    fn value(self) -> Value {
-        Value::Int(self)
-    }
-}
-
-impl KeyType for f32 {
-    fn value(self) -> Value {
-        Value::F32(self)
-    }
-}
-
-impl KeyType for f64 {
-    fn value(self) -> Value {
-        Value::F64(self)
-    }
-}
+numbers!(u32 => Int, u64 => Int, f32 => F32, f64 => F64);
 
 impl KeyType for bool {
     fn value(self) -> Value {
