@@ -692,40 +692,46 @@ mod tests {
 
     #[test]
     fn values_out_of_range_get_the_texts_of_their_kind() {
-        let refused = |set: &dyn Fn(&mut Config), key: &str| {
+        let cases: [(&dyn Fn(&mut Config), &str, &str); 6] = [
+            (
+                &|c| c.gather.k = 0,
+                "gather.k",
+                "must be between 1 and 65536 (got 0)",
+            ),
+            (
+                &|c| c.image.width = 0,
+                "image.width",
+                "must be between 1 and 16384 pixels (got 0)",
+            ),
+            (
+                &|c| c.gather.max_radius_rel = 1e-7,
+                "gather.max_radius_rel",
+                "must be a finite number from 0.000001 to 1000000 (got 0.0000001)",
+            ),
+            (
+                &|c| c.reorder.bin_storage_share = 0.995,
+                "reorder.bin_storage_share",
+                "must be a finite number from 0.01 to 0.99 (got 0.995)",
+            ),
+            (
+                &|c| c.sim.deadlock_cycles = 0,
+                "sim.deadlock_cycles",
+                "must be at least 1",
+            ),
+            (
+                &|c| c.memory.line_bytes = 48,
+                "memory.line_bytes",
+                "must be a power of two from 16 to 4096 (got 48)",
+            ),
+        ];
+        for (set, key, message) in cases {
             let mut c = Config::default();
             set(&mut c);
-            find(key).unwrap().check(&c).unwrap_err().to_string()
-        };
-        assert_eq!(
-            refused(&|c| c.gather.k = 0, "gather.k"),
-            "configuration key `gather.k`: must be between 1 and 65536 (got 0)"
-        );
-        assert_eq!(
-            refused(&|c| c.image.width = 0, "image.width"),
-            "configuration key `image.width`: must be between 1 and 16384 pixels (got 0)"
-        );
-        assert_eq!(
-            refused(&|c| c.gather.max_radius_rel = 1e-7, "gather.max_radius_rel"),
-            "configuration key `gather.max_radius_rel`: must be a finite number from 0.000001 \
-             to 1000000 (got 0.0000001)"
-        );
-        assert_eq!(
-            refused(
-                &|c| c.reorder.bin_storage_share = 0.995,
-                "reorder.bin_storage_share"
-            ),
-            "configuration key `reorder.bin_storage_share`: must be a finite number from 0.01 \
-             to 0.99 (got 0.995)"
-        );
-        assert_eq!(
-            refused(&|c| c.sim.deadlock_cycles = 0, "sim.deadlock_cycles"),
-            "configuration key `sim.deadlock_cycles`: must be at least 1"
-        );
-        assert_eq!(
-            refused(&|c| c.memory.line_bytes = 48, "memory.line_bytes"),
-            "configuration key `memory.line_bytes`: must be a power of two from 16 to 4096 (got 48)"
-        );
+            assert_eq!(
+                find(key).unwrap().check(&c).unwrap_err().to_string(),
+                format!("configuration key `{key}`: {message}")
+            );
+        }
     }
 
     /// The bounds of an `f32` key are allowed although they are not `f32`s.
