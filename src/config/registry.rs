@@ -692,7 +692,8 @@ mod tests {
 
     #[test]
     fn values_out_of_range_get_the_texts_of_their_kind() {
-        let cases: [(&dyn Fn(&mut Config), &str, &str); 6] = [
+        type Set = dyn Fn(&mut Config);
+        let cases: [(&Set, &str, &str); 6] = [
             (
                 &|c| c.gather.k = 0,
                 "gather.k",
