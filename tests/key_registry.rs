@@ -49,7 +49,7 @@ fn validate_with(key: &str, value: toml::Value) -> Result<(), String> {
 #[test]
 fn the_key_registry_ranges_are_what_the_validator_accepts() {
     use toml::Value::{Boolean, Float, Integer, String as Text};
-    for doc in KEYS {
+    for doc in KEYS.iter() {
         let key = doc.key;
         // Bounds shared with other keys can refuse a value that is fine alone.
         let alone = doc.also.is_empty();

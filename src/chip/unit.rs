@@ -454,7 +454,9 @@ impl ChipLinks {
             6 => &self.secondary_hits,
             7 => &self.final_gather_misses,
             8 => &self.indirect_results,
-            k if (k - UNIT_LINK_COUNT) % 2 == 0 => &self.mem_requests[(k - UNIT_LINK_COUNT) / 2],
+            k if (k - UNIT_LINK_COUNT).is_multiple_of(2) => {
+                &self.mem_requests[(k - UNIT_LINK_COUNT) / 2]
+            }
             k => self.responses((k - UNIT_LINK_COUNT) / 2),
         }
     }
@@ -476,7 +478,7 @@ impl ChipLinks {
             8 => self.indirect_results.arrival_after(now),
             k => {
                 let c = (k - UNIT_LINK_COUNT) / 2;
-                if (k - UNIT_LINK_COUNT) % 2 == 0 {
+                if (k - UNIT_LINK_COUNT).is_multiple_of(2) {
                     self.mem_requests[c].arrival_after(now)
                 } else if let Some(a) = &self.answers[c] {
                     FifoView::arrival_after(a, now)
