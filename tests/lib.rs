@@ -21,6 +21,7 @@ mod proptests;
 mod scene_errors;
 mod snapshots;
 mod switches;
+mod trace_estimate;
 mod validation;
 mod watchdogs;
 mod waveform;

@@ -1,0 +1,189 @@
+//! The trace estimate against the measured run (issue 18): over a spread of
+//! chips — the default, chips starved of MSHRs, contexts, pipelines or
+//! DRAM bandwidth, slow caches and DRAM, costly operations, narrow links,
+//! many chips — a timing run's cycles and `trace.csv` bytes are at most
+//! [`pmsim::limits::trace_estimate`]'s and at least 1/[`FACTOR`] of them.
+//!
+//! `cargo test --release --test integration trace_estimate -- --nocapture`
+//! prints the table.
+
+use std::io::Write;
+use std::time::Instant;
+
+use pmsim::limits::{SceneSize, trace_estimate};
+
+use crate::chip::small;
+
+/// The estimate may be at most this many times the measured cycles.
+pub const FACTOR: f64 = 8.0;
+
+/// A trace writer that keeps only the count of its bytes.
+#[derive(Default)]
+pub struct CountingSink(pub u64);
+
+impl Write for CountingSink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0 += buf.len() as u64;
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// `(cycles, trace bytes)` of a timing run of `config` on `scene`.
+pub fn measure(
+    scene: &pmsim::scene::Scene,
+    config: &pmsim::Config,
+) -> Result<(u64, u64), pmsim::Error> {
+    let maps = pmsim::photon::trace_photon_maps(scene, &config.photons, config.seed);
+    let mut sink = CountingSink::default();
+    let sim = pmsim::chip::simulate_to(scene, &maps, config, &|_, _| {}, &mut sink, None)?;
+    Ok((sim.cycles, sink.0))
+}
+
+/// Keys of every case besides [`small`]'s: a trace row every 1000 cycles,
+/// so that a short run has rows enough to compare.
+const BASE: &[&str] = &[
+    "sim.trace_interval_cycles=1000",
+    "sim.max_trace_mib=1048576",
+];
+
+const STARVED: &[&str] = &[
+    "memory.mshrs=1",
+    "memory.dram_gbps=0.5",
+    "ray_caster.pipelines=1",
+    "ray_caster.rays_per_pipeline=1",
+    "gatherer.engines=1",
+    "gatherer.gathers_per_engine=1",
+];
+
+pub const CASES: &[(&str, &[&str])] = &[
+    ("small", &[]),
+    (
+        "the default photons and rays, 8x8",
+        &[
+            "image.width=8",
+            "image.height=8",
+            "photons.global=100000",
+            "photons.caustic=50000",
+            "final_gather.rays=128",
+            "gather.k=64",
+            "gather.importance_k=128",
+            "gather.caustic_k=64",
+            "direct.shadow_rays=16",
+        ],
+    ),
+    ("one MSHR", &["memory.mshrs=1"]),
+    ("DRAM at 0.5 GB/s", &["memory.dram_gbps=0.5"]),
+    ("DRAM at 0.05 GB/s", &["memory.dram_gbps=0.05"]),
+    (
+        "one context",
+        &[
+            "ray_caster.rays_per_pipeline=1",
+            "gatherer.gathers_per_engine=1",
+        ],
+    ),
+    (
+        "one pipeline, one engine",
+        &["ray_caster.pipelines=1", "gatherer.engines=1"],
+    ),
+    ("starved of everything", STARVED),
+    ("DRAM latency 20 us", &["memory.dram_latency_ns=20000"]),
+    (
+        "an L2 of 65536-cycle hits",
+        &[
+            "memory.l2_kib=64",
+            "memory.l2_hit_cycles=65536",
+            "sim.deadlock_cycles=1000000",
+        ],
+    ),
+    ("1024-cycle cache hits", &["memory.hit_cycles=1024"]),
+    (
+        "256-cycle records",
+        &[
+            "gatherer.photon_cycles=256",
+            "gatherer.node_cycles=256",
+            "ray_caster.node_cycles=256",
+            "ray_caster.triangle_cycles=256",
+        ],
+    ),
+    (
+        "a slow controller",
+        &[
+            "controller.decide_cycles_per_comparison=4096",
+            "controller.pdf_cycles_per_cell=4096",
+            "controller.ray_cycles=4096",
+            "controller.resolve_cycles_per_point=65536",
+        ],
+    ),
+    (
+        "caches of one 1 KiB line",
+        &[
+            "memory.line_bytes=1024",
+            "memory.ways=1",
+            "memory.ray_cache_kib=1",
+            "memory.photon_cache_kib=1",
+        ],
+    ),
+    ("links one byte wide", &["fifos.link_bytes_per_cycle=1"]),
+    ("4 chips", &["chips=4", "tile.size=4"]),
+];
+
+#[test]
+fn the_trace_estimate_covers_the_run_within_its_factor() {
+    let cornell = pmsim::scene::load_embedded_cornell().unwrap();
+    let mut table = String::from(
+        "case | estimated cycles | cycles | ratio | estimated trace KiB | trace KiB | seconds\n",
+    );
+    let mut failures = Vec::new();
+    for (what, sets) in CASES {
+        let sets: Vec<&str> = BASE.iter().chain(sets.iter()).copied().collect();
+        let config = small(&sets);
+        let estimate = trace_estimate(&config, SceneSize::of(&cornell));
+        let started = Instant::now();
+        let (cycles, bytes) = measure(&cornell, &config).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let ratio = estimate.cycles as f64 / cycles as f64;
+        let line = format!(
+            "{what} | {} | {cycles} | {ratio:.2} | {} | {} | {:.1}\n",
+            estimate.cycles,
+            estimate.bytes / 1024,
+            bytes / 1024,
+            started.elapsed().as_secs_f64()
+        );
+        print!("{line}");
+        if std::env::var("PMSIM_TRACE_ESTIMATE_PARTS").is_ok() {
+            println!("    {:?}", estimate.parts);
+        }
+        table.push_str(&line);
+        if !(1.0..=FACTOR).contains(&ratio) || bytes > estimate.bytes {
+            failures.push(*what);
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "estimate outside 1..{FACTOR} x the run for {failures:?}:\n{table}"
+    );
+}
+
+/// The default frame, and a 256x256 one, are not refused for their trace.
+#[test]
+fn default_frames_fit_the_default_trace_limit() {
+    let cornell = pmsim::scene::load_embedded_cornell().unwrap();
+    for side in ["128", "256"] {
+        let config = crate::common::config(&[
+            &format!("image.width={side}"),
+            &format!("image.height={side}"),
+        ]);
+        let estimate = trace_estimate(&config, SceneSize::of(&cornell));
+        println!(
+            "{side}x{side}: {} cycles, trace {} MiB: {:?}",
+            estimate.cycles,
+            estimate.bytes >> 20,
+            estimate.parts
+        );
+        pmsim::limits::check_timing(&config, SceneSize::of(&cornell))
+            .unwrap_or_else(|e| panic!("{side}x{side}: {e}"));
+    }
+}
