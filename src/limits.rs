@@ -698,11 +698,14 @@ impl ChipWork {
             Sampling::CisProduct => 2.0,
             _ => 1.0,
         };
-        // Each point is compared with at most every record (n^2 in all),
-        // and interpolates from at most every record (n^2 / 4 terms: the
-        // points not recorded times the records).
+        // A point is compared with at most every record (those before it,
+        // then, if not recorded, all of them), and interpolates from at most
+        // every record.
         let (comparisons, terms) = if config.irradiance_cache.enabled {
-            (points * points, points * points / 4.0)
+            (
+                records * (2.0 * points - records),
+                (points - records) * records,
+            )
         } else {
             (0.0, 0.0)
         };
@@ -863,28 +866,35 @@ pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
 
     // A tile's dependent chain: each segment of its eye ray, its shadow
     // rays one after another, its three gathers and a final-gather ray's
-    // segments, each record read missing as often as the cache's requests.
-    let ray_wait = hit + fill * ray_misses / ray_requests.max(1.0);
-    let gather_wait = hit + fill * gather_misses / gather_requests.max(1.0);
+    // segments, at a wait per record read of `ray_wait` and `gather_wait`.
     let segments = segments(config, scene);
-    let per_ray = ray_reads(scene.triangles) as f64
-        * (lines_per_record(config, ray_record) * ray_wait
-            + r.node_cycles.max(r.triangle_cycles) as f64)
-        + r.shade_cycles as f64
-        + 3.0 * link;
     let gk = &config.gather;
-    let per_gather = |k: u32, photons: u32| {
-        gather_reads(k, photons.max(1)) as f64
-            * (lines_per_record(config, photon_record) * gather_wait
-                + g.node_cycles.max(g.photon_cycles) as f64)
-            + g.setup_cycles as f64
-            + 3.0 * link
+    let chain = |ray_wait: f64, gather_wait: f64| {
+        let per_ray = ray_reads(scene.triangles) as f64
+            * (lines_per_record(config, ray_record) * ray_wait
+                + r.node_cycles.max(r.triangle_cycles) as f64)
+            + r.shade_cycles as f64
+            + 3.0 * link;
+        let per_gather = |k: u32, photons: u32| {
+            gather_reads(k, photons.max(1)) as f64
+                * (lines_per_record(config, photon_record) * gather_wait
+                    + g.node_cycles.max(g.photon_cycles) as f64)
+                + g.setup_cycles as f64
+                + 3.0 * link
+        };
+        per_ray * (2.0 * segments + 1.0)
+            + per_gather(gk.caustic_k, config.photons.caustic)
+            + per_gather(gk.importance_k, config.photons.global)
+            + per_gather(gk.k, config.photons.global)
+            + 2.0 * miss
     };
-    let chain = per_ray * (2.0 * segments + 1.0)
-        + per_gather(gk.caustic_k, config.photons.caustic)
-        + per_gather(gk.importance_k, config.photons.global)
-        + per_gather(gk.k, config.photons.global)
-        + 2.0 * miss;
+    // The first tiles find the caches cold: every read misses. The later
+    // ones miss as often as the caches' requests do on the whole.
+    let cold = chain(miss, miss);
+    let warm = chain(
+        hit + fill * ray_misses / ray_requests.max(1.0),
+        hit + fill * gather_misses / gather_requests.max(1.0),
+    );
     let (w, h) = (config.image.width as u64, config.image.height as u64);
     let side = config.tile.size as u64;
     let tiles = (w.div_ceil(side) * h.div_ceil(side)).div_ceil(config.chips.max(1) as u64);
@@ -912,7 +922,10 @@ pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
             "the controller between tiles in flight",
             work.controller_cycles / in_flight,
         ),
-        ("each tile's chain of dependent reads", chain * rounds),
+        (
+            "each tile's chain of dependent reads",
+            cold + warm * (rounds - 1.0),
+        ),
     ];
     parts.retain(|p| p.1 > 0.0);
     parts.sort_by(|a, b| b.1.total_cmp(&a.1));

@@ -9,6 +9,7 @@ mod corpus;
 mod determinism;
 mod dramsim;
 mod explore;
+mod extremes;
 mod hostile;
 mod hostile_inputs;
 mod interrupts;
