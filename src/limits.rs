@@ -507,10 +507,69 @@ pub fn check_run(
     threads: usize,
     scene: SceneSize,
 ) -> Result<(), Error> {
+    check_estimates(config, mode, threads, scene)?;
+    if mode == RunMode::Timing {
+        check_deadlock_window(config)?;
+    }
+    Ok(())
+}
+
+/// Refuse a run whose memory estimate exceeds `limits.max_memory_mib`, or,
+/// in timing mode, whose trace estimate exceeds `sim.max_trace_mib`.
+fn check_estimates(
+    config: &Config,
+    mode: RunMode,
+    threads: usize,
+    scene: SceneSize,
+) -> Result<(), Error> {
     Estimate::for_run(config, mode, threads, scene)
         .refuse(config, &format!(" in {} mode", mode.name()))?;
     if mode == RunMode::Timing {
-        check_timing(config, scene)?;
+        check_trace(config, scene)?;
+    }
+    Ok(())
+}
+
+/// Refuse a sweep, before any of its points runs, if a point's run would
+/// exceed the limits: its configuration is refused by the memory or image
+/// estimate, or its run's memory or trace estimate (on the one thread a
+/// point runs on, on the sweep's scene) is too large. The error names the
+/// point, its keys and the key to change. A point refused for another
+/// reason runs, to fail as itself.
+pub fn check_sweep(
+    base: &crate::explore::runner::RunBase,
+    points: &[crate::explore::runner::Point],
+) -> Result<(), Error> {
+    let Some(mode) = RunMode::ALL.into_iter().find(|m| m.name() == base.mode) else {
+        return Ok(());
+    };
+    let scene = crate::setup::load_scene(base.scene.as_deref())?;
+    let size = SceneSize::of(&scene);
+    let build = |sets: &[String]| {
+        crate::setup::build_config(&scene, base.preset.as_deref(), base.config.as_deref(), sets)
+    };
+    for point in points {
+        let mut sets: Vec<String> = base.sets.iter().chain(&point.sets).cloned().collect();
+        let refused = match build(&sets) {
+            Ok(config) => check_estimates(&config, mode, 1, size).err(),
+            // Refused by the limits only if it builds without them.
+            Err(e) => {
+                sets.extend([
+                    format!("limits.max_memory_mib={}", 1 << 24),
+                    format!("limits.max_output_mib={}", 1 << 24),
+                ]);
+                build(&sets).is_ok().then_some(e)
+            }
+        };
+        if let Some(Error::Config { key, message }) = refused {
+            return Err(Error::Config {
+                key,
+                message: format!(
+                    "at sweep point `{}`: {message}; no point was run",
+                    point.name
+                ),
+            });
+        }
     }
     Ok(())
 }
@@ -992,11 +1051,9 @@ pub fn quiet_stretch(config: &Config) -> (u64, String) {
     }
 }
 
-/// Refuse a timing run of `config` on a scene of `scene`'s size whose
-/// deadlock window a healthy chip could outlast ([`quiet_stretch`]) or
-/// whose `trace.csv` would outgrow `sim.max_trace_mib`
-/// ([`trace_estimate`]).
-pub fn check_timing(config: &Config, scene: SceneSize) -> Result<(), Error> {
+/// Refuse a timing run of `config` whose deadlock window a healthy chip
+/// could outlast ([`quiet_stretch`]).
+pub fn check_deadlock_window(config: &Config) -> Result<(), Error> {
     let (quiet, why) = quiet_stretch(config);
     if config.sim.deadlock_cycles <= 2 * quiet {
         return Err(Error::Config {
@@ -1008,6 +1065,12 @@ pub fn check_timing(config: &Config, scene: SceneSize) -> Result<(), Error> {
             ),
         });
     }
+    Ok(())
+}
+
+/// Refuse a timing run of `config` on a scene of `scene`'s size whose
+/// `trace.csv` would outgrow `sim.max_trace_mib` ([`trace_estimate`]).
+pub fn check_trace(config: &Config, scene: SceneSize) -> Result<(), Error> {
     let e = trace_estimate(config, scene);
     let limit = config.sim.max_trace_mib as u64 * (1 << 20);
     if e.bytes > limit {

@@ -183,7 +183,56 @@ fn default_frames_fit_the_default_trace_limit() {
             estimate.bytes >> 20,
             estimate.parts
         );
-        pmsim::limits::check_timing(&config, SceneSize::of(&cornell))
+        pmsim::limits::check_trace(&config, SceneSize::of(&cornell))
             .unwrap_or_else(|e| panic!("{side}x{side}: {e}"));
     }
+}
+
+/// A sweep whose point would outgrow the trace or memory limit is refused
+/// before any point runs (or its folder is made), naming the point and key.
+#[test]
+fn a_sweep_with_a_point_over_the_limits_is_refused_before_it_starts() {
+    let dir = crate::common::temp_dir("sweep-limits");
+    let cases: [(&[&str], &str, &str); 2] = [
+        (
+            &[
+                "--grid",
+                "sim.trace_interval_cycles=10000,1",
+                "--set",
+                "image.width=32",
+                "--set",
+                "image.height=32",
+            ],
+            "sim.trace_interval_cycles",
+            "sim.trace_interval_cycles=1",
+        ),
+        (
+            &["--mode", "memory", "--grid", "photons.global=1000,60000000"],
+            "photons.global",
+            "photons.global=60000000",
+        ),
+    ];
+    for (i, (args, key, point)) in cases.iter().enumerate() {
+        let out = dir.join(i.to_string());
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_pmsim"))
+            .arg("sweep")
+            .args(*args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(&format!("configuration key `{key}`"))
+                && stderr.contains(&format!("at sweep point `{point}`")),
+            "{stderr}"
+        );
+        assert!(
+            !out.exists(),
+            "{}: the sweep made its folder",
+            out.display()
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

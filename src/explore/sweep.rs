@@ -199,6 +199,9 @@ fn plan(args: &SweepArgs) -> Result<SweepFile, Error> {
             });
         }
     }
+    // Each point's memory and trace estimates, before any point runs.
+    let points: Vec<Point> = file.points().into_iter().map(|(p, _)| p).collect();
+    crate::limits::check_sweep(&file.base, &points)?;
     Ok(file)
 }
 
