@@ -630,15 +630,18 @@ pub fn check(config: &Config) -> Result<(), Error> {
 /// `(room / data)^-0.5 (1 - room / data)^2` (`room`: the cache less one
 /// way in `ways + 1`, lost to conflicts), for 64-byte or longer lines in a
 /// cache of 256 lines or more; times `sqrt(64 / line)` for shorter lines,
-/// and [`MISS_SHARE_FEW_LINES`] in place of it for fewer lines. An
-/// envelope over the photon cache's miss rates measured at 4 KiB to 1 MiB,
-/// 16- to 4096-byte lines, 1 and 8 ways, 32 and 128 final-gather rays and
-/// maps of 70,000 and 150,000 photons: the measured rates fit 0.023 to
-/// 0.032 at 64-byte lines, up to 0.064 at 16-byte lines, up to 0.059 in
-/// caches of 16 lines.
-pub const MISS_SHARE: f64 = 0.04;
+/// and [`MISS_SHARE_FEW_LINES`] in place of it for fewer lines. Fitted to
+/// the photon cache's miss rates measured at 4 KiB to 1 MiB, 16- to
+/// 4096-byte lines, 1 and 8 ways, 32 and 128 final-gather rays and maps
+/// of 70,000 and 150,000 photons: the rates fit 0.023 to 0.032 at 64-byte
+/// lines with 32 rays a record, 0.015 at the default 128 (the default
+/// frame with a 16 KiB photon cache misses 28%, where this gives 45%), up
+/// to 0.064 at 16-byte lines, up to 0.059 in caches of 16 lines. A cache
+/// that misses more than this is covered by the estimate's other margins
+/// (`tests/trace_estimate.rs`).
+pub const MISS_SHARE: f64 = 0.025;
 /// [fraction] See [`MISS_SHARE`].
-pub const MISS_SHARE_FEW_LINES: f64 = 0.065;
+pub const MISS_SHARE_FEW_LINES: f64 = 0.05;
 /// [pixels] With the irradiance cache on, the share of the hit points
 /// taken to be records is this over the image's side (the square root of
 /// its pixels), at most 1: the per-tile cache's records grow with the

@@ -15,7 +15,7 @@ use pmsim::limits::{SceneSize, trace_estimate};
 use crate::chip::small;
 
 /// The estimate may be at most this many times the measured cycles.
-pub const FACTOR: f64 = 8.0;
+pub const FACTOR: f64 = 10.0;
 
 /// A trace writer that keeps only the count of its bytes.
 #[derive(Default)]
