@@ -926,6 +926,10 @@ pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
     let memory = bus.max(mshr).max(ports);
     let links = work.link_messages * link + work.records * 2.0 * record_link;
 
+    let (w, h) = (config.image.width as u64, config.image.height as u64);
+    let side = config.tile.size as u64;
+    let tiles = (w.div_ceil(side) * h.div_ceil(side)).div_ceil(config.chips.max(1) as u64);
+    let rounds = tiles.div_ceil(config.controller.tiles_in_flight.max(1) as u64) as f64;
     // A tile's dependent chain: each segment of its eye ray, its shadow
     // rays one after another, its three gathers and a final-gather ray's
     // segments, at a wait per record read of `ray_wait` and `gather_wait`.
@@ -952,15 +956,13 @@ pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
     };
     // The first tiles find the caches cold: every read misses. The later
     // ones miss as often as the caches' requests do on the whole.
-    let cold = chain(miss, miss);
+    // The controller decides, draws and resolves each tile on its path.
+    let per_tile = work.controller_cycles / tiles.max(1) as f64;
+    let cold = chain(miss, miss) + per_tile;
     let warm = chain(
         hit + fill * ray_misses / ray_requests.max(1.0),
         hit + fill * gather_misses / gather_requests.max(1.0),
-    );
-    let (w, h) = (config.image.width as u64, config.image.height as u64);
-    let side = config.tile.size as u64;
-    let tiles = (w.div_ceil(side) * h.div_ceil(side)).div_ceil(config.chips.max(1) as u64);
-    let rounds = tiles.div_ceil(config.controller.tiles_in_flight.max(1) as u64) as f64;
+    ) + per_tile;
 
     // The resources work at once: the busiest bounds the run's throughput.
     // The controller's datapath also runs between the tiles in flight.
