@@ -340,6 +340,23 @@ impl<R> Engine<R> {
         !self.done[class].is_empty()
     }
 
+    /// [`Engine::tick`] on memory channel `channel` of `ch`: its answers
+    /// from the fused path where the wiring made one, else from its
+    /// response FIFO.
+    #[inline]
+    pub fn tick_on(
+        &mut self,
+        now: u64,
+        ch: &mut crate::chip::unit::ChipLinks,
+        channel: crate::chip::unit::Channel,
+    ) -> Activity {
+        let requests = &mut ch.mem_requests[channel];
+        match &mut ch.answers[channel] {
+            Some(fused) => self.tick(now, requests, fused),
+            None => self.tick(now, requests, &mut ch.mem_responses[channel]),
+        }
+    }
+
     /// One cycle: take memory responses, compute (finish and start steps),
     /// then send at most one memory request.
     pub fn tick(

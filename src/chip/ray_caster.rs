@@ -209,13 +209,7 @@ impl Unit for RayCaster {
     fn tick(&mut self, now: u64, links: &mut Links, world: &World) -> Tick {
         let active = links.chip_active(self.chip);
         let ch = &mut links.chips[self.chip];
-        let requests = &mut ch.mem_requests[self.memory];
-        let activity = match &mut ch.answers[self.memory] {
-            Some(fused) => self.engine.tick(now, requests, fused),
-            None => self
-                .engine
-                .tick(now, requests, &mut ch.mem_responses[self.memory]),
-        };
+        let activity = self.engine.tick_on(now, ch, self.memory);
         let mut sent = self
             .engine
             .send_done(now, CLASS_EYE, &mut ch.eye_hits, |r| match r {
