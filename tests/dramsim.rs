@@ -10,8 +10,8 @@ mod with_the_feature {
     use pmsim::output::image_digest;
     use pmsim::scene::{Scene, load_embedded_cornell};
 
-    use crate::chip::{SMALL, simulate_quiet};
-    use crate::common::committed_scene;
+    use crate::chip::simulate_quiet;
+    use crate::common::{SMALL, committed_scene};
 
     fn run(scene: &Scene, preset: &str, extra: &[&str]) -> Simulation {
         let mut b = pmsim::ConfigBuilder::new();

@@ -53,7 +53,7 @@ use crate::chip::dram_parts::{PartSpec, dramsim3_ini};
 use crate::chip::memory::{DramPort, DramStats, dram_state};
 use crate::chip::messages::MemResponse;
 use crate::chip::state::StateRecord;
-use crate::chip::unit::{Links, Probe, Role, Tick, Unit, Watch, record};
+use crate::chip::unit::{Links, Probe, Role, Tick, Unit, record};
 use crate::error::Error;
 use crate::memory::DataKind;
 
@@ -478,16 +478,23 @@ mod tests {
             {
                 next += 1;
             }
+            // What the wiring has the DRAM watch: its one channel.
+            let watched = |links: &Links| {
+                let ch = &links.chips[0];
+                crate::chip::unit::Watch::new(links.chip_active(0))
+                    .fifo(&ch.mem_requests[0], now)
+                    .fifo(ch.responses(0), now)
+            };
             if let Some((watch, wake)) = asleep
                 && now < wake
-                && d.watch(now, links) == Some(watch)
+                && watched(links) == watch
             {
                 d.repeat_last(1);
                 continue;
             }
             asleep = None;
             if !d.tick(now, links, &world).moved {
-                let watch = d.watch(now, links).expect("the DRAM watches its channels");
+                let watch = watched(links);
                 asleep = Some((watch, d.next_event(now).unwrap_or(u64::MAX)));
             }
         }
