@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 # The report format this script was written for (docs/report-format.md).
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 STATES = ["busy", "starved", "blocked", "mem_wait", "idle"]
 # trace.csv columns that hold text; every other one is an integer count.
 TRACE_TEXT_COLUMNS = {"component", "kind"}

@@ -198,7 +198,21 @@ fn waveforms_agree_with_the_trace() {
     assert_eq!(signals["pmsim.chip0.controller.state"][0].0, ps(3000));
     let last = signals.values().flat_map(|s| s.last()).map(|c| c.0).max();
     assert!(last.unwrap() < ps(7000), "nothing after the window");
-    let mut reader = csv::Reader::from_reader(sim.trace_csv.as_bytes());
+    let checked = check_against_trace(&signals, &sim.trace_csv, 3000..7000, ps);
+    assert!(checked > 1000, "{checked} samples");
+}
+
+/// Compare `signals` with `trace_csv` (a row every cycle) at every 97th
+/// cycle of `window`: every unit's state, every FIFO's occupancy, every
+/// cache's hits and misses and every DRAM's bytes; `ps` is a cycle's start.
+/// Returns the samples compared.
+fn check_against_trace(
+    signals: &Signals,
+    trace_csv: &str,
+    window: std::ops::Range<u64>,
+    ps: impl Fn(u64) -> u64,
+) -> usize {
+    let mut reader = csv::Reader::from_reader(trace_csv.as_bytes());
     let header = reader.headers().unwrap().clone();
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let mut totals: BTreeMap<(String, &str), u64> = BTreeMap::new();
@@ -220,7 +234,7 @@ fn waveforms_agree_with_the_trace() {
             }
         }
         // The row at `cycle` ends the cycle `cycle - 1`; sample every 97th.
-        let sampled = (3001..7000).contains(&cycle) && cycle.is_multiple_of(97);
+        let sampled = (window.start + 1..window.end).contains(&cycle) && cycle.is_multiple_of(97);
         if !sampled {
             continue;
         }
@@ -228,7 +242,7 @@ fn waveforms_agree_with_the_trace() {
         let path = format!("{scope}.{component}");
         if kind == "fifo" {
             let want = Val::Int(num("occupancy").unwrap());
-            assert_eq!(at(&signals, &format!("{scope}.fifos.{component}"), t), want);
+            assert_eq!(at(signals, &format!("{scope}.fifos.{component}"), t), want);
         } else {
             let state = ["busy", "starved", "blocked", "mem_wait", "idle"]
                 .into_iter()
@@ -236,25 +250,25 @@ fn waveforms_agree_with_the_trace() {
                 .expect("one state a cycle");
             let want = Val::Text(state.to_string());
             assert_eq!(
-                at(&signals, &format!("{path}.state"), t),
+                at(signals, &format!("{path}.state"), t),
                 want,
                 "{path} at {cycle}"
             );
         }
         let total = |name| Val::Int(totals[&(path.clone(), name)]);
         if kind == "cache" {
-            assert_eq!(at(&signals, &format!("{path}.hits"), t), total("hits"));
-            assert_eq!(at(&signals, &format!("{path}.misses"), t), total("misses"));
+            assert_eq!(at(signals, &format!("{path}.hits"), t), total("hits"));
+            assert_eq!(at(signals, &format!("{path}.misses"), t), total("misses"));
         }
         if kind == "dram" {
             let read = total("dram_read_bytes");
-            assert_eq!(at(&signals, &format!("{path}.read_bytes"), t), read);
+            assert_eq!(at(signals, &format!("{path}.read_bytes"), t), read);
             let written = total("dram_write_bytes");
-            assert_eq!(at(&signals, &format!("{path}.write_bytes"), t), written);
+            assert_eq!(at(signals, &format!("{path}.write_bytes"), t), written);
         }
         checked += 1;
     }
-    assert!(checked > 1000, "{checked} samples");
+    checked
 }
 
 /// A window over the whole run: the pipelines' busy cycles integrate to the
@@ -314,6 +328,129 @@ fn a_whole_run_waveform_adds_up_to_the_report() {
     );
     assert_eq!(last("pmsim.chip0.tiles_open"), Val::Int(0));
     assert_eq!(last("pmsim.chip0.tile"), Val::X);
+    // The controller's port: a tile's 16 pixels of 12 bytes go out as
+    // writes of at most a line, the first and last shorter when the tile
+    // does not start on a line; each request counts its own bytes.
+    let line = c.memory.line_bytes as u64;
+    let port = "pmsim.chip0.dram.controller";
+    let mut in_flight = BTreeMap::new();
+    for (name, key) in [("requests", 0), ("bytes_in_flight", 1)] {
+        for (t, v) in &signals[&format!("{port}.{name}")] {
+            let Val::Int(n) = v else { panic!("{v:?}") };
+            in_flight.entry(*t).or_insert([None, None])[key] = Some(*n);
+        }
+    }
+    let (mut requests, mut bytes, mut short) = (0, 0, false);
+    for (t, [r, b]) in in_flight {
+        requests = r.unwrap_or(requests);
+        bytes = b.unwrap_or(bytes);
+        assert!(
+            (requests..=requests * line).contains(&bytes),
+            "{bytes} bytes in {requests} requests at {t} ps"
+        );
+        short |= bytes % line != 0;
+    }
+    assert!(short, "no write shorter than a line in flight");
+    assert_eq!((requests, bytes), (0, 0));
+}
+
+/// A waveform as Surfer reads it: through `wellen`'s header and body
+/// readers (`wellen::simple::read`), every signal by its dotted path, its
+/// changes from `start` ps (before the window's start an FST's values are
+/// unknown). FST's 64-bit ASCII states are decoded as the readers above
+/// do (a viewer shows them with its ASCII format).
+fn read_wellen(path: &std::path::Path, start: u64) -> (wellen::Hierarchy, Signals) {
+    let mut wave = wellen::simple::read(path).expect("wellen opens it");
+    let vars: Vec<(String, wellen::SignalRef, wellen::VarType)> = {
+        let h = wave.hierarchy();
+        h.all_vars()
+            .map(|v| (h[v].full_name(h), h[v].signal_ref(), h[v].var_type()))
+            .collect()
+    };
+    let refs: Vec<wellen::SignalRef> = vars.iter().map(|v| v.1).collect();
+    wave.load_signals(&refs);
+    let times = wave.time_table().to_vec();
+    let mut signals = Signals::new();
+    for (path, signal, tpe) in &vars {
+        let changes = wave.get_signal(*signal).expect("loaded");
+        for (i, value) in changes.iter_changes() {
+            let t = times[i as usize];
+            if t < start {
+                continue;
+            }
+            let v = match value {
+                wellen::SignalValueRef::String(text) => Val::Text(text.to_string()),
+                wellen::SignalValueRef::Real(r) => Val::Real(r.to_bits()),
+                wellen::SignalValueRef::BitVec(bits) => {
+                    let bits = bits.bit_string();
+                    if bits.contains('x') {
+                        Val::X
+                    } else {
+                        let n = u64::from_str_radix(&bits, 2).expect("binary");
+                        if *tpe == wellen::VarType::Reg {
+                            let chars: Vec<u8> =
+                                n.to_be_bytes().into_iter().filter(|&c| c != 0).collect();
+                            Val::Text(String::from_utf8(chars).expect("ASCII"))
+                        } else {
+                            Val::Int(n)
+                        }
+                    }
+                }
+                wellen::SignalValueRef::Event => panic!("{path}: pmsim writes no events"),
+            };
+            push(&mut signals, path, t, v);
+        }
+    }
+    (wave.hierarchy().clone(), signals)
+}
+
+/// Surfer loads waveforms with the `wellen` crate: `pmsim run --waveform`'s
+/// trace.fst and `--waveform vcd`'s trace.vcd of a tiny run open with it,
+/// in picoseconds, with the signals and changes pmsim's own readers find,
+/// and their values agree with trace.csv.
+#[test]
+fn surfer_reads_both_files_as_trace_csv_has_them() {
+    let dir = crate::common::temp_dir("waveform-wellen");
+    let ps = |cycle: u64| cycle * 2000;
+    for format in ["fst", "vcd"] {
+        let out = dir.join(format);
+        let out_arg = out.to_str().unwrap().to_string();
+        let mut args = vec!["run", "--quiet", "--waveform", format, "--out", &out_arg];
+        let mut sets = tiny();
+        sets.extend([
+            "sim.waveform_start_cycle=3000",
+            "sim.waveform_cycles=4000",
+            "sim.max_trace_mib=2048",
+        ]);
+        for set in &sets {
+            args.extend(["--set", set]);
+        }
+        crate::common::pmsim_ok(&args);
+        let file = out.join(format!("trace.{format}"));
+        let (hierarchy, signals) = read_wellen(&file, ps(3000));
+        let want = if format == "fst" {
+            wellen::FileFormat::Fst
+        } else {
+            wellen::FileFormat::Vcd
+        };
+        assert_eq!(hierarchy.file_format(), want);
+        let timescale = hierarchy.timescale().expect("a timescale");
+        assert_eq!(
+            (timescale.factor, timescale.unit),
+            (1, wellen::TimescaleUnit::PicoSeconds)
+        );
+        let bytes = std::fs::read(&file).unwrap();
+        let own = if format == "fst" {
+            read_fst(&bytes, ps(3000))
+        } else {
+            read_vcd(&bytes)
+        };
+        assert_eq!(signals, own, "{format}: wellen reads what pmsim wrote");
+        let trace_csv = String::from_utf8(std::fs::read(out.join("trace.csv")).unwrap()).unwrap();
+        let checked = check_against_trace(&signals, &trace_csv, 3000..7000, ps);
+        assert!(checked > 1000, "{format}: {checked} samples");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Both kernels write the same waveform, in both formats.

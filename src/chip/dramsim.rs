@@ -139,15 +139,17 @@ pub struct Dramsim {
     owners: HashMap<(u64, bool), VecDeque<usize>>,
     /// Bursts inside DRAMsim3.
     inside: usize,
-    /// Per port, the tags of finished requests not yet answered, in order.
-    done: Vec<VecDeque<u64>>,
-    /// Completions of the DRAM clocks just run (reused).
-    completed: Vec<(u64, bool)>,
+    /// Per port, the tags and bytes of finished requests not yet
+    /// answered, in order.
+    done: Vec<VecDeque<(u64, u32)>>,
+    /// Completions of the DRAM clocks just run, with their clock (reused).
+    completed: Vec<(u64, bool, u64)>,
     /// [DRAM clocks] Data-bus time of every completed burst, all channels.
     bus_clocks: u64,
     last_queue_full: bool,
     states: StateRecord,
     pub stats: DramStats,
+    queue_delay: crate::chip::latency::DramsimQueueDelay, // latency hook
 }
 
 impl Dramsim {
@@ -182,6 +184,7 @@ impl Dramsim {
         let clocks_per_cycle =
             (period_ns / memory.tck() * (1u64 << CLOCK_SHIFT) as f64).round() as u64;
         let n = ports.len();
+        let read_delay = crate::chip::latency::DramsimQueueDelay::read_delay_of(part);
         Ok(Dramsim {
             chip,
             memory,
@@ -204,9 +207,15 @@ impl Dramsim {
             states: StateRecord::default(),
             stats: DramStats {
                 bytes_by_port_kind: vec![[0; 5]; n],
+                bytes_in_flight_by_port: vec![0; n],
                 ..DramStats::default()
             },
             ports,
+            queue_delay: crate::chip::latency::DramsimQueueDelay::new(
+                read_delay,
+                clocks_per_cycle.max(1),
+                CLOCK_SHIFT,
+            ), // latency hook
         })
     }
 
@@ -220,8 +229,9 @@ impl Dramsim {
     fn run_to(&mut self, until: u64) {
         let completed = &mut self.completed;
         while self.clock < until {
+            let clock = self.clock;
             self.memory
-                .tick(|address, write| completed.push((address, write)));
+                .tick(|address, write| completed.push((address, write, clock)));
             self.clock += 1;
         }
     }
@@ -270,6 +280,8 @@ impl Dramsim {
             }
         };
         self.stats.requests += 1;
+        self.stats.bytes_in_flight_by_port[p] += r.bytes as u64;
+        self.queue_delay.enter(index, now, r.write); // latency hook
         Staged {
             slot: index,
             next: first,
@@ -280,7 +292,7 @@ impl Dramsim {
     /// Account the completions of the clocks just run.
     fn complete(&mut self) -> bool {
         let any = !self.completed.is_empty();
-        for (address, write) in std::mem::take(&mut self.completed) {
+        for (address, write, clock) in std::mem::take(&mut self.completed) {
             let waiting = self
                 .owners
                 .get_mut(&(address, write))
@@ -290,12 +302,13 @@ impl Dramsim {
                 self.owners.remove(&(address, write));
             }
             self.inside -= 1;
+            self.queue_delay.burst_done(slot, clock); // latency hook
             self.bus_clocks += self.part.burst_clocks();
             let s = &mut self.slots[slot];
             s.left -= 1;
             if s.left == 0 {
                 let s = *s;
-                self.done[s.port].push_back(s.tag);
+                self.done[s.port].push_back((s.tag, s.bytes));
                 self.free_slots.push(slot);
                 if s.write {
                     self.stats.bytes_written += s.bytes as u64;
@@ -367,11 +380,12 @@ impl Unit for Dramsim {
         let ch = &mut links.chips[self.chip];
         for (p, port) in self.ports.iter().enumerate() {
             let out = &mut ch.mem_responses[port.channel];
-            while let Some(&tag) = self.done[p].front() {
+            while let Some(&(tag, bytes)) = self.done[p].front() {
                 if out.push(now, MemResponse { id: tag }).is_err() {
                     blocked = true;
                     break;
                 }
+                self.stats.bytes_in_flight_by_port[p] -= bytes as u64;
                 self.done[p].pop_front();
                 moved = true;
             }
@@ -403,6 +417,10 @@ impl Unit for Dramsim {
             dram: Some((self.stats.clone(), self.ports.clone())),
             ..Probe::default()
         }
+    }
+
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        vec![("dram", "queue", &self.queue_delay.log)] // latency hook
     }
 
     fn describe(&self) -> String {
@@ -541,6 +559,13 @@ mod tests {
         assert_eq!(d.stats.bytes_read, 3 * 64);
         // Three bursts of 4 clocks each on the data bus.
         assert_eq!(d.stats.busy_cycles, 12);
+        // The reads entered at 1, 1001 and 2001 and issued READ at 13, 1002
+        // and 2024: queueing delays of 12, 1 and 23 cycles.
+        let queued = |d: &Dramsim| {
+            let s = d.queue_delay.log.summary();
+            (s.count, s.p50_cycles, s.max_cycles, s.mean_cycles)
+        };
+        assert_eq!(queued(&d), (3, 12, 23, 12.0));
         // HBM2 at a 1 GHz chip clock, the same three reads: tRCDRD 14, CL
         // 14, 2 burst clocks, tRP 14; another row of bank 0 of channel 0
         // is 256 KiB on (2 KiB rows, 8 channels, 16 banks).
@@ -555,6 +580,8 @@ mod tests {
             run(&mut d, &mut links, &[read(3, 256 << 10, 64)], 2000),
             [(2047, 3)]
         );
+        // READ at 16, 1002 and 2030 (ACT at 2, 2016).
+        assert_eq!(queued(&d), (3, 15, 29, 15.0));
     }
 
     #[test]
@@ -620,6 +647,8 @@ mod tests {
         );
         assert_eq!(d.stats.max_queued, 5);
         assert_eq!(d.stats.busy_cycles, 5 * 4);
+        // Every byte taken was answered.
+        assert_eq!(d.stats.bytes_in_flight_by_port, [0]);
     }
 
     #[test]

@@ -120,6 +120,7 @@ pub struct Gatherer {
     pub stats: GathererStats,
     /// Workers computing indirect gathers ahead ([`crate::chip::ahead`]).
     ahead: Option<AheadPort>,
+    indirect_latency: crate::chip::latency::IndirectLatency, // latency hook
 }
 
 impl Gatherer {
@@ -170,6 +171,7 @@ impl Gatherer {
             ),
             stats: GathererStats::default(),
             ahead: None,
+            indirect_latency: Default::default(), // latency hook
         }
     }
 
@@ -304,7 +306,10 @@ impl Unit for Gatherer {
         let sent_indirect =
             self.engine
                 .send_done(now, CLASS_INDIRECT, &mut ch.indirect_results, |o| match o {
-                    GatherOut::Indirect(r) => r,
+                    GatherOut::Indirect(r) => {
+                        self.indirect_latency.finish(r.id, now); // latency hook
+                        r
+                    }
                     GatherOut::Hit(_) => unreachable!("class of indirect results"),
                 });
         self.live[INPUT_INDIRECT] -= sent_indirect as u64;
@@ -327,6 +332,7 @@ impl Unit for Gatherer {
                 if let Some(ahead) = &mut self.ahead {
                     ahead.submit(hit);
                 }
+                self.indirect_latency.enter(hit.id, now); // latency hook
                 self.hash.push(q, hit);
                 moved = true;
             } else {
@@ -348,6 +354,7 @@ impl Unit for Gatherer {
                     let hit = self.hash.pop();
                     self.flow
                         .mark(now, hit.pixel, hit.id, FlowPhase::Step, "final-gather ray");
+                    self.indirect_latency.start(hit.id, now); // latency hook
                     self.start_indirect(world, hit);
                     moved = true;
                 }
@@ -425,12 +432,15 @@ impl Unit for Gatherer {
         &self.flow.marks
     }
 
-    /// Its line requests, as the photon cache answered them.
+    /// Its line requests, as the photon cache answered them, and its
+    /// indirect gathers.
     fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
-        let l = &self.engine.latency;
+        let (l, i) = (&self.engine.latency, &self.indirect_latency);
         vec![
             ("photon_cache", "hits", &l.hits),
             ("photon_cache", "misses", &l.misses),
+            ("photon_gatherer", "hash_queue", &i.hash_queue),
+            ("photon_gatherer", "indirect_gathers", &i.gathers),
         ]
     }
 

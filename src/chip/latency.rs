@@ -16,12 +16,23 @@
 //!   the cycle the unit sent a request (its id carries it) to the cycle it
 //!   took the answer. A cache marks the answers of misses (merged misses too)
 //!   with [`MISS_BIT`], which the cache that receives a fill clears;
+//! * the L2's line requests, hits and misses apart, timed the same way by
+//!   the L1s above it: from the cycle an L1 sent a miss below to the cycle
+//!   it took the fill (each L1 times its own fills, under [`CACHE_BELOW`];
+//!   [`reports`] names them after the cache below and merges the L1s', and
+//!   drops them where the DRAM is below);
 //! * the fixed DRAM's queueing delay ([`QueueDelay`]): from a request's
 //!   admission into the DRAM queue to the start of its transfer on the bus;
+//! * DRAMsim3's queueing delay ([`DramsimQueueDelay`]), reads only: from a
+//!   request's entry into DRAMsim3 to the DRAM clock its first read command
+//!   issued in (its answer's clock less the part's read delay);
 //! * the controller's requests ([`MessageLatency`]): eye rays, caustic and
 //!   importance gathers and final-gather rays, from the cycle the
 //!   controller sent one to the cycle it took its answer (a final-gather
 //!   ray's answer is its indirect gather's result, or its miss);
+//! * indirect gathers ([`IndirectLatency`], in the photon gatherer): from
+//!   the secondary hit's entry into the hashed-reordering queues to the
+//!   start of its gather, and to the send of its result;
 //! * tiles ([`TileLatency`], in the host): from the host handing a tile to
 //!   a chip to the host taking it back.
 
@@ -85,6 +96,20 @@ impl LatencyLog {
                 self.tail_max = self.tail_max.max(cycles);
             }
         }
+    }
+
+    /// Add `other`'s samples to this log.
+    pub fn merge(&mut self, other: &LatencyLog) {
+        if self.linear.len() < other.linear.len() {
+            self.linear.resize(other.linear.len(), 0);
+        }
+        for (n, &m) in self.linear.iter_mut().zip(&other.linear) {
+            *n += m;
+        }
+        self.tail
+            .add(&other.tail)
+            .expect("histograms of one precision that resize");
+        self.tail_max = self.tail_max.max(other.tail_max);
     }
 
     /// The whole distribution as one histogram.
@@ -180,13 +205,66 @@ impl RequestLatency {
     #[inline(always)]
     pub fn arrive(&mut self, id: u64, now: u64) {
         let sent = (id & !MISS_BIT) >> CONTEXT_BITS;
-        let cycles = now - sent;
-        if id & MISS_BIT == 0 {
+        self.record(now - sent, id);
+    }
+
+    /// A request answered after `cycles`; `answer_id` is its answer's id,
+    /// whose [`MISS_BIT`] says whether the cache answered it through a fill.
+    #[inline(always)]
+    pub fn record(&mut self, cycles: u64, answer_id: u64) {
+        if answer_id & MISS_BIT == 0 {
             self.hits.record(cycles);
         } else {
             self.misses.record(cycles);
         }
     }
+}
+
+/// The unit name under which a cache reports the latencies of its own
+/// fills: the hits and misses of the cache below it, which [`reports`]
+/// names (or drops, when the DRAM is below).
+pub const CACHE_BELOW: &str = "(the cache below)";
+
+/// The distributions of every unit of `system`, as `report.json` lists
+/// them: in the units' order, a cache's [`CACHE_BELOW`] logs named after
+/// the cache below it (the L1s' merged into one per chip), and dropped
+/// where no cache is below.
+pub fn reports(system: &crate::chip::system::System) -> Vec<LatencyReport> {
+    let mut logs: Vec<(Option<u32>, &'static str, &'static str, LatencyLog)> = Vec::new();
+    let units: Vec<_> = system.units().collect();
+    for &(chip, u) in &units {
+        for (unit, what, log) in u.latencies() {
+            let name = if unit == CACHE_BELOW {
+                let Some((_, down)) = u.cache_channels() else {
+                    continue;
+                };
+                let below = units.iter().find(|(c, v)| {
+                    *c == chip && v.cache_channels().is_some_and(|(up, _)| up.contains(&down))
+                });
+                match below {
+                    Some((_, v)) => v.name(),
+                    None => continue,
+                }
+            } else {
+                unit
+            };
+            match logs
+                .iter_mut()
+                .find(|l| l.0 == chip && l.1 == name && l.2 == what)
+            {
+                Some(l) => l.3.merge(log),
+                None => logs.push((chip, name, what, log.clone())),
+            }
+        }
+    }
+    logs.into_iter()
+        .map(|(chip, name, of, log)| LatencyReport {
+            chip,
+            name,
+            of,
+            summary: log.summary(),
+        })
+        .collect()
 }
 
 /// The DRAM queue's delay, per port: the admission cycles of the requests
@@ -216,6 +294,128 @@ impl QueueDelay {
     pub fn grant(&mut self, port: usize, start: u64) {
         if let Some(at) = self.admitted[port].pop_front() {
             self.log.record(start - at);
+        }
+    }
+}
+
+/// DRAMsim3's queueing delay of reads: per request (by its slot in the
+/// unit), the chip cycle it entered DRAMsim3 in, until its first burst
+/// completes. DRAMsim3 completes a read `read_delay` DRAM clocks after it
+/// issues its read command (`AL + CL` plus the burst's clocks), so that
+/// completion dates the command exactly: the delay is from the entry to
+/// the chip cycle whose DRAM clocks hold the command. It covers the wait
+/// for other requests and for the bank (a precharge and an activate when
+/// the row is not open). Writes are not timed: DRAMsim3 acknowledges a
+/// write as it takes it and drains it later.
+#[derive(Clone, Debug)]
+pub struct DramsimQueueDelay {
+    /// Per slot: the chip cycle its read entered, until its first burst is done.
+    entered: Vec<Option<u64>>,
+    /// [DRAM clocks] From a read command to its data's end.
+    read_delay: u64,
+    /// [1/2^clock_shift DRAM clocks] DRAM clocks per chip cycle.
+    clocks_per_cycle: u64,
+    clock_shift: u32,
+    pub log: LatencyLog,
+}
+
+impl DramsimQueueDelay {
+    /// For a DRAM whose clocks per chip cycle are `clocks_per_cycle` in
+    /// fixed point of `clock_shift` fraction bits, and whose reads
+    /// complete `read_delay` clocks after their command.
+    pub fn new(read_delay: u64, clocks_per_cycle: u64, clock_shift: u32) -> Self {
+        DramsimQueueDelay {
+            entered: Vec::new(),
+            read_delay,
+            clocks_per_cycle,
+            clock_shift,
+            log: LatencyLog::new(LINEAR_CYCLES),
+        }
+    }
+
+    /// [DRAM clocks] The read delay of `part`, as DRAMsim3 computes it:
+    /// `AL + CL` and the burst's clocks.
+    pub fn read_delay_of(part: &crate::chip::dram_parts::PartSpec) -> u64 {
+        let timing = |key: &str| {
+            part.timing
+                .iter()
+                .find(|t| t.0 == key)
+                .map_or(0, |t| t.1 as u64)
+        };
+        timing("AL") + timing("CL") + part.burst_clocks()
+    }
+
+    /// The request in `slot` entered DRAMsim3 in chip cycle `now`.
+    #[inline]
+    pub fn enter(&mut self, slot: usize, now: u64, write: bool) {
+        if self.entered.len() <= slot {
+            self.entered.resize(slot + 1, None);
+        }
+        self.entered[slot] = (!write).then_some(now);
+    }
+
+    /// A burst of the request in `slot` completed in DRAM clock `clock`.
+    #[inline]
+    pub fn burst_done(&mut self, slot: usize, clock: u64) {
+        if let Some(at) = self.entered.get_mut(slot).and_then(Option::take) {
+            let command = clock.saturating_sub(self.read_delay);
+            // A read answered from DRAMsim3's write buffer has no command.
+            self.log.record(self.cycle_of(command).saturating_sub(at));
+        }
+    }
+
+    /// The chip cycle whose DRAM clocks hold clock `clock`: the last cycle
+    /// `c` with `c * clocks_per_cycle >> clock_shift <= clock`.
+    fn cycle_of(&self, clock: u64) -> u64 {
+        let bound =
+            ((clock as u128 + 1) << self.clock_shift).div_ceil(self.clocks_per_cycle as u128);
+        (bound - 1) as u64
+    }
+}
+
+/// Indirect gathers in the photon gatherer, by their secondary hit's id:
+/// the cycle each entered the hashed-reordering queues (recorded per
+/// gather, not per line, so a map is cheap enough; it is never iterated,
+/// so its order cannot reach an output).
+#[derive(Clone, Debug)]
+pub struct IndirectLatency {
+    entered: std::collections::HashMap<u64, u64>,
+    /// From the entry into the hash queues to the start of the gather.
+    pub hash_queue: LatencyLog,
+    /// From the entry into the hash queues to the send of the result.
+    pub gathers: LatencyLog,
+}
+
+impl Default for IndirectLatency {
+    fn default() -> Self {
+        IndirectLatency {
+            entered: Default::default(),
+            hash_queue: LatencyLog::new(LINEAR_CYCLES),
+            gathers: LatencyLog::new(LINEAR_CYCLES),
+        }
+    }
+}
+
+impl IndirectLatency {
+    /// Secondary hit `id` entered its hash queue in cycle `now`.
+    #[inline]
+    pub fn enter(&mut self, id: u64, now: u64) {
+        self.entered.insert(id, now);
+    }
+
+    /// Its gather started in cycle `now`.
+    #[inline]
+    pub fn start(&mut self, id: u64, now: u64) {
+        if let Some(&at) = self.entered.get(&id) {
+            self.hash_queue.record(now - at);
+        }
+    }
+
+    /// Its result was sent in cycle `now`.
+    #[inline]
+    pub fn finish(&mut self, id: u64, now: u64) {
+        if let Some(at) = self.entered.remove(&id) {
+            self.gathers.record(now - at);
         }
     }
 }
@@ -291,12 +491,14 @@ impl TileLatency {
 pub struct LatencyReport {
     /// The chip; `null` for the host's tiles (all chips).
     pub chip: Option<u32>,
-    /// Whose latency: `ray_cache`, `photon_cache` (their line requests, as
-    /// the unit above sent them), `dram`, `controller`, `host`.
+    /// Whose latency: `ray_cache`, `photon_cache`, `l2` (their line
+    /// requests, as the unit or cache above sent them), `dram`,
+    /// `controller`, `photon_gatherer`, `host`.
     pub name: &'static str,
     /// Of what: `hits`, `misses` (a cache's), `queue` (the DRAM's queueing
     /// delay), `eye_rays`, `caustic_gathers`, `importance_gathers`,
-    /// `final_gather_rays` (the controller's), `tiles` (the host's).
+    /// `final_gather_rays` (the controller's), `hash_queue`,
+    /// `indirect_gathers` (the photon gatherer's), `tiles` (the host's).
     pub of: &'static str,
     #[serde(flatten)]
     pub summary: LatencySummary,
@@ -306,8 +508,9 @@ pub struct LatencyReport {
 pub type UnitLatencies<'a> = Vec<(&'static str, &'static str, &'a LatencyLog)>;
 
 /// A sentence on the bottleneck unit's memory latencies, if it has a cache
-/// whose requests were measured: how long its hits and misses take, and
-/// how much of the misses' time the DRAM queue adds.
+/// whose requests were measured: how long its hits and misses take, how
+/// the L2 (if there is one) answers the L1s' misses, and how much of the
+/// misses' time the DRAM queue adds.
 pub fn bottleneck_note(
     latencies: &[LatencyReport],
     chip: Option<u32>,
@@ -329,6 +532,16 @@ pub fn bottleneck_note(
         s.push_str(&format!(
             ", its hits {} at the median and {} at p99",
             h.summary.p50_cycles, h.summary.p99_cycles
+        ));
+    }
+    if let (Some(h), Some(m)) = (find("l2", "hits"), find("l2", "misses")) {
+        let share = m.summary.count as f64 / (h.summary.count + m.summary.count) as f64;
+        s.push_str(&format!(
+            "; the l2 answers the L1s' misses in {} cycles at the median when it hits and {} when \
+             it misses ({:.0}% of them)",
+            h.summary.p50_cycles,
+            m.summary.p50_cycles,
+            100.0 * share
         ));
     }
     if let Some(q) = queue {
@@ -382,6 +595,127 @@ mod tests {
         assert_eq!(m.logs[1].summary().max_cycles, 3);
         // Every request answered: the window is empty.
         assert!(m.sent.is_empty());
+    }
+
+    #[test]
+    fn merged_logs_hold_both_samples() {
+        let (mut a, mut b) = (LatencyLog::new(8), LatencyLog::new(8));
+        a.record(3);
+        a.record(5000);
+        b.record(3);
+        b.record(7);
+        b.record(90_000);
+        a.merge(&b);
+        let s = a.summary();
+        assert_eq!((s.count, s.p50_cycles, s.max_cycles), (5, 7, 90_000));
+    }
+
+    #[test]
+    fn dramsim3_reads_wait_until_their_command() {
+        // Half a DRAM clock per chip cycle (32.32 fixed point): clock k runs
+        // in chip cycle 2k + 1; reads complete 15 clocks after their command.
+        let mut q = DramsimQueueDelay::new(15, 1 << 31, 32);
+        assert_eq!((q.cycle_of(0), q.cycle_of(3)), (1, 7));
+        // A read entering in cycle 2 whose first of two bursts completes at
+        // clock 30 (command at clock 15, chip cycle 31); its second burst
+        // adds nothing. A write is not timed.
+        q.enter(1, 2, false);
+        q.burst_done(1, 30);
+        q.burst_done(1, 31);
+        q.enter(0, 4, true);
+        q.burst_done(0, 6);
+        // A read served from the write buffer has no command: no wait.
+        q.enter(0, 8, false);
+        q.burst_done(0, 5);
+        let s = q.log.summary();
+        assert_eq!((s.count, s.max_cycles, s.p50_cycles), (2, 29, 0));
+    }
+
+    #[test]
+    fn an_indirect_gather_is_timed_from_its_hash_queue() {
+        let mut g = IndirectLatency::default();
+        g.enter(7, 10);
+        g.enter(8, 11);
+        g.start(8, 12);
+        g.start(7, 40);
+        g.finish(8, 50);
+        g.finish(7, 100);
+        assert_eq!(g.hash_queue.summary().max_cycles, 30);
+        assert_eq!(g.gathers.summary().max_cycles, 90);
+        assert_eq!(g.gathers.summary().count, 2);
+        assert!(g.entered.is_empty());
+    }
+
+    /// An L1 (channels 0 above, 1 below) over an L2 (1 above, 2 below) over
+    /// the fixed DRAM: the L1 times its fills as the L2's hits and misses.
+    #[test]
+    fn an_l1_times_the_l2_below_it() {
+        use crate::chip::arbiter::Policy;
+        use crate::chip::memory::{Cache, CacheParams, CachePort, Dram, DramParams, DramPort};
+        use crate::chip::messages::MemRequest;
+        use crate::chip::unit::Unit;
+        let params = |size_bytes| CacheParams {
+            size_bytes,
+            line_bytes: 64,
+            ways: 2,
+            hit_cycles: 3,
+            mshrs: 4,
+            ports: 1,
+        };
+        let port = |channel| vec![CachePort { channel }];
+        let mut l1 = Cache::new("l1", 0, params(1024), port(0), 1, Policy::RoundRobin);
+        let mut l2 = Cache::new("l2", 0, params(8192), port(1), 2, Policy::RoundRobin);
+        let dram_port = vec![DramPort {
+            name: "l2",
+            channel: 2,
+        }];
+        let dram_params = DramParams {
+            bytes_per_cycle: 16.0,
+            latency_cycles: 20,
+            queue: 8,
+        };
+        let mut dram = Dram::new(0, dram_params, dram_port, Policy::RoundRobin);
+        let mut links = crate::chip::unit::Links::single_chip(8, 3);
+        let bench = crate::chip::testing::Bench::new(&[]);
+        let world = bench.world();
+        let read = |address| MemRequest {
+            id: 0,
+            address,
+            bytes: 64,
+            kind: crate::memory::DataKind::KdNode,
+            write: false,
+        };
+        // Line 0, then lines 8 and 16 of its L1 set (two ways) evict it
+        // from the L1 but not the L2; then line 0 again, an L2 hit.
+        let reads = [0, 512, 1024, 0];
+        for (i, &address) in reads.iter().enumerate() {
+            let start = 1000 * i as u64;
+            links.chips[0].mem_requests[0]
+                .push(start, read(address))
+                .unwrap();
+            for now in start..start + 1000 {
+                l1.tick(now, &mut links, &world);
+                l2.tick(now, &mut links, &world);
+                dram.tick(now, &mut links, &world);
+                let _ = links.chips[0].mem_responses[0].pop(now);
+            }
+        }
+        let logs = l1.latencies();
+        let summary = |what: &str| {
+            let (unit, _, log) = logs.iter().find(|l| l.1 == what).unwrap();
+            assert_eq!(*unit, CACHE_BELOW);
+            log.summary()
+        };
+        // Sent below at 1, the L2 takes it at 2 and misses to the DRAM at 3:
+        // bus 3..7, data at 27, the L2's fill at 28, its answer at 31, read
+        // by the L1 at 32. An L2 hit: the L2 takes it a cycle after the
+        // send and answers 3 later, read the cycle after that.
+        let (misses, hits) = (summary("misses"), summary("hits"));
+        assert_eq!(
+            (misses.count, misses.max_cycles, misses.p50_cycles),
+            (3, 31, 31)
+        );
+        assert_eq!((hits.count, hits.max_cycles), (1, 5));
     }
 
     #[test]

@@ -60,6 +60,7 @@ struct Mshr {
     line: u64,
     /// `(port, request id)`.
     waiters: Vec<(u8, u64)>,
+    sent: u64, // latency hook: the cycle its miss went below
 }
 
 /// Why a request could not be taken this cycle.
@@ -92,6 +93,7 @@ pub struct Cache {
     last_waits: (bool, bool),
     states: StateRecord,
     pub stats: CacheStats,
+    fill_latency: crate::chip::latency::RequestLatency, // latency hook
 }
 
 impl Cache {
@@ -122,6 +124,7 @@ impl Cache {
             last_waits: (false, false),
             states: StateRecord::default(),
             stats: CacheStats::default(),
+            fill_latency: crate::chip::latency::RequestLatency::new(), // latency hook
         }
     }
 
@@ -151,7 +154,11 @@ impl Cache {
             self.stats.misses += 1;
             let mut waiters = self.spare_waiters.pop().unwrap_or_default();
             waiters.push((port, request.id));
-            self.mshrs.push(Mshr { line, waiters });
+            self.mshrs.push(Mshr {
+                line,
+                waiters,
+                sent: now,
+            });
             let miss = MemRequest {
                 id: line,
                 address: line << self.line_shift,
@@ -164,15 +171,18 @@ impl Cache {
         Ok(())
     }
 
-    /// The fill of `line` arrived in cycle `now`; its waiters' answers go
-    /// to `answers`.
-    fn fill(&mut self, now: u64, line: u64, answers: &mut impl AnswerSink) {
+    /// The fill `id` (its line, and [`crate::chip::latency::MISS_BIT`] if
+    /// the cache below missed) arrived in cycle `now`; its waiters' answers
+    /// go to `answers`.
+    fn fill(&mut self, now: u64, id: u64, answers: &mut impl AnswerSink) {
+        let line = id & !crate::chip::latency::MISS_BIT;
         let at = self
             .mshrs
             .iter()
             .position(|m| m.line == line)
             .expect("a fill answers an MSHR");
         let mut m = self.mshrs.swap_remove(at);
+        self.fill_latency.record(now - m.sent, id); // latency hook
         self.tags.install(line);
         self.stats.fills += 1;
         for &(port, id) in &m.waiters {
@@ -254,7 +264,7 @@ impl Unit for Cache {
         {
             // The fused answer path (see `crate::chip::answers`).
             while let Some(fill) = ch.mem_responses[self.down].pop(now) {
-                self.fill(now, fill.id & !crate::chip::latency::MISS_BIT, answers); // latency hook
+                self.fill(now, fill.id, answers);
                 moved = true;
             }
             let (sent, refused) = answers.send_due(now);
@@ -267,11 +277,7 @@ impl Unit for Cache {
         } else {
             let mut responses = std::mem::take(&mut self.responses);
             while let Some(fill) = ch.mem_responses[self.down].pop(now) {
-                self.fill(
-                    now,
-                    fill.id & !crate::chip::latency::MISS_BIT,
-                    &mut responses,
-                ); // latency hook
+                self.fill(now, fill.id, &mut responses);
                 moved = true;
             }
             while let Some(&(cycle, port, id)) = responses.front() {
@@ -349,6 +355,16 @@ impl Unit for Cache {
         Some((self.up.iter().map(|p| p.channel).collect(), self.down))
     }
 
+    /// Its fills: the hits and misses of the cache below, if one is.
+    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+        use crate::chip::latency::CACHE_BELOW; // latency hook
+        let l = &self.fill_latency;
+        vec![
+            (CACHE_BELOW, "hits", &l.hits),
+            (CACHE_BELOW, "misses", &l.misses),
+        ]
+    }
+
     fn describe(&self) -> String {
         format!(
             "{} ({}, {} fills outstanding, {} answers queued)",
@@ -423,9 +439,10 @@ pub struct Dram {
     queued: usize,
     admission: Arbiter,
     grants: Arbiter,
-    /// Per port, `(done cycle, tag)` in grant order: the bus is serial and
-    /// the latency fixed, so each port's completions are in time order.
-    in_flight: Vec<VecDeque<(u64, u64)>>,
+    /// Per port, `(done cycle, tag, bytes)` in grant order: the bus is
+    /// serial and the latency fixed, so each port's completions are in
+    /// time order.
+    in_flight: Vec<VecDeque<(u64, u64, u32)>>,
     /// Requests in `in_flight`, and the earliest completion among them
     /// (`u64::MAX`: none), kept so a tick with nothing due looks at no port.
     in_flight_count: usize,
@@ -461,6 +478,7 @@ impl Dram {
             queue_delay: crate::chip::latency::QueueDelay::new(n), // latency hook
             stats: DramStats {
                 bytes_by_port_kind: vec![[0; 5]; n],
+                bytes_in_flight_by_port: vec![0; n],
                 ..DramStats::default()
             },
             ports,
@@ -480,7 +498,7 @@ impl Dram {
         for (p, port) in self.ports.iter().enumerate() {
             let out = &mut responses[port.channel];
             let queue = &mut self.in_flight[p];
-            while let Some(&(done, tag)) = queue.front() {
+            while let Some(&(done, tag, bytes)) = queue.front() {
                 if done > now {
                     break;
                 }
@@ -488,11 +506,12 @@ impl Dram {
                     blocked = true;
                     break;
                 }
+                self.stats.bytes_in_flight_by_port[p] -= bytes as u64;
                 queue.pop_front();
                 self.in_flight_count -= 1;
                 moved = true;
             }
-            if let Some(&(done, _)) = queue.front() {
+            if let Some(&(done, _, _)) = queue.front() {
                 next = next.min(done);
             }
         }
@@ -545,6 +564,7 @@ impl Unit for Dram {
                 write: r.write,
             });
             self.queued += 1;
+            self.stats.bytes_in_flight_by_port[p] += r.bytes as u64;
             self.queue_delay.admit(p, now); // latency hook
             self.stats.max_queued = self.stats.max_queued.max(self.queued as u64);
             moved = true;
@@ -562,7 +582,7 @@ impl Unit for Dram {
             self.queue_delay.grant(p, start / BUS_FRACTION); // latency hook
             self.bus_free = start + r.bytes as u64 * self.time_per_byte;
             let done = self.bus_free.div_ceil(BUS_FRACTION) + self.latency_cycles;
-            self.in_flight[p].push_back((done, r.tag));
+            self.in_flight[p].push_back((done, r.tag, r.bytes));
             self.in_flight_count += 1;
             self.next_done = self.next_done.min(done);
             if r.write {
@@ -852,6 +872,34 @@ mod tests {
         assert_eq!(order.len(), 101);
         assert_eq!(d.stats.bytes_written, 64);
         order
+    }
+
+    #[test]
+    fn bytes_in_flight_are_the_requests_own() {
+        // 64 bytes per cycle, latency 10: a 24-byte write and a line read,
+        // both admitted at 1; the write is answered at 12, the read at 13.
+        let mut d = dram(64.0, 10, 8, 1, Policy::RoundRobin);
+        let mut links = Links::single_chip(8, 1);
+        let world = Bench::new(&[]);
+        let world = world.world();
+        let write = MemRequest {
+            bytes: 24,
+            write: true,
+            ..request(1, 0)
+        };
+        for r in [write, request(2, 64)] {
+            links.chips[0].mem_requests[0].push(0, r).unwrap();
+        }
+        let mut seen: Vec<(u64, u64)> = Vec::new();
+        for now in 0..40 {
+            d.tick(now, &mut links, &world);
+            while links.chips[0].mem_responses[0].pop(now).is_some() {}
+            let bytes = d.stats.bytes_in_flight_by_port[0];
+            if seen.last().is_none_or(|s| s.1 != bytes) {
+                seen.push((now, bytes));
+            }
+        }
+        assert_eq!(seen, [(0, 0), (1, 88), (12, 64), (13, 0)]);
     }
 
     #[test]

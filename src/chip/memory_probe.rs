@@ -34,6 +34,9 @@ pub struct DramStats {
     pub queue_full_cycles: u64,
     /// [requests] Most requests in the DRAM queue at once.
     pub max_queued: u64,
+    /// [bytes] Per port: the bytes of the requests taken from its channel
+    /// and not yet answered (the waveform's `bytes_in_flight`).
+    pub bytes_in_flight_by_port: Vec<u64>,
 }
 
 /// A requester of the DRAM: the channel its requests arrive on and its

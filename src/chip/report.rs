@@ -181,8 +181,9 @@ pub struct Bottleneck {
     /// All of the above as a sentence, with the advice.
     pub summary: String,
     /// The latencies behind it: how long the unit's cache hits and misses
-    /// took (p50, p99, max) and the DRAM queue's share; absent when the
-    /// unit has no cache or its cache was never missed.
+    /// took (p50, p99, max), how the L2 answered the L1s' misses, and the
+    /// DRAM queue's share; absent when the unit has no cache or its cache
+    /// was never missed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub latency: Option<String>,
 }
@@ -211,8 +212,9 @@ pub struct Report {
     pub work: Work,
     pub bottleneck: Bottleneck,
     /// Latency distributions (see `docs/report-format.md`): each cache's
-    /// line requests (hits and misses apart), the DRAM's queueing delay,
-    /// the controller's requests by kind, and the tiles.
+    /// line requests (hits and misses apart, the L2's too), the DRAM's
+    /// queueing delay, the controller's requests by kind, the indirect
+    /// gathers, and the tiles.
     pub latencies: Vec<crate::chip::latency::LatencyReport>,
 }
 
@@ -263,16 +265,8 @@ impl Report {
             hash_full_cycles: 0,
         };
         let mut storage = Vec::new();
-        let mut latencies = Vec::new();
+        let latencies = crate::chip::latency::reports(system);
         for (chip, u) in system.units() {
-            for (unit, what, log) in u.latencies() {
-                latencies.push(crate::chip::latency::LatencyReport {
-                    chip,
-                    name: unit,
-                    of: what,
-                    summary: log.summary(),
-                });
-            }
             if let Some(st) = u.storage() {
                 let mean = |sum: u64| ratio(sum, cycles);
                 let (peak, sum) = st.total.until(cycles);

@@ -14,8 +14,9 @@
 //! * per DRAM: `read_bytes` and `write_bytes` from cycle 0, `gbps` (GB/s
 //!   over the last [`BANDWIDTH_CYCLES`] cycles, updated at the end of each),
 //!   and per port (its scope is the port's name) `requests` taken and not
-//!   yet answered, `bytes_in_flight` (those requests times
-//!   `memory.line_bytes`: every request is at most a line) and `gbps`;
+//!   yet answered, `bytes_in_flight` (those requests' bytes, as they asked:
+//!   a line for a cache's miss, the bytes left for a tile's last write) and
+//!   `gbps`;
 //! * per FIFO (scope `fifos`): its occupancy in messages;
 //! * per chip: `tile`, the oldest tile handed to it and not yet back (by
 //!   its index in hand-out order; `x` when none), and `tiles_open`.
@@ -498,7 +499,6 @@ pub struct WaveformRecorder<'a> {
     open: Vec<BTreeSet<usize>>,
     tiles_assigned: usize,
     tiles_finished: usize,
-    line_bytes: u64,
     error: Option<std::io::Error>,
 }
 
@@ -536,7 +536,6 @@ impl<'a> WaveformRecorder<'a> {
             open: vec![BTreeSet::new(); system.chips.len()],
             tiles_assigned: 0,
             tiles_finished: 0,
-            line_bytes: config.memory.line_bytes as u64,
             error: None,
         })
     }
@@ -680,9 +679,12 @@ impl<'a> WaveformRecorder<'a> {
                 }
                 Source::Gbps(m) => Value::Real(self.gbps[m]),
                 Source::Requests(c, j, p) => Value::Int(port_requests(system, &probes, c, j, p)),
-                Source::BytesInFlight(c, j, p) => {
-                    Value::Int(port_requests(system, &probes, c, j, p) * self.line_bytes)
-                }
+                Source::BytesInFlight(c, j, p) => Value::Int(
+                    probes[c][j]
+                        .dram
+                        .as_ref()
+                        .map_or(0, |d| d.0.bytes_in_flight_by_port[p]),
+                ),
                 Source::Fifo(c, k) => Value::Int(fifo(c, k)),
             };
             if self.values[i] != Some(v) {

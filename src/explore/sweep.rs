@@ -466,10 +466,20 @@ impl CollectSummary {
     }
 }
 
+/// The figures of a latency distribution that `sweep.csv` has (its sample
+/// count stays in `report.json`).
+const LATENCY_FIGURES: [&str; 5] = [
+    ".mean_cycles",
+    ".p50_cycles",
+    ".p90_cycles",
+    ".p99_cycles",
+    ".max_cycles",
+];
+
 /// Where a report number goes in `sweep.csv`, by its [`fields`] name, or
 /// None if the sweep leaves it to `report.json`: time, DRAM traffic, unit
-/// states and pipeline use, cache hit rates, FIFO full fractions, then the
-/// work.
+/// states and pipeline use, cache hit rates, FIFO full fractions, the
+/// latency distributions, then the work.
 fn metric_group(key: &str) -> Option<u8> {
     const UNIT_FIELDS: [&str; 6] = [
         ".busy",
@@ -492,7 +502,8 @@ fn metric_group(key: &str) -> Option<u8> {
         _ if unit_field => 7,
         k if k.starts_with("caches.") && k.ends_with(".hit_rate") => 8,
         k if k.starts_with("fifos.") && k.ends_with(".full_fraction") => 9,
-        k if k.starts_with("work.") => 10,
+        k if k.starts_with("latencies.") && LATENCY_FIGURES.iter().any(|f| k.ends_with(f)) => 10,
+        k if k.starts_with("work.") => 11,
         _ => return None,
     })
 }

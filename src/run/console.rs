@@ -41,7 +41,11 @@ fn progress_bar(quiet: bool) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }
-    let bar = ProgressBar::new(0);
+    photon_maps_bar(ProgressBar::new(0))
+}
+
+/// `bar` as it starts, while the photon maps are traced.
+fn photon_maps_bar(bar: ProgressBar) -> ProgressBar {
     // No tile count until there is one: a "0/0 tiles" would read as no work.
     bar.set_style(
         ProgressStyle::with_template("{spinner} {msg:>12} {elapsed}").expect("valid template"),
@@ -79,5 +83,44 @@ impl Observer for Console {
 
     fn finished(&self) {
         self.with_bar(ProgressBar::finish_and_clear);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use indicatif::{InMemoryTerm, ProgressDrawTarget};
+
+    /// The bar drawn on a terminal at each step of a run: no tile count
+    /// ("0/0 tiles") before the tiles are known, then theirs.
+    #[test]
+    fn the_bar_counts_tiles_only_once_they_are_known() {
+        let term = InMemoryTerm::new(2, 120);
+        let target = ProgressDrawTarget::term_like(Box::new(term.clone()));
+        let console = Console::new(false);
+        let bar = photon_maps_bar(ProgressBar::with_draw_target(Some(0), target));
+        // Drawn on each `tick` below rather than by the steady ticker's thread.
+        bar.disable_steady_tick();
+        console
+            .bar
+            .set(bar.clone())
+            .expect("a new console has no bar");
+        let screen = || {
+            bar.tick();
+            term.contents()
+        };
+        console.started();
+        let maps = screen();
+        assert!(maps.contains("photon maps"), "{maps:?}");
+        console.simulating();
+        let simulating = screen();
+        assert!(simulating.contains("simulating"), "{simulating:?}");
+        for before in [&maps, &simulating] {
+            assert!(!before.contains("tiles"), "{before:?}");
+        }
+        console.tiles(0, 4);
+        assert!(screen().contains("0/4 tiles"), "{:?}", term.contents());
+        console.tiles(3, 4);
+        assert!(screen().contains("3/4 tiles"), "{:?}", term.contents());
     }
 }

@@ -19,7 +19,7 @@ use crate::run::provenance::Provenance;
 /// The version of the `report.json` format: raised whenever a field is
 /// renamed, removed or changes its meaning or unit (adding a field raises
 /// it too, so a reader can tell which fields to expect).
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// Where the committed schema lives, relative to the repository.
 pub const SCHEMA_PATH: &str = "docs/report.schema.json";
