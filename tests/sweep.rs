@@ -61,6 +61,11 @@ fn a_2x2_sweep_gives_4_rows_whatever_the_jobs() {
         "units.chip0.ray_caster.idle",
         "caches.chip0.photon_cache.hit_rate",
         "fifos.chip0.caustic_gathers.full_fraction",
+        "latencies.chip0.photon_cache.misses.p99_cycles",
+        "latencies.chip0.dram.queue.mean_cycles",
+        "latencies.chip0.photon_gatherer.indirect_gathers.p50_cycles",
+        "latencies.chip0.controller.final_gather_rays.max_cycles",
+        "latencies.host.tiles.p90_cycles",
         "work.eye_rays",
         "bottleneck.unit",
         "bottleneck.kind",
@@ -108,6 +113,13 @@ fn a_2x2_sweep_gives_4_rows_whatever_the_jobs() {
         );
         assert!(row[col("bottleneck.summary")].contains(&row[col("bottleneck.unit")]));
     }
+    // Each distribution's figures but its sample count, as its report has them.
+    assert!(
+        !header
+            .iter()
+            .any(|h| h.starts_with("latencies.") && h.ends_with(".count"))
+    );
+    assert_latencies_are_the_reports(&rows, &one);
     // A bigger photon cache reads less from DRAM: the points really differ.
     let bytes = |row: usize| rows[row][col("dram.bytes_read")].parse::<u64>().unwrap();
     assert!(bytes(3) < bytes(1), "{} vs {}", bytes(3), bytes(1));
@@ -145,6 +157,43 @@ fn a_2x2_sweep_gives_4_rows_whatever_the_jobs() {
     // 16 to 1024 KiB spans 1.8 orders of magnitude: a log axis.
     assert!(summary.contains("photon_cache_kib (log axis)"), "{summary}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every `latencies.` column of `rows` (a sweep.csv of points in `dir`)
+/// holds the point's report's number.
+fn assert_latencies_are_the_reports(rows: &[Vec<String>], dir: &Path) {
+    let header = &rows[0];
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let latency_columns: Vec<&String> = header
+        .iter()
+        .filter(|h| h.starts_with("latencies."))
+        .collect();
+    assert!(latency_columns.len() >= 5 * 12, "{latency_columns:?}");
+    for row in &rows[1..] {
+        let point = Path::new(&row[col("point")]);
+        let report = crate::common::read_json(dir.join(point).join("report.json"));
+        for &column in &latency_columns {
+            // `latencies.chip0.photon_cache.misses.p99_cycles`, `latencies.host.tiles.p50_cycles`.
+            let parts: Vec<&str> = column.split('.').collect();
+            let (chip, name, of, figure) = match parts[..] {
+                [_, "host", of, figure] => (None, "host", of, figure),
+                [_, chip, name, of, figure] => (chip.strip_prefix("chip"), name, of, figure),
+                _ => panic!("{column}"),
+            };
+            let chip = chip.map(|c| serde_json::json!(c.parse::<u64>().unwrap()));
+            let element = report["latencies"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|l| {
+                    l["chip"] == chip.clone().unwrap_or(serde_json::Value::Null)
+                        && l["name"] == name
+                        && l["of"] == of
+                })
+                .unwrap_or_else(|| panic!("{column} is not in {}", point.display()));
+            assert_eq!(row[col(column)], element[figure].to_string(), "{column}");
+        }
+    }
 }
 
 /// Run each line of `jobs` as a shell command from `cwd`, two at a time,
@@ -284,6 +333,25 @@ fn resume_skips_complete_points_and_collect_tables_any_run_folders() {
     );
     // One point lost its report; one point is new.
     std::fs::remove_file(out.join("memory.photon_cache_kib=64/report.json")).unwrap();
+    // A point whose report an older pmsim wrote (the format before the L2's,
+    // DRAMsim3's and the indirect gathers' latencies) runs again.
+    let old = out.join("memory.photon_cache_kib=256");
+    let r = pmsim(&with_small_traced(&[
+        "run",
+        "--quiet",
+        "--out",
+        old.to_str().unwrap(),
+        "--set",
+        "memory.photon_cache_kib=256",
+    ]));
+    assert!(r.status.success(), "{}", stderr(&r));
+    let mut report = crate::common::read_json(old.join("report.json"));
+    report["schema_version"] = serde_json::json!(2);
+    report["latencies"]
+        .as_array_mut()
+        .unwrap()
+        .retain(|l| l["name"] != "photon_gatherer");
+    std::fs::write(old.join("report.json"), report.to_string()).unwrap();
     let grid = ["memory.photon_cache_kib=16,64,256"];
     let r = sweep(&out, &grid, &["--jobs", "2", "--resume"]);
     assert!(r.status.success(), "{}", stderr(&r));
@@ -299,6 +367,11 @@ fn resume_skips_complete_points_and_collect_tables_any_run_folders() {
     );
     assert!(before == after, "a complete point ran again");
     assert!(stdout(&r).contains("3 points: 3 ok"), "{}", stdout(&r));
+    // The kept point, the rerun one and the old-format one all have their
+    // latencies in the table.
+    assert_latencies_are_the_reports(&csv_rows(&out.join("sweep.csv")), &out);
+    let rerun = crate::common::read_json(old.join("report.json"));
+    assert_eq!(rerun["schema_version"], pmsim::run::report::SCHEMA_VERSION);
     // Another base configuration is another hash: every point runs.
     let mut other = vec!["--jobs", "2", "--resume", "--set", "seed=7"];
     other.extend(["--emit-jobs", "jobs.txt"]);
@@ -347,6 +420,8 @@ fn resume_skips_complete_points_and_collect_tables_any_run_folders() {
     assert!(rows[1..].iter().all(|r| r[col("status")] == "ok"));
     let summary = String::from_utf8(read(table.join("summary.md"))).unwrap();
     assert!(summary.contains("1 configuration key differs"), "{summary}");
+    // Collected rows are named by their path: the latencies are theirs too.
+    assert_latencies_are_the_reports(&rows, Path::new(""));
     // A folder that is not there, or holds no run, is said so.
     for (path, says) in [("nowhere", "does not exist"), ("table", "holds no run")] {
         let r = pmsim(&[
