@@ -336,15 +336,7 @@ fn resume_skips_complete_points_and_collect_tables_any_run_folders() {
     // A point whose report an older pmsim wrote (the format before the L2's,
     // DRAMsim3's and the indirect gathers' latencies) runs again.
     let old = out.join("memory.photon_cache_kib=256");
-    let r = pmsim(&with_small_traced(&[
-        "run",
-        "--quiet",
-        "--out",
-        old.to_str().unwrap(),
-        "--set",
-        "memory.photon_cache_kib=256",
-    ]));
-    assert!(r.status.success(), "{}", stderr(&r));
+    crate::common::small_run(&old, &["--set", "memory.photon_cache_kib=256"]);
     let mut report = crate::common::read_json(old.join("report.json"));
     report["schema_version"] = serde_json::json!(2);
     report["latencies"]
