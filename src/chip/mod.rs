@@ -38,6 +38,7 @@ pub mod gatherer;
 pub mod host;
 pub mod invariants;
 pub mod latency;
+pub mod links;
 pub mod memory;
 pub mod memory_probe;
 pub mod messages;

@@ -185,36 +185,7 @@ impl ChannelPlan {
     }
 }
 
-/// A chip's units by their place in its tick order (the L2, when there is
-/// one, comes before the DRAM, which is last).
-pub mod place {
-    pub const CONTROLLER: usize = 0;
-    pub const RAY_CASTER: usize = 1;
-    pub const GATHERER: usize = 2;
-    pub const RAY_CACHE: usize = 3;
-    pub const PHOTON_CACHE: usize = 4;
-    pub const L2: usize = 5;
-}
-
-/// The links between a chip's units, in [`ChipLinks::views`] order: the
-/// name, the writer and the reader, by [`place`]. The event kernel flags
-/// the reader on a push and the writer on a pop from a full link
-/// (`the_link_table_names_the_wiring_s_links` holds the names to the
-/// wiring's).
-pub const UNIT_LINKS: [(&str, usize, usize); crate::chip::unit::UNIT_LINK_COUNT] = {
-    use place::*;
-    [
-        ("eye_requests", CONTROLLER, RAY_CASTER),
-        ("eye_hits", RAY_CASTER, CONTROLLER),
-        ("caustic_gathers", CONTROLLER, GATHERER),
-        ("importance_gathers", CONTROLLER, GATHERER),
-        ("gather_results", GATHERER, CONTROLLER),
-        ("final_gather_rays", CONTROLLER, RAY_CASTER),
-        ("secondary_hits", RAY_CASTER, GATHERER),
-        ("final_gather_misses", RAY_CASTER, CONTROLLER),
-        ("indirect_results", GATHERER, CONTROLLER),
-    ]
-};
+pub use crate::chip::links::{UNIT_LINKS, place};
 
 /// What the event kernel keeps of one unit.
 struct Slot {
