@@ -70,6 +70,14 @@ impl AnswerSink for AnswerQueue {
 pub trait AnswerSource {
     /// The next answer visible in cycle `now`, by request id.
     fn take(&mut self, now: u64) -> Option<u64>;
+
+    /// Hand every answer visible in cycle `now` to `each`, oldest first.
+    #[inline]
+    fn take_all(&mut self, now: u64, mut each: impl FnMut(u64)) {
+        while let Some(id) = self.take(now) {
+            each(id);
+        }
+    }
 }
 
 impl AnswerSource for crate::chip::fifo::Fifo<MemResponse> {
@@ -95,6 +103,27 @@ impl AnswerSource for AnswerQueue {
         self.sent -= 1;
         self.stats.pops += 1;
         self.items.pop_front().map(|(_, id)| id)
+    }
+
+    /// As [`AnswerSource::take`] repeated, with one check and one count:
+    /// the first take from a full FIFO frees the slot its writer sees.
+    #[inline]
+    fn take_all(&mut self, now: u64, mut each: impl FnMut(u64)) {
+        let k = self.sent;
+        if k == 0 {
+            return;
+        }
+        debug_assert!(self.sent_at < now, "sent answers are visible a cycle later");
+        if k == self.capacity
+            && let Some([writer, _]) = &self.ends
+        {
+            writer.store(true, Ordering::Relaxed);
+        }
+        self.sent = 0;
+        self.stats.pops += k as u64;
+        for (_, id) in self.items.drain(..k) {
+            each(id);
+        }
     }
 }
 
@@ -126,12 +155,11 @@ impl AnswerQueue {
             "the engine takes every answer the cycle after"
         );
         // One more than the capacity tells whether any are left over.
-        let due = self
-            .items
-            .iter()
-            .take(self.capacity + 1)
-            .take_while(|&&(due, _)| due <= now)
-            .count();
+        let limit = self.items.len().min(self.capacity + 1);
+        let mut due = 0;
+        while due < limit && self.items[due].0 <= now {
+            due += 1;
+        }
         let (k, blocked) = (due.min(self.capacity), due > self.capacity);
         if k > 0 {
             self.sent = k;

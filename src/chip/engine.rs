@@ -118,6 +118,57 @@ pub struct Activity {
     pub moved: bool,
 }
 
+/// The context a pipeline computes for, until a cycle.
+#[derive(Clone, Copy, Debug)]
+struct Computing {
+    context: u32,
+    /// [cycle] `u64::MAX` for a free pipeline (so a free one never finishes).
+    until: u64,
+}
+
+impl Computing {
+    const NONE: Computing = Computing {
+        context: 0,
+        until: u64::MAX,
+    };
+
+    #[inline]
+    fn is_free(&self) -> bool {
+        self.until == u64::MAX
+    }
+}
+
+/// Move context `i` of `pipeline` on to its next step, its final work, or
+/// done (the engine's parts apart, so its pipeline loop can call it).
+#[inline]
+#[allow(clippy::too_many_arguments)] // the engine's queues, borrowed apart
+fn advance<R>(
+    contexts: &mut [Context<R>],
+    issuing: &mut IdRing,
+    ready: &mut [IdRing],
+    done: &mut [IdRing],
+    class: &[u8],
+    line: u64,
+    i: u32,
+    pipeline: usize,
+) {
+    let c = &mut contexts[i as usize];
+    if let Some(step) = c.steps.get(c.next) {
+        // Lines are a power of two (validated): the line's start by mask.
+        c.issue_at = step.address & !(line - 1);
+        c.issue_end = step.address + step.bytes as u64;
+        c.outstanding = 0;
+        c.phase = Phase::Issuing;
+        issuing.push_back(i);
+    } else if !c.final_done && c.final_cycles > 0 {
+        c.phase = Phase::Computing;
+        ready[pipeline].push_back(i);
+    } else {
+        c.phase = Phase::Done;
+        done[class[i as usize] as usize].push_back(i);
+    }
+}
+
 pub struct Engine<R> {
     contexts: Vec<Context<R>>,
     /// The pipeline of each context (a table, so the hot path divides nothing).
@@ -126,9 +177,9 @@ pub struct Engine<R> {
     free: IdRing,
     /// Contexts with lines to request, oldest first.
     issuing: IdRing,
-    /// Per pipeline: contexts ready to compute, and the one computing until a cycle.
+    /// Per pipeline: contexts ready to compute, and the one computing.
     ready: Vec<IdRing>,
-    computing: Vec<Option<(u32, u64)>>,
+    computing: Vec<Computing>,
     /// Per output class: contexts whose result waits to be sent, oldest first.
     done: Vec<IdRing>,
     /// Output class of each context's job.
@@ -180,7 +231,7 @@ impl<R> Engine<R> {
             free,
             issuing: IdRing::with_capacity(p * c),
             ready: vec![IdRing::with_capacity(c); p],
-            computing: vec![None; p],
+            computing: vec![Computing::NONE; p],
             done: vec![IdRing::with_capacity(p * c); classes],
             class: vec![0; p * c],
             line_bytes: line_bytes as u64,
@@ -231,22 +282,16 @@ impl<R> Engine<R> {
     /// Move context `i` on to its next step, its final work, or done.
     fn advance(&mut self, i: u32) {
         let pipeline = self.pipeline_of[i as usize] as usize;
-        let line = self.line_bytes;
-        let c = &mut self.contexts[i as usize];
-        if let Some(step) = c.steps.get(c.next) {
-            // Lines are a power of two (validated): the line's start by mask.
-            c.issue_at = step.address & !(line - 1);
-            c.issue_end = step.address + step.bytes as u64;
-            c.outstanding = 0;
-            c.phase = Phase::Issuing;
-            self.issuing.push_back(i);
-        } else if !c.final_done && c.final_cycles > 0 {
-            c.phase = Phase::Computing;
-            self.ready[pipeline].push_back(i);
-        } else {
-            c.phase = Phase::Done;
-            self.done[self.class[i as usize] as usize].push_back(i);
-        }
+        advance(
+            &mut self.contexts,
+            &mut self.issuing,
+            &mut self.ready,
+            &mut self.done,
+            &self.class,
+            self.line_bytes,
+            i,
+            pipeline,
+        );
     }
 
     /// The oldest finished result of output `class`; frees its context.
@@ -320,9 +365,8 @@ impl<R> Engine<R> {
     pub fn next_event(&self, now: u64) -> Option<u64> {
         self.computing
             .iter()
-            .flatten()
-            .map(|&(_, until)| until)
-            .filter(|&c| c > now)
+            .map(|c| c.until)
+            .filter(|&c| c > now && c != Computing::NONE.until)
             .min()
     }
 
@@ -367,24 +411,22 @@ impl<R> Engine<R> {
     ) -> Activity {
         let mut activity = Activity::default();
         let mut busy_pipelines = 0;
-        while let Some(id) = responses.take(now) {
+        responses.take_all(now, |id| {
             activity.moved = true;
             let i = (id & ((1 << CONTEXT_BITS) - 1)) as u32;
             self.latency.arrive(id, now);
-            let pipeline = self.pipeline_of[i as usize] as usize;
             let c = &mut self.contexts[i as usize];
             c.outstanding -= 1;
             if c.outstanding == 0 && c.issue_at >= c.issue_end {
                 c.phase = Phase::Computing;
                 self.waiting -= 1;
-                self.ready[pipeline].push_back(i);
+                self.ready[self.pipeline_of[i as usize] as usize].push_back(i);
             }
-        }
-        for p in 0..self.computing.len() {
-            if let Some((i, until)) = self.computing[p]
-                && until <= now
-            {
-                self.computing[p] = None;
+        });
+        for (p, running) in self.computing.iter_mut().enumerate() {
+            if running.until <= now {
+                let i = running.context;
+                *running = Computing::NONE;
                 activity.moved = true;
                 let c = &mut self.contexts[i as usize];
                 if c.next < c.steps.len() {
@@ -393,9 +435,18 @@ impl<R> Engine<R> {
                 } else {
                     c.final_done = true;
                 }
-                self.advance(i);
+                advance(
+                    &mut self.contexts,
+                    &mut self.issuing,
+                    &mut self.ready,
+                    &mut self.done,
+                    &self.class,
+                    self.line_bytes,
+                    i,
+                    p,
+                );
             }
-            if self.computing[p].is_none()
+            if running.is_free()
                 && let Some(i) = self.ready[p].pop_front()
             {
                 let c = &self.contexts[i as usize];
@@ -403,10 +454,13 @@ impl<R> Engine<R> {
                     Some(step) => step.cycles,
                     None => c.final_cycles,
                 };
-                self.computing[p] = Some((i, now + cycles.max(1) as u64));
+                *running = Computing {
+                    context: i,
+                    until: now + cycles.max(1) as u64,
+                };
                 activity.moved = true;
             }
-            if self.computing[p].is_some() {
+            if !running.is_free() {
                 busy_pipelines += 1;
                 activity.computed = true;
             }

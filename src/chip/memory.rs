@@ -362,6 +362,7 @@ impl Unit for Cache {
 }
 
 /// Mutable references to two different elements of `v`.
+#[inline]
 fn pick_two<T>(v: &mut [T], a: usize, b: usize) -> (&mut T, &mut T) {
     assert_ne!(a, b, "a cache's channels are distinct");
     if a < b {
@@ -592,15 +593,18 @@ impl Unit for Dram {
     /// The next completion, and, while the bus is taken, the cycle in which
     /// it can take the next request and the first cycle it is free.
     fn next_event(&self, now: u64) -> Option<u64> {
-        // Each port's first completion (a blocked one, due already, waits
-        // for room, which flags the DRAM).
-        let done = self.in_flight.iter().filter_map(|q| q.front().map(|f| f.0));
         let grant = (self.queued > 0).then_some(self.bus_free / BUS_FRACTION);
         let bus_free_from = self.bus_free.div_ceil(BUS_FRACTION);
-        done.chain(grant)
-            .chain([bus_free_from])
-            .filter(|&c| c > now)
-            .min()
+        let timers = grant.into_iter().chain([bus_free_from]);
+        if self.next_done > now {
+            // The earliest completion is still to come (`u64::MAX`: none).
+            let done = (self.next_done < u64::MAX).then_some(self.next_done);
+            return timers.chain(done).filter(|&c| c > now).min();
+        }
+        // Some completion is due already and waits for room (which flags
+        // the DRAM): the first of the others.
+        let done = self.in_flight.iter().filter_map(|q| q.front().map(|f| f.0));
+        done.chain(timers).filter(|&c| c > now).min()
     }
 
     fn states(&self) -> &StateRecord {
