@@ -35,16 +35,15 @@ pub struct IndirectWork {
     pub irradiance: Color,
 }
 
-/// The indirect gather of `hit`, its reads recorded with `step_cycles`
-/// (the one function both threads run).
+/// The indirect gather of `hit`, its reads recorded as steps (the one
+/// function both threads run).
 pub fn indirect_work(
     world: &World,
     hit: &SecondaryHit,
-    step_cycles: [u32; 5],
     scratch: &mut KnnScratch,
     mut steps: Vec<Step>,
 ) -> IndirectWork {
-    let mut recorder = StepRecorder::new(&mut steps, &world.layout, MapRegion::Global, step_cycles);
+    let mut recorder = StepRecorder::new(&mut steps, &world.layout, MapRegion::Global);
     let (radiance, irradiance) = gather(world, hit, scratch, &mut recorder);
     IndirectWork {
         steps,
@@ -154,18 +153,11 @@ impl AheadPort {
     }
 
     /// The work of request `id`, waiting for it if a worker still has it,
-    /// its reads recorded into `steps` with `step_cycles`; `None` if it was
+    /// its reads recorded into `steps`; `None` if it was
     /// never submitted or the workers are gone.
-    pub fn take(
-        &mut self,
-        id: u64,
-        world: &World,
-        step_cycles: [u32; 5],
-        mut steps: Vec<Step>,
-    ) -> Option<IndirectWork> {
+    pub fn take(&mut self, id: u64, world: &World, mut steps: Vec<Step>) -> Option<IndirectWork> {
         let packed = self.wait(id)??;
-        let mut recorder =
-            StepRecorder::new(&mut steps, &world.layout, MapRegion::Global, step_cycles);
+        let mut recorder = StepRecorder::new(&mut steps, &world.layout, MapRegion::Global);
         for &read in &packed.reads {
             let kind = DataKind::ALL[(read >> INDEX_BITS) as usize];
             recorder.touch(kind, read & ((1 << INDEX_BITS) - 1));
@@ -299,7 +291,6 @@ mod tests {
     fn workers_give_the_inline_work_in_any_order_of_taking() {
         let bench = Bench::new(&[]);
         let world = bench.world();
-        let cycles = [1, 2, 3, 4, 5];
         // Eye hits of an 8x8 frame stand in for final-gather hits.
         let hits: Vec<SecondaryHit> = (0..64)
             .filter_map(|p| {
@@ -321,7 +312,7 @@ mod tests {
         assert!(hits.len() > 40);
         let inline: Vec<IndirectWork> = hits
             .iter()
-            .map(|h| indirect_work(&world, h, cycles, &mut KnnScratch::default(), Vec::new()))
+            .map(|h| indirect_work(&world, h, &mut KnnScratch::default(), Vec::new()))
             .collect();
         assert!(
             inline.iter().any(|w| w.steps.len() > 10),
@@ -335,19 +326,17 @@ mod tests {
             }
             // Taken backwards: every other result arrives before its turn.
             for (h, want) in hits.iter().zip(&inline).rev() {
-                let got = port
-                    .take(h.id, &world, cycles, Vec::new())
-                    .expect("submitted");
+                let got = port.take(h.id, &world, Vec::new()).expect("submitted");
                 assert_eq!(got.steps, want.steps);
                 assert_eq!(got.radiance, want.radiance);
                 assert_eq!(got.irradiance, want.irradiance);
             }
             assert!(
-                port.take(hits[3].id, &world, cycles, Vec::new()).is_none(),
+                port.take(hits[3].id, &world, Vec::new()).is_none(),
                 "taken already"
             );
             assert!(
-                port.take(1000, &world, cycles, Vec::new()).is_none(),
+                port.take(1000, &world, Vec::new()).is_none(),
                 "never submitted"
             );
         });

@@ -23,13 +23,73 @@ use crate::chip::unit::Probe;
 use crate::memory::{DataKind, MemoryObserver};
 use crate::memory::{Layout, MapRegion};
 
-/// One record read, then `cycles` of work on it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Step {
-    pub address: u64,
-    pub bytes: u32,
-    pub kind: DataKind,
-    pub cycles: u32,
+/// One record read, then the engine's work on a record of its kind. Its
+/// size and its cycles follow from the kind, so a step is its address and
+/// its kind in one word: the steps of the jobs in flight are what the
+/// clocked thread reads most, and a third of the size keeps more of them
+/// in the host's caches.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Step(u64);
+
+/// The bits of [`Step`] above the address: the kind.
+const KIND_SHIFT: u32 = 61;
+
+impl Step {
+    #[inline]
+    pub fn new(address: u64, kind: DataKind) -> Self {
+        debug_assert!(address < 1 << KIND_SHIFT, "addresses fit below the kind");
+        Step(address | (kind as u64) << KIND_SHIFT)
+    }
+
+    #[inline]
+    pub fn address(self) -> u64 {
+        self.0 & ((1 << KIND_SHIFT) - 1)
+    }
+
+    #[inline]
+    pub fn kind(self) -> DataKind {
+        KINDS[self.kind_bits()]
+    }
+
+    /// [bytes] The record's size.
+    #[inline]
+    pub fn bytes(self) -> u32 {
+        RECORD_BYTES[self.kind_bits()]
+    }
+
+    /// The kind as an index below 8 (so tables of 8 need no bounds check).
+    #[inline]
+    fn kind_bits(self) -> usize {
+        (self.0 >> KIND_SHIFT) as usize
+    }
+}
+
+/// [`DataKind`] by [`Step::kind_bits`] (the three unused codes repeat the last).
+const KINDS: [DataKind; 8] = {
+    let mut t = [DataKind::TileData; 8];
+    let mut k = 0;
+    while k < DataKind::ALL.len() {
+        t[k] = DataKind::ALL[k];
+        k += 1;
+    }
+    t
+};
+
+/// [bytes] Record sizes by [`Step::kind_bits`].
+const RECORD_BYTES: [u32; 8] = {
+    let mut t = [0; 8];
+    let mut k = 0;
+    while k < KINDS.len() {
+        t[k] = KINDS[k].record_bytes();
+        k += 1;
+    }
+    t
+};
+
+impl std::fmt::Debug for Step {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Step({:?} at {})", self.kind(), self.address())
+    }
 }
 
 /// Turns the records an algorithm touches into [`Step`]s.
@@ -37,34 +97,18 @@ pub struct StepRecorder<'a> {
     pub steps: &'a mut Vec<Step>,
     pub layout: &'a Layout,
     pub map: MapRegion,
-    /// [cycles] Work per record, indexed by `DataKind as usize`.
-    pub cycles: [u32; 5],
 }
 
 impl<'a> StepRecorder<'a> {
-    pub fn new(
-        steps: &'a mut Vec<Step>,
-        layout: &'a Layout,
-        map: MapRegion,
-        cycles: [u32; 5],
-    ) -> Self {
-        StepRecorder {
-            steps,
-            layout,
-            map,
-            cycles,
-        }
+    pub fn new(steps: &'a mut Vec<Step>, layout: &'a Layout, map: MapRegion) -> Self {
+        StepRecorder { steps, layout, map }
     }
 }
 
 impl MemoryObserver for StepRecorder<'_> {
     fn touch(&mut self, kind: DataKind, index: u32) {
-        self.steps.push(Step {
-            address: self.layout.address(kind, index, self.map),
-            bytes: kind.record_bytes(),
-            kind,
-            cycles: self.cycles[kind as usize],
-        });
+        let address = self.layout.address(kind, index, self.map);
+        self.steps.push(Step::new(address, kind));
     }
 }
 
@@ -155,8 +199,8 @@ fn advance<R>(
     let c = &mut contexts[i as usize];
     if let Some(step) = c.steps.get(c.next) {
         // Lines are a power of two (validated): the line's start by mask.
-        c.issue_at = step.address & !(line - 1);
-        c.issue_end = step.address + step.bytes as u64;
+        c.issue_at = step.address() & !(line - 1);
+        c.issue_end = step.address() + step.bytes() as u64;
         c.outstanding = 0;
         c.phase = Phase::Issuing;
         issuing.push_back(i);
@@ -185,6 +229,8 @@ pub struct Engine<R> {
     /// Output class of each context's job.
     class: Vec<u8>,
     line_bytes: u64,
+    /// [cycles] Work per record, by [`Step::kind_bits`].
+    step_cycles: [u32; 8],
     waiting: usize,
     /// Pipelines that computed in the last tick (repeated when skipping).
     last_busy_pipelines: u64,
@@ -196,12 +242,14 @@ pub struct Engine<R> {
 pub use crate::chip::latency::CONTEXT_BITS;
 
 impl<R> Engine<R> {
-    /// An engine whose results go to `classes` different outputs.
+    /// An engine whose results go to `classes` different outputs, working
+    /// `step_cycles[kind]` cycles on each record of a kind.
     pub fn new(
         pipelines: u32,
         contexts_per_pipeline: u32,
         line_bytes: u32,
         classes: usize,
+        step_cycles: [u32; 5],
     ) -> Self {
         let (p, c) = (pipelines as usize, contexts_per_pipeline as usize);
         let contexts = (0..p * c)
@@ -235,6 +283,7 @@ impl<R> Engine<R> {
             done: vec![IdRing::with_capacity(p * c); classes],
             class: vec![0; p * c],
             line_bytes: line_bytes as u64,
+            step_cycles: std::array::from_fn(|k| step_cycles[KINDS[k] as usize]),
             waiting: 0,
             last_busy_pipelines: 0,
             stats: EngineStats::default(),
@@ -267,7 +316,7 @@ impl<R> Engine<R> {
             .expect("caller checked has_free_context");
         self.stats.jobs += 1;
         for step in &steps {
-            self.stats.demand_bytes[step.kind as usize] += step.bytes as u64;
+            self.stats.demand_bytes[step.kind() as usize] += step.bytes() as u64;
         }
         self.class[i as usize] = class as u8;
         let c = &mut self.contexts[i as usize];
@@ -451,7 +500,7 @@ impl<R> Engine<R> {
             {
                 let c = &self.contexts[i as usize];
                 let cycles = match c.steps.get(c.next) {
-                    Some(step) => step.cycles,
+                    Some(step) => self.step_cycles[step.kind_bits()],
                     None => c.final_cycles,
                 };
                 *running = Computing {
@@ -486,7 +535,7 @@ impl<R> Engine<R> {
                         id,
                         address: c.issue_at,
                         bytes: self.line_bytes as u32,
-                        kind: step.kind,
+                        kind: step.kind(),
                         write: false,
                     },
                 )
@@ -530,13 +579,13 @@ mod tests {
     use crate::chip::messages::MemResponse;
     use std::collections::VecDeque;
 
-    fn step(address: u64, bytes: u32, cycles: u32) -> Step {
-        Step {
-            address,
-            bytes,
-            kind: DataKind::KdNode,
-            cycles,
-        }
+    /// Work per record: 2 cycles on a 12-byte tile pixel, 3 on an 80-byte
+    /// BVH node.
+    fn cycles(pixel: u32, node: u32) -> [u32; 5] {
+        let mut c = [1; 5];
+        c[DataKind::TileData as usize] = pixel;
+        c[DataKind::BvhNode as usize] = node;
+        c
     }
 
     /// An engine wired to a mock memory that answers every request exactly
@@ -574,10 +623,14 @@ mod tests {
 
     #[test]
     fn one_job_has_exact_timing() {
-        let mut e: Engine<u32> = Engine::new(1, 1, 64, 1);
-        // Two steps: a 16-byte record (one line) and an 80-byte one at 48
+        let mut e: Engine<u32> = Engine::new(1, 1, 64, 1, cycles(2, 3));
+        // Two steps: a 12-byte record (one line) and an 80-byte one at 48
         // (two lines), 2 and 3 cycles of work; 5 cycles of final work.
-        e.start(vec![step(0, 16, 2), step(48, 80, 3)], 5, 0, 7);
+        let steps = vec![
+            Step::new(0, DataKind::TileData),
+            Step::new(48, DataKind::BvhNode),
+        ];
+        e.start(steps, 5, 0, 7);
         let (_, finished) = run_engine(&mut e, 10, 1);
         // Cycle 0: request line 0 (visible to memory at 1); memory answers at
         // 11, seen at 12; compute 12..14. Cycle 14: request line 0, 15:
@@ -589,14 +642,26 @@ mod tests {
     }
 
     #[test]
+    fn a_step_keeps_its_address_and_kind() {
+        let top = (1 << KIND_SHIFT) - 1;
+        for kind in DataKind::ALL {
+            for address in [0, 48, top] {
+                let step = Step::new(address, kind);
+                assert_eq!((step.address(), step.kind()), (address, kind));
+                assert_eq!(step.bytes(), kind.record_bytes());
+            }
+        }
+    }
+
+    #[test]
     fn contexts_hide_latency_on_one_pipeline() {
-        let job = || vec![step(0, 16, 4); 10];
-        let mut single: Engine<u32> = Engine::new(1, 1, 64, 1);
+        let job = || vec![Step::new(0, DataKind::TileData); 10];
+        let mut single: Engine<u32> = Engine::new(1, 1, 64, 1, cycles(4, 1));
         for k in 0..4 {
             single.start(job(), 0, 0, k);
             run_engine(&mut single, 20, 1);
         }
-        let mut multi: Engine<u32> = Engine::new(1, 4, 64, 1);
+        let mut multi: Engine<u32> = Engine::new(1, 4, 64, 1, cycles(4, 1));
         for k in 0..4 {
             multi.start(job(), 0, 0, k);
         }

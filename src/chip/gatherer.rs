@@ -113,7 +113,6 @@ pub struct Gatherer {
     storage: Storage,
     /// Whether the last tick's head secondary hit waited for room.
     last_hash_full: bool,
-    step_cycles: [u32; 5],
     setup_cycles: u32,
     scratch: KnnScratch,
     flow: FlowLog,
@@ -151,6 +150,7 @@ impl Gatherer {
                 c.gathers_per_engine,
                 world.config.memory.line_bytes,
                 2,
+                step_cycles,
             ),
             hash: HashQueues::new(r.queues(), r.depth()),
             head_queue: None,
@@ -159,7 +159,6 @@ impl Gatherer {
             context_bytes,
             storage,
             last_hash_full: false,
-            step_cycles,
             setup_cycles: c.setup_cycles,
             scratch: KnnScratch::default(),
             flow: FlowLog::new(
@@ -184,7 +183,7 @@ impl Gatherer {
             HitGatherKind::Caustic => (&world.maps.caustic, MapRegion::Caustic),
             HitGatherKind::Importance => (&world.maps.global, MapRegion::Global),
         };
-        let mut recorder = StepRecorder::new(&mut steps, &world.layout, region, self.step_cycles);
+        let mut recorder = StepRecorder::new(&mut steps, &world.layout, region);
         let value = match g.kind {
             HitGatherKind::Caustic => {
                 self.stats.caustic_gathers += 1;
@@ -231,18 +230,12 @@ impl Gatherer {
     fn start_indirect(&mut self, world: &World, hit: SecondaryHit) {
         let steps = self.engine.step_buffer();
         let work = match self.ahead.as_mut() {
-            Some(ahead) => ahead.take(hit.id, world, self.step_cycles, steps),
-            None => Some(indirect_work(
-                world,
-                &hit,
-                self.step_cycles,
-                &mut self.scratch,
-                steps,
-            )),
+            Some(ahead) => ahead.take(hit.id, world, steps),
+            None => Some(indirect_work(world, &hit, &mut self.scratch, steps)),
         };
         let work = work.unwrap_or_else(|| {
             let steps = self.engine.step_buffer();
-            indirect_work(world, &hit, self.step_cycles, &mut self.scratch, steps)
+            indirect_work(world, &hit, &mut self.scratch, steps)
         });
         let (steps, radiance, irradiance) = (work.steps, work.radiance, work.irradiance);
         self.stats.indirect_gathers += 1;

@@ -68,7 +68,6 @@ pub struct RayCaster {
     engine: Engine<RayResult>,
     /// Between eye and final-gather rays when both wait (round-robin).
     inputs: Arbiter,
-    step_cycles: [u32; 5],
     shade_cycles: u32,
     /// Its rays in flight, in bytes.
     storage: Storage,
@@ -97,9 +96,9 @@ impl RayCaster {
                 c.rays_per_pipeline,
                 world.config.memory.line_bytes,
                 3,
+                step_cycles,
             ),
             inputs: Arbiter::new(Policy::RoundRobin, 2),
-            step_cycles,
             shade_cycles: c.shade_cycles,
             storage,
             flow: FlowLog::new(
@@ -119,12 +118,7 @@ impl RayCaster {
     fn start_eye(&mut self, world: &World, r: EyeRayRequest) {
         let config = world.config;
         let mut steps = self.engine.step_buffer();
-        let mut recorder = StepRecorder::new(
-            &mut steps,
-            &world.layout,
-            MapRegion::Global,
-            self.step_cycles,
-        );
+        let mut recorder = StepRecorder::new(&mut steps, &world.layout, MapRegion::Global);
         let e = eye_sample(world.scene, config, r.pixel, r.sample, &mut recorder);
         self.stats.eye_rays += 1;
         self.stats.shadow_rays += e.shadow_rays as u64;
@@ -149,12 +143,7 @@ impl RayCaster {
     fn start_final_gather(&mut self, world: &World, r: FinalGatherRequest) {
         let config = world.config;
         let mut steps = self.engine.step_buffer();
-        let mut recorder = StepRecorder::new(
-            &mut steps,
-            &world.layout,
-            MapRegion::Global,
-            self.step_cycles,
-        );
+        let mut recorder = StepRecorder::new(&mut steps, &world.layout, MapRegion::Global);
         let (y, segments) = trace_final_gather(
             world.scene,
             &r.ray,
