@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use pmsim::render::functional::{Rendered, render};
+use pmsim::render::frame::{Rendered, render};
 use pmsim::scene::{self, Scene};
 use pmsim::{Config, ConfigBuilder};
 

@@ -726,7 +726,7 @@ proptest! {
         };
         let maps = pmsim::photon::trace_photon_maps(&scene, &config.photons, config.seed);
         let functional =
-            pmsim::render::functional::render_with_maps(&scene, &maps, &config, &|_, _| {});
+            pmsim::render::frame::render_with_maps(&scene, &maps, &config, &|_, _| {});
         prop_assert_eq!(
             functional.pixels.len(),
             (config.image.width * config.image.height) as usize

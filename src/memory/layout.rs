@@ -41,10 +41,7 @@ impl PhotonLayout {
     /// [bytes] A kd-node visit and a returned photon's read.
     pub const fn photon_bytes(self) -> (u32, u32) {
         match self {
-            PhotonLayout::Split => (
-                crate::photon::kdtree::KD_NODE_BYTES,
-                crate::photon::kdtree::PHOTON_RECORD_BYTES,
-            ),
+            PhotonLayout::Split => (super::KD_NODE_BYTES, super::PHOTON_RECORD_BYTES),
             PhotonLayout::Jensen20 => (JENSEN_PHOTON_BYTES, FLIGHT_BYTES),
         }
     }

@@ -41,8 +41,8 @@ impl DataKind {
         match self {
             DataKind::BvhNode => 80,
             DataKind::Triangle => TRIANGLE_RECORD_BYTES,
-            DataKind::KdNode => crate::photon::kdtree::KD_NODE_BYTES,
-            DataKind::PhotonRecord => crate::photon::kdtree::PHOTON_RECORD_BYTES,
+            DataKind::KdNode => KD_NODE_BYTES,
+            DataKind::PhotonRecord => PHOTON_RECORD_BYTES,
             DataKind::TileData => 12,
         }
     }
@@ -82,6 +82,13 @@ pub fn photon_bytes_per_gather(bytes: &[u64; 5], gathers: u64) -> f64 {
 /// (4 bytes) and padding to a 16-byte boundary. Shading normals, when the
 /// OBJ has them, live in a side table read only at the closest hit.
 pub const TRIANGLE_RECORD_BYTES: u32 = 48;
+
+/// [bytes] A photon kd-tree node: position and split axis
+/// (the photon map's kd-tree node, whose size is checked against it).
+pub const KD_NODE_BYTES: u32 = 16;
+/// [bytes] A photon record: power, direction, flags and flight length
+/// (the photon map's record, checked there too).
+pub const PHOTON_RECORD_BYTES: u32 = 12;
 
 /// Receives every record an algorithm reads, in the order it reads them.
 pub trait MemoryObserver {

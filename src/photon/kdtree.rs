@@ -20,12 +20,9 @@ use std::sync::LazyLock;
 use glam::Vec3;
 
 use crate::math::Color;
+// The record sizes live with the other DRAM records, below the photon map.
 use crate::memory::{DataKind, MemoryObserver};
-
-/// [bytes] One kd-tree node.
-pub const KD_NODE_BYTES: u32 = 16;
-/// [bytes] One photon record.
-pub const PHOTON_RECORD_BYTES: u32 = 12;
+pub use crate::memory::{KD_NODE_BYTES, PHOTON_RECORD_BYTES};
 
 /// Record flag: the photon came straight from a light (its first hit).
 pub const FLAG_DIRECT: u16 = 1;

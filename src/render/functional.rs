@@ -5,12 +5,10 @@
 //! decisions and final-gather directions by combined importance sampling
 //! (controller); direction-bin reordering; final-gather rays (ray caster);
 //! hashed reordering and indirect gathers (photon gatherer); accumulation
-//! into the tile's frame buffer (controller). Tiles run in parallel; every
-//! tile's result depends only on its own counter-based random streams.
+//! into the tile's frame buffer (controller). Every tile's result depends
+//! only on its own counter-based random streams, so the frame
+//! ([`crate::render::frame`]) runs them in parallel.
 
-use std::sync::atomic::{AtomicU64, Ordering};
-
-use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::Config;
@@ -18,7 +16,7 @@ use crate::math::Color;
 use crate::memory::{
     GatherQuery, MapRegion, MemoryObserver, NoObserver, Query, QueryObserver, Stage,
 };
-use crate::photon::{KnnScratch, PhotonMap, PhotonMaps, trace_photon_maps};
+use crate::photon::{KnnScratch, PhotonMap, PhotonMaps};
 use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
 use crate::render::direct::direct_lighting;
 use crate::render::eye::trace_eye;
@@ -129,18 +127,6 @@ impl Resolved {
             hash_cell: config.reorder.hash_cell_rel * d,
         }
     }
-}
-
-/// A rendered image and the work it took.
-pub struct Rendered {
-    pub width: u32,
-    pub height: u32,
-    /// Linear RGB, row 0 at the top.
-    pub pixels: Vec<Color>,
-    pub pixel_writes: crate::invariants::PixelWrites,
-    pub work: Work,
-    /// The reorder buffers' peak and mean bytes over the frame.
-    pub storage: ReorderStorage,
 }
 
 /// The irradiance-cache decision of every hit point of a tile (in place);
@@ -648,102 +634,6 @@ pub fn render_tile_observed<O: QueryObserver>(
     // Controller: accumulate into the tile's frame buffer.
     TileOutput {
         pixels: tile_pixels(&points, &slots, config.eye.samples_per_pixel),
-        work,
-        storage,
-    }
-}
-
-/// Render the whole image: photon maps, then every tile.
-/// `progress` is called with `(tiles done, tiles total)`.
-pub fn render(scene: &Scene, config: &Config, progress: &(dyn Fn(u64, u64) + Sync)) -> Rendered {
-    let maps = trace_photon_maps(scene, &config.photons, config.seed);
-    render_with_maps(scene, &maps, config, progress)
-}
-
-pub fn render_with_maps(
-    scene: &Scene,
-    maps: &PhotonMaps,
-    config: &Config,
-    progress: &(dyn Fn(u64, u64) + Sync),
-) -> Rendered {
-    let (width, height) = (config.image.width, config.image.height);
-    let all = tiles(width, height, config.tile.size);
-    if config.irradiance_cache.sequential() {
-        return render_sequential(scene, maps, config, &all, progress);
-    }
-    let total = all.len() as u64;
-    let done = AtomicU64::new(0);
-    let results: Vec<TileOutput> = all
-        .par_iter()
-        .map(|tile| {
-            // Interrupted: the caller discards the image; finish quickly.
-            if crate::interrupt::interrupted() {
-                return TileOutput {
-                    pixels: Vec::new(),
-                    work: Work::default(),
-                    storage: ReorderStorage::new(config),
-                };
-            }
-            let r = render_tile(scene, maps, config, tile);
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            r
-        })
-        .collect();
-    let mut pixels = vec![Color::ZERO; (width * height) as usize];
-    let mut pixel_writes = crate::invariants::PixelWrites::new(pixels.len());
-    let mut work = Work::default();
-    let mut storage = ReorderStorage::new(config);
-    work.add_photons(maps);
-    for t in &results {
-        for &(p, c) in &t.pixels {
-            pixels[p as usize] = c;
-            pixel_writes.record(p);
-        }
-        pixel_writes.record_tile();
-        work.add(&t.work);
-        storage.add(&t.storage);
-    }
-    Rendered {
-        width,
-        height,
-        pixels,
-        pixel_writes,
-        work,
-        storage,
-    }
-}
-
-/// [`render_with_maps`] under Ward's sequential cache
-/// ([`crate::render::sequential`]).
-fn render_sequential(
-    scene: &Scene,
-    maps: &PhotonMaps,
-    config: &Config,
-    all: &[Tile],
-    progress: &(dyn Fn(u64, u64) + Sync),
-) -> Rendered {
-    let (width, height) = (config.image.width, config.image.height);
-    let (resolved, decided) = crate::render::sequential::render_frame(scene, maps, config, all);
-    progress(all.len() as u64, all.len() as u64);
-    let mut pixels = vec![Color::ZERO; (width * height) as usize];
-    let mut pixel_writes = crate::invariants::PixelWrites::new(pixels.len());
-    let mut work = Work::default();
-    let mut storage = ReorderStorage::new(config);
-    work.add_photons(maps);
-    for (p, c) in resolved {
-        pixels[p as usize] = c;
-        pixel_writes.record(p);
-    }
-    for t in &decided {
-        pixel_writes.record_tile();
-        work.add(&t.work);
-        storage.add(&t.storage);
-    }
-    Rendered {
-        width,
-        height,
-        pixels,
-        pixel_writes,
         work,
         storage,
     }

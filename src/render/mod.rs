@@ -6,13 +6,15 @@
 //! gathers ([`gathers`]); the controller's irradiance-cache decisions,
 //! combined importance sampling and accumulation ([`irradiance_cache`],
 //! [`importance`], [`accumulate`]); and the two reorderings ([`reorder`]).
-//! [`functional`] runs them in order, untimed; the chip model calls the same
+//! [`functional`] runs them in order on a tile, untimed, and [`frame`] over the
+//! whole image ([`sequential`] under Ward's cache); the chip model calls the same
 //! functions and charges the time.
 
 pub mod accumulate;
 pub mod direct;
 pub mod eye;
 pub mod final_gather;
+pub mod frame;
 pub mod functional;
 pub mod gathers;
 pub mod importance;

@@ -13,7 +13,7 @@ use std::time::Instant;
 use crate::chip::simulate;
 use crate::error::Error;
 use crate::photon::trace_photon_maps;
-use crate::render::functional::render_with_maps;
+use crate::render::frame::render_with_maps;
 use crate::run::checks::thread_pool;
 use crate::run::setup::{build_config, load_scene};
 

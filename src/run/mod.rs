@@ -41,7 +41,7 @@ use crate::error::Error;
 use crate::interrupt::{self, Abandon};
 use crate::memsim::MemoryReport;
 use crate::photon::trace_photon_maps;
-use crate::render::functional::render_with_maps;
+use crate::render::frame::render_with_maps;
 use report::{ImageSummary, ModeResults, RunReport};
 
 /// A run's mode: which model renders the frame.
