@@ -5,6 +5,7 @@
 use std::fmt::Write;
 
 pub use crate::config::registry::{Allowed, KEYS, Key, Value, default_keys, flatten_toml, nearest};
+use crate::table::Table;
 
 /// One row of the reference: a [`Key`] with its type and default as printed.
 pub struct KeyRow {
@@ -55,22 +56,20 @@ pub fn to_markdown(rows: &[KeyRow]) -> String {
          Precedence, lowest first: these defaults, `--preset`, the scene's `[image]`,\n\
          `--config`, then each `--set` in order. `pmsim presets show NAME` prints a\n\
          preset's full configuration; `docs/architecture.md` gives the sources of the\n\
-         chip's numbers.\n\n\
-         | key | type | default | unit | allowed | meaning |\n\
-         |---|---|---|---|---|---|\n",
+         chip's numbers.\n\n",
     );
+    let mut table = Table::new(["key", "type", "default", "unit", "allowed", "meaning"]);
     for r in rows {
-        let _ = writeln!(
-            s,
-            "| `{}` | {} | `{}` | {} | {} | {} |",
-            r.doc.key,
-            r.type_name,
-            r.default,
-            r.doc.unit,
+        table.row([
+            format!("`{}`", r.doc.key),
+            r.type_name.to_string(),
+            format!("`{}`", r.default),
+            r.doc.unit.to_string(),
             allowed_text(r.doc),
-            r.doc.meaning
-        );
+            r.doc.meaning.to_string(),
+        ]);
     }
+    s += &table.markdown();
     s
 }
 

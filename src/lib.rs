@@ -52,6 +52,7 @@ pub mod render;
 pub mod rng;
 pub mod run;
 pub mod scene;
+pub mod table;
 
 pub use config::{Config, ConfigBuilder};
 pub use error::Error;

@@ -48,6 +48,7 @@ use crate::photon::{KnnScratch, PhotonMaps};
 use crate::render::functional::{Resolved, Tile, Work, render_tile_observed, tiles};
 use crate::render::reorder::ReorderStorage;
 use crate::scene::Scene;
+use crate::table::Table;
 
 /// [bytes] Size of a gather request held for the Hilbert sort: position
 /// (12), map and k (4), and the frame-order sequence number (4), as
@@ -368,48 +369,37 @@ impl MemoryReport {
 
     /// The report as tables a person reads.
     pub fn to_markdown(&self, scene: &str) -> String {
-        use std::fmt::Write;
-        let mut s = String::new();
-        let _ = writeln!(s, "# pmsim memory report: {scene}\n");
-        let _ = writeln!(
-            s,
+        let mut s = format!("# pmsim memory report: {scene}\n\n");
+        s += &format!(
             "Order `{}`: the functional renderer's reads, one query after another, through the \
-             caches (no clock).\n",
+             caches (no clock).\n\n",
             self.order
         );
-        let _ = writeln!(
-            s,
-            "| kind of data | demand bytes (before the caches) | DRAM bytes |\n|---|---|---|"
-        );
-        for (k, b) in &self.dram.bytes_by_kind {
-            let _ = writeln!(s, "| {k} | {} | {b} |", self.demand_bytes_by_kind[k]);
-        }
-        let _ = writeln!(
-            s,
-            "\nPer photon gather: {:.0} bytes of photon map asked for, {:.1} bytes from DRAM.\n",
+        s += &crate::memory::bytes_by_kind_table(
+            &self.demand_bytes_by_kind,
+            &self.dram.bytes_by_kind,
+        )
+        .markdown();
+        s += &format!(
+            "\nPer photon gather: {:.0} bytes of photon map asked for, {:.1} bytes from DRAM.\n\n",
             self.demand_bytes_per_gather, self.dram.bytes_per_gather
         );
-        let _ = writeln!(
-            s,
-            "| cache | KiB | line lookups | hits | misses | hit rate |\n|---|---|---|---|---|---|"
-        );
+        let mut caches = Table::new(["cache", "KiB", "line lookups", "hits", "misses", "hit rate"]);
         for c in &self.caches {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {:.1}% |",
-                c.name,
-                c.size_kib,
-                c.accesses,
-                c.hits,
-                c.misses,
-                100.0 * c.hit_rate
-            );
+            caches.row([
+                c.name.to_string(),
+                c.size_kib.to_string(),
+                c.accesses.to_string(),
+                c.hits.to_string(),
+                c.misses.to_string(),
+                format!("{:.1}%", 100.0 * c.hit_rate),
+            ]);
         }
+        s += &caches.markdown();
         let st = &self.reorder_storage;
-        let _ = writeln!(
-            s,
+        s += &format!(
             "\nReorder storage (budget {}): direction-binned rays peak {} bytes, mean {:.0}; \
-             hashed queues peak {} bytes, mean {:.0}.",
+             hashed queues peak {} bytes, mean {:.0}.\n",
             st.budget_bytes
                 .map_or("unset".to_string(), |b| format!("{b} bytes")),
             st.binned_rays.peak_bytes,
@@ -418,9 +408,8 @@ impl MemoryReport {
             st.hash_queues.mean_bytes
         );
         if self.held_gathers > 0 {
-            let _ = writeln!(
-                s,
-                "\nThe Hilbert sort held {} gathers ({} bytes) at once.",
+            s += &format!(
+                "\nThe Hilbert sort held {} gathers ({} bytes) at once.\n",
                 self.held_gathers, self.held_gather_bytes
             );
         }

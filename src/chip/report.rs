@@ -2,7 +2,6 @@
 //! at the end of a run; and the bottleneck named.
 
 use std::collections::BTreeMap;
-use std::fmt::Write;
 
 use serde::Serialize;
 
@@ -12,6 +11,7 @@ use crate::chip::unit::Role;
 use crate::config::key_name;
 use crate::memory::DataKind;
 use crate::render::functional::Work;
+use crate::table::Table;
 
 #[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct UnitReport {
@@ -409,31 +409,34 @@ impl Report {
 
     /// The report as tables a person reads.
     pub fn to_markdown(&self, scene: &str) -> String {
-        let mut s = String::new();
         let pct = |x: f64| format!("{:.1}%", 100.0 * x);
         let chip = |c: Option<u32>| c.map(|c| c.to_string()).unwrap_or_else(|| "-".into());
-        let _ = writeln!(s, "# pmsim timing report: {scene}\n");
-        let _ = writeln!(
-            s,
-            "{} cycles at {} GHz = **{:.3} ms** per frame on {} chip(s).\n",
+        let opt = |x: Option<u64>| x.map(|x| x.to_string()).unwrap_or_else(|| "-".into());
+        let mut s = format!("# pmsim timing report: {scene}\n\n");
+        s += &format!(
+            "{} cycles at {} GHz = **{:.3} ms** per frame on {} chip(s).\n\n",
             self.cycles, self.clock_ghz, self.frame_time_ms, self.chips
         );
-        let _ = writeln!(s, "**Bottleneck:** {}\n", self.bottleneck.summary);
+        s += &format!("**Bottleneck:** {}\n\n", self.bottleneck.summary);
         if let Some(note) = &self.bottleneck.latency {
-            let _ = writeln!(s, "{note}\n");
+            s += &format!("{note}\n\n");
         }
-        let _ = writeln!(s, "## Units (fractions of all cycles)\n");
-        let _ = writeln!(
-            s,
-            "| chip | unit | busy | starved | blocked | mem_wait | idle | pipelines used |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+
+        s += "## Units (fractions of all cycles)\n\n";
+        let mut units = Table::new([
+            "chip",
+            "unit",
+            "busy",
+            "starved",
+            "blocked",
+            "mem_wait",
+            "idle",
+            "pipelines used",
+        ]);
         for u in &self.units {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            units.row([
                 chip(u.chip),
-                u.name,
+                u.name.to_string(),
                 pct(u.busy),
                 pct(u.starved),
                 pct(u.blocked),
@@ -441,87 +444,80 @@ impl Report {
                 pct(u.idle),
                 u.pipeline_utilization
                     .map(pct)
-                    .unwrap_or_else(|| "-".into())
-            );
+                    .unwrap_or_else(|| "-".into()),
+            ]);
         }
-        let _ = writeln!(s, "\n## Memory\n");
-        let _ = writeln!(
-            s,
-            "DRAM: {} bytes read, {} written; {:.2} GB/s achieved of {:.2} GB/s peak; bus busy {}.\n",
+        s += &units.markdown();
+
+        s += "\n## Memory\n\n";
+        s += &format!(
+            "DRAM: {} bytes read, {} written; {:.2} GB/s achieved of {:.2} GB/s peak; bus busy {}.\n\n",
             self.dram.bytes_read,
             self.dram.bytes_written,
             self.dram.achieved_gbps,
             self.dram.peak_gbps,
             pct(self.dram.bus_utilization)
         );
-        let _ = writeln!(
-            s,
-            "| kind of data | demand bytes (before the caches) | DRAM bytes |\n|---|---|---|"
-        );
-        for (k, b) in &self.dram.bytes_by_kind {
-            let demand = self.demand_bytes_by_kind.get(k).copied().unwrap_or(0);
-            let _ = writeln!(s, "| {k} | {demand} | {b} |");
-        }
-        let _ = writeln!(
-            s,
-            "\nPhoton-map demand per photon gather: {:.0} bytes.",
+        s += &crate::memory::bytes_by_kind_table(
+            &self.demand_bytes_by_kind,
+            &self.dram.bytes_by_kind,
+        )
+        .markdown();
+        s += &format!(
+            "\nPhoton-map demand per photon gather: {:.0} bytes.\n\n",
             self.demand_bytes_per_gather
         );
-        let _ = writeln!(s, "\n| requester | bytes |\n|---|---|");
+        let mut requesters = Table::new(["requester", "bytes"]);
         for (k, b) in &self.dram.bytes_by_unit {
-            let _ = writeln!(s, "| {k} | {b} |");
+            requesters.row([k.to_string(), b.to_string()]);
         }
-        let _ = writeln!(
-            s,
-            "\n| chip | cache | KiB | hits | misses | hit rate |\n|---|---|---|---|---|---|"
-        );
+        s += &requesters.markdown();
+        s += "\n";
+        let mut caches = Table::new(["chip", "cache", "KiB", "hits", "misses", "hit rate"]);
         for c in &self.caches {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} |",
-                c.chip,
-                c.name,
-                c.size_kib,
-                c.hits,
-                c.misses,
-                pct(c.hit_rate)
-            );
+            caches.row([
+                c.chip.to_string(),
+                c.name.to_string(),
+                c.size_kib.to_string(),
+                c.hits.to_string(),
+                c.misses.to_string(),
+                pct(c.hit_rate),
+            ]);
         }
-        let _ = writeln!(s, "\n## Latencies\n");
-        let _ = writeln!(
-            s,
-            "In cycles, from a request's send to its answer (`docs/report-format.md`, `latencies`).\n"
-        );
-        let _ = writeln!(
-            s,
-            "| chip | unit | what | count | mean | p50 | p90 | p99 | max |\n|---|---|---|---|---|---|---|---|---|"
-        );
+        s += &caches.markdown();
+
+        s += "\n## Latencies\n\n";
+        s += "In cycles, from a request's send to its answer (`docs/report-format.md`, `latencies`).\n\n";
+        let mut latencies = Table::new([
+            "chip", "unit", "what", "count", "mean", "p50", "p90", "p99", "max",
+        ]);
         for l in &self.latencies {
             let m = &l.summary;
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {:.1} | {} | {} | {} | {} |",
+            latencies.row([
                 chip(l.chip),
-                l.name,
-                l.of,
-                m.count,
-                m.mean_cycles,
-                m.p50_cycles,
-                m.p90_cycles,
-                m.p99_cycles,
-                m.max_cycles
-            );
+                l.name.to_string(),
+                l.of.to_string(),
+                m.count.to_string(),
+                format!("{:.1}", m.mean_cycles),
+                m.p50_cycles.to_string(),
+                m.p90_cycles.to_string(),
+                m.p99_cycles.to_string(),
+                m.max_cycles.to_string(),
+            ]);
         }
-        let _ = writeln!(s, "\n## On-chip storage\n");
-        let _ = writeln!(
-            s,
-            "Bytes are entries times the entry sizes of `docs/architecture.md`; peak and mean over the run.\n"
-        );
-        let _ = writeln!(
-            s,
-            "| chip | unit | buffer | entry bytes | capacity bytes | peak bytes | mean bytes |\n|---|---|---|---|---|---|---|"
-        );
-        let opt = |x: Option<u64>| x.map(|x| x.to_string()).unwrap_or_else(|| "-".into());
+        s += &latencies.markdown();
+
+        s += "\n## On-chip storage\n\n";
+        s += "Bytes are entries times the entry sizes of `docs/architecture.md`; peak and mean over the run.\n\n";
+        let mut storage = Table::new([
+            "chip",
+            "unit",
+            "buffer",
+            "entry bytes",
+            "capacity bytes",
+            "peak bytes",
+            "mean bytes",
+        ]);
         for u in &self.storage {
             let buffers = u.buffers.iter().map(|b| {
                 (
@@ -540,60 +536,81 @@ impl Report {
                 u.mean_bytes,
             );
             for (name, entry, capacity, peak, mean) in buffers.chain([all]) {
-                let (chip, unit, capacity) = (u.chip, u.unit, opt(capacity));
-                let _ = writeln!(
-                    s,
-                    "| {chip} | {unit} | {name} | {entry} | {capacity} | {peak} | {mean:.0} |"
-                );
+                storage.row([
+                    u.chip.to_string(),
+                    u.unit.to_string(),
+                    name.to_string(),
+                    entry,
+                    opt(capacity),
+                    peak.to_string(),
+                    format!("{mean:.0}"),
+                ]);
             }
         }
-        let _ = writeln!(s, "\n## FIFOs\n");
-        let _ = writeln!(
-            s,
-            "| chip | FIFO | capacity | width [B/cycle] | link busy | pushes | mean occupancy | max | peak bytes | full |\n|---|---|---|---|---|---|---|---|---|---|"
-        );
+        s += &storage.markdown();
+
+        s += "\n## FIFOs\n\n";
+        let mut fifos = Table::new([
+            "chip",
+            "FIFO",
+            "capacity",
+            "width [B/cycle]",
+            "link busy",
+            "pushes",
+            "mean occupancy",
+            "max",
+            "peak bytes",
+            "full",
+        ]);
         for f in &self.fifos {
             let width = if f.width_bytes == 0 {
                 "-".to_string()
             } else {
                 f.width_bytes.to_string()
             };
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} |",
-                f.chip,
-                f.name,
-                f.capacity,
+            fifos.row([
+                f.chip.to_string(),
+                f.name.to_string(),
+                f.capacity.to_string(),
                 width,
                 f.link_busy.map(pct).unwrap_or_else(|| "-".into()),
-                f.pushes,
-                f.mean_occupancy,
-                f.max_occupancy,
-                f.peak_bytes,
-                pct(f.full_fraction)
-            );
+                f.pushes.to_string(),
+                format!("{:.2}", f.mean_occupancy),
+                f.max_occupancy.to_string(),
+                f.peak_bytes.to_string(),
+                pct(f.full_fraction),
+            ]);
         }
+        s += &fifos.markdown();
+
         let w = &self.work;
-        let _ = writeln!(s, "\n## Work\n");
-        let _ = writeln!(
-            s,
-            "| eye rays | shadow rays | final-gather rays | caustic gathers | importance gathers | indirect gathers | records | interpolated |\n|---|---|---|---|---|---|---|---|"
+        s += "\n## Work\n\n";
+        let mut work = Table::new([
+            "eye rays",
+            "shadow rays",
+            "final-gather rays",
+            "caustic gathers",
+            "importance gathers",
+            "indirect gathers",
+            "records",
+            "interpolated",
+        ]);
+        work.row(
+            [
+                w.eye_rays,
+                w.shadow_rays,
+                w.final_gather_rays,
+                w.caustic_gathers,
+                w.importance_gathers,
+                w.indirect_gathers,
+                w.irradiance_records,
+                w.interpolated_points,
+            ]
+            .map(|n| n.to_string()),
         );
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            w.eye_rays,
-            w.shadow_rays,
-            w.final_gather_rays,
-            w.caustic_gathers,
-            w.importance_gathers,
-            w.indirect_gathers,
-            w.irradiance_records,
-            w.interpolated_points
-        );
-        let _ = writeln!(
-            s,
-            "\nHashed reordering: {} full-queue drains, {} partial drains, at most {} gathers queued.",
+        s += &work.markdown();
+        s += &format!(
+            "\nHashed reordering: {} full-queue drains, {} partial drains, at most {} gathers queued.\n",
             self.reorder.full_drains, self.reorder.partial_drains, self.reorder.max_hash_entries
         );
         s

@@ -3,9 +3,9 @@
 //! `1 - idle` is the share of the frame it had work, and the gap between
 //! the slowest chip and the mean chip is the frame time lost to imbalance.
 
-use std::fmt::Write;
-
 use serde_json::Value;
+
+use crate::table::Table;
 
 /// A `report.md` section for a run of two or more chips, else None.
 pub fn chip_balance_markdown(report: &Value) -> Option<String> {
@@ -55,11 +55,10 @@ pub fn chip_balance_markdown(report: &Value) -> Option<String> {
     let mean = active.iter().sum::<f64>() / active.len() as f64;
     let pct = |x: f64| format!("{:.1}%", 100.0 * x);
     let mut s = String::from("\n## Balance across chips\n\n");
-    let _ = writeln!(
-        s,
+    s += &format!(
         "A chip is idle once it has no tile and none is coming; it had work for the rest of the frame. \
          The slowest chip had work for {} of the frame, the mean chip for {}: with the tiles spread \
-         evenly the frame would take about {:.3} ms ({}) less.\n",
+         evenly the frame would take about {:.3} ms ({}) less.\n\n",
         pct(slowest),
         pct(mean),
         frame_ms * (slowest - mean),
@@ -69,29 +68,22 @@ pub fn chip_balance_markdown(report: &Value) -> Option<String> {
             0.0
         })
     );
-    let _ = writeln!(
-        s,
-        "| chip | had work | idle | {} |\n|---|---|---|{}",
-        names
-            .iter()
-            .map(|n| format!("{n} busy"))
-            .collect::<Vec<_>>()
-            .join(" | "),
-        "---|".repeat(names.len())
+    let mut table = Table::new(
+        ["chip", "had work", "idle"]
+            .map(String::from)
+            .into_iter()
+            .chain(names.iter().map(|n| format!("{n} busy"))),
     );
     for (&chip, &a) in chips.iter().zip(&active) {
-        let busy: Vec<String> = names
-            .iter()
-            .map(|n| field(chip, n, "busy").map(pct).unwrap_or_default())
-            .collect();
-        let _ = writeln!(
-            s,
-            "| {chip} | {} | {} | {} |",
-            pct(a),
-            pct(1.0 - a),
-            busy.join(" | ")
+        table.row(
+            [chip.to_string(), pct(a), pct(1.0 - a)].into_iter().chain(
+                names
+                    .iter()
+                    .map(|n| field(chip, n, "busy").map(pct).unwrap_or_default()),
+            ),
         );
     }
+    s += &table.markdown();
     Some(s)
 }
 

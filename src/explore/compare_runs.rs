@@ -10,6 +10,7 @@ use serde_json::{Number, Value};
 
 use super::fields;
 use crate::error::Error;
+use crate::table::{Align, Table};
 
 #[derive(Serialize)]
 pub struct FieldComparison {
@@ -207,38 +208,13 @@ impl RunComparison {
         section("report texts", &self.text_differences);
         let number =
             |n: &Option<Number>| n.as_ref().map_or("(absent)".to_string(), Number::to_string);
-        let rows: Vec<[String; 4]> = self
-            .fields
-            .iter()
-            .map(|f| {
-                let r = f.ratio.map_or("-".to_string(), |r| format!("{r:.4}"));
-                [f.field.clone(), number(&f.a), number(&f.b), r]
-            })
-            .collect();
-        let header = ["field".to_string(), "A".into(), "B".into(), "B/A".into()];
-        let width = |i: usize| {
-            rows.iter()
-                .chain([&header])
-                .map(|r| r[i].len())
-                .max()
-                .unwrap_or(0)
-        };
-        let widths = [width(0), width(1), width(2), width(3)];
-        let _ = writeln!(s, "\nreport numbers ({}):", rows.len());
-        for row in [&header].into_iter().chain(&rows) {
-            let _ = writeln!(
-                s,
-                "  {:<w0$}  {:>w1$}  {:>w2$}  {:>w3$}",
-                row[0],
-                row[1],
-                row[2],
-                row[3],
-                w0 = widths[0],
-                w1 = widths[1],
-                w2 = widths[2],
-                w3 = widths[3]
-            );
+        let mut table = Table::new(["field", "A", "B", "B/A"]);
+        for f in &self.fields {
+            let r = f.ratio.map_or("-".to_string(), |r| format!("{r:.4}"));
+            table.row([f.field.clone(), number(&f.a), number(&f.b), r]);
         }
+        s += &format!("\nreport numbers ({}):\n", table.rows());
+        s += &table.aligned(&[Align::Left, Align::Right, Align::Right, Align::Right]);
         s
     }
 }

@@ -17,6 +17,7 @@ use crate::explore::read_report;
 use crate::explore::runner::{self, Outcome, Point, RunBase, point_name};
 use crate::output;
 use crate::photon::order::KdLayout;
+use crate::table::Table;
 
 #[derive(clap::Args)]
 pub struct ExperimentArgs {
@@ -895,20 +896,22 @@ fn equal_noise_table(
     let noise: Vec<(f64, f64)> = base.iter().map(|p| (p.0, p.1)).collect();
     let dram: Vec<(f64, f64)> = base.iter().map(|p| (p.0, p.2)).collect();
     let demand: Vec<(f64, f64)> = base.iter().map(|p| (p.0, p.3)).collect();
-    let _ = writeln!(
-        md,
+    md += &format!(
         "\nFor the same noise as `{baseline}`: the rays `{baseline}` needs (log-log \
          interpolation between its points; `*`: beyond its measured rays, along its fitted \
          power law) and how many times the rays, the photon-map DRAM bytes and the demand \
-         bytes that is of the row's own (its bytes interpolated linearly in rays).\n"
+         bytes that is of the row's own (its bytes interpolated linearly in rays).\n\n"
     );
     let series = spec.series.as_ref().map_or("series", |a| a.key);
-    let _ = writeln!(
-        md,
-        "| {series} | {} | noise | `{baseline}` rays for the same noise | rays saved | \
-         DRAM bytes saved | demand bytes saved |\n|---|---|---|---|---|---|---|",
-        spec.x.key
-    );
+    let mut table = Table::new([
+        series.to_string(),
+        spec.x.key.to_string(),
+        "noise".into(),
+        format!("`{baseline}` rays for the same noise"),
+        "rays saved".into(),
+        "DRAM bytes saved".into(),
+        "demand bytes saved".into(),
+    ]);
     for row in rows
         .iter()
         .filter(|r| r.series.as_deref() != Some(baseline))
@@ -918,15 +921,17 @@ fn equal_noise_table(
         let (d_b, far_d) = interpolate(&dram, r_b);
         let (q_b, _) = interpolate(&demand, r_b);
         let mark = if far || far_d { "*" } else { "" };
-        let _ = writeln!(
-            md,
-            "| {} | {rays} | {n:.4} | {r_b:.0}{mark} | {:.2}x{mark} | {:.2}x{mark} | {:.2}x{mark} |",
-            row.series.as_deref().unwrap_or("-"),
-            r_b / rays,
-            d_b / d,
-            q_b / q
-        );
+        table.row([
+            row.series.as_deref().unwrap_or("-").to_string(),
+            rays.to_string(),
+            format!("{n:.4}"),
+            format!("{r_b:.0}{mark}"),
+            format!("{:.2}x{mark}", r_b / rays),
+            format!("{:.2}x{mark}", d_b / d),
+            format!("{:.2}x{mark}", q_b / q),
+        ]);
     }
+    md += &table.markdown();
     Ok(md)
 }
 
@@ -1172,11 +1177,11 @@ fn write_results(
         );
     }
     let series_key = spec.series.as_ref().map(|a| a.key);
-    let mut header = vec![spec.x.key.to_string()];
-    header.extend(series_key.map(str::to_string));
-    header.extend(spec.columns.iter().map(|m| m.label().to_string()));
-    let _ = writeln!(md, "| {} |", header.join(" | "));
-    let _ = writeln!(md, "|{}", "---|".repeat(header.len()));
+    let mut table = Table::new(
+        std::iter::once(spec.x.key.to_string())
+            .chain(series_key.map(str::to_string))
+            .chain(spec.columns.iter().map(|m| m.label().to_string())),
+    );
     let mut lines: Vec<Series> = Vec::new();
     let mut categories: Vec<String> = Vec::new();
     for row in rows {
@@ -1189,7 +1194,7 @@ fn write_results(
         for m in &spec.columns {
             cells.push(cell(*m, value(*m, row, first, &reference)?));
         }
-        let _ = writeln!(md, "| {} |", cells.join(" | "));
+        table.row(cells);
         let x = match row.x.parse::<f64>() {
             Ok(v) if !matches!(row.x.as_str(), "true" | "false") => v,
             _ => {
@@ -1209,6 +1214,7 @@ fn write_results(
             }),
         }
     }
+    md += &table.markdown();
     if let Some(baseline) = spec.equal_noise {
         md.push_str(&equal_noise_table(spec, baseline, rows, &reference)?);
     }

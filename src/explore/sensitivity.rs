@@ -4,7 +4,6 @@
 //! the configuration refuses (say, more tiles in flight than the tile
 //! memory holds) is a result ("invalid"), not a failure.
 
-use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use super::runner::{self, BaseArgs, Outcome, Point};
@@ -12,6 +11,7 @@ use super::sweep::read_point;
 use crate::config::key_name;
 use crate::error::Error;
 use crate::output;
+use crate::table::{Cell, Table};
 
 #[derive(clap::Args)]
 pub struct SensitivityArgs {
@@ -281,43 +281,44 @@ fn csv_bytes(base_ms: f64, base_bottleneck: &str, rows: &[Row]) -> Result<Vec<u8
 
 fn markdown(out: &Path, base_ms: f64, base_sentence: &str, rows: &[Row]) -> String {
     let mut s = String::from("# Sensitivity: which resource to make bigger\n\n");
-    let _ = writeln!(
-        s,
+    s += &format!(
         "Each resource made twice as large (`memory.dram_latency_ns` halved), one at a time, from the \
-         base run in `base/` ({base_ms:.3} ms per frame). Its bottleneck, from `base/report.md`:\n\n> {base_sentence}\n"
+         base run in `base/` ({base_ms:.3} ms per frame). Its bottleneck, from `base/report.md`:\n\n> {base_sentence}\n\n"
     );
-    let _ = writeln!(
-        s,
-        "| rank | change | frame time [ms] | change of frame time | speedup | new bottleneck |\n|---|---|---|---|---|---|"
-    );
+    let mut table = Table::new([
+        "rank",
+        "change",
+        "frame time [ms]",
+        "change of frame time",
+        "speedup",
+        "new bottleneck",
+    ]);
     for (i, r) in rows.iter().enumerate() {
         let change = format!("`{}` {} → {}", r.key, r.base_value, r.new_value);
         match r.frame_time_ms {
-            Some(ms) => {
-                let _ = writeln!(
-                    s,
-                    "| {} | {change} | {ms:.3} | {:+.1}% | {:.3}x | {} |",
-                    i + 1,
-                    change_percent(base_ms, ms),
-                    base_ms / ms,
-                    r.bottleneck
-                );
-            }
-            None => {
-                let _ = writeln!(
-                    s,
-                    "| {} | {change} | {} | | | {} |",
-                    i + 1,
-                    r.status,
-                    r.error.replace('|', "\\|")
-                );
-            }
-        }
+            Some(ms) => table.row([
+                (i + 1).to_string(),
+                change,
+                format!("{ms:.3}"),
+                format!("{:+.1}%", change_percent(base_ms, ms)),
+                format!("{:.3}x", base_ms / ms),
+                r.bottleneck.clone(),
+            ]),
+            // A run that failed has no numbers: its status and its error.
+            None => table.row([
+                Cell::from((i + 1).to_string()),
+                change.into(),
+                r.status.into(),
+                Cell::Blank,
+                Cell::Blank,
+                Cell::from(&r.error),
+            ]),
+        };
     }
-    let _ = writeln!(
-        s,
+    s += &table.markdown();
+    s += &format!(
         "\nEvery run's outputs are in its folder under `{}`; the numbers are in `sensitivity.csv`. \
-         Compare one with the base: `pmsim compare {0}/base {0}/<folder>`.",
+         Compare one with the base: `pmsim compare {0}/base {0}/<folder>`.\n",
         out.display()
     );
     s

@@ -67,6 +67,24 @@ pub fn bytes_by_kind(bytes: &[u64; 5]) -> std::collections::BTreeMap<&'static st
         .collect()
 }
 
+/// The bytes of each kind of data asked for and read from DRAM, as the
+/// chip's and memory mode's reports both print them.
+pub fn bytes_by_kind_table(
+    demand: &std::collections::BTreeMap<&'static str, u64>,
+    dram: &std::collections::BTreeMap<&'static str, u64>,
+) -> crate::table::Table {
+    let mut t = crate::table::Table::new([
+        "kind of data",
+        "demand bytes (before the caches)",
+        "DRAM bytes",
+    ]);
+    for (k, b) in dram {
+        let demand = demand.get(k).copied().unwrap_or(0);
+        t.row([k.to_string(), demand.to_string(), b.to_string()]);
+    }
+    t
+}
+
 /// [bytes/gather] Photon-map bytes (kd nodes and photon records) per photon
 /// gather (caustic, importance and indirect), 0 without gathers.
 pub fn photon_bytes_per_gather(bytes: &[u64; 5], gathers: u64) -> f64 {

@@ -208,11 +208,11 @@ impl Provenance {
 
     /// A table for `report.md`.
     pub fn markdown(&self) -> String {
-        let mut s = String::from("## Provenance\n\n| | |\n|---|---|\n");
+        let mut table = crate::table::Table::headless(2);
         for (name, value) in self.lines() {
-            let _ = writeln!(s, "| {name} | `{}` |", value.replace('|', "\\|"));
+            table.row([name.to_string(), format!("`{value}`")]);
         }
-        s
+        format!("## Provenance\n\n{}", table.markdown())
     }
 }
 
