@@ -7,22 +7,20 @@
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
+use serde::Deserialize;
 use serde_json::Value;
 
-use crate::chip::config::DramModel;
-use crate::config::{Choice, Order, Sampling, key_name};
 use crate::error::Error;
 use crate::explore::plots::{self, Chart, Series};
 use crate::explore::read_report;
 use crate::explore::runner::{self, Outcome, Point, RunBase, point_name};
 use crate::output;
-use crate::photon::order::KdLayout;
 use crate::table::Table;
 
 #[derive(clap::Args)]
 pub struct ExperimentArgs {
     /// Which experiment (see `docs/results.md`).
-    #[arg(value_parser = NAMES)]
+    #[arg(value_parser = clap::builder::PossibleValuesParser::new(names()))]
     pub name: String,
     /// The experiment's folder: one subfolder per run, results.md, NAME.svg.
     #[arg(long)]
@@ -39,30 +37,15 @@ pub struct ExperimentArgs {
     pub scene: Option<String>,
 }
 
-pub const NAMES: [&str; 19] = [
-    "orders",
-    "paper-2005",
-    "storage",
-    "cache",
-    "kd-layout",
-    "irradiance",
-    "irradiance-kind",
-    "sampling",
-    "sampling-noise",
-    "importance",
-    "glossy",
-    "scenes",
-    "chips",
-    "dram",
-    "dram-models",
-    "chip-512",
-    "chip-512-modern",
-    "tile-size",
-    "tile-size-chip",
-];
+/// The experiments' names, in the order of `experiments.toml`.
+pub fn names() -> Vec<&'static str> {
+    catalog().iter().map(|s| s.name.as_str()).collect()
+}
 
-/// What a table column or the plotted value reads from a run.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// What a table column or the plotted value reads from a run; named in
+/// `experiments.toml` in kebab case (`photon-dram`).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 enum Metric {
     /// [bytes] Photon-map (kd nodes + records) bytes that reached DRAM.
     PhotonDram,
@@ -141,25 +124,28 @@ impl Metric {
 /// `scene` names a scene folder under `scenes/` (`cornell` is the embedded one);
 /// the key [`SETTINGS`] makes each value a space-separated list of
 /// `KEY=VALUE` settings.
+#[derive(Clone, Debug)]
 struct Axis {
-    key: &'static str,
-    values: Vec<&'static str>,
+    key: String,
+    values: Vec<String>,
 }
 
 /// The key of an axis whose values are bundles of settings.
 const SETTINGS: &str = "settings";
+/// The key of an axis whose values are scene folders.
+const SCENE: &str = "scene";
 
 impl Axis {
     /// The configuration assignments of `value` (none for a scene).
     fn assignments(&self, value: &str) -> Vec<(String, String)> {
-        match self.key {
-            "scene" => Vec::new(),
+        match self.key.as_str() {
+            SCENE => Vec::new(),
             SETTINGS => value
                 .split_whitespace()
                 .map(|s| {
                     let (k, v) = s
                         .split_once('=')
-                        .expect("a settings axis value is KEY=VALUE");
+                        .expect("a settings axis value is KEY=VALUE (checked at load)");
                     (k.to_string(), v.to_string())
                 })
                 .collect(),
@@ -168,15 +154,18 @@ impl Axis {
     }
 }
 
+/// One experiment, as `experiments.toml` declares it (the keys are
+/// explained at the top of that file).
+#[derive(Clone, Debug)]
 struct Spec {
-    name: &'static str,
-    question: &'static str,
-    mode: &'static str,
+    name: String,
+    question: String,
+    mode: String,
     /// The chip preset every run starts from (`None`: the defaults, which are era2007's).
-    preset: Option<&'static str>,
+    preset: Option<String>,
     /// Scene folder under `scenes/`, or `cornell` for the embedded box.
     scene: String,
-    sets: Vec<&'static str>,
+    sets: Vec<String>,
     x: Axis,
     x_log: bool,
     series: Option<Axis>,
@@ -185,463 +174,169 @@ struct Spec {
     columns: Vec<Metric>,
     /// The settings of one more run, `reference/`, that [`Metric::Noise`]
     /// measures against.
-    reference: Option<Vec<&'static str>>,
+    reference: Option<Vec<String>>,
     /// The series whose rays every other series' noise is matched with in
     /// a second table ([`equal_noise_table`]; `x` is `final_gather.rays`).
-    equal_noise: Option<&'static str>,
+    equal_noise: Option<String>,
 }
 
 /// The folder of an experiment's reference run ([`Spec::reference`]).
 const REFERENCE: &str = "reference";
 
-/// The names of some values of an enum key, as an axis takes them.
-fn choices<T: Choice>(values: &[T]) -> Vec<&'static str> {
-    values.iter().map(|v| v.name()).collect()
+/// The experiments, in the order `pmsim experiment --help` lists them.
+const EXPERIMENTS_TOML: &str = include_str!("experiments.toml");
+
+/// An axis as written: its values may be left out for an enum key.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisEntry {
+    key: String,
+    values: Option<Vec<String>>,
 }
 
-fn spec(name: &str) -> Spec {
-    let axis = |key, values: &[&'static str]| Axis {
-        key,
-        values: values.to_vec(),
-    };
-    let chip = vec![
-        Metric::FrameTimeMs,
-        Metric::AchievedGbps,
-        Metric::GathererBusy,
-        Metric::PhotonDram,
-    ];
-    let bandwidth = vec![
-        Metric::PhotonDemand,
-        Metric::PhotonDram,
-        Metric::DemandPerGather,
-        Metric::DramPerGather,
-        Metric::ReductionVsFirst,
-    ];
-    match name {
-        "orders" => Spec {
-            name: "orders",
-            question: "How much photon-map traffic does each order of the queries need, \
-                       before and after the photon cache?",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=512", "image.height=512"],
-            x: axis(key_name!(reorder.order), &Order::names()),
-            x_log: false,
-            series: None,
-            y: Metric::PhotonDram,
-            y_log: true,
-            columns: bandwidth,
-            reference: None,
-            equal_noise: None,
-        },
-        "paper-2005" => Spec {
-            name: "paper-2005",
-            question: "The 2005 paper's configuration: Cornell 512x512, no irradiance cache \
-                       (every hit point final-gathers), the heap kd tree, about 1 MB of \
-                       reorder storage for the bins and the hashed queues together. How much \
-                       photon-map traffic does each order need, raw and after the cache?",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec![
-                "image.width=512",
-                "image.height=512",
-                "irradiance_cache.enabled=false",
-                "memory.kd_layout=heap",
-                "reorder.storage_kib=1024",
-            ],
-            x: axis(key_name!(reorder.order), &Order::names()),
-            x_log: false,
-            series: None,
-            y: Metric::PhotonDram,
-            y_log: true,
-            columns: vec![
-                Metric::PhotonDemand,
-                Metric::PhotonDram,
-                Metric::DemandPerGather,
-                Metric::DramPerGather,
-                Metric::ReductionVsFirst,
-                Metric::ReductionVsRaw,
-                Metric::ReorderStoragePeak,
-            ],
-            reference: None,
-            equal_noise: None,
-        },
-        "storage" => Spec {
-            name: "storage",
-            question: "How does photon-map traffic fall with the reorder storage \
-                       (`reorder.storage_kib`: the hashed queues', and under `both` the \
-                       direction bins' too, half each)?",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=256", "image.height=256"],
-            x: axis(
-                key_name!(reorder.storage_kib),
-                // 8 KiB is the least `both` takes (one entry per queue in its half).
-                &["8", "16", "64", "256", "1024", "4096"],
-            ),
-            x_log: true,
-            series: Some(axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Hashed, Order::Both]),
-            )),
-            y: Metric::PhotonDram,
-            y_log: false,
-            columns: vec![Metric::PhotonDram, Metric::DramPerGather],
-            reference: None,
-            equal_noise: None,
-        },
-        "cache" => Spec {
-            name: "cache",
-            question: "How does photon-map traffic fall with the photon cache, in each order?",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=256", "image.height=256"],
-            x: axis(
-                key_name!(memory.photon_cache_kib),
-                &["16", "64", "256", "1024", "4096"],
-            ),
-            x_log: true,
-            series: Some(axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Naive, Order::Both, Order::Hilbert]),
-            )),
-            y: Metric::PhotonDram,
-            y_log: true,
-            columns: vec![Metric::PhotonDram, Metric::DramPerGather],
-            reference: None,
-            equal_noise: None,
-        },
-        "kd-layout" => Spec {
-            name: "kd-layout",
-            question: "How much of the photon-map traffic is the kd tree's storage order, \
-                       in the naive, both and Hilbert orders of the queries?",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=512", "image.height=512"],
-            x: axis(key_name!(memory.kd_layout), &KdLayout::names()),
-            x_log: false,
-            series: Some(axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Naive, Order::Both, Order::Hilbert]),
-            )),
-            y: Metric::PhotonDram,
-            y_log: true,
-            columns: vec![
-                Metric::PhotonDram,
-                Metric::DramPerGather,
-                Metric::ReductionVsFirst,
-            ],
-            reference: None,
-            equal_noise: None,
-        },
-        "irradiance" => Spec {
-            name: "irradiance",
-            question: "What does the irradiance cache save in gathers and bytes, with and \
-                       without reordering, and at what cost in image error?",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec![
-                "image.width=64",
-                "image.height=64",
-                "eye.samples_per_pixel=8",
-            ],
-            x: axis(key_name!(irradiance_cache.enabled), &["false", "true"]),
-            x_log: false,
-            series: Some(axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Tiled, Order::Both]),
-            )),
-            y: Metric::PhotonDram,
-            y_log: false,
-            columns: vec![
-                Metric::IndirectGathers,
-                Metric::PhotonDemand,
-                Metric::PhotonDram,
-                Metric::ImageError,
-            ],
-            reference: None,
-            equal_noise: None,
-        },
-        "irradiance-kind" => Spec {
-            name: "irradiance-kind",
-            question: "What does removing the sequential dependency cost? Ward's sequential \
-                       cache over the whole image against the seed's per-tile cache: records, \
-                       indirect gathers, bytes and image error, with and without reordering.",
-            x: axis(
-                key_name!(irradiance_cache.kind),
-                &crate::config::IrradianceCacheKind::names(),
-            ),
-            columns: vec![
-                Metric::Records,
-                Metric::IndirectGathers,
-                Metric::PhotonDemand,
-                Metric::PhotonDram,
-                Metric::ImageError,
-            ],
-            // The grid and settings of `irradiance`.
-            ..spec("irradiance")
-        },
-        "sampling" => Spec {
-            name: "sampling",
-            question: "How does the image error fall with final-gather rays under each \
-                       sampling strategy, and what bandwidth does each need?",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec![
-                "image.width=64",
-                "image.height=64",
-                "eye.samples_per_pixel=8",
-            ],
-            x: axis(
-                key_name!(final_gather.rays),
-                &["8", "16", "32", "64", "128"],
-            ),
-            x_log: true,
-            series: Some(axis(key_name!(sampling), &Sampling::names())),
-            y: Metric::ImageError,
-            y_log: false,
-            columns: vec![Metric::ImageError, Metric::PhotonDemand, Metric::PhotonDram],
-            reference: None,
-            equal_noise: None,
-        },
-        "sampling-noise" => Spec {
-            name: "sampling-noise",
-            question: "How fast does each sampling strategy's noise fall with final-gather \
-                       rays, measured against a converged run of the same photon map, and \
-                       what bandwidth does each need for a given noise?",
-            y: Metric::Noise,
-            y_log: true,
-            columns: vec![Metric::Noise, Metric::PhotonDemand, Metric::PhotonDram],
-            reference: Some(vec!["final_gather.rays=2048", "sampling=cis-mixture"]),
-            equal_noise: Some(Sampling::Brdf.name()),
-            // The grid of `sampling`.
-            ..spec("sampling")
-        },
-        "importance" => Spec {
-            name: "importance",
-            question: "Importance sampling settled: how many final-gather rays, and how many \
-                       photon-map bytes, does each strategy need for the noise of BRDF \
-                       sampling, with importance gathers of up to 1024 photons and energy \
-                       tables of up to 8x16 cells with floors down to 0.02?",
-            scene: "skylight".into(),
-            series: Some(axis(
-                SETTINGS,
-                &[
-                    "sampling=brdf",
-                    "sampling=cis-mixture",
-                    "sampling=photon",
-                    "sampling=cis-mixture gather.importance_k=1024",
-                    "sampling=cis-mixture gather.importance_k=1024 importance.table_theta=8 \
-                     importance.table_phi=16 importance.floor=0.02",
-                    "sampling=photon gather.importance_k=1024 importance.table_theta=8 \
-                     importance.table_phi=16 importance.floor=0.02",
-                    "sampling=cis-product gather.importance_k=1024 importance.table_theta=8 \
-                     importance.table_phi=16 importance.floor=0.02",
-                ],
-            )),
-            reference: Some(vec![
-                "final_gather.rays=2048",
-                "sampling=cis-mixture",
-                "gather.importance_k=1024",
-                "importance.table_theta=8",
-                "importance.table_phi=16",
-                "importance.floor=0.02",
-            ]),
-            equal_noise: Some("sampling=brdf"),
-            ..spec("sampling-noise")
-        },
-        "glossy" => Spec {
-            name: "glossy",
-            question: "Does importance sampling add coherence that reordering exploits, \
-                       on the glossy scene?",
-            mode: "memory",
-            preset: None,
-            scene: "glossy".into(),
-            sets: vec!["image.width=128", "image.height=128"],
-            x: axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Tiled, Order::Bins, Order::Both]),
-            ),
-            x_log: false,
-            series: Some(axis(
-                key_name!(sampling),
-                &choices(&[Sampling::Brdf, Sampling::CisMixture]),
-            )),
-            y: Metric::PhotonDram,
-            y_log: false,
-            columns: vec![Metric::PhotonDram, Metric::DramPerGather],
-            reference: None,
-            equal_noise: None,
-        },
-        "scenes" => Spec {
-            name: "scenes",
-            question: "Do scenes of different complexity show similar reductions?",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=256", "image.height=256"],
-            x: axis(key_name!(reorder.order), &Order::names()),
-            x_log: false,
-            series: Some(axis("scene", &["large", "glossy", "caustics"])),
-            y: Metric::PhotonDram,
-            y_log: true,
-            columns: bandwidth,
-            reference: None,
-            equal_noise: None,
-        },
-        "chips" => Spec {
-            name: "chips",
-            question: "How does the chip's frame time scale with chips, without and with \
-                       reordering?",
-            mode: "timing",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=128", "image.height=128"],
-            x: axis(key_name!(chips), &["1", "2", "4", "8", "16"]),
-            x_log: true,
-            series: Some(axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Tiled, Order::Both]),
-            )),
-            y: Metric::FrameTimeMs,
-            y_log: true,
-            columns: chip,
-            reference: None,
-            equal_noise: None,
-        },
-        "dram" => Spec {
-            name: "dram",
-            question: "Where does the chip become memory-bound, without and with reordering?",
-            mode: "timing",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=128", "image.height=128"],
-            x: axis(
-                key_name!(memory.dram_gbps),
-                &["3.2", "6.4", "12.8", "25.6", "51.2"],
-            ),
-            x_log: true,
-            series: Some(axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Tiled, Order::Both]),
-            )),
-            y: Metric::FrameTimeMs,
-            y_log: false,
-            columns: chip,
-            reference: None,
-            equal_noise: None,
-        },
-        "dram-models" => Spec {
-            name: "dram-models",
-            question: "How far is the fixed DRAM model from DRAMsim3's banks and rows, \
-                       without and with reordering? (needs `--features dramsim3`)",
-            mode: "timing",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=128", "image.height=128"],
-            x: axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Tiled, Order::Bins, Order::Hashed, Order::Both]),
-            ),
-            x_log: false,
-            series: Some(axis(key_name!(memory.dram_model), &DramModel::names())),
-            y: Metric::FrameTimeMs,
-            y_log: false,
-            columns: chip,
-            reference: None,
-            equal_noise: None,
-        },
-        "chip-512" => Spec {
-            name: "chip-512",
-            question: "The chip at the published resolution: frame time and frames per second \
-                       at 512x512 against the chip count, without and with both reorderings, \
-                       and the on-chip SRAM's area at the era's density (era2007).",
-            mode: "timing",
-            preset: Some("era2007"),
-            scene: "cornell".into(),
-            sets: vec!["image.width=512", "image.height=512"],
-            x: axis(key_name!(chips), &["1", "2", "4", "8", "16"]),
-            x_log: true,
-            series: Some(axis(
-                key_name!(reorder.order),
-                &choices(&[Order::Tiled, Order::Both]),
-            )),
-            y: Metric::FrameTimeMs,
-            y_log: true,
-            columns: vec![
-                Metric::FrameTimeMs,
-                Metric::FramesPerSecond,
-                Metric::AchievedGbps,
-                Metric::GathererBusy,
-                Metric::SramBytes,
-                Metric::SramAreaMm2,
-            ],
-            reference: None,
-            equal_noise: None,
-        },
-        "chip-512-modern" => Spec {
-            name: "chip-512-modern",
-            question: "`chip-512` under the modern preset (5 nm-class, GDDR6).",
-            preset: Some("modern"),
-            ..spec("chip-512")
-        },
-        "tile-size" => Spec {
-            name: "tile-size",
-            question: "Where do tiles stop helping? Irradiance records, photon-map bytes and \
-                       cache hit rates against the tile's side, on the forest (strong depth \
-                       discontinuities) and on the Cornell box.",
-            mode: "memory",
-            preset: None,
-            scene: "cornell".into(),
-            sets: vec!["image.width=128", "image.height=128"],
-            x: axis(key_name!(tile.size), &["4", "8", "16", "32", "64"]),
-            x_log: true,
-            series: Some(axis("scene", &["forest", "cornell"])),
-            y: Metric::PhotonDram,
-            y_log: true,
-            columns: vec![
-                Metric::Records,
-                Metric::PhotonDemand,
-                Metric::PhotonDram,
-                Metric::DramPerGather,
-                Metric::PhotonCacheHitRate,
-                Metric::RayCacheHitRate,
-                Metric::ReductionVsFirst,
-            ],
-            reference: None,
-            equal_noise: None,
-        },
-        "tile-size-chip" => Spec {
-            name: "tile-size-chip",
-            question: "`tile-size` on the chip (timing mode, era2007): frame time against \
-                       the tile's side, on the forest and on the Cornell box.",
-            mode: "timing",
-            sets: vec![
-                "image.width=64",
-                "image.height=64",
-                // Two 32x32 tiles' records in flight (2300 KiB each, worst case).
-                "controller.tile_memory_kib=5120",
-            ],
-            x: axis(key_name!(tile.size), &["4", "8", "16", "32"]),
-            y: Metric::FrameTimeMs,
-            columns: vec![
-                Metric::FrameTimeMs,
-                Metric::GathererBusy,
-                Metric::Records,
-                Metric::PhotonDram,
-                Metric::PhotonCacheHitRate,
-            ],
-            ..spec("tile-size")
-        },
-        _ => unreachable!("clap checks the name"),
+/// An experiment as written, once its `base` is merged in.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpecEntry {
+    name: String,
+    question: String,
+    mode: String,
+    preset: Option<String>,
+    #[serde(default = "cornell")]
+    scene: String,
+    #[serde(default)]
+    sets: Vec<String>,
+    x: AxisEntry,
+    #[serde(default)]
+    x_log: bool,
+    series: Option<AxisEntry>,
+    y: Metric,
+    #[serde(default)]
+    y_log: bool,
+    columns: Vec<Metric>,
+    reference: Option<Vec<String>>,
+    equal_noise: Option<String>,
+}
+
+fn cornell() -> String {
+    "cornell".into()
+}
+
+impl AxisEntry {
+    /// The axis, with an enum key's values taken from the key registry
+    /// when they are left out.
+    fn resolve(self) -> Result<Axis, String> {
+        let values = match self.values {
+            Some(values) => values,
+            None => match crate::config::registry::find(&self.key).map(|k| k.allowed) {
+                Some(crate::config::registry::Allowed::OneOf(names)) => {
+                    names.iter().map(|n| n.to_string()).collect()
+                }
+                _ => {
+                    return Err(format!(
+                        "axis `{}` needs `values` (only an enum key has them all by default)",
+                        self.key
+                    ));
+                }
+            },
+        };
+        if self.key == SETTINGS
+            && let Some(v) = values
+                .iter()
+                .find(|v| v.split_whitespace().any(|s| !s.contains('=')))
+        {
+            return Err(format!(
+                "a `settings` value is a space-separated list of KEY=VALUE: `{v}`"
+            ));
+        }
+        Ok(Axis {
+            key: self.key,
+            values,
+        })
     }
+}
+
+impl SpecEntry {
+    fn resolve(self) -> Result<Spec, String> {
+        if <crate::run::Mode as clap::ValueEnum>::from_str(&self.mode, false).is_err() {
+            return Err(format!("no mode `{}`", self.mode));
+        }
+        Ok(Spec {
+            name: self.name,
+            question: self.question,
+            mode: self.mode,
+            preset: self.preset,
+            scene: self.scene,
+            sets: self.sets,
+            x: self.x.resolve()?,
+            x_log: self.x_log,
+            series: self.series.map(AxisEntry::resolve).transpose()?,
+            y: self.y,
+            y_log: self.y_log,
+            columns: self.columns,
+            reference: self.reference,
+            equal_noise: self.equal_noise,
+        })
+    }
+}
+
+/// The experiments of `text` (an `experiments.toml`), in its order; `Err`
+/// names the experiment (by its place when it has no name) and what is wrong.
+fn load(text: &str) -> Result<Vec<Spec>, String> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct File {
+        experiment: Vec<toml::Table>,
+    }
+    let file: File = toml::from_str(text).map_err(|e| e.to_string())?;
+    let mut merged: Vec<(String, toml::Table)> = Vec::new();
+    let mut specs = Vec::new();
+    for (i, mut own) in file.experiment.into_iter().enumerate() {
+        let Some(name) = own.get("name").and_then(|n| n.as_str()).map(str::to_string) else {
+            return Err(format!("experiment {} has no `name`", i + 1));
+        };
+        let error = |message: String| format!("experiment `{name}`: {message}");
+        if merged.iter().any(|(n, _)| *n == name) {
+            return Err(error("declared twice".into()));
+        }
+        // The base's keys, then the experiment's own in their place.
+        let mut table = match own.remove("base") {
+            None => toml::Table::new(),
+            Some(base) => {
+                let base = base.as_str().unwrap_or_default();
+                merged
+                    .iter()
+                    .find(|(n, _)| n == base)
+                    .map(|(_, t)| t.clone())
+                    .ok_or_else(|| error(format!("base `{base}` is no experiment above it")))?
+            }
+        };
+        table.extend(own);
+        let entry: SpecEntry = toml::Value::Table(table.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| error(e.message().to_string()))?;
+        specs.push(entry.resolve().map_err(error)?);
+        merged.push((name, table));
+    }
+    Ok(specs)
+}
+
+/// The embedded experiments (a test loads them, so this cannot fail in a
+/// released build).
+fn catalog() -> &'static [Spec] {
+    static CATALOG: std::sync::LazyLock<Vec<Spec>> = std::sync::LazyLock::new(|| {
+        load(EXPERIMENTS_TOML).unwrap_or_else(|e| panic!("src/explore/experiments.toml: {e}"))
+    });
+    &CATALOG
+}
+
+/// Experiment `name`, which clap has checked.
+fn spec(name: &str) -> Spec {
+    catalog()
+        .iter()
+        .find(|s| s.name == name)
+        .cloned()
+        .expect("clap checks the name")
 }
 
 /// The scene.toml of a scene folder, or `None` for the embedded box.
@@ -690,7 +385,7 @@ fn image_error(dir: &Path, scene: &str) -> Result<f64, Error> {
 
 /// One finished point.
 struct Row {
-    preset: Option<&'static str>,
+    preset: Option<String>,
     x: String,
     series: Option<String>,
     scene: String,
@@ -796,7 +491,7 @@ fn value(m: Metric, row: &Row, first: &Row, reference: &Path) -> Result<f64, Err
         Metric::AchievedGbps => number(r, &["dram", "achieved_gbps"]),
         Metric::FramesPerSecond => 1000.0 / number(r, &["frame_time_ms"]),
         Metric::SramBytes => sram_bytes(r),
-        Metric::SramAreaMm2 => sram_bytes(r) * 8.0 * sram_um2_per_bit(row.preset) / 1e6,
+        Metric::SramAreaMm2 => sram_bytes(r) * 8.0 * sram_um2_per_bit(row.preset.as_deref()) / 1e6,
         Metric::GathererBusy => r["units"]
             .as_array()
             .and_then(|u| {
@@ -902,7 +597,7 @@ fn equal_noise_table(
          power law) and how many times the rays, the photon-map DRAM bytes and the demand \
          bytes that is of the row's own (its bytes interpolated linearly in rays).\n\n"
     );
-    let series = spec.series.as_ref().map_or("series", |a| a.key);
+    let series = spec.series.as_ref().map_or("series", |a| a.key.as_str());
     let mut table = Table::new([
         series.to_string(),
         spec.x.key.to_string(),
@@ -962,7 +657,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             key: "--scene".into(),
             message,
         };
-        if spec.series.as_ref().is_some_and(|a| a.key == "scene") {
+        if spec.series.as_ref().is_some_and(|a| a.key == SCENE) {
             return Err(error(format!("`{}` runs its own scenes", spec.name)));
         }
         if let Some(path) = scene_path(scene)
@@ -980,11 +675,11 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     output::create_dir(&args.out)?;
     let out = crate::run::setup::absolute(&args.out);
     let series: Vec<Option<&str>> = match &spec.series {
-        Some(s) => s.values.iter().map(|v| Some(*v)).collect(),
+        Some(s) => s.values.iter().map(|v| Some(v.as_str())).collect(),
         None => vec![None],
     };
     let scene_of = |s: Option<&str>| match (&spec.series, s) {
-        (Some(a), Some(v)) if a.key == "scene" => v.to_string(),
+        (Some(a), Some(v)) if a.key == SCENE => v.to_string(),
         _ => spec.scene.clone(),
     };
     // One base per scene; the points of each run together.
@@ -992,11 +687,11 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     let mut scenes: Vec<String> = Vec::new();
     for s in &series {
         for x in &spec.x.values {
-            let mut assignments = vec![(spec.x.key.to_string(), x.to_string())];
+            let mut assignments = vec![(spec.x.key.clone(), x.clone())];
             if let (Some(a), Some(v)) = (&spec.series, s) {
-                match a.key {
+                match a.key.as_str() {
                     // A scene's points are named by it; a settings bundle's by its settings.
-                    "scene" => assignments.push((a.key.to_string(), v.to_string())),
+                    SCENE => assignments.push((a.key.clone(), v.to_string())),
                     _ => assignments.extend(a.assignments(v)),
                 }
             }
@@ -1017,8 +712,8 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     let mut outcomes = Vec::new();
     for scene in &scenes {
         let base = RunBase {
-            mode: spec.mode.into(),
-            preset: spec.preset.map(str::to_string),
+            mode: spec.mode.clone(),
+            preset: spec.preset.clone(),
             config: None,
             scene: scene_path(scene),
             sets: spec
@@ -1096,7 +791,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         .map(|(x, series, scene, name)| {
             let dir = out.join(&name);
             Ok(Row {
-                preset: spec.preset,
+                preset: spec.preset.clone(),
                 x,
                 series,
                 scene,
@@ -1142,6 +837,7 @@ fn write_results(
         "Command: `{command}` ({} mode{}, scene `{}`, settings {}).\n",
         spec.mode,
         spec.preset
+            .as_ref()
             .map(|p| format!(", preset `{p}`"))
             .unwrap_or_default(),
         spec.scene,
@@ -1176,7 +872,7 @@ fn write_results(
                 .join(", ")
         );
     }
-    let series_key = spec.series.as_ref().map(|a| a.key);
+    let series_key = spec.series.as_ref().map(|a| a.key.as_str());
     let mut table = Table::new(
         std::iter::once(spec.x.key.to_string())
             .chain(series_key.map(str::to_string))
@@ -1215,13 +911,13 @@ fn write_results(
         }
     }
     md += &table.markdown();
-    if let Some(baseline) = spec.equal_noise {
+    if let Some(baseline) = &spec.equal_noise {
         md.push_str(&equal_noise_table(spec, baseline, rows, &reference)?);
     }
     let title = format!("{}: {}", spec.name, spec.y.label());
     let svg = plots::line_chart(&Chart {
         title: &title,
-        x_label: spec.x.key,
+        x_label: &spec.x.key,
         y_label: spec.y.label(),
         x_log: spec.x_log,
         x_categories: (!categories.is_empty()).then_some(categories.as_slice()),
@@ -1240,6 +936,79 @@ fn write_results(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_embedded_experiments_load_in_their_order() {
+        let specs = load(EXPERIMENTS_TOML).unwrap();
+        assert_eq!(specs[0].name, "orders");
+        // An enum axis without values takes every value of its key.
+        assert_eq!(
+            specs[0].x.values,
+            <crate::config::Order as crate::config::Choice>::names()
+        );
+    }
+
+    #[test]
+    fn a_base_gives_its_keys_and_the_experiment_replaces_them() {
+        let text = r#"
+            [[experiment]]
+            name = "a"
+            question = "?"
+            mode = "memory"
+            sets = ["image.width=8"]
+            x = { key = "tile.size", values = ["4", "8"] }
+            y = "photon-dram"
+            columns = ["photon-dram"]
+
+            [[experiment]]
+            name = "b"
+            base = "a"
+            question = "!"
+            x_log = true
+        "#;
+        let specs = load(text).unwrap();
+        let b = &specs[1];
+        assert_eq!((b.name.as_str(), b.question.as_str()), ("b", "!"));
+        assert_eq!(
+            (b.sets.clone(), b.x.values.clone()),
+            (
+                vec!["image.width=8".to_string()],
+                vec!["4".to_string(), "8".to_string()]
+            )
+        );
+        assert!(b.x_log && !specs[0].x_log);
+        assert_eq!(b.scene, "cornell");
+    }
+
+    #[test]
+    fn a_wrong_entry_is_refused_with_its_name() {
+        let entry = |extra: &str| {
+            format!(
+                "[[experiment]]\nname = \"e\"\nquestion = \"?\"\nmode = \"memory\"\n\
+                 y = \"photon-dram\"\ncolumns = []\n{extra}\n"
+            )
+        };
+        let error = |extra: &str| load(&entry(extra)).unwrap_err();
+        let axis = "x = { key = \"tile.size\", values = [\"4\"] }";
+        assert!(
+            error("x = { key = \"tile.size\" }")
+                .contains("experiment `e`: axis `tile.size` needs `values`")
+        );
+        assert!(error(&format!("{axis}\ny_lg = true")).contains("y_lg"));
+        assert!(
+            error(&format!("{axis}\nbase = \"f\"")).contains("base `f` is no experiment above it")
+        );
+        assert!(
+            error(&format!(
+                "{axis}\nseries = {{ key = \"settings\", values = [\"sampling\"] }}"
+            ))
+            .contains("KEY=VALUE")
+        );
+        let twice = format!("{}{}", entry(axis), entry(axis));
+        assert!(load(&twice).unwrap_err().contains("declared twice"));
+        let metric = entry(axis).replace("photon-dram", "photon-drum");
+        assert!(load(&metric).unwrap_err().contains("photon-drum"));
+    }
 
     /// On noise that falls as 1/sqrt(rays), the rays for a noise inside
     /// the measured range are found exactly, and beyond it along the
@@ -1270,7 +1039,7 @@ mod tests {
     /// value one of its type, as `pmsim run --set` will take it.
     #[test]
     fn every_experiment_sets_known_keys_to_values_of_their_type() {
-        for name in NAMES {
+        for name in names() {
             let spec = spec(name);
             let mut sets: Vec<String> = spec.sets.iter().map(|s| s.to_string()).collect();
             sets.extend(spec.reference.iter().flatten().map(|s| s.to_string()));
@@ -1293,7 +1062,7 @@ mod tests {
     #[test]
     fn an_axis_gives_its_assignments() {
         let settings = Axis {
-            key: SETTINGS,
+            key: SETTINGS.into(),
             values: vec![],
         };
         assert_eq!(
@@ -1304,12 +1073,12 @@ mod tests {
             ]
         );
         let scene = Axis {
-            key: "scene",
+            key: SCENE.into(),
             values: vec![],
         };
         assert!(scene.assignments("forest").is_empty());
         let key = Axis {
-            key: "tile.size",
+            key: "tile.size".into(),
             values: vec![],
         };
         assert_eq!(
