@@ -37,9 +37,15 @@ pub struct ExperimentArgs {
     pub scene: Option<String>,
 }
 
-/// The experiments' names, in the order of `experiments.toml`.
+/// The experiments' names, in the order of `experiments.toml`, taken from
+/// its `name = "..."` lines without parsing it: clap asks for them on every
+/// command, and parsing the file there would change the allocator's state
+/// before every run (a test holds them equal to the parsed experiments').
 pub fn names() -> Vec<&'static str> {
-    catalog().iter().map(|s| s.name.as_str()).collect()
+    EXPERIMENTS_TOML
+        .lines()
+        .filter_map(|l| l.strip_prefix("name = \"")?.strip_suffix('"'))
+        .collect()
 }
 
 /// What a table column or the plotted value reads from a run; named in
@@ -258,9 +264,6 @@ impl AxisEntry {
 
 impl SpecEntry {
     fn resolve(self) -> Result<Spec, String> {
-        if <crate::run::Mode as clap::ValueEnum>::from_str(&self.mode, false).is_err() {
-            return Err(format!("no mode `{}`", self.mode));
-        }
         Ok(Spec {
             name: self.name,
             question: self.question,
@@ -941,6 +944,8 @@ mod tests {
     fn the_embedded_experiments_load_in_their_order() {
         let specs = load(EXPERIMENTS_TOML).unwrap();
         assert_eq!(specs[0].name, "orders");
+        let parsed: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names(), parsed);
         // An enum axis without values takes every value of its key.
         assert_eq!(
             specs[0].x.values,
@@ -1035,12 +1040,16 @@ mod tests {
         assert_eq!(interpolate(&points, 4.0), (60.0, true));
     }
 
-    /// Every key an experiment sets is a key of the registry, and every
-    /// value one of its type, as `pmsim run --set` will take it.
+    /// Every experiment's mode is one `pmsim run` takes, every key it sets
+    /// is a key of the registry, and every value one of its type, as
+    /// `pmsim run --set` will take it.
     #[test]
-    fn every_experiment_sets_known_keys_to_values_of_their_type() {
+    fn every_experiment_has_a_known_mode_keys_and_values() {
         for name in names() {
             let spec = spec(name);
+            // `pmsim run --mode` takes it.
+            <crate::run::Mode as clap::ValueEnum>::from_str(&spec.mode, false)
+                .unwrap_or_else(|e| panic!("experiment {name}: {e}"));
             let mut sets: Vec<String> = spec.sets.iter().map(|s| s.to_string()).collect();
             sets.extend(spec.reference.iter().flatten().map(|s| s.to_string()));
             for axis in std::iter::once(&spec.x).chain(&spec.series) {
