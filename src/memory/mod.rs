@@ -41,8 +41,8 @@ impl DataKind {
         match self {
             DataKind::BvhNode => 80,
             DataKind::Triangle => TRIANGLE_RECORD_BYTES,
-            DataKind::KdNode => crate::photon::kdtree::KD_NODE_BYTES,
-            DataKind::PhotonRecord => crate::photon::kdtree::PHOTON_RECORD_BYTES,
+            DataKind::KdNode => KD_NODE_BYTES,
+            DataKind::PhotonRecord => PHOTON_RECORD_BYTES,
             DataKind::TileData => 12,
         }
     }
@@ -67,6 +67,24 @@ pub fn bytes_by_kind(bytes: &[u64; 5]) -> std::collections::BTreeMap<&'static st
         .collect()
 }
 
+/// The bytes of each kind of data asked for and read from DRAM, as the
+/// chip's and memory mode's reports both print them.
+pub fn bytes_by_kind_table(
+    demand: &std::collections::BTreeMap<&'static str, u64>,
+    dram: &std::collections::BTreeMap<&'static str, u64>,
+) -> crate::table::Table {
+    let mut t = crate::table::Table::new([
+        "kind of data",
+        "demand bytes (before the caches)",
+        "DRAM bytes",
+    ]);
+    for (k, b) in dram {
+        let demand = demand.get(k).copied().unwrap_or(0);
+        t.row([k.to_string(), demand.to_string(), b.to_string()]);
+    }
+    t
+}
+
 /// [bytes/gather] Photon-map bytes (kd nodes and photon records) per photon
 /// gather (caustic, importance and indirect), 0 without gathers.
 pub fn photon_bytes_per_gather(bytes: &[u64; 5], gathers: u64) -> f64 {
@@ -82,6 +100,13 @@ pub fn photon_bytes_per_gather(bytes: &[u64; 5], gathers: u64) -> f64 {
 /// (4 bytes) and padding to a 16-byte boundary. Shading normals, when the
 /// OBJ has them, live in a side table read only at the closest hit.
 pub const TRIANGLE_RECORD_BYTES: u32 = 48;
+
+/// [bytes] A photon kd-tree node: position and split axis
+/// (the photon map's kd-tree node, whose size is checked against it).
+pub const KD_NODE_BYTES: u32 = 16;
+/// [bytes] A photon record: power, direction, flags and flight length
+/// (the photon map's record, checked there too).
+pub const PHOTON_RECORD_BYTES: u32 = 12;
 
 /// Receives every record an algorithm reads, in the order it reads them.
 pub trait MemoryObserver {
