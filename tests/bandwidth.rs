@@ -132,7 +132,8 @@ fn the_irradiance_cache_cuts_indirect_gathers_by_40_percent() {
 fn the_chip_refuses_the_orders_it_cannot_issue() {
     for order in Order::ALL {
         let c = config(&[&format!("reorder.order={}", order.name())]);
-        let result = pmsim::chip::check_config(&c);
+        let size = pmsim::limits::SceneSize::of(&load_embedded_cornell().unwrap());
+        let result = pmsim::chip::check_config(&c, size);
         if order.on_chip() {
             assert!(result.is_ok(), "{}", order.name());
         } else {

@@ -397,40 +397,19 @@ fn an_l2_appears_in_the_report_and_trace_and_its_bytes_balance() {
 
 #[test]
 fn a_trace_that_would_be_too_large_is_refused_before_the_run() {
+    let size = pmsim::limits::SceneSize::of(&cornell());
     let c = config(&["sim.trace_interval_cycles=1"]);
-    let err = pmsim::chip::check_config(&c)
+    let err = pmsim::chip::check_config(&c, size)
         .expect_err("refused")
         .to_string();
     assert!(err.contains("sim.trace_interval_cycles"), "{err}");
     assert!(err.contains("MiB"), "{err}");
     assert!(err.contains("sim.max_trace_mib"), "{err}");
     // The default interval fits the default limit.
-    assert!(pmsim::chip::check_config(&config(&[])).is_ok());
-}
-
-#[test]
-fn a_trace_that_outgrows_its_estimate_stops_the_run() {
-    // The estimate scales with every per-operation cost (so 200 cycles a
-    // photon is refused up front), but it does not model a chip starved of
-    // parallelism: one ray in flight, one gather per engine, one MSHR make
-    // the run longer than estimated, so the trace passes the check and then
-    // outgrows its 1 MiB.
+    assert!(pmsim::chip::check_config(&config(&[]), size).is_ok());
+    // So is 200 cycles a photon at 1 MiB, which the trace estimate scales
+    // with (the run stops mid-way only if the estimate is exceeded:
+    // `chip::trace`'s unit test of that backstop).
     let slow = small(&["gatherer.photon_cycles=200", "sim.max_trace_mib=1"]);
-    assert!(pmsim::chip::check_config(&slow).is_err());
-    let c = small(&[
-        "ray_caster.pipelines=1",
-        "ray_caster.rays_per_pipeline=1",
-        "gatherer.gathers_per_engine=1",
-        "memory.mshrs=1",
-        "sim.trace_interval_cycles=250",
-        "sim.max_trace_mib=1",
-    ]);
-    assert!(pmsim::chip::check_config(&c).is_ok());
-    let Err(err) = simulate_quiet(&cornell(), &c) else {
-        panic!("must stop");
-    };
-    let msg = err.to_string();
-    assert!(msg.contains("sim.max_trace_mib"), "{msg}");
-    assert!(msg.contains("outgrew 1 MiB"), "{msg}");
-    assert_eq!(err.exit_code(), 2);
+    assert!(pmsim::chip::check_config(&slow, size).is_err());
 }

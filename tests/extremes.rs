@@ -162,7 +162,7 @@ proptest! {
         let estimate = trace_estimate(&config, scene);
         config.sim.trace_interval_cycles = (estimate.cycles / 1000).max(1000);
         let estimate = trace_estimate(&config, scene);
-        let checked = pmsim::chip::check_config(&config)
+        let checked = pmsim::chip::check_config(&config, scene)
             .and_then(|()| pmsim::limits::check_run(&config, RunMode::Timing, 2, scene));
         if let Err(e) = checked {
             say(format_args!("refused {sets:?}: {e}"));

@@ -161,7 +161,11 @@ fn the_photon_layout_changes_bytes_not_the_image() {
         "other addresses, other misses"
     );
     let c = config(&["memory.photon_layout=jensen20"]);
-    let e = pmsim::chip::check_config(&c).expect_err("the chip refuses jensen20");
+    let e = pmsim::chip::check_config(
+        &c,
+        pmsim::limits::SceneSize::of(&pmsim::scene::load_embedded_cornell().unwrap()),
+    )
+    .expect_err("the chip refuses jensen20");
     assert!(e.to_string().contains("memory.photon_layout"), "{e}");
 }
 
@@ -200,7 +204,11 @@ fn the_sequential_cache_makes_no_more_records_than_the_per_tile_one() {
     assert_eq!(functional.pixels, sequential.pixels);
     assert_eq!(functional.work, sequential.work);
     assert!(sequential.pixels.iter().all(|c| c.is_finite()));
-    let e = pmsim::chip::check_config(&seq).expect_err("the chip refuses it");
+    let e = pmsim::chip::check_config(
+        &seq,
+        pmsim::limits::SceneSize::of(&pmsim::scene::load_embedded_cornell().unwrap()),
+    )
+    .expect_err("the chip refuses it");
     assert!(e.to_string().contains("irradiance_cache.kind"), "{e}");
 }
 

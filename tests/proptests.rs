@@ -522,7 +522,10 @@ fn check_builder(b: ConfigBuilder) -> Result<(), TestCaseError> {
                 &config,
                 "config.toml does not reproduce the configuration"
             );
-            if let Err(e) = pmsim::chip::check_config(&config) {
+            if let Err(e) = pmsim::chip::check_config(
+                &config,
+                pmsim::limits::SceneSize::of(&pmsim::scene::load_embedded_cornell().unwrap()),
+            ) {
                 check_config_error(&e)?;
             }
         }

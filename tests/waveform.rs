@@ -336,7 +336,8 @@ fn the_kernels_write_the_same_waveform() {
 #[test]
 fn a_waveform_too_large_is_refused() {
     let c = config(&["sim.waveform_cycles=1000000000", "sim.max_waveform_mib=1"]);
-    let err = pmsim::chip::waveform::check(&c, WaveFormat::Vcd)
+    let size = pmsim::limits::SceneSize::of(&pmsim::scene::load_embedded_cornell().unwrap());
+    let err = pmsim::chip::waveform::check(&c, WaveFormat::Vcd, size)
         .unwrap_err()
         .to_string();
     assert!(

@@ -54,6 +54,7 @@ pub mod waveform;
 
 use crate::config::Config;
 use crate::error::Error;
+use crate::limits::SceneSize;
 use crate::math::Color;
 use crate::memory::Layout;
 use crate::photon::PhotonMaps;
@@ -115,115 +116,13 @@ pub struct Limits {
     pub timeout: Option<std::time::Duration>,
 }
 
-/// `(cycles, bytes)`: a generous estimate of a timing run's length and of
-/// its `trace.csv`, made before the run. Every pixel sample is taken to hit
-/// a surface, and half of the hit points to be irradiance records (all of
-/// them with irradiance caching off; the Cornell box at 128x128 has 28%).
-/// The cycles are the larger of the photon gatherer's engine work (about
-/// 4.5 records read per photon gathered, one cycle each, at 60% engine use)
-/// and the DRAM time of every record read missing the cache.
-pub fn trace_estimate(config: &Config) -> (u64, u64) {
-    let points = config.image.width as u64
-        * config.image.height as u64
-        * config.eye.samples_per_pixel as u64;
-    let g = &config.gather;
-    let records_per_two_points = if config.irradiance_cache.enabled {
-        1
-    } else {
-        2
-    };
-    let photons = points * (g.caustic_k as u64 + g.importance_k as u64)
-        + points * records_per_two_points / 2 * config.final_gather.rays as u64 * g.k as u64;
-    let records = photons * 9 / 2;
-    let engines = (config.gatherer.engines as u64 * config.chips as u64).max(1);
-    let compute = records * 10 / (engines * 6);
-    let record_bytes = (crate::photon::kdtree::KD_NODE_BYTES
-        + crate::photon::kdtree::PHOTON_RECORD_BYTES) as f64
-        / 2.0;
-    let memory = (records as f64 * record_bytes
-        / (config.memory.dram_bytes_per_cycle(config.chip.clock_ghz) * config.chips as f64))
-        as u64;
-    // The counts above are at the default cost of each operation and
-    // latency; a configuration that makes one slower (65,536 cycles a
-    // photon, a slow L2) stretches the run by up to that factor.
-    let cycles = compute.max(memory).saturating_mul(slowdown(config));
-    // Units and FIFOs per chip: the most the wiring builds (with an L2).
-    let rows = trace::rows_per_interval(config.chips as u64, 7, 23);
-    let intervals = cycles.div_ceil(config.sim.trace_interval_cycles) + 1;
-    (
-        cycles,
-        intervals
-            .saturating_mul(rows)
-            .saturating_mul(trace::ROW_BYTES_ESTIMATE),
-    )
-}
-
-/// The most any per-operation cost or latency of `config` exceeds its
-/// default (`era2007`'s), at least 1: how much slower than the estimate's
-/// counts the run may be.
-fn slowdown(config: &Config) -> u64 {
-    let defaults = Config::default();
-    let (c, d) = (&config.controller, &defaults.controller);
-    let (r, rd) = (&config.ray_caster, &defaults.ray_caster);
-    let (g, gd) = (&config.gatherer, &defaults.gatherer);
-    let (m, md) = (&config.memory, &defaults.memory);
-    let latency = |x: &Config| x.memory.dram_latency_cycles(x.chip.clock_ghz).max(1);
-    let costs: [(u64, u64); 15] = [
-        (
-            c.decide_cycles_per_comparison.into(),
-            d.decide_cycles_per_comparison.into(),
-        ),
-        (c.pdf_cycles_per_cell.into(), d.pdf_cycles_per_cell.into()),
-        (c.ray_cycles.into(), d.ray_cycles.into()),
-        (c.cdf_cycles_per_step.into(), d.cdf_cycles_per_step.into()),
-        (
-            c.resolve_cycles_per_point.into(),
-            d.resolve_cycles_per_point.into(),
-        ),
-        (
-            c.resolve_cycles_per_term.into(),
-            d.resolve_cycles_per_term.into(),
-        ),
-        (r.node_cycles.into(), rd.node_cycles.into()),
-        (r.triangle_cycles.into(), rd.triangle_cycles.into()),
-        (r.shade_cycles.into(), rd.shade_cycles.into()),
-        (g.node_cycles.into(), gd.node_cycles.into()),
-        (g.photon_cycles.into(), gd.photon_cycles.into()),
-        (g.setup_cycles.into(), gd.setup_cycles.into()),
-        (m.hit_cycles.into(), md.hit_cycles.into()),
-        (
-            if m.l2_kib > 0 {
-                m.l2_hit_cycles.into()
-            } else {
-                0
-            },
-            md.l2_hit_cycles.into(),
-        ),
-        (latency(config), latency(&defaults)),
-    ];
-    costs
-        .into_iter()
-        .map(|(value, default)| value.div_ceil(default.max(1)))
-        .max()
-        .unwrap_or(1)
-        .max(1)
-}
-
-/// [cycles] The longest a memory request may wait with nothing moving: an
-/// L1 hit, an L2 hit, the DRAM latency and a line's transfer on the bus.
-fn longest_memory_wait(config: &Config) -> u64 {
-    let m = &config.memory;
-    let l2 = if m.l2_kib > 0 {
-        m.l2_hit_cycles as u64
-    } else {
-        0
-    };
-    let transfer = (m.line_bytes as f64 / m.dram_bytes_per_cycle(config.chip.clock_ghz)).ceil();
-    m.dram_latency_cycles(config.chip.clock_ghz) + m.hit_cycles as u64 + l2 + transfer as u64
-}
-
-/// Checks that need the whole configuration, made before the first cycle.
-pub fn check_config(config: &Config) -> Result<(), Error> {
+/// Checks that need the whole configuration and the scene's size, made
+/// before the first cycle by every caller of the chip model (`pmsim run`,
+/// a sweep's plan for each point, [`simulate_with`] for a library caller):
+/// the chip's counterparts of the orders and caches, the deadlock window
+/// ([`crate::limits::check_deadlock_window`]), the trace's size
+/// ([`crate::limits::check_trace`]) and the controller's tile memory.
+pub fn check_config(config: &Config, scene: SceneSize) -> Result<(), Error> {
     let order = config.reorder.order;
     if !order.on_chip() {
         return Err(Error::Config {
@@ -260,57 +159,11 @@ pub fn check_config(config: &Config) -> Result<(), Error> {
             ),
         });
     }
-    // Nothing moves while a request waits out the fixed latencies, so a
-    // shorter deadlock window would report a healthy chip as stuck.
-    // (A unit busy with a long operation moves, so the per-operation costs
-    // do not count here; the latencies a request waits out do.)
-    let wait = longest_memory_wait(config);
-    if config.sim.deadlock_cycles <= 2 * wait {
-        return Err(Error::Config {
-            key: "sim.deadlock_cycles".into(),
-            message: format!(
-                "must exceed twice the longest memory wait: the cache hit time, the L2 hit time \
-                 (memory.l2_hit_cycles, with an L2), the DRAM latency and a line's transfer \
-                 ({} cycles at this clock); got {}",
-                2 * wait,
-                config.sim.deadlock_cycles
-            ),
-        });
-    }
-    // Nor may a message crossing a narrow link look like a stall.
-    let width = config.fifos.link_bytes_per_cycle;
-    if width > 0 {
-        let link = messages::largest_link_message_bytes(config).div_ceil(width) as u64;
-        if config.sim.deadlock_cycles <= 2 * link {
-            return Err(Error::Config {
-                key: "sim.deadlock_cycles".into(),
-                message: format!(
-                    "must exceed twice the cycles of the largest message on a link ({link} \
-                     cycles at fifos.link_bytes_per_cycle = {width}); got {}",
-                    config.sim.deadlock_cycles
-                ),
-            });
-        }
-    }
-    let (cycles, bytes) = trace_estimate(config);
-    let limit = config.sim.max_trace_mib as u64 * 1024 * 1024;
-    if bytes > limit {
-        let interval =
-            (config.sim.trace_interval_cycles as u128 * bytes as u128).div_ceil(limit as u128);
-        return Err(Error::Config {
-            key: "sim.trace_interval_cycles".into(),
-            message: format!(
-                "a trace row every {} cycles of a run estimated at up to {} cycles would make \
-                 trace.csv about {} MiB, more than sim.max_trace_mib = {}; set \
-                 sim.trace_interval_cycles to at least {} or raise sim.max_trace_mib",
-                config.sim.trace_interval_cycles,
-                cycles,
-                bytes.div_ceil(1024 * 1024),
-                config.sim.max_trace_mib,
-                interval
-            ),
-        });
-    }
+    // Nothing moves while a request waits out its latencies, or while a
+    // message crosses a narrow link, so a shorter deadlock window would
+    // report a healthy chip as stuck.
+    crate::limits::check_deadlock_window(config)?;
+    crate::limits::check_trace(config, scene)?;
     let per_tile = controller::tile_record_bytes(config);
     let need = per_tile * config.controller.tiles_in_flight as u64;
     let have = config.controller.tile_memory_kib as u64 * 1024;
@@ -396,9 +249,10 @@ pub fn simulate_with(
     waveform: Option<waveform::WaveformOut<'_>>,
     limits: Limits,
 ) -> Result<Simulation, Error> {
-    check_config(config)?;
+    let size = SceneSize::of(scene);
+    check_config(config, size)?;
     if let Some(w) = &waveform {
-        waveform::check(config, w.format)?;
+        waveform::check(config, w.format, size)?;
     }
     let world = World::new(scene, maps, config);
     let mut system = system::System::new(&world)?;
@@ -617,7 +471,10 @@ mod tests {
     fn a_deadlock_window_shorter_than_a_message_is_refused() {
         let bench = Bench::new(&["fifos.link_bytes_per_cycle=1", "sim.deadlock_cycles=250"]);
         // An importance result of 4 x 8 cells: 8 + 4 + 128 bytes, 140 cycles.
-        let err = super::check_config(&bench.config).unwrap_err().to_string();
+        let size = crate::limits::SceneSize::of(&bench.scene);
+        let err = super::check_config(&bench.config, size)
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("sim.deadlock_cycles") && err.contains("140 cycles"),
             "{err}"

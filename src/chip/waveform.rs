@@ -92,10 +92,8 @@ const CHANGES_PER_CHIP_CYCLE: u64 = 10;
 const SIGNALS_PER_CHIP: u64 = 64;
 
 /// `(window cycles, bytes)`: a generous estimate of the waveform of a run
-/// of `config` in `format`, made before the run from the run's estimated
-/// length ([`crate::chip::trace_estimate`]).
-pub fn estimate(config: &Config, format: WaveFormat) -> (u64, u64) {
-    let (cycles, _) = crate::chip::trace_estimate(config);
+/// of `config` in `format` that lasts at most `cycles`.
+pub fn estimate(config: &Config, format: WaveFormat, cycles: u64) -> (u64, u64) {
     let s = &config.sim;
     let window = s
         .waveform_cycles
@@ -109,9 +107,15 @@ pub fn estimate(config: &Config, format: WaveFormat) -> (u64, u64) {
 }
 
 /// Refuse a waveform estimated larger than `sim.max_waveform_mib`, saying
-/// which window would fit.
-pub fn check(config: &Config, format: WaveFormat) -> Result<(), Error> {
-    let (window, bytes) = estimate(config, format);
+/// which window would fit; the run's length is its trace estimate's
+/// ([`crate::limits::trace_estimate`], on a scene of `scene`'s size).
+pub fn check(
+    config: &Config,
+    format: WaveFormat,
+    scene: crate::limits::SceneSize,
+) -> Result<(), Error> {
+    let cycles = crate::limits::trace_estimate(config, scene).cycles;
+    let (window, bytes) = estimate(config, format, cycles);
     let limit = config.sim.max_waveform_mib as u64 * 1024 * 1024;
     if bytes > limit {
         let fits = (window as u128 * limit as u128 / bytes as u128).max(1);

@@ -78,7 +78,8 @@ struct Row {
 
 pub fn sensitivity(args: SensitivityArgs) -> Result<(), Error> {
     let config = args.base.config()?;
-    crate::chip::check_config(&config)?;
+    let scene = crate::run::setup::load_scene(args.base.scene.as_deref())?;
+    crate::chip::check_config(&config, crate::limits::SceneSize::of(&scene))?;
     let values =
         crate::keys::flatten_toml(&toml::Table::try_from(&config).expect("config serialises"));
     let base_value = |key: &str| {

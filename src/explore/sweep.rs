@@ -201,7 +201,9 @@ fn plan(args: &SweepArgs) -> Result<SweepFile, Error> {
     }
     // Each point's memory and trace estimates, before any point runs.
     let points: Vec<Point> = file.points().into_iter().map(|(p, _)| p).collect();
-    crate::limits::check_sweep(&file.base, &points)?;
+    let (b, named) = (&file.base, points.iter().map(|p| (&*p.name, &p.sets[..])));
+    let (preset, config) = (b.preset.as_deref(), b.config.as_deref());
+    crate::limits::check_sweep(&b.mode, b.scene.as_deref(), preset, config, &b.sets, named)?;
     Ok(file)
 }
 

@@ -23,6 +23,8 @@ mod memory;
 mod scene;
 mod trace;
 
+use std::path::Path;
+
 use serde::{Deserialize, Serialize};
 
 pub use deadlock::{CHANNEL_CYCLES, check_deadlock_window, longest_memory_wait, quiet_stretch};
@@ -95,30 +97,24 @@ impl RunMode {
 
 /// Refuse a run of `config` in `mode` on `threads` threads, of a scene of
 /// `scene`'s size, estimated to need more than `limits.max_memory_mib`, or
-/// whose tag arrays would allocate more.
+/// whose tag arrays would allocate more. (A timing run's deadlock window
+/// and trace are checked with the rest of the chip's configuration, by
+/// [`crate::chip::check_config`], which every caller of the chip makes.)
 pub fn check_run(
     config: &Config,
     mode: RunMode,
     threads: usize,
     scene: SceneSize,
 ) -> Result<(), Error> {
-    check_estimates(config, mode, threads, scene)?;
-    if mode == RunMode::Timing {
-        check_deadlock_window(config)?;
-    }
-    Ok(())
+    Estimate::for_run(config, mode, threads, scene)
+        .refuse(config, &format!(" in {} mode", mode.name()))
 }
 
-/// Refuse a run whose memory estimate exceeds `limits.max_memory_mib`, or,
-/// in timing mode, whose trace estimate exceeds `sim.max_trace_mib`.
-fn check_estimates(
-    config: &Config,
-    mode: RunMode,
-    threads: usize,
-    scene: SceneSize,
-) -> Result<(), Error> {
-    Estimate::for_run(config, mode, threads, scene)
-        .refuse(config, &format!(" in {} mode", mode.name()))?;
+/// Refuse one point of a sweep, a run of `config` in `mode` on the one
+/// thread a point runs on, of a scene of `scene`'s size, whose memory
+/// estimate, or in timing mode whose trace, exceeds its limit.
+pub fn check_point(config: &Config, mode: RunMode, scene: SceneSize) -> Result<(), Error> {
+    check_run(config, mode, 1, scene)?;
     if mode == RunMode::Timing {
         check_trace(config, scene)?;
     }
@@ -126,27 +122,31 @@ fn check_estimates(
 }
 
 /// Refuse a sweep, before any of its points runs, if a point's run would
-/// exceed the limits: its configuration is refused by the memory or image
-/// estimate, or its run's memory or trace estimate (on the one thread a
-/// point runs on, on the sweep's scene) is too large. The error names the
-/// point, its keys and the key to change. A point refused for another
+/// exceed the limits ([`check_point`], or the memory and image estimates
+/// of [`check`]). The sweep's runs are in `mode` (`timing`, `memory` or
+/// `functional`; no check for another) on `scene` (none: the embedded
+/// Cornell box), from `preset`, the `config` file and `base_sets`, and
+/// each of `points` is its name and its own `KEY=VALUE`s. The error names
+/// the point, its keys and the key to change. A point refused for another
 /// reason runs, to fail as itself.
-pub fn check_sweep(
-    base: &crate::explore::runner::RunBase,
-    points: &[crate::explore::runner::Point],
+pub fn check_sweep<'a>(
+    mode: &str,
+    scene: Option<&Path>,
+    preset: Option<&str>,
+    config: Option<&Path>,
+    base_sets: &[String],
+    points: impl IntoIterator<Item = (&'a str, &'a [String])>,
 ) -> Result<(), Error> {
-    let Some(mode) = RunMode::ALL.into_iter().find(|m| m.name() == base.mode) else {
+    let Some(mode) = RunMode::ALL.into_iter().find(|m| m.name() == mode) else {
         return Ok(());
     };
-    let scene = crate::setup::load_scene(base.scene.as_deref())?;
+    let scene = crate::setup::load_scene(scene)?;
     let size = SceneSize::of(&scene);
-    let build = |sets: &[String]| {
-        crate::setup::build_config(&scene, base.preset.as_deref(), base.config.as_deref(), sets)
-    };
-    for point in points {
-        let mut sets: Vec<String> = base.sets.iter().chain(&point.sets).cloned().collect();
+    let build = |sets: &[String]| crate::setup::build_config(&scene, preset, config, sets);
+    for (name, point_sets) in points {
+        let mut sets: Vec<String> = base_sets.iter().chain(point_sets).cloned().collect();
         let refused = match build(&sets) {
-            Ok(config) => check_estimates(&config, mode, 1, size).err(),
+            Ok(config) => check_point(&config, mode, size).err(),
             // Refused by the limits only if it builds without them.
             Err(e) => {
                 sets.extend([
@@ -159,10 +159,7 @@ pub fn check_sweep(
         if let Some(Error::Config { key, message }) = refused {
             return Err(Error::Config {
                 key,
-                message: format!(
-                    "at sweep point `{}`: {message}; no point was run",
-                    point.name
-                ),
+                message: format!("at sweep point `{name}`: {message}; no point was run"),
             });
         }
     }
@@ -172,27 +169,8 @@ pub fn check_sweep(
 /// Refuse a run whose estimated memory or image files exceed the limits.
 /// The error names the key whose part of the estimate is largest.
 pub fn check(config: &Config) -> Result<(), Error> {
+    // Each key's range is the registry's (checked before this).
     let limits = &config.limits;
-    for (key, value) in [
-        ("limits.max_memory_mib", limits.max_memory_mib),
-        ("limits.max_output_mib", limits.max_output_mib),
-    ] {
-        if !(1..=1 << 24).contains(&value) {
-            return Err(Error::Config {
-                key: key.into(),
-                message: format!("must be between 1 and 16777216 (got {value})"),
-            });
-        }
-    }
-    if !(1..=MAX_POINTS_CEILING).contains(&limits.max_points) {
-        return Err(Error::Config {
-            key: "limits.max_points".into(),
-            message: format!(
-                "must be between 1 and {MAX_POINTS_CEILING} (got {})",
-                limits.max_points
-            ),
-        });
-    }
     // The least any mode needs, before the scene is loaded; the run's own
     // mode, thread count and scene are checked by [`check_run`].
     let e = Estimate::floor(config);

@@ -40,9 +40,9 @@ pub const RECORD_SHARE_SIDE: f64 = 48.0;
 pub struct TraceEstimate {
     /// [cycles] The run's length, at most (the parts' sum).
     pub cycles: u64,
-    /// [bytes] `trace.csv`, at most: a row
-    /// ([`crate::chip::trace::ROW_BYTES_ESTIMATE`]) per component every
-    /// `sim.trace_interval_cycles`.
+    /// [bytes] `trace.csv`, at most: a row per component every
+    /// `sim.trace_interval_cycles` of [`TraceEstimate::cycles`], each as
+    /// long as its fields can be ([`crate::chip::trace::size_bound`]).
     pub bytes: u64,
     /// `(what, [cycles])` of each part, largest first.
     pub parts: Vec<(&'static str, u64)>,
@@ -345,13 +345,9 @@ pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
         .map(|p| p.1)
         .fold(0, u64::saturating_add)
         .max(1);
-    let rows = crate::chip::trace::rows_per_interval(config.chips as u64, 7, 23);
-    let intervals = cycles.div_ceil(config.sim.trace_interval_cycles.max(1)) + 1;
     TraceEstimate {
         cycles,
-        bytes: intervals
-            .saturating_mul(rows)
-            .saturating_mul(crate::chip::trace::ROW_BYTES_ESTIMATE),
+        bytes: crate::chip::trace::size_bound(config, cycles),
         parts,
     }
 }
@@ -366,25 +362,29 @@ fn as_cycles(c: f64) -> u64 {
 }
 
 /// Refuse a timing run of `config` on a scene of `scene`'s size whose
-/// `trace.csv` would outgrow `sim.max_trace_mib` ([`trace_estimate`]).
+/// `trace.csv` would outgrow `sim.max_trace_mib` ([`trace_estimate`]),
+/// naming the smallest `sim.trace_interval_cycles` that would fit.
 pub fn check_trace(config: &Config, scene: SceneSize) -> Result<(), Error> {
     let e = trace_estimate(config, scene);
     let limit = config.sim.max_trace_mib as u64 * (1 << 20);
     if e.bytes > limit {
-        let interval =
-            (config.sim.trace_interval_cycles as u128 * e.bytes as u128).div_ceil(limit as u128);
         let list: Vec<String> = e
             .parts
             .iter()
             .take(3)
             .map(|(what, c)| format!("{c} for {what}"))
             .collect();
+        let fix = match fitting_interval(config, e.cycles, limit) {
+            Some(interval) => format!(
+                "set sim.trace_interval_cycles to at least {interval} or raise sim.max_trace_mib"
+            ),
+            None => "raise sim.max_trace_mib (no interval fits)".to_string(),
+        };
         return Err(Error::Config {
             key: "sim.trace_interval_cycles".into(),
             message: format!(
                 "a trace row every {} cycles of a run estimated at up to {} cycles ({}) would \
-                 make trace.csv about {} MiB, more than sim.max_trace_mib = {}; set \
-                 sim.trace_interval_cycles to at least {interval} or raise sim.max_trace_mib",
+                 make trace.csv about {} MiB, more than sim.max_trace_mib = {}; {fix}",
                 config.sim.trace_interval_cycles,
                 e.cycles,
                 list.join(", "),
@@ -394,4 +394,25 @@ pub fn check_trace(config: &Config, scene: SceneSize) -> Result<(), Error> {
         });
     }
     Ok(())
+}
+
+/// The smallest `sim.trace_interval_cycles` at which a run of `config`
+/// of `cycles` cycles fits its trace in `limit` bytes, if one does (the
+/// size falls as the interval grows, down to one row per component).
+fn fitting_interval(config: &Config, cycles: u64, limit: u64) -> Option<u64> {
+    let mut c = config.clone();
+    let mut fits = |interval: u64| {
+        c.sim.trace_interval_cycles = interval;
+        crate::chip::trace::size_bound(&c, cycles) <= limit
+    };
+    let (mut lo, mut hi) = (config.sim.trace_interval_cycles, cycles.max(1));
+    if !fits(hi) {
+        return None;
+    }
+    // `lo` does not fit, `hi` does.
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if fits(mid) { hi = mid } else { lo = mid }
+    }
+    Some(hi)
 }

@@ -80,10 +80,11 @@ pub fn check_run(
     scene: &Scene,
 ) -> Result<(rayon::ThreadPool, Limits), Error> {
     let limits = watchdogs(args)?;
+    let size = crate::limits::SceneSize::of(scene);
     if args.mode == Mode::Timing {
-        crate::chip::check_config(config)?;
+        crate::chip::check_config(config, size)?;
         if let Some(format) = args.waveform {
-            crate::chip::waveform::check(config, format)?;
+            crate::chip::waveform::check(config, format, size)?;
         }
     } else if args.perfetto {
         return Err(Error::Config {
@@ -106,11 +107,6 @@ pub fn check_run(
         Mode::Memory => crate::limits::RunMode::Memory,
         Mode::Timing => crate::limits::RunMode::Timing,
     };
-    crate::limits::check_run(
-        config,
-        mode,
-        pool.current_num_threads(),
-        crate::limits::SceneSize::of(scene),
-    )?;
+    crate::limits::check_run(config, mode, pool.current_num_threads(), size)?;
     Ok((pool, limits))
 }
