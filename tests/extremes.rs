@@ -4,7 +4,9 @@
 //! `pmsim run` makes them) never reports a false deadlock (exit 5), even at
 //! the smallest `sim.deadlock_cycles` accepted, and never outgrows its trace
 //! estimate ([`pmsim::limits::trace_estimate`]: the cycles, and so the
-//! rows of `trace.csv`); a run they refuse names a key.
+//! rows of `trace.csv`), nor the size bound of its trace at the cycles it
+//! took ([`pmsim::chip::trace::size_bound`]); a run they refuse names a
+//! key.
 //!
 //! `PROPTEST_CASES` and `PROPTEST_RNG_SEED` explore further (see
 //! `tests/proptests.rs`).
@@ -138,6 +140,7 @@ proptest! {
     fn extreme_timing_keys_never_deadlock_falsely_nor_outgrow_the_trace_estimate(
         sets in prop::collection::vec(extreme(), 1..7),
         tightest_window in any::<bool>(),
+        fine_rows in any::<bool>(),
     ) {
         let mut b = ConfigBuilder::new();
         for s in TINY.iter().copied().map(String::from).chain(sets.iter().cloned()) {
@@ -154,13 +157,18 @@ proptest! {
         let scene = SceneSize::of(&cornell);
         // The smallest window the checks accept, or the default; a trace
         // row a thousandth of the estimate apart (the rows' count is what
-        // is checked, and few rows keep the case fast).
+        // is checked, and few rows keep the case fast), or, for the rows'
+        // widths, a twenty-thousandth.
         let mut config = config;
         if tightest_window {
             config.sim.deadlock_cycles = 2 * quiet_stretch(&config).0 + 1;
         }
         let estimate = trace_estimate(&config, scene);
-        config.sim.trace_interval_cycles = (estimate.cycles / 1000).max(1000);
+        config.sim.trace_interval_cycles = if fine_rows {
+            (estimate.cycles / 20_000).max(1)
+        } else {
+            (estimate.cycles / 1000).max(1000)
+        };
         let estimate = trace_estimate(&config, scene);
         let checked = pmsim::chip::check_config(&config, scene)
             .and_then(|()| pmsim::limits::check_run(&config, RunMode::Timing, 2, scene));
@@ -194,6 +202,13 @@ proptest! {
         prop_assert!(
             sim.stopped.is_none(),
             "{:?}: not done in {} s ({} cycles)", sets, BOUND, sim.cycles
+        );
+        // The size bound holds at the cycles the run took, not only at
+        // the estimated ones: no row is wider than its fields can be.
+        let rows = pmsim::chip::trace::size_bound(&config, sim.cycles);
+        prop_assert!(
+            sink.0 <= rows,
+            "{:?}: {} trace bytes in {} cycles, bound {}", sets, sink.0, sim.cycles, rows
         );
         prop_assert!(
             sim.cycles <= estimate.cycles && sink.0 <= estimate.bytes,

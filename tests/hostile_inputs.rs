@@ -412,3 +412,83 @@ fn a_full_disk_leaves_the_earlier_run_whole_and_exits_4() {
         "staging left behind"
     );
 }
+
+/// A library caller of the chip model ([`pmsim::chip::simulate_with`], as
+/// the tests, the bench and any other program call it) is refused as
+/// `pmsim run` is, with the same message, before the first cycle: a
+/// deadlock window a slow L2 outlasts, a trace over its limit, a waveform
+/// over its limit.
+#[test]
+fn a_library_caller_is_refused_as_pmsim_run_is() {
+    let cases: [(&[&str], Option<&str>, &str); 3] = [
+        (
+            &[
+                "memory.l2_kib=64",
+                "memory.l2_hit_cycles=65536",
+                "sim.deadlock_cycles=60000",
+            ],
+            None,
+            "sim.deadlock_cycles",
+        ),
+        (
+            // Issue 18's seventh: the old estimate ignored these costs.
+            &[
+                "sim.max_trace_mib=1",
+                "sim.trace_interval_cycles=30",
+                "gatherer.photon_cycles=65536",
+                "gatherer.node_cycles=65536",
+                "ray_caster.node_cycles=65536",
+                "ray_caster.triangle_cycles=65536",
+            ],
+            None,
+            "sim.trace_interval_cycles",
+        ),
+        (
+            &["sim.waveform_cycles=1000000000", "sim.max_waveform_mib=1"],
+            Some("vcd"),
+            "sim.waveform_cycles",
+        ),
+    ];
+    let scene = pmsim::scene::load_embedded_cornell().unwrap();
+    let dir = temp_dir("library-caller");
+    for (sets, waveform, key) in cases {
+        let sets: Vec<&str> = FOUR_PIXELS.iter().chain(sets).copied().collect();
+        let out = dir.join("out");
+        let mut args = vec!["run", "--quiet", "--mode", "timing", "--out"];
+        args.push(out.to_str().unwrap());
+        if let Some(format) = waveform {
+            args.extend(["--waveform", format]);
+        }
+        args.extend(set_args(&sets));
+        let cli = pmsim(&args);
+        assert_eq!(cli.status.code(), Some(2), "{}", stderr(&cli));
+        let config = crate::common::config(&sets);
+        let maps = pmsim::photon::trace_photon_maps(&scene, &config.photons, config.seed);
+        let mut wave = std::io::Cursor::new(Vec::new());
+        let wave = waveform.map(|_| pmsim::chip::waveform::WaveformOut {
+            format: pmsim::chip::waveform::WaveFormat::Vcd,
+            out: &mut wave,
+        });
+        let library = pmsim::chip::simulate_with(
+            &scene,
+            &maps,
+            &config,
+            &|_, _| {},
+            &mut std::io::sink(),
+            None,
+            wave,
+            pmsim::chip::Limits::default(),
+        );
+        let Err(e) = library else {
+            panic!("{key}: the library ran what pmsim run refused");
+        };
+        assert_eq!(e.exit_code(), 2, "{e}");
+        assert!(e.to_string().contains(&format!("`{key}`")), "{e}");
+        assert_eq!(
+            stderr(&cli).trim(),
+            format!("pmsim: error: {e}"),
+            "{key}: the CLI and the library differ"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

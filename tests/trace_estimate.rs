@@ -10,12 +10,18 @@
 use std::io::Write;
 use std::time::Instant;
 
+use pmsim::chip::trace::size_bound;
 use pmsim::limits::{SceneSize, trace_estimate};
 
 use crate::chip::small;
 
 /// The estimate may be at most this many times the measured cycles.
 pub const FACTOR: f64 = 10.0;
+
+/// The trace's size bound at the cycles a run took may be at most this
+/// many times its `trace.csv` (every field at its widest; measured 1.15
+/// to 1.17 over [`CASES`]).
+pub const ROW_FACTOR: f64 = 1.25;
 
 /// A trace writer that keeps only the count of its bytes.
 #[derive(Default)]
@@ -135,7 +141,8 @@ pub const CASES: &[(&str, &[&str])] = &[
 fn the_trace_estimate_covers_the_run_within_its_factor() {
     let cornell = pmsim::scene::load_embedded_cornell().unwrap();
     let mut table = String::from(
-        "case | estimated cycles | cycles | ratio | estimated trace KiB | trace KiB | seconds\n",
+        "case | estimated cycles | cycles | ratio | estimated trace KiB | trace KiB | \
+         bound at the cycles run / trace | seconds\n",
     );
     let mut failures = Vec::new();
     for (what, sets) in CASES {
@@ -145,8 +152,10 @@ fn the_trace_estimate_covers_the_run_within_its_factor() {
         let started = Instant::now();
         let (cycles, bytes) = measure(&cornell, &config).unwrap_or_else(|e| panic!("{what}: {e}"));
         let ratio = estimate.cycles as f64 / cycles as f64;
+        // The size bound at the cycles the run took: the rows' bytes alone.
+        let rows = size_bound(&config, cycles) as f64 / bytes as f64;
         let line = format!(
-            "{what} | {} | {cycles} | {ratio:.2} | {} | {} | {:.1}\n",
+            "{what} | {} | {cycles} | {ratio:.2} | {} | {} | {rows:.3} | {:.1}\n",
             estimate.cycles,
             estimate.bytes / 1024,
             bytes / 1024,
@@ -157,13 +166,17 @@ fn the_trace_estimate_covers_the_run_within_its_factor() {
             println!("    {:?}", estimate.parts);
         }
         table.push_str(&line);
-        if !(1.0..=FACTOR).contains(&ratio) || bytes > estimate.bytes {
+        if !(1.0..=FACTOR).contains(&ratio)
+            || bytes > estimate.bytes
+            || !(1.0..=ROW_FACTOR).contains(&rows)
+        {
             failures.push(*what);
         }
     }
     assert!(
         failures.is_empty(),
-        "estimate outside 1..{FACTOR} x the run for {failures:?}:\n{table}"
+        "estimate outside 1..{FACTOR} x the run, or the size bound outside \
+         1..{ROW_FACTOR} x the trace, for {failures:?}:\n{table}"
     );
 }
 
@@ -234,4 +247,38 @@ fn a_sweep_with_a_point_over_the_limits_is_refused_before_it_starts() {
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The rows the size bound counts are the rows a run writes: the host,
+/// then each chip's components in order, without and with an L2, on one
+/// chip and two.
+#[test]
+fn the_size_bound_counts_the_rows_a_trace_has() {
+    let cornell = pmsim::scene::load_embedded_cornell().unwrap();
+    for sets in [&[][..], &["memory.l2_kib=64"], &["chips=2", "tile.size=4"]] {
+        let config = small(sets);
+        let maps = pmsim::photon::trace_photon_maps(&cornell, &config.photons, config.seed);
+        let mut trace = Vec::new();
+        pmsim::chip::simulate_to(&cornell, &maps, &config, &|_, _| {}, &mut trace, None).unwrap();
+        let text = String::from_utf8(trace).unwrap();
+        let first = text.lines().nth(1).unwrap().split(',').next().unwrap();
+        let rows: Vec<(String, String, String)> = text
+            .lines()
+            .skip(1)
+            .take_while(|l| l.split(',').next() == Some(first))
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                (f[1].to_string(), f[2].to_string(), f[3].to_string())
+            })
+            .collect();
+        let mut want = vec![(String::new(), "host".to_string(), "unit".to_string())];
+        for chip in 0..config.chips {
+            want.extend(
+                pmsim::chip::trace::chip_components(&config)
+                    .into_iter()
+                    .map(|(c, k)| (chip.to_string(), c.to_string(), k.to_string())),
+            );
+        }
+        assert_eq!(rows, want, "{sets:?}");
+    }
 }

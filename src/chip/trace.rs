@@ -176,6 +176,15 @@ fn chip_rows(config: &Config) -> Vec<(&'static str, Fills)> {
     rows
 }
 
+/// `(component, kind)` of each row one chip of `config` writes in an
+/// interval, in order (what [`size_bound`] counts).
+pub fn chip_components(config: &Config) -> Vec<(&'static str, &'static str)> {
+    chip_rows(config)
+        .into_iter()
+        .map(|(name, fills)| (name, fills.kind()))
+        .collect()
+}
+
 /// [digits] Of `n` in decimal.
 fn digits(n: u64) -> u64 {
     n.checked_ilog10().map_or(1, |d| d as u64 + 1)
