@@ -155,3 +155,77 @@ fn hostile_configurations_finish_with_the_functional_image() {
         println!("{what}: {} cycles in {seconds:.1} s", sim.cycles);
     }
 }
+
+/// With DRAMsim3 as the DRAM (its latency varies with rows, banks and
+/// refresh, so the checks take a bound from its part's timings), a run at
+/// the tightest deadlock window the checks accept reports no deadlock, and
+/// its cycles and trace stay within their estimate: DRAM-bound chips of
+/// both parts, long and short lines, one queue slot, a fast clock.
+#[cfg(feature = "dramsim3")]
+#[test]
+fn dramsim3_runs_stay_within_the_deadlock_window_and_the_trace_estimate() {
+    use pmsim::limits::{SceneSize, quiet_stretch, trace_estimate};
+
+    let tiny_caches = ["memory.ray_cache_kib=1", "memory.photon_cache_kib=1"];
+    let cases: &[(&str, &[&str])] = &[
+        ("era2007", &[]),
+        ("modern", &[]),
+        ("era2007", &tiny_caches),
+        ("modern", &tiny_caches),
+        (
+            "era2007",
+            &["memory.line_bytes=4096", "memory.photon_cache_kib=16"],
+        ),
+        ("modern", &["memory.line_bytes=16", "memory.dram_queue=1"]),
+        (
+            "era2007",
+            &["chip.clock_ghz=8", "memory.photon_cache_kib=1"],
+        ),
+        ("era2007", &["memory.l2_kib=4", "memory.photon_cache_kib=1"]),
+    ];
+    let cornell = scene::load_embedded_cornell().unwrap();
+    let size = SceneSize::of(&cornell);
+    for &(preset, extra) in cases {
+        let mut b = pmsim::ConfigBuilder::new();
+        b.preset(preset).unwrap();
+        let dramsim = [
+            "memory.dram_model=dramsim3",
+            "sim.trace_interval_cycles=1000",
+            "sim.max_trace_mib=1048576",
+        ];
+        for s in crate::common::SMALL.iter().chain(extra).chain(&dramsim) {
+            b.set(s).unwrap_or_else(|e| panic!("{s}: {e}"));
+        }
+        let mut config = b.build().unwrap();
+        config.sim.deadlock_cycles = 2 * quiet_stretch(&config).0 + 1;
+        let what = format!("{preset} {extra:?}");
+        pmsim::chip::check_config(&config, size).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let estimate = trace_estimate(&config, size);
+        let maps = trace_photon_maps(&cornell, &config.photons, config.seed);
+        let mut sink = crate::trace_estimate::CountingSink::default();
+        let sim = pmsim::chip::simulate_to(&cornell, &maps, &config, &|_, _| {}, &mut sink, None)
+            .unwrap_or_else(|e| panic!("{what} (window {}): {e}", config.sim.deadlock_cycles));
+        // What the fixed DRAM's latency and bus would have estimated.
+        let mut fixed = config.clone();
+        fixed.memory.dram_model = pmsim::chip::config::DramModel::Fixed;
+        println!(
+            "{what}: window {} (fixed DRAM {}), {} cycles of {} estimated ({:.2}x; \
+             with the fixed DRAM's timing {:.2}x)",
+            config.sim.deadlock_cycles,
+            2 * quiet_stretch(&fixed).0 + 1,
+            sim.cycles,
+            estimate.cycles,
+            estimate.cycles as f64 / sim.cycles as f64,
+            trace_estimate(&fixed, size).cycles as f64 / sim.cycles as f64
+        );
+        assert!(
+            sim.cycles <= estimate.cycles && sink.0 <= estimate.bytes,
+            "{what}: {} cycles and {} trace bytes, estimated {} and {} ({:?})",
+            sim.cycles,
+            sink.0,
+            estimate.cycles,
+            estimate.bytes,
+            estimate.parts
+        );
+    }
+}

@@ -389,7 +389,9 @@ const TRACE_SIZE: &str =
     "the estimated trace.csv (see docs/trace-format.md) must fit in sim.max_trace_mib";
 const WAVEFORM_SIZE: &str = "the estimated waveform of `--waveform` (see docs/trace-format.md) \
                              must fit in sim.max_waveform_mib";
-const DEADLOCK_WINDOW: &str = "sim.deadlock_cycles > 2 × (DRAM latency in cycles + memory.hit_cycles) \
+const DEADLOCK_WINDOW: &str = "sim.deadlock_cycles > 2 × a memory request's longest wait: its \
+                               channels, memory.hit_cycles, the L2's, the DRAM latency (with \
+                               `dramsim3`, a bound from its part's timings) and a line's transfer \
                                (checked when a timing run starts)";
 const LINK_TIME: &str = "sim.deadlock_cycles > 2 × the cycles of the largest message on its link \
                          (checked when a timing run starts)";
@@ -507,7 +509,7 @@ fn table() -> Vec<Key> {
         key!(sim.max_waveform_mib = 256, "MiB", Int(1, U20), "Largest waveform `--waveform` may write: a run whose waveform is estimated larger is refused before it starts, and one that outgrows it stops.").also(WAVEFORM_SIZE),
         // The limits' defaults are also [`crate::limits::LimitsConfig`]'s own
         // (a test holds them equal); their reasons are there.
-        key!(limits.max_memory_mib = 4096, "MiB", Int(1, 1 << 24), "Largest memory a run may be estimated to need; a larger run is refused before anything is allocated, with the estimate. The estimate (src/limits.rs), made for the run's mode, threads and scene: 10 MiB and 512 B per triangle, 44/32/72 B per pixel (functional/memory/timing), 80 B per photon of both maps, the tiles at once (hit points of 256 B + 4 B per energy-table cell, 240 B per final-gather ray per thread; on the chip 160 B per ray of the tile being decided and 76 B per ray of each tile in flight), the tag arrays (16 B a line, as far as the data can touch; their allocation is refused above the limit too), memory mode's read logs and Hilbert's held gathers; on the chip with more than one thread, the indirect gathers computed ahead (up to 4096 a chip, 4 B per read).").also("at least the run's estimate"),
+        key!(limits.max_memory_mib = 4096, "MiB", Int(1, 1 << 24), "Largest memory a run may be estimated to need; a larger run is refused before anything is allocated, with the estimate. The estimate (src/limits/memory.rs), made for the run's mode, threads and scene: 10 MiB and 512 B per triangle, 44/32/72 B per pixel (functional/memory/timing), 80 B per photon of both maps, the tiles at once (hit points of 256 B + 4 B per energy-table cell, 240 B per final-gather ray per thread; on the chip 160 B per ray of the tile being decided and 76 B per ray of each tile in flight), the tag arrays (16 B a line, as far as the data can touch; their allocation is refused above the limit too), memory mode's read logs and Hilbert's held gathers; on the chip with more than one thread, the indirect gathers computed ahead (up to 4096 a chip, 4 B per read).").also("at least the run's estimate"),
         key!(limits.max_points = 10_000, "points", Int(1, 1_000_000), "Most points a sweep may have (the product of its --grid value counts), checked before any is planned; a larger sweep is refused with its count.").also("at least the sweep's points"),
         key!(limits.max_output_mib = 1024, "MiB", Int(1, 1 << 24), "Largest image.exr plus image.png a run may be estimated to write (15 B per pixel); a larger run is refused before it starts (trace.csv has sim.max_trace_mib).").also("at least the run's estimate"),
     ]

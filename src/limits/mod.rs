@@ -8,15 +8,17 @@
 //! scene exceeds the limit, or whose caches' tag arrays would allocate
 //! more. Each part of the estimate is an upper bound on the peak resident
 //! memory of its structures, measured with `pmsim run` (each constant says
-//! what it was measured at); `tests/memory_estimate.rs` holds the whole to
-//! 1..2 times the measured peak over a grid of configurations. A timing
-//! run is also refused if its deadlock window is shorter than twice the
-//! longest stretch a healthy chip may move nothing ([`quiet_stretch`]), or
-//! if its `trace.csv` would outgrow `sim.max_trace_mib` ([`trace_estimate`],
-//! held to 1..10 times the measured run by `tests/trace_estimate.rs`;
-//! [`crate::chip::check_config`] makes its own, coarser estimate too). A
-//! sweep checks every point's estimates before it runs one
-//! ([`check_sweep`]).
+//! what it was measured at; in `memory`); `tests/memory_estimate.rs` holds
+//! the whole to 1..2 times the measured peak over a grid of configurations.
+//! A timing run is also refused, by [`crate::chip::check_config`], which
+//! every caller of the chip model makes, if its deadlock window is shorter
+//! than twice the longest stretch a healthy chip may move nothing
+//! ([`quiet_stretch`], in `deadlock`), or if its `trace.csv` would outgrow
+//! `sim.max_trace_mib` ([`check_trace`]: the run's length from
+//! [`trace_estimate`], in `trace`, held to 1..10 times the measured run by
+//! `tests/trace_estimate.rs`, and the rows' bytes at that length from
+//! [`crate::chip::trace::size_bound`]). A sweep checks every point's
+//! estimates before it runs one ([`check_sweep`], [`check_point`]).
 
 mod deadlock;
 mod memory;

@@ -2,7 +2,8 @@
 //! may take and how large its `trace.csv` may grow, before it starts.
 
 use super::deadlock::{
-    CHANNEL_CYCLES, final_gather_message_bytes, link_cycles, longest_memory_wait,
+    CHANNEL_CYCLES, dram_line_cycles, final_gather_message_bytes, link_cycles, longest_memory_wait,
+    mean_memory_wait,
 };
 use super::scene::{SceneSize, gather_reads, ray_reads};
 use crate::config::Config;
@@ -189,12 +190,14 @@ impl ChipWork {
 pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
     let work = ChipWork::of(config, scene);
     let m = &config.memory;
-    let clock = config.chip.clock_ghz;
     let line = m.line_bytes.max(1) as f64;
     let (r, g) = (&config.ray_caster, &config.gatherer);
     let hit = m.hit_cycles as f64 + CHANNEL_CYCLES;
-    let fill = longest_memory_wait(config) as f64 - m.hit_cycles as f64;
+    // A miss's wait, on average at most; a chain of reads may meet the
+    // longest once besides (DRAMsim3: a refresh under way).
+    let fill = mean_memory_wait(config) as f64 - m.hit_cycles as f64;
     let miss = hit + fill;
+    let worst_once = longest_memory_wait(config).saturating_sub(mean_memory_wait(config)) as f64;
     let link = link_cycles(config, final_gather_message_bytes()) as f64;
     let largest = crate::chip::messages::largest_link_message_bytes(config);
     let record_link = link_cycles(config, largest) as f64;
@@ -260,7 +263,7 @@ pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
 
     let tile_lines = (work.tile_bytes / line).ceil();
     let dram_misses = ray_misses + gather_misses + tile_lines;
-    let bus = dram_misses * line / m.dram_bytes_per_cycle(clock);
+    let bus = dram_misses * dram_line_cycles(config);
     let mshrs = m.mshrs.max(1) as f64;
     // Each cache has its MSHRs; a miss holds one for its fill.
     let mshr = ray_misses.max(gather_misses) * fill / mshrs;
@@ -296,6 +299,7 @@ pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
             + per_gather(gk.importance_k, config.photons.global)
             + per_gather(gk.k, config.photons.global)
             + 2.0 * miss
+            + worst_once
     };
     // The first tiles find the caches cold: every read misses. The later
     // ones miss as often as the caches' requests do on the whole.
