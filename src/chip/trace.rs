@@ -264,7 +264,7 @@ fn field_bytes(config: &Config, fills: Fills, interval: u64) -> u64 {
 /// [bytes] `trace.csv` of a timing run of `config` that lasts at most
 /// `cycles` cycles, at most: the header, then at every multiple of
 /// `sim.trace_interval_cycles` and at the end a row for the host and for
-/// each component of each chip ([`chip_rows`]), each as long as its
+/// each component of each chip ([`chip_components`]), each as long as its
 /// fields can be.
 pub fn size_bound(config: &Config, cycles: u64) -> u64 {
     let interval = config.sim.trace_interval_cycles.max(1);

@@ -29,7 +29,10 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-pub use deadlock::{CHANNEL_CYCLES, check_deadlock_window, longest_memory_wait, quiet_stretch};
+pub use deadlock::{
+    CHANNEL_CYCLES, check_deadlock_window, dram_latency_bound, dram_line_cycles,
+    dram_mean_latency_bound, longest_memory_wait, mean_memory_wait, quiet_stretch,
+};
 use memory::mib;
 pub use memory::*;
 pub use scene::*;
