@@ -23,13 +23,73 @@ use crate::chip::unit::Probe;
 use crate::memory::{DataKind, MemoryObserver};
 use crate::memory::{Layout, MapRegion};
 
-/// One record read, then `cycles` of work on it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Step {
-    pub address: u64,
-    pub bytes: u32,
-    pub kind: DataKind,
-    pub cycles: u32,
+/// One record read, then the engine's work on a record of its kind. Its
+/// size and its cycles follow from the kind, so a step is its address and
+/// its kind in one word: the steps of the jobs in flight are what the
+/// clocked thread reads most, and a third of the size keeps more of them
+/// in the host's caches.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Step(u64);
+
+/// The bits of [`Step`] above the address: the kind.
+const KIND_SHIFT: u32 = 61;
+
+impl Step {
+    #[inline]
+    pub fn new(address: u64, kind: DataKind) -> Self {
+        debug_assert!(address < 1 << KIND_SHIFT, "addresses fit below the kind");
+        Step(address | (kind as u64) << KIND_SHIFT)
+    }
+
+    #[inline]
+    pub fn address(self) -> u64 {
+        self.0 & ((1 << KIND_SHIFT) - 1)
+    }
+
+    #[inline]
+    pub fn kind(self) -> DataKind {
+        KINDS[self.kind_bits()]
+    }
+
+    /// [bytes] The record's size.
+    #[inline]
+    pub fn bytes(self) -> u32 {
+        RECORD_BYTES[self.kind_bits()]
+    }
+
+    /// The kind as an index below 8 (so tables of 8 need no bounds check).
+    #[inline]
+    fn kind_bits(self) -> usize {
+        (self.0 >> KIND_SHIFT) as usize
+    }
+}
+
+/// [`DataKind`] by [`Step::kind_bits`] (the three unused codes repeat the last).
+const KINDS: [DataKind; 8] = {
+    let mut t = [DataKind::TileData; 8];
+    let mut k = 0;
+    while k < DataKind::ALL.len() {
+        t[k] = DataKind::ALL[k];
+        k += 1;
+    }
+    t
+};
+
+/// [bytes] Record sizes by [`Step::kind_bits`].
+const RECORD_BYTES: [u32; 8] = {
+    let mut t = [0; 8];
+    let mut k = 0;
+    while k < KINDS.len() {
+        t[k] = KINDS[k].record_bytes();
+        k += 1;
+    }
+    t
+};
+
+impl std::fmt::Debug for Step {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Step({:?} at {})", self.kind(), self.address())
+    }
 }
 
 /// Turns the records an algorithm touches into [`Step`]s.
@@ -37,34 +97,18 @@ pub struct StepRecorder<'a> {
     pub steps: &'a mut Vec<Step>,
     pub layout: &'a Layout,
     pub map: MapRegion,
-    /// [cycles] Work per record, indexed by `DataKind as usize`.
-    pub cycles: [u32; 5],
 }
 
 impl<'a> StepRecorder<'a> {
-    pub fn new(
-        steps: &'a mut Vec<Step>,
-        layout: &'a Layout,
-        map: MapRegion,
-        cycles: [u32; 5],
-    ) -> Self {
-        StepRecorder {
-            steps,
-            layout,
-            map,
-            cycles,
-        }
+    pub fn new(steps: &'a mut Vec<Step>, layout: &'a Layout, map: MapRegion) -> Self {
+        StepRecorder { steps, layout, map }
     }
 }
 
 impl MemoryObserver for StepRecorder<'_> {
     fn touch(&mut self, kind: DataKind, index: u32) {
-        self.steps.push(Step {
-            address: self.layout.address(kind, index, self.map),
-            bytes: kind.record_bytes(),
-            kind,
-            cycles: self.cycles[kind as usize],
-        });
+        let address = self.layout.address(kind, index, self.map);
+        self.steps.push(Step::new(address, kind));
     }
 }
 
@@ -118,6 +162,57 @@ pub struct Activity {
     pub moved: bool,
 }
 
+/// The context a pipeline computes for, until a cycle.
+#[derive(Clone, Copy, Debug)]
+struct Computing {
+    context: u32,
+    /// [cycle] `u64::MAX` for a free pipeline (so a free one never finishes).
+    until: u64,
+}
+
+impl Computing {
+    const NONE: Computing = Computing {
+        context: 0,
+        until: u64::MAX,
+    };
+
+    #[inline]
+    fn is_free(&self) -> bool {
+        self.until == u64::MAX
+    }
+}
+
+/// Move context `i` of `pipeline` on to its next step, its final work, or
+/// done (the engine's parts apart, so its pipeline loop can call it).
+#[inline]
+#[allow(clippy::too_many_arguments)] // the engine's queues, borrowed apart
+fn advance<R>(
+    contexts: &mut [Context<R>],
+    issuing: &mut IdRing,
+    ready: &mut [IdRing],
+    done: &mut [IdRing],
+    class: &[u8],
+    line: u64,
+    i: u32,
+    pipeline: usize,
+) {
+    let c = &mut contexts[i as usize];
+    if let Some(step) = c.steps.get(c.next) {
+        // Lines are a power of two (validated): the line's start by mask.
+        c.issue_at = step.address() & !(line - 1);
+        c.issue_end = step.address() + step.bytes() as u64;
+        c.outstanding = 0;
+        c.phase = Phase::Issuing;
+        issuing.push_back(i);
+    } else if !c.final_done && c.final_cycles > 0 {
+        c.phase = Phase::Computing;
+        ready[pipeline].push_back(i);
+    } else {
+        c.phase = Phase::Done;
+        done[class[i as usize] as usize].push_back(i);
+    }
+}
+
 pub struct Engine<R> {
     contexts: Vec<Context<R>>,
     /// The pipeline of each context (a table, so the hot path divides nothing).
@@ -126,14 +221,16 @@ pub struct Engine<R> {
     free: IdRing,
     /// Contexts with lines to request, oldest first.
     issuing: IdRing,
-    /// Per pipeline: contexts ready to compute, and the one computing until a cycle.
+    /// Per pipeline: contexts ready to compute, and the one computing.
     ready: Vec<IdRing>,
-    computing: Vec<Option<(u32, u64)>>,
+    computing: Vec<Computing>,
     /// Per output class: contexts whose result waits to be sent, oldest first.
     done: Vec<IdRing>,
     /// Output class of each context's job.
     class: Vec<u8>,
     line_bytes: u64,
+    /// [cycles] Work per record, by [`Step::kind_bits`].
+    step_cycles: [u32; 8],
     waiting: usize,
     /// Pipelines that computed in the last tick (repeated when skipping).
     last_busy_pipelines: u64,
@@ -145,12 +242,14 @@ pub struct Engine<R> {
 pub use crate::chip::latency::CONTEXT_BITS;
 
 impl<R> Engine<R> {
-    /// An engine whose results go to `classes` different outputs.
+    /// An engine whose results go to `classes` different outputs, working
+    /// `step_cycles[kind]` cycles on each record of a kind.
     pub fn new(
         pipelines: u32,
         contexts_per_pipeline: u32,
         line_bytes: u32,
         classes: usize,
+        step_cycles: [u32; 5],
     ) -> Self {
         let (p, c) = (pipelines as usize, contexts_per_pipeline as usize);
         let contexts = (0..p * c)
@@ -180,10 +279,11 @@ impl<R> Engine<R> {
             free,
             issuing: IdRing::with_capacity(p * c),
             ready: vec![IdRing::with_capacity(c); p],
-            computing: vec![None; p],
+            computing: vec![Computing::NONE; p],
             done: vec![IdRing::with_capacity(p * c); classes],
             class: vec![0; p * c],
             line_bytes: line_bytes as u64,
+            step_cycles: std::array::from_fn(|k| step_cycles[KINDS[k] as usize]),
             waiting: 0,
             last_busy_pipelines: 0,
             stats: EngineStats::default(),
@@ -216,7 +316,7 @@ impl<R> Engine<R> {
             .expect("caller checked has_free_context");
         self.stats.jobs += 1;
         for step in &steps {
-            self.stats.demand_bytes[step.kind as usize] += step.bytes as u64;
+            self.stats.demand_bytes[step.kind() as usize] += step.bytes() as u64;
         }
         self.class[i as usize] = class as u8;
         let c = &mut self.contexts[i as usize];
@@ -231,22 +331,16 @@ impl<R> Engine<R> {
     /// Move context `i` on to its next step, its final work, or done.
     fn advance(&mut self, i: u32) {
         let pipeline = self.pipeline_of[i as usize] as usize;
-        let line = self.line_bytes;
-        let c = &mut self.contexts[i as usize];
-        if let Some(step) = c.steps.get(c.next) {
-            // Lines are a power of two (validated): the line's start by mask.
-            c.issue_at = step.address & !(line - 1);
-            c.issue_end = step.address + step.bytes as u64;
-            c.outstanding = 0;
-            c.phase = Phase::Issuing;
-            self.issuing.push_back(i);
-        } else if !c.final_done && c.final_cycles > 0 {
-            c.phase = Phase::Computing;
-            self.ready[pipeline].push_back(i);
-        } else {
-            c.phase = Phase::Done;
-            self.done[self.class[i as usize] as usize].push_back(i);
-        }
+        advance(
+            &mut self.contexts,
+            &mut self.issuing,
+            &mut self.ready,
+            &mut self.done,
+            &self.class,
+            self.line_bytes,
+            i,
+            pipeline,
+        );
     }
 
     /// The oldest finished result of output `class`; frees its context.
@@ -320,9 +414,8 @@ impl<R> Engine<R> {
     pub fn next_event(&self, now: u64) -> Option<u64> {
         self.computing
             .iter()
-            .flatten()
-            .map(|&(_, until)| until)
-            .filter(|&c| c > now)
+            .map(|c| c.until)
+            .filter(|&c| c > now && c != Computing::NONE.until)
             .min()
     }
 
@@ -367,24 +460,22 @@ impl<R> Engine<R> {
     ) -> Activity {
         let mut activity = Activity::default();
         let mut busy_pipelines = 0;
-        while let Some(id) = responses.take(now) {
+        responses.take_all(now, |id| {
             activity.moved = true;
             let i = (id & ((1 << CONTEXT_BITS) - 1)) as u32;
             self.latency.arrive(id, now);
-            let pipeline = self.pipeline_of[i as usize] as usize;
             let c = &mut self.contexts[i as usize];
             c.outstanding -= 1;
             if c.outstanding == 0 && c.issue_at >= c.issue_end {
                 c.phase = Phase::Computing;
                 self.waiting -= 1;
-                self.ready[pipeline].push_back(i);
+                self.ready[self.pipeline_of[i as usize] as usize].push_back(i);
             }
-        }
-        for p in 0..self.computing.len() {
-            if let Some((i, until)) = self.computing[p]
-                && until <= now
-            {
-                self.computing[p] = None;
+        });
+        for (p, running) in self.computing.iter_mut().enumerate() {
+            if running.until <= now {
+                let i = running.context;
+                *running = Computing::NONE;
                 activity.moved = true;
                 let c = &mut self.contexts[i as usize];
                 if c.next < c.steps.len() {
@@ -393,20 +484,32 @@ impl<R> Engine<R> {
                 } else {
                     c.final_done = true;
                 }
-                self.advance(i);
+                advance(
+                    &mut self.contexts,
+                    &mut self.issuing,
+                    &mut self.ready,
+                    &mut self.done,
+                    &self.class,
+                    self.line_bytes,
+                    i,
+                    p,
+                );
             }
-            if self.computing[p].is_none()
+            if running.is_free()
                 && let Some(i) = self.ready[p].pop_front()
             {
                 let c = &self.contexts[i as usize];
                 let cycles = match c.steps.get(c.next) {
-                    Some(step) => step.cycles,
+                    Some(step) => self.step_cycles[step.kind_bits()],
                     None => c.final_cycles,
                 };
-                self.computing[p] = Some((i, now + cycles.max(1) as u64));
+                *running = Computing {
+                    context: i,
+                    until: now + cycles.max(1) as u64,
+                };
                 activity.moved = true;
             }
-            if self.computing[p].is_some() {
+            if !running.is_free() {
                 busy_pipelines += 1;
                 activity.computed = true;
             }
@@ -432,7 +535,7 @@ impl<R> Engine<R> {
                         id,
                         address: c.issue_at,
                         bytes: self.line_bytes as u32,
-                        kind: step.kind,
+                        kind: step.kind(),
                         write: false,
                     },
                 )
@@ -476,13 +579,13 @@ mod tests {
     use crate::chip::messages::MemResponse;
     use std::collections::VecDeque;
 
-    fn step(address: u64, bytes: u32, cycles: u32) -> Step {
-        Step {
-            address,
-            bytes,
-            kind: DataKind::KdNode,
-            cycles,
-        }
+    /// Work per record: 2 cycles on a 12-byte tile pixel, 3 on an 80-byte
+    /// BVH node.
+    fn cycles(pixel: u32, node: u32) -> [u32; 5] {
+        let mut c = [1; 5];
+        c[DataKind::TileData as usize] = pixel;
+        c[DataKind::BvhNode as usize] = node;
+        c
     }
 
     /// An engine wired to a mock memory that answers every request exactly
@@ -520,10 +623,14 @@ mod tests {
 
     #[test]
     fn one_job_has_exact_timing() {
-        let mut e: Engine<u32> = Engine::new(1, 1, 64, 1);
-        // Two steps: a 16-byte record (one line) and an 80-byte one at 48
+        let mut e: Engine<u32> = Engine::new(1, 1, 64, 1, cycles(2, 3));
+        // Two steps: a 12-byte record (one line) and an 80-byte one at 48
         // (two lines), 2 and 3 cycles of work; 5 cycles of final work.
-        e.start(vec![step(0, 16, 2), step(48, 80, 3)], 5, 0, 7);
+        let steps = vec![
+            Step::new(0, DataKind::TileData),
+            Step::new(48, DataKind::BvhNode),
+        ];
+        e.start(steps, 5, 0, 7);
         let (_, finished) = run_engine(&mut e, 10, 1);
         // Cycle 0: request line 0 (visible to memory at 1); memory answers at
         // 11, seen at 12; compute 12..14. Cycle 14: request line 0, 15:
@@ -535,14 +642,26 @@ mod tests {
     }
 
     #[test]
+    fn a_step_keeps_its_address_and_kind() {
+        let top = (1 << KIND_SHIFT) - 1;
+        for kind in DataKind::ALL {
+            for address in [0, 48, top] {
+                let step = Step::new(address, kind);
+                assert_eq!((step.address(), step.kind()), (address, kind));
+                assert_eq!(step.bytes(), kind.record_bytes());
+            }
+        }
+    }
+
+    #[test]
     fn contexts_hide_latency_on_one_pipeline() {
-        let job = || vec![step(0, 16, 4); 10];
-        let mut single: Engine<u32> = Engine::new(1, 1, 64, 1);
+        let job = || vec![Step::new(0, DataKind::TileData); 10];
+        let mut single: Engine<u32> = Engine::new(1, 1, 64, 1, cycles(4, 1));
         for k in 0..4 {
             single.start(job(), 0, 0, k);
             run_engine(&mut single, 20, 1);
         }
-        let mut multi: Engine<u32> = Engine::new(1, 4, 64, 1);
+        let mut multi: Engine<u32> = Engine::new(1, 4, 64, 1, cycles(4, 1));
         for k in 0..4 {
             multi.start(job(), 0, 0, k);
         }
