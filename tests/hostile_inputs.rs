@@ -492,3 +492,45 @@ fn a_library_caller_is_refused_as_pmsim_run_is() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A sweep point whose `report.json` is not a pmsim report (`[]`, `{}`)
+/// is a failed point in `sweep --collect`, with the reason in its row,
+/// never `ok` (issue 18's eleventh).
+#[test]
+fn sweep_collect_fails_a_point_whose_report_is_not_a_report() {
+    let dir = temp_dir("collect-non-reports");
+    let out = dir.join("sweep");
+    let mut args = vec!["sweep", "--out", out.to_str().unwrap()];
+    args.extend(["--grid", "memory.photon_cache_kib=16,32,48"]);
+    args.extend(set_args(FOUR_PIXELS));
+    let sweep = pmsim(&args);
+    assert!(sweep.status.success(), "{}", stderr(&sweep));
+    for (point, text) in [("16", "[]"), ("32", "{}")] {
+        let report = out.join(format!("memory.photon_cache_kib={point}/report.json"));
+        std::fs::write(report, text).unwrap();
+    }
+    let collect = pmsim(&["sweep", "--collect", out.to_str().unwrap()]);
+    assert_eq!(collect.status.code(), Some(6), "{}", stderr(&collect));
+    assert!(
+        stderr(&collect).contains("2 of 3 runs failed"),
+        "{}",
+        stderr(&collect)
+    );
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let status = |point: &str| {
+        csv.lines()
+            .find(|l| l.starts_with(&format!("{point},")))
+            .map(|l| (l.split(',').nth(1).unwrap().to_string(), l.to_string()))
+            .unwrap()
+    };
+    for (point, why) in [
+        ("16", "is not a pmsim report: it is not a JSON object"),
+        ("32", "is not a pmsim report: it has no `mode`"),
+    ] {
+        let (s, line) = status(point);
+        assert_eq!(s, "failed", "{line}");
+        assert!(line.contains(why), "{line}");
+    }
+    assert_eq!(status("48").0, "ok");
+    let _ = std::fs::remove_dir_all(&dir);
+}
