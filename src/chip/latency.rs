@@ -208,6 +208,13 @@ impl RequestLatency {
         self.record(now - sent, id);
     }
 
+    /// [`RequestLatency::record`] in a call of its own, for a caller that
+    /// records rarely (a cache's fills) and whose hot loop it would bloat.
+    #[inline(never)]
+    pub fn record_out_of_line(&mut self, cycles: u64, answer_id: u64) {
+        self.record(cycles, answer_id);
+    }
+
     /// A request answered after `cycles`; `answer_id` is its answer's id,
     /// whose [`MISS_BIT`] says whether the cache answered it through a fill.
     #[inline(always)]
@@ -373,13 +380,38 @@ impl DramsimQueueDelay {
     }
 }
 
+/// Cycles by request id. Ids are distinct counters, so a multiply spreads
+/// them well enough, at a fraction of the default hasher's cost.
+type IdMap = std::collections::HashMap<u64, u64, std::hash::BuildHasherDefault<IdHasher>>;
+
+#[derive(Default)]
+struct IdHasher(u64);
+
+impl std::hash::Hasher for IdHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x100_0000_01b3);
+        }
+    }
+
+    fn write_u64(&mut self, id: u64) {
+        // An odd multiplier: the low bits (the bucket) stay distinct for
+        // distinct ids, and the high bits (the map's tags) mix all of them.
+        self.0 = id.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+}
+
 /// Indirect gathers in the photon gatherer, by their secondary hit's id:
 /// the cycle each entered the hashed-reordering queues (recorded per
 /// gather, not per line, so a map is cheap enough; it is never iterated,
 /// so its order cannot reach an output).
 #[derive(Clone, Debug)]
 pub struct IndirectLatency {
-    entered: std::collections::HashMap<u64, u64>,
+    entered: IdMap,
     /// From the entry into the hash queues to the start of the gather.
     pub hash_queue: LatencyLog,
     /// From the entry into the hash queues to the send of the result.
@@ -397,14 +429,16 @@ impl Default for IndirectLatency {
 }
 
 impl IndirectLatency {
+    // Out of line, each: once per gather, and kept out of the gatherer's tick.
+
     /// Secondary hit `id` entered its hash queue in cycle `now`.
-    #[inline]
+    #[inline(never)]
     pub fn enter(&mut self, id: u64, now: u64) {
         self.entered.insert(id, now);
     }
 
     /// Its gather started in cycle `now`.
-    #[inline]
+    #[inline(never)]
     pub fn start(&mut self, id: u64, now: u64) {
         if let Some(&at) = self.entered.get(&id) {
             self.hash_queue.record(now - at);
@@ -412,7 +446,7 @@ impl IndirectLatency {
     }
 
     /// Its result was sent in cycle `now`.
-    #[inline]
+    #[inline(never)]
     pub fn finish(&mut self, id: u64, now: u64) {
         if let Some(at) = self.entered.remove(&id) {
             self.gathers.record(now - at);
@@ -434,7 +468,7 @@ pub const MESSAGE_KINDS: [(&str, &str); 4] = [
 /// iterated, so its order cannot reach an output).
 #[derive(Clone, Debug, Default)]
 pub struct MessageLatency {
-    sent: std::collections::HashMap<u64, u64>,
+    sent: IdMap,
     pub logs: [LatencyLog; 4],
 }
 

@@ -182,7 +182,7 @@ impl Cache {
             .position(|m| m.line == line)
             .expect("a fill answers an MSHR");
         let mut m = self.mshrs.swap_remove(at);
-        self.fill_latency.record(now - m.sent, id); // latency hook
+        self.fill_latency.record_out_of_line(now - m.sent, id); // latency hook
         self.tags.install(line);
         self.stats.fills += 1;
         for &(port, id) in &m.waiters {
