@@ -182,34 +182,40 @@ impl Computing {
     }
 }
 
-/// Move context `i` of `pipeline` on to its next step, its final work, or
-/// done (the engine's parts apart, so its pipeline loop can call it).
-#[inline]
-#[allow(clippy::too_many_arguments)] // the engine's queues, borrowed apart
-fn advance<R>(
-    contexts: &mut [Context<R>],
-    issuing: &mut IdRing,
-    ready: &mut [IdRing],
-    done: &mut [IdRing],
-    class: &[u8],
-    line: u64,
-    i: u32,
-    pipeline: usize,
-) {
-    let c = &mut contexts[i as usize];
-    if let Some(step) = c.steps.get(c.next) {
-        // Lines are a power of two (validated): the line's start by mask.
-        c.issue_at = step.address() & !(line - 1);
-        c.issue_end = step.address() + step.bytes() as u64;
-        c.outstanding = 0;
-        c.phase = Phase::Issuing;
-        issuing.push_back(i);
-    } else if !c.final_done && c.final_cycles > 0 {
-        c.phase = Phase::Computing;
-        ready[pipeline].push_back(i);
-    } else {
-        c.phase = Phase::Done;
-        done[class[i as usize] as usize].push_back(i);
+/// The queues a context moves through: issuing its lines, ready to
+/// compute on its pipeline, done per output class (apart from the contexts,
+/// so the pipeline loop can move one on while it holds a pipeline).
+struct Queues {
+    /// Contexts with lines to request, oldest first.
+    issuing: IdRing,
+    /// Per pipeline: contexts ready to compute.
+    ready: Vec<IdRing>,
+    /// Per output class: contexts whose result waits to be sent, oldest first.
+    done: Vec<IdRing>,
+    /// Output class of each context's job.
+    class: Vec<u8>,
+}
+
+impl Queues {
+    /// Move context `i` of `pipeline` on to its next step, its final work,
+    /// or done.
+    #[inline]
+    fn advance<R>(&mut self, contexts: &mut [Context<R>], line: u64, i: u32, pipeline: usize) {
+        let c = &mut contexts[i as usize];
+        if let Some(step) = c.steps.get(c.next) {
+            // Lines are a power of two (validated): the line's start by mask.
+            c.issue_at = step.address() & !(line - 1);
+            c.issue_end = step.address() + step.bytes() as u64;
+            c.outstanding = 0;
+            c.phase = Phase::Issuing;
+            self.issuing.push_back(i);
+        } else if !c.final_done && c.final_cycles > 0 {
+            c.phase = Phase::Computing;
+            self.ready[pipeline].push_back(i);
+        } else {
+            c.phase = Phase::Done;
+            self.done[self.class[i as usize] as usize].push_back(i);
+        }
     }
 }
 
@@ -219,15 +225,9 @@ pub struct Engine<R> {
     pipeline_of: Vec<u16>,
     /// Free contexts, taken from the front (interleaved across pipelines).
     free: IdRing,
-    /// Contexts with lines to request, oldest first.
-    issuing: IdRing,
-    /// Per pipeline: contexts ready to compute, and the one computing.
-    ready: Vec<IdRing>,
+    queues: Queues,
+    /// Per pipeline: the context it computes for.
     computing: Vec<Computing>,
-    /// Per output class: contexts whose result waits to be sent, oldest first.
-    done: Vec<IdRing>,
-    /// Output class of each context's job.
-    class: Vec<u8>,
     line_bytes: u64,
     /// [cycles] Work per record, by [`Step::kind_bits`].
     step_cycles: [u32; 8],
@@ -277,11 +277,13 @@ impl<R> Engine<R> {
             contexts,
             pipeline_of: (0..p * c).map(|i| (i / c) as u16).collect(),
             free,
-            issuing: IdRing::with_capacity(p * c),
-            ready: vec![IdRing::with_capacity(c); p],
+            queues: Queues {
+                issuing: IdRing::with_capacity(p * c),
+                ready: vec![IdRing::with_capacity(c); p],
+                done: vec![IdRing::with_capacity(p * c); classes],
+                class: vec![0; p * c],
+            },
             computing: vec![Computing::NONE; p],
-            done: vec![IdRing::with_capacity(p * c); classes],
-            class: vec![0; p * c],
             line_bytes: line_bytes as u64,
             step_cycles: std::array::from_fn(|k| step_cycles[KINDS[k] as usize]),
             waiting: 0,
@@ -318,7 +320,7 @@ impl<R> Engine<R> {
         for step in &steps {
             self.stats.demand_bytes[step.kind() as usize] += step.bytes() as u64;
         }
-        self.class[i as usize] = class as u8;
+        self.queues.class[i as usize] = class as u8;
         let c = &mut self.contexts[i as usize];
         c.steps = steps;
         c.next = 0;
@@ -331,21 +333,13 @@ impl<R> Engine<R> {
     /// Move context `i` on to its next step, its final work, or done.
     fn advance(&mut self, i: u32) {
         let pipeline = self.pipeline_of[i as usize] as usize;
-        advance(
-            &mut self.contexts,
-            &mut self.issuing,
-            &mut self.ready,
-            &mut self.done,
-            &self.class,
-            self.line_bytes,
-            i,
-            pipeline,
-        );
+        self.queues
+            .advance(&mut self.contexts, self.line_bytes, i, pipeline);
     }
 
     /// The oldest finished result of output `class`; frees its context.
     pub fn take_done(&mut self, class: usize) -> Option<R> {
-        let i = self.done[class].pop_front()?;
+        let i = self.queues.done[class].pop_front()?;
         let c = &mut self.contexts[i as usize];
         c.phase = Phase::Free;
         self.free.push_back(i);
@@ -363,7 +357,7 @@ impl<R> Engine<R> {
         out: &mut Fifo<M>,
         message: impl FnOnce(R) -> M,
     ) -> bool {
-        if self.done[class].is_empty() || !out.can_push(now) {
+        if self.queues.done[class].is_empty() || !out.can_push(now) {
             return false;
         }
         let Some(result) = self.take_done(class) else {
@@ -421,16 +415,16 @@ impl<R> Engine<R> {
 
     /// Some context waits for memory or has requests to send.
     pub fn waiting_memory(&self) -> bool {
-        self.waiting > 0 || !self.issuing.is_empty()
+        self.waiting > 0 || !self.queues.issuing.is_empty()
     }
 
     pub fn has_done(&self) -> bool {
-        self.done.iter().any(|d| !d.is_empty())
+        self.queues.done.iter().any(|d| !d.is_empty())
     }
 
     /// Some result of output `class` waits to be sent.
     pub fn has_done_in(&self, class: usize) -> bool {
-        !self.done[class].is_empty()
+        !self.queues.done[class].is_empty()
     }
 
     /// [`Engine::tick`] on memory channel `channel` of `ch`: its answers
@@ -469,7 +463,7 @@ impl<R> Engine<R> {
             if c.outstanding == 0 && c.issue_at >= c.issue_end {
                 c.phase = Phase::Computing;
                 self.waiting -= 1;
-                self.ready[self.pipeline_of[i as usize] as usize].push_back(i);
+                self.queues.ready[self.pipeline_of[i as usize] as usize].push_back(i);
             }
         });
         for (p, running) in self.computing.iter_mut().enumerate() {
@@ -484,19 +478,11 @@ impl<R> Engine<R> {
                 } else {
                     c.final_done = true;
                 }
-                advance(
-                    &mut self.contexts,
-                    &mut self.issuing,
-                    &mut self.ready,
-                    &mut self.done,
-                    &self.class,
-                    self.line_bytes,
-                    i,
-                    p,
-                );
+                self.queues
+                    .advance(&mut self.contexts, self.line_bytes, i, p);
             }
             if running.is_free()
-                && let Some(i) = self.ready[p].pop_front()
+                && let Some(i) = self.queues.ready[p].pop_front()
             {
                 let c = &self.contexts[i as usize];
                 let cycles = match c.steps.get(c.next) {
@@ -517,7 +503,7 @@ impl<R> Engine<R> {
         self.stats.pipeline_busy_cycles += busy_pipelines;
         self.last_busy_pipelines = busy_pipelines;
         for _ in 0..self.computing.len() {
-            let Some(i) = self.issuing.front() else {
+            let Some(i) = self.queues.issuing.front() else {
                 break;
             };
             if requests.is_full() {
@@ -549,7 +535,7 @@ impl<R> Engine<R> {
             c.issue_at += self.line_bytes;
             if c.issue_at >= c.issue_end {
                 c.phase = Phase::Waiting;
-                self.issuing.pop_front();
+                self.queues.issuing.pop_front();
             }
         }
         activity
