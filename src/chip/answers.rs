@@ -251,9 +251,8 @@ mod tests {
             while let Some(id) = fifo.take(now) {
                 taken_ref.push((now, id));
             }
-            while let Some(id) = fused.take(now) {
-                taken_fused.push((now, id));
-            }
+            // The fused side as the engine takes it: all at once.
+            fused.take_all(now, |id| taken_fused.push((now, id)));
             // Then the cache: answers decided this cycle, then the sends
             // (decided ones are due later, so the order does not matter).
             while let Some(&(due, id)) = pending.peek() {
