@@ -21,8 +21,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use crate::chip::World;
-use crate::chip::engine::{Step, StepRecorder};
 use crate::chip::messages::SecondaryHit;
+use crate::chip::steps::{Step, StepRecorder};
 use crate::math::Color;
 use crate::memory::{DataKind, MapRegion, MemoryObserver};
 use crate::photon::KnnScratch;

@@ -154,6 +154,18 @@ impl PartSpec {
         (self.burst_length / 2) as u64
     }
 
+    /// [clocks] From a read command to its data's end, as DRAMsim3
+    /// computes it: `AL + CL` and the burst's clocks.
+    pub fn read_delay_clocks(&self) -> u64 {
+        let timing = |key: &str| {
+            self.timing
+                .iter()
+                .find(|t| t.0 == key)
+                .map_or(0, |t| t.1 as u64)
+        };
+        timing("AL") + timing("CL") + self.burst_clocks()
+    }
+
     /// [GB/s] Peak bandwidth of one channel.
     pub fn channel_gbps(&self) -> f64 {
         self.burst_bytes() as f64 / (self.burst_clocks() as f64 * self.tck_ns)

@@ -184,7 +184,7 @@ impl Dramsim {
         let clocks_per_cycle =
             (period_ns / memory.tck() * (1u64 << CLOCK_SHIFT) as f64).round() as u64;
         let n = ports.len();
-        let read_delay = crate::chip::latency::DramsimQueueDelay::read_delay_of(part);
+        let read_delay = part.read_delay_clocks();
         Ok(Dramsim {
             chip,
             memory,

@@ -44,11 +44,12 @@
 use crate::chip::World;
 use crate::chip::ahead::{AheadPort, indirect_work};
 use crate::chip::arbiter::Arbiter;
-use crate::chip::engine::{Engine, EngineStats, StepRecorder};
+use crate::chip::engine::{Engine, EngineStats};
 use crate::chip::messages::{
     GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, SecondaryHit,
 };
 use crate::chip::state::StateRecord;
+use crate::chip::steps::StepRecorder;
 use crate::chip::storage::Storage;
 use crate::chip::unit::{
     Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, record,

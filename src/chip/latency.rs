@@ -19,7 +19,7 @@
 //! * the L2's line requests, hits and misses apart, timed the same way by
 //!   the L1s above it: from the cycle an L1 sent a miss below to the cycle
 //!   it took the fill (each L1 times its own fills, under [`CACHE_BELOW`];
-//!   [`reports`] names them after the cache below and merges the L1s', and
+//!   [`crate::chip::distributions::reports`] names them after the cache below and merges the L1s', and
 //!   drops them where the DRAM is below);
 //! * the fixed DRAM's queueing delay ([`QueueDelay`]): from a request's
 //!   admission into the DRAM queue to the start of its transfer on the bus;
@@ -41,8 +41,6 @@ use std::collections::VecDeque;
 use hdrhistogram::Histogram;
 use schemars::JsonSchema;
 use serde::Serialize;
-
-use crate::chip::unit::FlowPhase;
 
 /// Bits of a memory request id that hold the context (the cycle the
 /// request was sent in is above them, and [`MISS_BIT`]
@@ -229,50 +227,9 @@ impl RequestLatency {
 
 /// The unit name under which a cache reports the latencies of its own
 /// fills: the hits and misses of the cache below it, which [`reports`]
-/// names (or drops, when the DRAM is below).
+/// names (or drops, when the DRAM is below) in
+/// [`crate::chip::distributions::reports`].
 pub const CACHE_BELOW: &str = "(the cache below)";
-
-/// The distributions of every unit of `system`, as `report.json` lists
-/// them: in the units' order, a cache's [`CACHE_BELOW`] logs named after
-/// the cache below it (the L1s' merged into one per chip), and dropped
-/// where no cache is below.
-pub fn reports(system: &crate::chip::system::System) -> Vec<LatencyReport> {
-    let mut logs: Vec<(Option<u32>, &'static str, &'static str, LatencyLog)> = Vec::new();
-    let units: Vec<_> = system.units().collect();
-    for &(chip, u) in &units {
-        for (unit, what, log) in u.latencies() {
-            let name = if unit == CACHE_BELOW {
-                let Some((_, down)) = u.cache_channels() else {
-                    continue;
-                };
-                let below = units.iter().find(|(c, v)| {
-                    *c == chip && v.cache_channels().is_some_and(|(up, _)| up.contains(&down))
-                });
-                match below {
-                    Some((_, v)) => v.name(),
-                    None => continue,
-                }
-            } else {
-                unit
-            };
-            match logs
-                .iter_mut()
-                .find(|l| l.0 == chip && l.1 == name && l.2 == what)
-            {
-                Some(l) => l.3.merge(log),
-                None => logs.push((chip, name, what, log.clone())),
-            }
-        }
-    }
-    logs.into_iter()
-        .map(|(chip, name, of, log)| LatencyReport {
-            chip,
-            name,
-            of,
-            summary: log.summary(),
-        })
-        .collect()
-}
 
 /// The DRAM queue's delay, per port: the admission cycles of the requests
 /// queued, in order (each port's queue is first in, first out).
@@ -338,18 +295,6 @@ impl DramsimQueueDelay {
             clock_shift,
             log: LatencyLog::new(LINEAR_CYCLES),
         }
-    }
-
-    /// [DRAM clocks] The read delay of `part`, as DRAMsim3 computes it:
-    /// `AL + CL` and the burst's clocks.
-    pub fn read_delay_of(part: &crate::chip::dram_parts::PartSpec) -> u64 {
-        let timing = |key: &str| {
-            part.timing
-                .iter()
-                .find(|t| t.0 == key)
-                .map_or(0, |t| t.1 as u64)
-        };
-        timing("AL") + timing("CL") + part.burst_clocks()
     }
 
     /// The request in `slot` entered DRAMsim3 in chip cycle `now`.
@@ -477,20 +422,17 @@ impl MessageLatency {
         MESSAGE_KINDS.iter().position(|k| k.0 == what)
     }
 
-    /// A step of request `id` (what the flow marks record).
-    pub fn mark(&mut self, cycle: u64, id: u64, phase: FlowPhase, what: &'static str) {
-        match phase {
-            FlowPhase::Start => {
-                self.sent.insert(id, cycle);
-            }
-            FlowPhase::End => {
-                if let Some(sent) = self.sent.remove(&id)
-                    && let Some(k) = Self::kind(what)
-                {
-                    self.logs[k].record(cycle - sent);
-                }
-            }
-            FlowPhase::Step => {}
+    /// Request `id` was sent in cycle `cycle`.
+    pub fn start(&mut self, cycle: u64, id: u64) {
+        self.sent.insert(id, cycle);
+    }
+
+    /// The answer to request `id`, of kind `what`, was taken in cycle `cycle`.
+    pub fn end(&mut self, cycle: u64, id: u64, what: &str) {
+        if let Some(sent) = self.sent.remove(&id)
+            && let Some(k) = Self::kind(what)
+        {
+            self.logs[k].record(cycle - sent);
         }
     }
 }
@@ -621,10 +563,10 @@ mod tests {
     #[test]
     fn messages_are_timed_by_id_and_kind() {
         let mut m = MessageLatency::default();
-        m.mark(5, 1, FlowPhase::Start, "eye ray");
-        m.mark(6, 3, FlowPhase::Start, "caustic gather");
-        m.mark(9, 3, FlowPhase::End, "caustic gather");
-        m.mark(20, 1, FlowPhase::End, "eye ray");
+        m.start(5, 1);
+        m.start(6, 3);
+        m.end(9, 3, "caustic gather");
+        m.end(20, 1, "eye ray");
         assert_eq!(m.logs[0].summary().max_cycles, 15);
         assert_eq!(m.logs[1].summary().max_cycles, 3);
         // Every request answered: the window is empty.
@@ -678,78 +620,6 @@ mod tests {
         assert_eq!(g.gathers.summary().max_cycles, 90);
         assert_eq!(g.gathers.summary().count, 2);
         assert!(g.entered.is_empty());
-    }
-
-    /// An L1 (channels 0 above, 1 below) over an L2 (1 above, 2 below) over
-    /// the fixed DRAM: the L1 times its fills as the L2's hits and misses.
-    #[test]
-    fn an_l1_times_the_l2_below_it() {
-        use crate::chip::arbiter::Policy;
-        use crate::chip::memory::{Cache, CacheParams, CachePort, Dram, DramParams, DramPort};
-        use crate::chip::messages::MemRequest;
-        use crate::chip::unit::Unit;
-        let params = |size_bytes| CacheParams {
-            size_bytes,
-            line_bytes: 64,
-            ways: 2,
-            hit_cycles: 3,
-            mshrs: 4,
-            ports: 1,
-        };
-        let port = |channel| vec![CachePort { channel }];
-        let mut l1 = Cache::new("l1", 0, params(1024), port(0), 1, Policy::RoundRobin);
-        let mut l2 = Cache::new("l2", 0, params(8192), port(1), 2, Policy::RoundRobin);
-        let dram_port = vec![DramPort {
-            name: "l2",
-            channel: 2,
-        }];
-        let dram_params = DramParams {
-            bytes_per_cycle: 16.0,
-            latency_cycles: 20,
-            queue: 8,
-        };
-        let mut dram = Dram::new(0, dram_params, dram_port, Policy::RoundRobin);
-        let mut links = crate::chip::unit::Links::single_chip(8, 3);
-        let bench = crate::chip::testing::Bench::new(&[]);
-        let world = bench.world();
-        let read = |address| MemRequest {
-            id: 0,
-            address,
-            bytes: 64,
-            kind: crate::memory::DataKind::KdNode,
-            write: false,
-        };
-        // Line 0, then lines 8 and 16 of its L1 set (two ways) evict it
-        // from the L1 but not the L2; then line 0 again, an L2 hit.
-        let reads = [0, 512, 1024, 0];
-        for (i, &address) in reads.iter().enumerate() {
-            let start = 1000 * i as u64;
-            links.chips[0].mem_requests[0]
-                .push(start, read(address))
-                .unwrap();
-            for now in start..start + 1000 {
-                l1.tick(now, &mut links, &world);
-                l2.tick(now, &mut links, &world);
-                dram.tick(now, &mut links, &world);
-                let _ = links.chips[0].mem_responses[0].pop(now);
-            }
-        }
-        let logs = l1.latencies();
-        let summary = |what: &str| {
-            let (unit, _, log) = logs.iter().find(|l| l.1 == what).unwrap();
-            assert_eq!(*unit, CACHE_BELOW);
-            log.summary()
-        };
-        // Sent below at 1, the L2 takes it at 2 and misses to the DRAM at 3:
-        // bus 3..7, data at 27, the L2's fill at 28, its answer at 31, read
-        // by the L1 at 32. An L2 hit: the L2 takes it a cycle after the
-        // send and answers 3 later, read the cycle after that.
-        let (misses, hits) = (summary("misses"), summary("hits"));
-        assert_eq!(
-            (misses.count, misses.max_cycles, misses.p50_cycles),
-            (3, 31, 31)
-        );
-        assert_eq!((hits.count, hits.max_cycles), (1, 5));
     }
 
     #[test]

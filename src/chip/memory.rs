@@ -923,4 +923,73 @@ mod tests {
         want.push(2);
         assert_eq!(order, want);
     }
+
+    /// An L1 (channels 0 above, 1 below) over an L2 (1 above, 2 below) over
+    /// the fixed DRAM: the L1 times its fills as the L2's hits and misses.
+    #[test]
+    fn an_l1_times_the_l2_below_it() {
+        use crate::chip::latency::CACHE_BELOW;
+        let params = |size_bytes| CacheParams {
+            size_bytes,
+            line_bytes: 64,
+            ways: 2,
+            hit_cycles: 3,
+            mshrs: 4,
+            ports: 1,
+        };
+        let port = |channel| vec![CachePort { channel }];
+        let mut l1 = Cache::new("l1", 0, params(1024), port(0), 1, Policy::RoundRobin);
+        let mut l2 = Cache::new("l2", 0, params(8192), port(1), 2, Policy::RoundRobin);
+        let dram_port = vec![DramPort {
+            name: "l2",
+            channel: 2,
+        }];
+        let dram_params = DramParams {
+            bytes_per_cycle: 16.0,
+            latency_cycles: 20,
+            queue: 8,
+        };
+        let mut dram = Dram::new(0, dram_params, dram_port, Policy::RoundRobin);
+        let mut links = crate::chip::unit::Links::single_chip(8, 3);
+        let bench = crate::chip::testing::Bench::new(&[]);
+        let world = bench.world();
+        let read = |address| MemRequest {
+            id: 0,
+            address,
+            bytes: 64,
+            kind: crate::memory::DataKind::KdNode,
+            write: false,
+        };
+        // Line 0, then lines 8 and 16 of its L1 set (two ways) evict it
+        // from the L1 but not the L2; then line 0 again, an L2 hit.
+        let reads = [0, 512, 1024, 0];
+        for (i, &address) in reads.iter().enumerate() {
+            let start = 1000 * i as u64;
+            links.chips[0].mem_requests[0]
+                .push(start, read(address))
+                .unwrap();
+            for now in start..start + 1000 {
+                l1.tick(now, &mut links, &world);
+                l2.tick(now, &mut links, &world);
+                dram.tick(now, &mut links, &world);
+                let _ = links.chips[0].mem_responses[0].pop(now);
+            }
+        }
+        let logs = l1.latencies();
+        let summary = |what: &str| {
+            let (unit, _, log) = logs.iter().find(|l| l.1 == what).unwrap();
+            assert_eq!(*unit, CACHE_BELOW);
+            log.summary()
+        };
+        // Sent below at 1, the L2 takes it at 2 and misses to the DRAM at 3:
+        // bus 3..7, data at 27, the L2's fill at 28, its answer at 31, read
+        // by the L1 at 32. An L2 hit: the L2 takes it a cycle after the
+        // send and answers 3 later, read the cycle after that.
+        let (misses, hits) = (summary("misses"), summary("hits"));
+        assert_eq!(
+            (misses.count, misses.max_cycles, misses.p50_cycles),
+            (3, 31, 31)
+        );
+        assert_eq!((hits.count, hits.max_cycles), (1, 5));
+    }
 }

@@ -20,7 +20,7 @@
 //! state machines that own their state and counters; [`fifo::Fifo`]s are
 //! their only coupling; [`system`] wires them and runs the clock. The units
 //! call the functional stages of [`crate::render`] when a request starts,
-//! record every record those stages read ([`engine::StepRecorder`]), and
+//! record every record those stages read ([`steps::StepRecorder`]), and
 //! replay the reads through [`memory`] at the simulated time, so the image
 //! is the functional renderer's, byte for byte.
 
@@ -29,11 +29,13 @@ pub mod answers;
 pub mod arbiter;
 pub mod config;
 pub mod controller;
+pub mod distributions;
 pub mod dram_parts;
 #[cfg(feature = "dramsim3")]
 pub mod dramsim;
 pub mod engine;
 pub mod fifo;
+pub mod flow;
 pub mod gatherer;
 pub mod host;
 pub mod invariants;
@@ -47,6 +49,7 @@ pub mod ray_caster;
 pub mod report;
 pub mod ring;
 pub mod state;
+pub mod steps;
 pub mod storage;
 pub mod system;
 pub mod trace;

@@ -27,9 +27,9 @@
 
 use std::io::Write;
 
+use crate::chip::flow::FlowPhase;
 use crate::chip::state::UnitState;
 use crate::chip::system::System;
-use crate::chip::unit::FlowPhase;
 use crate::error::Error;
 
 /// [ns] A time written as the trace format's microseconds with three

@@ -15,11 +15,12 @@
 
 use crate::chip::World;
 use crate::chip::arbiter::{Arbiter, Policy};
-use crate::chip::engine::{Engine, EngineStats, StepRecorder};
+use crate::chip::engine::{Engine, EngineStats};
 use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, SecondaryHit,
 };
 use crate::chip::state::StateRecord;
+use crate::chip::steps::StepRecorder;
 use crate::chip::storage::Storage;
 use crate::chip::unit::{
     Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,

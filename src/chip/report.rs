@@ -265,7 +265,7 @@ impl Report {
             hash_full_cycles: 0,
         };
         let mut storage = Vec::new();
-        let latencies = crate::chip::latency::reports(system);
+        let latencies = crate::chip::distributions::reports(system);
         for (chip, u) in system.units() {
             if let Some(st) = u.storage() {
                 let mean = |sum: u64| ratio(sum, cycles);

@@ -198,76 +198,11 @@ impl Watch {
     }
 }
 
-/// Where a request of the followed pixel is in its journey between units.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FlowPhase {
-    /// Sent by the controller.
-    Start,
-    /// Started by a unit on the way.
-    Step,
-    /// Its answer taken by the controller.
-    End,
-}
-
-/// One step of a request of the followed pixel (`sim.perfetto_flow_x`, `_y`),
-/// for the timeline's flow arrows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct FlowMark {
-    pub cycle: u64,
-    /// The request's id, unique within its chip (replies keep it).
-    pub id: u64,
-    pub phase: FlowPhase,
-    pub what: &'static str,
-}
-
-/// The flow marks a unit keeps for the followed pixel.
-#[derive(Clone, Debug, Default)]
-pub struct FlowLog {
-    pixel: u32,
-    pub marks: Vec<FlowMark>,
-    /// Times every request (not only the followed pixel's) from its start
-    /// to its end, by kind (the controller's; see [`crate::chip::latency`]).
-    pub latency: Option<Box<crate::chip::latency::MessageLatency>>,
-}
-
-impl FlowLog {
-    pub fn new(pixel: u32) -> Self {
-        FlowLog {
-            pixel,
-            marks: Vec::new(),
-            latency: None,
-        }
-    }
-
-    /// A log that also times every request it sees start and end.
-    pub fn timed(pixel: u32) -> Self {
-        FlowLog {
-            latency: Some(Default::default()),
-            ..FlowLog::new(pixel)
-        }
-    }
-
-    /// Record a step of request `id` if it is for the followed pixel.
-    #[inline]
-    pub fn mark(&mut self, cycle: u64, pixel: u32, id: u64, phase: FlowPhase, what: &'static str) {
-        if let Some(l) = &mut self.latency {
-            l.mark(cycle, id, phase, what);
-        }
-        if pixel == self.pixel {
-            self.marks.push(FlowMark {
-                cycle,
-                id,
-                phase,
-                what,
-            });
-        }
-    }
-}
-
 /// Records a tick's state and returns the [`Tick`].
 pub fn record(states: &mut StateRecord, state: UnitState, moved: bool) -> Tick {
     states.record(state);
     Tick { state, moved }
 }
 
+pub use crate::chip::flow::{FlowLog, FlowMark, FlowPhase};
 pub use crate::chip::links::{Channel, ChipLinks, Links, UNIT_LINK_COUNT};
