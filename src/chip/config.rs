@@ -92,7 +92,7 @@ pub enum Kernel {
 #[serde(rename_all = "lowercase")]
 pub enum DramModel {
     /// A bounded queue in front of a serial bus of `dram_gbps` and a fixed
-    /// `dram_latency_ns` ([`crate::chip::memory::Dram`]).
+    /// `dram_latency_ns` ([`crate::chip::dram::Dram`]).
     Fixed,
     /// DRAMsim3: banks, rows, open-page scheduling and refresh of a real
     /// part (`crate::chip::dramsim`, cargo feature `dramsim3`).

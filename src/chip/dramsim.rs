@@ -1,6 +1,6 @@
 //! The chip's DRAM as DRAMsim3 (`memory.dram_model = "dramsim3"`; built
 //! only with the cargo feature `dramsim3`), in place of the fixed model of
-//! [`crate::chip::memory::Dram`] and with the same ports, channels and
+//! [`crate::chip::dram::Dram`] and with the same ports, channels and
 //! [`DramStats`], so the report, the trace and the bottleneck read it the
 //! same way.
 //!
@@ -49,8 +49,8 @@ use dramsim3::MemorySystem;
 
 use crate::chip::World;
 use crate::chip::arbiter::{Arbiter, Policy};
+use crate::chip::dram::{DramPort, DramStats, dram_state};
 use crate::chip::dram_parts::{PartSpec, dramsim3_ini};
-use crate::chip::memory::{DramPort, DramStats, dram_state};
 use crate::chip::messages::MemResponse;
 use crate::chip::state::StateRecord;
 use crate::chip::unit::{Links, Probe, Role, Tick, Unit, record};

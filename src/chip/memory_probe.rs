@@ -1,5 +1,5 @@
 //! What the caches and the DRAMs report through [`crate::chip::unit::Probe`]:
-//! their counters, and the DRAM's ports. Apart from [`crate::chip::memory`]
+//! their counters, and the DRAM's ports. Apart from [`crate::chip::cache`] and [`crate::chip::dram`]
 //! so that the unit interface does not import the memory models that
 //! implement it.
 

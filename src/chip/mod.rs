@@ -27,9 +27,11 @@
 pub mod ahead;
 pub mod answers;
 pub mod arbiter;
+pub mod cache;
 pub mod config;
 pub mod controller;
 pub mod distributions;
+pub mod dram;
 pub mod dram_parts;
 #[cfg(feature = "dramsim3")]
 pub mod dramsim;
@@ -41,7 +43,6 @@ pub mod host;
 pub mod invariants;
 pub mod latency;
 pub mod links;
-pub mod memory;
 pub mod memory_probe;
 pub mod messages;
 pub mod perfetto;

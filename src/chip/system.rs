@@ -20,12 +20,13 @@
 
 use crate::chip::World;
 use crate::chip::answers::AnswerQueue;
+use crate::chip::cache::{Cache, CacheParams, CachePort};
 use crate::chip::config::{DramModel, Kernel};
 use crate::chip::controller::Controller;
+use crate::chip::dram::{Dram, DramParams, DramPort};
 use crate::chip::fifo::{Fifo, Mark};
 use crate::chip::gatherer::Gatherer;
 use crate::chip::host::Host;
-use crate::chip::memory::{Cache, CacheParams, CachePort, Dram, DramParams, DramPort};
 use crate::chip::ray_caster::RayCaster;
 use crate::chip::state::UnitState;
 use crate::chip::unit::{Channel, ChipLinks, FifoView, Links, Unit, Watch};

@@ -222,7 +222,7 @@ fn dram_bytes(config: &Config, interval: u64) -> u64 {
     let line = m.line_bytes as u64;
     match m.dram_model {
         crate::chip::config::DramModel::Fixed => {
-            // As `crate::chip::memory::Dram` rounds its bus time per byte.
+            // As `crate::chip::dram::Dram` rounds its bus time per byte.
             const FRACTION: f64 = 65536.0;
             let per_byte = (FRACTION / m.dram_bytes_per_cycle(config.chip.clock_ghz))
                 .round()
