@@ -49,6 +49,7 @@ pub mod perfetto;
 pub mod ray_caster;
 pub mod report;
 pub mod ring;
+pub mod scheduler;
 pub mod state;
 pub mod steps;
 pub mod storage;
@@ -56,6 +57,7 @@ pub mod system;
 pub mod trace;
 pub mod unit;
 pub mod waveform;
+pub mod wiring;
 
 use crate::config::Config;
 use crate::error::Error;
@@ -464,7 +466,7 @@ mod tests {
         let world = bench.world();
         let system = super::system::System::new(&world).expect("the fixed DRAM");
         let wired: Vec<&str> = system.links.chips[0].views().map(|f| f.name()).collect();
-        let table: Vec<&str> = super::system::UNIT_LINKS.iter().map(|l| l.0).collect();
+        let table: Vec<&str> = super::links::UNIT_LINKS.iter().map(|l| l.0).collect();
         assert_eq!(&wired[..table.len()], &table[..]);
         // Then the memory channels, a request and a response FIFO each.
         let channels = system.links.chips[0].mem_requests.len();

@@ -151,7 +151,7 @@ fn chip_rows(config: &Config) -> Vec<(&'static str, Fills)> {
     ));
     rows.push(("finished_tiles", Fills::Fifo(depth)));
     rows.extend(
-        crate::chip::system::UNIT_LINKS
+        crate::chip::links::UNIT_LINKS
             .iter()
             .map(|l| (l.0, Fills::Fifo(depth))),
     );
