@@ -203,7 +203,10 @@ fn timing_run_is_the_default_and_writes_trace_and_reports() {
     // Every interval has one row per component; the cycle column ends at the run's end.
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     let mut lines = trace.lines();
-    assert_eq!(lines.next().unwrap(), pmsim::chip::trace::COLUMNS.join(","));
+    assert_eq!(
+        lines.next().unwrap(),
+        pmsim::chip::observers::trace::COLUMNS.join(",")
+    );
     let last = lines.last().unwrap();
     assert!(last.starts_with(&format!("{cycles},1,")), "{last}");
     let config: pmsim::Config =

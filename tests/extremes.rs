@@ -5,7 +5,7 @@
 //! the smallest `sim.deadlock_cycles` accepted, and never outgrows its trace
 //! estimate ([`pmsim::limits::trace_estimate`]: the cycles, and so the
 //! rows of `trace.csv`), nor the size bound of its trace at the cycles it
-//! took ([`pmsim::chip::trace::size_bound`]); a run they refuse names a
+//! took ([`pmsim::chip::observers::trace::size_bound`]); a run they refuse names a
 //! key.
 //!
 //! `PROPTEST_CASES` and `PROPTEST_RNG_SEED` explore further (see
@@ -205,7 +205,7 @@ proptest! {
         );
         // The size bound holds at the cycles the run took, not only at
         // the estimated ones: no row is wider than its fields can be.
-        let rows = pmsim::chip::trace::size_bound(&config, sim.cycles);
+        let rows = pmsim::chip::observers::trace::size_bound(&config, sim.cycles);
         prop_assert!(
             sink.0 <= rows,
             "{:?}: {} trace bytes in {} cycles, bound {}", sets, sink.0, sim.cycles, rows

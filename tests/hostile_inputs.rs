@@ -465,8 +465,8 @@ fn a_library_caller_is_refused_as_pmsim_run_is() {
         let config = crate::common::config(&sets);
         let maps = pmsim::photon::trace_photon_maps(&scene, &config.photons, config.seed);
         let mut wave = std::io::Cursor::new(Vec::new());
-        let wave = waveform.map(|_| pmsim::chip::waveform::WaveformOut {
-            format: pmsim::chip::waveform::WaveFormat::Vcd,
+        let wave = waveform.map(|_| pmsim::chip::observers::waveform::WaveformOut {
+            format: pmsim::chip::observers::waveform::WaveFormat::Vcd,
             out: &mut wave,
         });
         let library = pmsim::chip::simulate_with(

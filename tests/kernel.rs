@@ -36,8 +36,8 @@ fn run(scene: &Scene, config: &Config, timeline: bool) -> Outputs {
     let mut perfetto = Vec::new();
     let mut wave = std::io::Cursor::new(Vec::new());
     let sink = timeline.then_some(&mut perfetto as &mut dyn std::io::Write);
-    let waveform = timeline.then_some(pmsim::chip::waveform::WaveformOut {
-        format: pmsim::chip::waveform::WaveFormat::Vcd,
+    let waveform = timeline.then_some(pmsim::chip::observers::waveform::WaveformOut {
+        format: pmsim::chip::observers::waveform::WaveFormat::Vcd,
         out: &mut wave,
     });
     let result = pmsim::chip::simulate_with(

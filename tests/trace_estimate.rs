@@ -10,7 +10,7 @@
 use std::io::Write;
 use std::time::Instant;
 
-use pmsim::chip::trace::size_bound;
+use pmsim::chip::observers::trace::size_bound;
 use pmsim::limits::{SceneSize, trace_estimate};
 
 use crate::chip::small;
@@ -274,7 +274,7 @@ fn the_size_bound_counts_the_rows_a_trace_has() {
         let mut want = vec![(String::new(), "host".to_string(), "unit".to_string())];
         for chip in 0..config.chips {
             want.extend(
-                pmsim::chip::trace::chip_components(&config)
+                pmsim::chip::observers::trace::chip_components(&config)
                     .into_iter()
                     .map(|(c, k)| (chip.to_string(), c.to_string(), k.to_string())),
             );

@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use pmsim::chip::waveform::{WaveFormat, WaveformOut};
+use pmsim::chip::observers::waveform::{WaveFormat, WaveformOut};
 use pmsim::chip::{Limits, Simulation};
 use pmsim::config::Config;
 use pmsim::photon::trace_photon_maps;
@@ -474,7 +474,7 @@ fn the_kernels_write_the_same_waveform() {
 fn a_waveform_too_large_is_refused() {
     let c = config(&["sim.waveform_cycles=1000000000", "sim.max_waveform_mib=1"]);
     let size = pmsim::limits::SceneSize::of(&pmsim::scene::load_embedded_cornell().unwrap());
-    let err = pmsim::chip::waveform::check(&c, WaveFormat::Vcd, size)
+    let err = pmsim::chip::observers::waveform::check(&c, WaveFormat::Vcd, size)
         .unwrap_err()
         .to_string();
     assert!(

@@ -20,9 +20,9 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use crate::chip::World;
 use crate::chip::messages::SecondaryHit;
 use crate::chip::steps::{Step, StepRecorder};
+use crate::chip::world::World;
 use crate::math::Color;
 use crate::memory::{DataKind, MapRegion, MemoryObserver};
 use crate::photon::KnnScratch;

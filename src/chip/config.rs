@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::chip::arbiter::Policy;
+use crate::chip::kernel::arbiter::Policy;
 
 /// `chip.*`: the clock.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -92,15 +92,15 @@ pub enum Kernel {
 #[serde(rename_all = "lowercase")]
 pub enum DramModel {
     /// A bounded queue in front of a serial bus of `dram_gbps` and a fixed
-    /// `dram_latency_ns` ([`crate::chip::dram::Dram`]).
+    /// `dram_latency_ns` ([`crate::chip::memory::dram::Dram`]).
     Fixed,
     /// DRAMsim3: banks, rows, open-page scheduling and refresh of a real
-    /// part (`crate::chip::dramsim`, cargo feature `dramsim3`).
+    /// part (`crate::chip::memory::dramsim`, cargo feature `dramsim3`).
     Dramsim3,
 }
 
 /// A DRAM part DRAMsim3 can simulate (`memory.dramsim3_part`); its numbers
-/// are in [`crate::chip::dram_parts`].
+/// are in [`crate::chip::memory::dram_parts`].
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DramPart {
     /// 64-bit DDR3-1600 (11-11-11) channels of 4 Gb x8 devices.

@@ -6,7 +6,7 @@
 //! fields the receiving unit needs, packed as the hardware would send them
 //! (32-bit floats, RGB as three), not the Rust size of the struct. A link
 //! `fifos.link_bytes_per_cycle` wide carries a message of `b` bytes in
-//! `ceil(b / width)` cycles (see [`crate::chip::fifo`]).
+//! `ceil(b / width)` cycles (see [`crate::chip::kernel::fifo`]).
 //!
 //! | message | link | bytes | fields |
 //! |---|---|---|---|

@@ -16,80 +16,42 @@
 //!                                                                    DRAM (round-robin)
 //! ```
 //!
-//! Units ([`controller`], [`ray_caster`], [`gatherer`], [`host`]) are clocked
-//! state machines that own their state and counters; [`fifo::Fifo`]s are
-//! their only coupling; [`system`] wires them and runs the clock. The units
+//! Units ([`units::controller`], [`units::ray_caster`], [`units::gatherer`],
+//! [`units::host`], and the caches and DRAMs of [`memory`]) are clocked
+//! state machines that own their state and counters; [`kernel::fifo::Fifo`]s
+//! are their only coupling; [`wiring`] connects them and [`system`] runs
+//! the clock, which [`observers`] watch. The units
 //! call the functional stages of [`crate::render`] when a request starts,
 //! record every record those stages read ([`steps::StepRecorder`]), and
 //! replay the reads through [`memory`] at the simulated time, so the image
 //! is the functional renderer's, byte for byte.
 
 pub mod ahead;
-pub mod answers;
-pub mod arbiter;
-pub mod cache;
 pub mod config;
-pub mod controller;
-pub mod distributions;
-pub mod dram;
-pub mod dram_parts;
-#[cfg(feature = "dramsim3")]
-pub mod dramsim;
-pub mod engine;
-pub mod fifo;
-pub mod flow;
-pub mod gatherer;
-pub mod host;
-pub mod invariants;
-pub mod latency;
-pub mod links;
-pub mod memory_probe;
+pub mod kernel;
+pub mod memory;
 pub mod messages;
-pub mod perfetto;
-pub mod ray_caster;
-pub mod report;
-pub mod ring;
-pub mod scheduler;
-pub mod state;
+pub mod observers;
 pub mod steps;
-pub mod storage;
 pub mod system;
-pub mod trace;
-pub mod unit;
-pub mod waveform;
+#[cfg(test)]
+pub(crate) mod testing;
+pub mod units;
 pub mod wiring;
+pub mod world;
+
+use world::World;
+
+use observers::{invariants, perfetto, report, trace, waveform};
+use units::controller;
 
 use crate::config::Config;
 use crate::error::Error;
 use crate::limits::SceneSize;
 use crate::math::Color;
-use crate::memory::Layout;
 use crate::photon::PhotonMaps;
-use crate::render::functional::{Resolved, Work};
+use crate::render::functional::Work;
 use crate::scene::Scene;
-
-/// What every unit reads and nobody writes: the scene, the photon maps, the
-/// configuration, and where the data lives in each chip's DRAM.
-pub struct World<'a> {
-    pub scene: &'a Scene,
-    pub maps: &'a PhotonMaps,
-    pub config: &'a Config,
-    pub layout: Layout,
-    pub resolved: Resolved,
-}
-
-impl<'a> World<'a> {
-    pub fn new(scene: &'a Scene, maps: &'a PhotonMaps, config: &'a Config) -> Self {
-        let layout = Layout::for_frame(scene, maps, config);
-        World {
-            scene,
-            maps,
-            config,
-            layout,
-            resolved: Resolved::new(scene, config),
-        }
-    }
-}
 
 /// The outputs of a timing run.
 pub struct Simulation {
@@ -353,80 +315,6 @@ pub fn simulate_with(
 /// What unit tests need to wire one unit to mock neighbours: a scene, its
 /// photon maps and a configuration, owned, from which a [`World`] borrows.
 #[cfg(test)]
-pub(crate) mod testing {
-    use super::*;
-    use crate::config::ConfigBuilder;
-
-    pub struct Bench {
-        pub scene: Scene,
-        pub maps: PhotonMaps,
-        pub config: Config,
-    }
-
-    impl Bench {
-        /// The embedded Cornell box with few photons, and `sets` applied.
-        pub fn new(sets: &[&str]) -> Self {
-            let scene = crate::scene::load_embedded_cornell().expect("embedded scene");
-            let mut b = ConfigBuilder::new();
-            for s in ["photons.global=500", "photons.caustic=0"]
-                .iter()
-                .chain(sets)
-            {
-                b.set(s).expect("valid test key");
-            }
-            let config = b.build().expect("valid test configuration");
-            let maps = crate::photon::trace_photon_maps(&scene, &config.photons, config.seed);
-            Bench {
-                scene,
-                maps,
-                config,
-            }
-        }
-
-        pub fn world(&self) -> World<'_> {
-            World::new(&self.scene, &self.maps, &self.config)
-        }
-    }
-
-    /// A memory on channel 0 of a single chip's links that answers every
-    /// request `latency` cycles after the cycle it reads it in.
-    pub struct MockMemory {
-        latency: u64,
-        pending: std::collections::VecDeque<(u64, u64)>,
-    }
-
-    impl MockMemory {
-        pub fn new(latency: u64) -> Self {
-            MockMemory {
-                latency,
-                pending: Default::default(),
-            }
-        }
-
-        /// Cycle `now`: the answers due, then `unit`'s tick, then the
-        /// memory reads the unit's requests.
-        pub fn tick(
-            &mut self,
-            unit: &mut dyn crate::chip::unit::Unit,
-            now: u64,
-            links: &mut crate::chip::unit::Links,
-            world: &World,
-        ) {
-            let ch = &mut links.chips[0];
-            while self.pending.front().is_some_and(|p| p.0 <= now) {
-                let (_, id) = self.pending.pop_front().expect("checked");
-                let answer = crate::chip::messages::MemResponse { id };
-                ch.mem_responses[0].push(now, answer).expect("room");
-            }
-            unit.tick(now, links, world);
-            while let Some(r) = links.chips[0].mem_requests[0].pop(now) {
-                self.pending.push_back((now + self.latency, r.id));
-            }
-        }
-    }
-}
-
-#[cfg(test)]
 mod tests {
     use super::testing::Bench;
 
@@ -466,7 +354,10 @@ mod tests {
         let world = bench.world();
         let system = super::system::System::new(&world).expect("the fixed DRAM");
         let wired: Vec<&str> = system.links.chips[0].views().map(|f| f.name()).collect();
-        let table: Vec<&str> = super::links::UNIT_LINKS.iter().map(|l| l.0).collect();
+        let table: Vec<&str> = super::kernel::links::UNIT_LINKS
+            .iter()
+            .map(|l| l.0)
+            .collect();
         assert_eq!(&wired[..table.len()], &table[..]);
         // Then the memory channels, a request and a response FIFO each.
         let channels = system.links.chips[0].mem_requests.len();

@@ -1,5 +1,5 @@
 //! A job's steps: the records its functional algorithm read, in order,
-//! as the engines replay them (see [`crate::chip::engine`]). The ahead
+//! as the engines replay them (see [`crate::chip::units::engine`]). The ahead
 //! workers make them and the clocked thread reads them, so they sit below
 //! both.
 

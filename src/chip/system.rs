@@ -6,18 +6,18 @@
 //! ticks first. Every FIFO has one cycle of latency, so the order only
 //! decides who sees a slot freed in the same cycle. The units and their
 //! FIFOs come from [`crate::chip::wiring`]; which units tick in a cycle is
-//! [`crate::chip::scheduler`]'s rule.
+//! [`crate::chip::kernel::scheduler`]'s rule.
 //!
 //! FIFOs account their occupancy lazily, at each push and pop.
 
-use crate::chip::World;
 use crate::chip::config::Kernel;
-use crate::chip::host::Host;
-use crate::chip::links::place;
-use crate::chip::scheduler::{Scheduler, Touches, tick_or_replay};
-use crate::chip::state::UnitState;
-use crate::chip::unit::{FifoView, Links, Unit, Watch};
+use crate::chip::kernel::links::place;
+use crate::chip::kernel::scheduler::{Scheduler, Touches, tick_or_replay};
+use crate::chip::kernel::state::UnitState;
+use crate::chip::kernel::unit::{FifoView, Links, Unit, Watch};
+use crate::chip::units::host::Host;
 use crate::chip::wiring::{Wiring, wire};
+use crate::chip::world::World;
 use crate::error::Error;
 use crate::render::functional::tiles;
 

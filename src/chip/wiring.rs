@@ -8,20 +8,20 @@
 //!
 //! The DRAM is the fixed model ([`Dram`]) or, with `memory.dram_model =
 //! "dramsim3"` and the cargo feature `dramsim3`, DRAMsim3
-//! (`crate::chip::dramsim`): the same ports and channels either way.
+//! (`crate::chip::memory::dramsim`): the same ports and channels either way.
 
-use crate::chip::World;
-use crate::chip::answers::AnswerQueue;
-use crate::chip::cache::{Cache, CacheParams, CachePort};
 use crate::chip::config::{DramModel, Kernel};
-use crate::chip::controller::Controller;
-use crate::chip::dram::{Dram, DramParams, DramPort};
-use crate::chip::fifo::{Fifo, Mark};
-use crate::chip::gatherer::Gatherer;
-use crate::chip::links::{UNIT_LINKS, place};
-use crate::chip::ray_caster::RayCaster;
-use crate::chip::scheduler::{HostLink, Touches};
-use crate::chip::unit::{Channel, ChipLinks, Links, Unit};
+use crate::chip::kernel::answers::AnswerQueue;
+use crate::chip::kernel::fifo::{Fifo, Mark};
+use crate::chip::kernel::links::{UNIT_LINKS, place};
+use crate::chip::kernel::scheduler::{HostLink, Touches};
+use crate::chip::kernel::unit::{Channel, ChipLinks, Links, Unit};
+use crate::chip::memory::cache::{Cache, CacheParams, CachePort};
+use crate::chip::memory::dram::{Dram, DramParams, DramPort};
+use crate::chip::units::controller::Controller;
+use crate::chip::units::gatherer::Gatherer;
+use crate::chip::units::ray_caster::RayCaster;
+use crate::chip::world::World;
 use crate::error::Error;
 
 /// What the wiring makes: the links, each chip's units in tick order, and
@@ -293,13 +293,13 @@ fn dramsim3(
             key: "memory.dram_gbps".into(),
             message,
         })?;
-    let params = crate::chip::dramsim::DramsimParams {
+    let params = crate::chip::memory::dramsim::DramsimParams {
         part,
         channels,
         queue_per_channel: (m.dram_queue / channels).max(1),
         clock_ghz: config.chip.clock_ghz,
     };
-    let dram = crate::chip::dramsim::Dramsim::new(c, params, ports, m.arbitration)?;
+    let dram = crate::chip::memory::dramsim::Dramsim::new(c, params, ports, m.arbitration)?;
     Ok(Box::new(dram))
 }
 

@@ -11,8 +11,8 @@ use serde::Serialize;
 use serde::ser::Impossible;
 
 use super::types::{IrradianceCacheKind, Order, Sampling};
-use crate::chip::arbiter::Policy;
 use crate::chip::config::{DramModel, DramPart, Kernel};
+use crate::chip::kernel::arbiter::Policy;
 use crate::memory::layout::PhotonLayout;
 use crate::photon::order::KdLayout;
 

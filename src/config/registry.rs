@@ -26,11 +26,11 @@ use serde::Serialize;
 
 use super::choice::Choice;
 use super::types::*;
-use crate::chip::arbiter::Policy;
 use crate::chip::config::{
     ChipConfig, ControllerConfig, DramModel, DramPart, FifoConfig, GathererConfig, Kernel,
     MemoryConfig, RayCasterConfig, SimConfig,
 };
+use crate::chip::kernel::arbiter::Policy;
 use crate::error::Error;
 use crate::memory::layout::PhotonLayout;
 use crate::photon::order::KdLayout;

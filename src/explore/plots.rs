@@ -4,7 +4,7 @@
 //! taken as they come, so new units, FIFOs or chips need no change here.
 //! The SVG text depends only on the data, so a plot is deterministic.
 
-use crate::chip::trace::COLUMNS;
+use crate::chip::observers::trace::COLUMNS;
 use std::ops::Range;
 
 use plotters::coord::Shift;
@@ -513,7 +513,7 @@ pub fn dram_bandwidth(trace_csv: &str, clock_ghz: f64, peak_gbps: f64) -> Result
 /// with samples) as a line over its p50, p90, p99 and max, on a log axis;
 /// `None` when no distribution has a sample.
 pub fn latency(
-    latencies: &[crate::chip::latency::LatencyReport],
+    latencies: &[crate::chip::kernel::latency::LatencyReport],
 ) -> Result<Option<String>, String> {
     let series: Vec<Series> = latencies
         .iter()

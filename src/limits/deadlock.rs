@@ -109,7 +109,7 @@ pub fn dram_mean_latency_bound(config: &Config) -> u64 {
 }
 
 /// The share of a DRAMsim3 part's time refresh leaves (1 - tRFC / tREFI).
-fn refresh_share_left(part: &crate::chip::dram_parts::PartSpec) -> f64 {
+fn refresh_share_left(part: &crate::chip::memory::dram_parts::PartSpec) -> f64 {
     let refresh = timing(part, "tRFC") as f64 / (timing(part, "tREFI").max(1) as f64);
     (1.0 - refresh).max(0.5)
 }
@@ -146,7 +146,7 @@ pub fn dram_line_cycles(config: &Config) -> f64 {
 }
 
 /// [clocks] The timing `key` of `part` (0 if it has none).
-fn timing(part: &crate::chip::dram_parts::PartSpec, key: &str) -> u64 {
+fn timing(part: &crate::chip::memory::dram_parts::PartSpec, key: &str) -> u64 {
     part.timing
         .iter()
         .find(|t| t.0 == key)

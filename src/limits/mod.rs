@@ -17,7 +17,7 @@
 //! `sim.max_trace_mib` ([`check_trace`]: the run's length from
 //! [`trace_estimate`], in `trace`, held to 1..10 times the measured run by
 //! `tests/trace_estimate.rs`, and the rows' bytes at that length from
-//! [`crate::chip::trace::size_bound`]). A sweep checks every point's
+//! [`crate::chip::observers::trace::size_bound`]). A sweep checks every point's
 //! estimates before it runs one ([`check_sweep`], [`check_point`]).
 
 mod deadlock;

@@ -43,7 +43,7 @@ pub struct TraceEstimate {
     pub cycles: u64,
     /// [bytes] `trace.csv`, at most: a row per component every
     /// `sim.trace_interval_cycles` of [`TraceEstimate::cycles`], each as
-    /// long as its fields can be ([`crate::chip::trace::size_bound`]).
+    /// long as its fields can be ([`crate::chip::observers::trace::size_bound`]).
     pub bytes: u64,
     /// `(what, [cycles])` of each part, largest first.
     pub parts: Vec<(&'static str, u64)>,
@@ -351,7 +351,7 @@ pub fn trace_estimate(config: &Config, scene: SceneSize) -> TraceEstimate {
         .max(1);
     TraceEstimate {
         cycles,
-        bytes: crate::chip::trace::size_bound(config, cycles),
+        bytes: crate::chip::observers::trace::size_bound(config, cycles),
         parts,
     }
 }
@@ -407,7 +407,7 @@ fn fitting_interval(config: &Config, cycles: u64, limit: u64) -> Option<u64> {
     let mut c = config.clone();
     let mut fits = |interval: u64| {
         c.sim.trace_interval_cycles = interval;
-        crate::chip::trace::size_bound(&c, cycles) <= limit
+        crate::chip::observers::trace::size_bound(&c, cycles) <= limit
     };
     let (mut lo, mut hi) = (config.sim.trace_interval_cycles, cycles.max(1));
     if !fits(hi) {

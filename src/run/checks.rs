@@ -84,7 +84,7 @@ pub fn check_run(
     if args.mode == Mode::Timing {
         crate::chip::check_config(config, size)?;
         if let Some(format) = args.waveform {
-            crate::chip::waveform::check(config, format, size)?;
+            crate::chip::observers::waveform::check(config, format, size)?;
         }
     } else if args.perfetto {
         return Err(Error::Config {

@@ -14,7 +14,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use crate::chip::waveform::{WaveFormat, WaveformOut};
+use crate::chip::observers::waveform::{WaveFormat, WaveformOut};
 use crate::config::Config;
 use crate::error::Error;
 use crate::math::Color;

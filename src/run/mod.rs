@@ -36,7 +36,7 @@ use std::time::Instant;
 
 use clap::ValueEnum;
 
-use crate::chip::report::Report as ChipReport;
+use crate::chip::observers::report::Report as ChipReport;
 use crate::error::Error;
 use crate::interrupt::{self, Abandon};
 use crate::memsim::MemoryReport;
@@ -90,7 +90,7 @@ pub struct RunArgs {
     /// sim.waveform_start_cycle + sim.waveform_cycles (timing mode):
     /// trace.fst, or trace.vcd with `--waveform vcd`.
     #[arg(long, value_enum, value_name = "FORMAT", num_args = 0..=1, default_missing_value = "fst")]
-    pub waveform: Option<crate::chip::waveform::WaveFormat>,
+    pub waveform: Option<crate::chip::observers::waveform::WaveFormat>,
     /// Stop the chip model at this cycle (timing mode): report.json then
     /// holds what was counted so far, marked "complete": false; no image;
     /// exit code 7.

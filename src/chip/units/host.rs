@@ -5,11 +5,11 @@
 //! order starting after the chip served last; one finished tile received
 //! per chip per cycle. Abstracted away: the host's link bandwidth.
 
-use crate::chip::World;
-use crate::chip::arbiter::{Arbiter, Policy};
+use crate::chip::kernel::arbiter::{Arbiter, Policy};
+use crate::chip::kernel::state::{StateRecord, UnitState};
+use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, record};
 use crate::chip::messages::TileAssignment;
-use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::unit::{Links, Probe, Role, Tick, Unit, record};
+use crate::chip::world::World;
 use crate::invariants::PixelWrites;
 use crate::math::Color;
 use crate::render::functional::{Tile, Work};
@@ -37,7 +37,7 @@ pub struct Host {
     pub finished_order: Vec<u32>,
     pub stats: HostStats,
     /// Each tile's time from hand-out to return.
-    pub tile_latency: crate::chip::latency::TileLatency,
+    pub tile_latency: crate::chip::kernel::latency::TileLatency,
 }
 
 impl Host {
@@ -151,7 +151,7 @@ impl Unit for Host {
         }
     }
 
-    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+    fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
         vec![("host", "tiles", &self.tile_latency.log)]
     }
 
@@ -184,10 +184,10 @@ mod tests {
         let mut links = Links::single_chip(1, 0);
         links
             .assign
-            .push(crate::chip::fifo::Fifo::new("tile_assignments", 1));
+            .push(crate::chip::kernel::fifo::Fifo::new("tile_assignments", 1));
         links
             .finished
-            .push(crate::chip::fifo::Fifo::new("finished_tiles", 1));
+            .push(crate::chip::kernel::fifo::Fifo::new("finished_tiles", 1));
         let mut states = Vec::new();
         let mut assigned = Vec::new();
         for now in 0..9 {

@@ -1,11 +1,11 @@
 //! The chip's DRAM as DRAMsim3 (`memory.dram_model = "dramsim3"`; built
 //! only with the cargo feature `dramsim3`), in place of the fixed model of
-//! [`crate::chip::dram::Dram`] and with the same ports, channels and
+//! [`crate::chip::memory::dram::Dram`] and with the same ports, channels and
 //! [`DramStats`], so the report, the trace and the bottleneck read it the
 //! same way.
 //!
 //! Modelled, by DRAMsim3: the part of `memory.dramsim3_part`
-//! ([`crate::chip::dram_parts`]) with `memory.dram_gbps` worth of channels,
+//! ([`crate::chip::memory::dram_parts`]) with `memory.dram_gbps` worth of channels,
 //! each with its banks, rows, open-page FR-FCFS scheduling, refresh, and a
 //! transaction queue of `memory.dram_queue / channels` requests. Abstracted
 //! away: the wires between the chip and the DRAM controller (a request
@@ -47,13 +47,13 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use dramsim3::MemorySystem;
 
-use crate::chip::World;
-use crate::chip::arbiter::{Arbiter, Policy};
-use crate::chip::dram::{DramPort, DramStats, dram_state};
-use crate::chip::dram_parts::{PartSpec, dramsim3_ini};
+use crate::chip::kernel::arbiter::{Arbiter, Policy};
+use crate::chip::kernel::state::StateRecord;
+use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, record};
+use crate::chip::memory::dram::{DramPort, DramStats, dram_state};
+use crate::chip::memory::dram_parts::{PartSpec, dramsim3_ini};
 use crate::chip::messages::MemResponse;
-use crate::chip::state::StateRecord;
-use crate::chip::unit::{Links, Probe, Role, Tick, Unit, record};
+use crate::chip::world::World;
 use crate::error::Error;
 use crate::memory::DataKind;
 
@@ -149,7 +149,7 @@ pub struct Dramsim {
     last_queue_full: bool,
     states: StateRecord,
     pub stats: DramStats,
-    queue_delay: crate::chip::latency::DramsimQueueDelay, // latency hook
+    queue_delay: crate::chip::kernel::latency::DramsimQueueDelay, // latency hook
 }
 
 impl Dramsim {
@@ -211,7 +211,7 @@ impl Dramsim {
                 ..DramStats::default()
             },
             ports,
-            queue_delay: crate::chip::latency::DramsimQueueDelay::new(
+            queue_delay: crate::chip::kernel::latency::DramsimQueueDelay::new(
                 read_delay,
                 clocks_per_cycle.max(1),
                 CLOCK_SHIFT,
@@ -419,7 +419,7 @@ impl Unit for Dramsim {
         }
     }
 
-    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+    fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
         vec![("dram", "queue", &self.queue_delay.log)] // latency hook
     }
 
@@ -499,7 +499,7 @@ mod tests {
             // What the wiring has the DRAM watch: its one channel.
             let watched = |links: &Links| {
                 let ch = &links.chips[0];
-                crate::chip::unit::Watch::new(links.chip_active(0))
+                crate::chip::kernel::unit::Watch::new(links.chip_active(0))
                     .fifo(&ch.mem_requests[0], now)
                     .fifo(ch.responses(0), now)
             };

@@ -9,10 +9,10 @@
 
 use std::sync::atomic::Ordering;
 
-use crate::chip::World;
-use crate::chip::fifo::Mark;
-use crate::chip::state::UnitState;
-use crate::chip::unit::{Links, Unit, Watch};
+use crate::chip::kernel::fifo::Mark;
+use crate::chip::kernel::state::UnitState;
+use crate::chip::kernel::unit::{Links, Unit, Watch};
+use crate::chip::world::World;
 
 /// Tick `unit` in cycle `now`, or replay its last cycle if it sleeps (see
 /// [`Watch`]); returns `(state, moved)`.
@@ -224,9 +224,9 @@ impl Scheduler {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::chip::state::StateRecord;
+    use crate::chip::kernel::state::StateRecord;
+    use crate::chip::kernel::unit::{Probe, Role, Tick};
     use crate::chip::testing::Bench;
-    use crate::chip::unit::{Probe, Role, Tick};
     use std::sync::Arc;
     use std::sync::atomic::AtomicBool;
 

@@ -27,8 +27,8 @@
 
 use std::io::Write;
 
-use crate::chip::flow::FlowPhase;
-use crate::chip::state::UnitState;
+use crate::chip::kernel::flow::FlowPhase;
+use crate::chip::kernel::state::UnitState;
 use crate::chip::system::System;
 use crate::error::Error;
 

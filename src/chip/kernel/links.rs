@@ -10,8 +10,8 @@
 //! kernel's flags and the units' wake-up sets). A unit link is added here
 //! and used in the two units' code, nothing else.
 
-use crate::chip::answers::AnswerQueue;
-use crate::chip::fifo::{Fifo, FifoView};
+use crate::chip::kernel::answers::AnswerQueue;
+use crate::chip::kernel::fifo::{Fifo, FifoView};
 use crate::chip::messages::*;
 
 /// A chip's units by their place in its tick order (the L2, when there is
@@ -99,7 +99,7 @@ macro_rules! unit_links {
             pub mem_responses: Vec<Fifo<MemResponse>>,
             /// Per channel: the fused answer path standing for its response
             /// FIFO (a first-level cache's answers to its engine, in the
-            /// event kernel; see [`crate::chip::answers`]). That channel's
+            /// event kernel; see [`crate::chip::kernel::answers`]). That channel's
             /// `mem_responses` FIFO then stays empty and unseen.
             pub answers: Vec<Option<AnswerQueue>>,
             /// Set by the controller each cycle: tiles in its records.

@@ -1,5 +1,5 @@
-//! What the caches and the DRAMs report through [`crate::chip::unit::Probe`]:
-//! their counters, and the DRAM's ports. Apart from [`crate::chip::cache`] and [`crate::chip::dram`]
+//! What the caches and the DRAMs report through [`crate::chip::kernel::unit::Probe`]:
+//! their counters, and the DRAM's ports. Apart from [`crate::chip::memory::cache`] and [`crate::chip::memory::dram`]
 //! so that the unit interface does not import the memory models that
 //! implement it.
 
@@ -44,6 +44,6 @@ pub struct DramStats {
 #[derive(Clone, Copy, Debug)]
 pub struct DramPort {
     pub name: &'static str,
-    /// A [`crate::chip::unit::Channel`] index.
+    /// A [`crate::chip::kernel::unit::Channel`] index.
     pub channel: usize,
 }

@@ -3,7 +3,7 @@
 //! and the controller's per-request latencies, which see the same starts
 //! and ends.
 
-use crate::chip::latency::MessageLatency;
+use crate::chip::kernel::latency::MessageLatency;
 
 /// Where a request of the followed pixel is in its journey between units.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,7 +33,7 @@ pub struct FlowLog {
     pixel: u32,
     pub marks: Vec<FlowMark>,
     /// Times every request (not only the followed pixel's) from its start
-    /// to its end, by kind (the controller's; see [`crate::chip::latency`]).
+    /// to its end, by kind (the controller's; see [`crate::chip::kernel::latency`]).
     pub latency: Option<Box<MessageLatency>>,
 }
 

@@ -19,7 +19,7 @@
 //! * the L2's line requests, hits and misses apart, timed the same way by
 //!   the L1s above it: from the cycle an L1 sent a miss below to the cycle
 //!   it took the fill (each L1 times its own fills, under [`CACHE_BELOW`];
-//!   [`crate::chip::distributions::reports`] names them after the cache below and merges the L1s', and
+//!   [`crate::chip::observers::distributions::reports`] names them after the cache below and merges the L1s', and
 //!   drops them where the DRAM is below);
 //! * the fixed DRAM's queueing delay ([`QueueDelay`]): from a request's
 //!   admission into the DRAM queue to the start of its transfer on the bus;
@@ -228,7 +228,7 @@ impl RequestLatency {
 /// The unit name under which a cache reports the latencies of its own
 /// fills: the hits and misses of the cache below it, which [`reports`]
 /// names (or drops, when the DRAM is below) in
-/// [`crate::chip::distributions::reports`].
+/// [`crate::chip::observers::distributions::reports`].
 pub const CACHE_BELOW: &str = "(the cache below)";
 
 /// The DRAM queue's delay, per port: the admission cycles of the requests

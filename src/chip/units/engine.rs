@@ -14,13 +14,13 @@
 //! record and the test of the previous one within a job (the traversals are
 //! pointer chases).
 
-use crate::chip::answers::AnswerSource;
-use crate::chip::fifo::Fifo;
+use crate::chip::kernel::answers::AnswerSource;
+use crate::chip::kernel::fifo::Fifo;
+use crate::chip::kernel::ring::IdRing;
+use crate::chip::kernel::state::{StateCounts, UnitState};
+use crate::chip::kernel::unit::Probe;
 use crate::chip::messages::MemRequest;
-use crate::chip::ring::IdRing;
-use crate::chip::state::{StateCounts, UnitState};
 use crate::chip::steps::{KINDS, Step};
-use crate::chip::unit::Probe;
 #[cfg(test)]
 use crate::memory::DataKind;
 
@@ -148,10 +148,10 @@ pub struct Engine<R> {
     last_busy_pipelines: u64,
     pub stats: EngineStats,
     /// Latency of each line request, hits and misses apart.
-    pub latency: crate::chip::latency::RequestLatency,
+    pub latency: crate::chip::kernel::latency::RequestLatency,
 }
 
-pub use crate::chip::latency::CONTEXT_BITS;
+pub use crate::chip::kernel::latency::CONTEXT_BITS;
 
 impl<R> Engine<R> {
     /// An engine whose results go to `classes` different outputs, working
@@ -201,7 +201,7 @@ impl<R> Engine<R> {
             waiting: 0,
             last_busy_pipelines: 0,
             stats: EngineStats::default(),
-            latency: crate::chip::latency::RequestLatency::new(),
+            latency: crate::chip::kernel::latency::RequestLatency::new(),
         }
     }
 
@@ -346,8 +346,8 @@ impl<R> Engine<R> {
     pub fn tick_on(
         &mut self,
         now: u64,
-        ch: &mut crate::chip::unit::ChipLinks,
-        channel: crate::chip::unit::Channel,
+        ch: &mut crate::chip::kernel::unit::ChipLinks,
+        channel: crate::chip::kernel::unit::Channel,
     ) -> Activity {
         let requests = &mut ch.mem_requests[channel];
         match &mut ch.answers[channel] {

@@ -21,7 +21,7 @@
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
 
-use crate::chip::fifo::{Ends, FifoStats, FifoView};
+use crate::chip::kernel::fifo::{Ends, FifoStats, FifoView};
 use crate::chip::messages::{MemResponse, Message};
 
 /// Answers of a cache to its only requester, an engine.
@@ -80,7 +80,7 @@ pub trait AnswerSource {
     }
 }
 
-impl AnswerSource for crate::chip::fifo::Fifo<MemResponse> {
+impl AnswerSource for crate::chip::kernel::fifo::Fifo<MemResponse> {
     #[inline]
     fn take(&mut self, now: u64) -> Option<u64> {
         self.pop(now).map(|r| r.id)
@@ -192,7 +192,7 @@ impl AnswerQueue {
         self.items.len() - self.sent
     }
 
-    /// Pushes plus pops of the FIFO it stands for (see [`crate::chip::fifo::Fifo::ops`]).
+    /// Pushes plus pops of the FIFO it stands for (see [`crate::chip::kernel::fifo::Fifo::ops`]).
     pub fn ops(&self) -> u64 {
         self.stats.pushes + self.stats.pops
     }
@@ -235,7 +235,7 @@ impl FifoView for AnswerQueue {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::chip::fifo::Fifo;
+    use crate::chip::kernel::fifo::Fifo;
 
     /// The reference path: a cache queue of `(due, id)` sent into a FIFO of
     /// `capacity` while it takes them, an engine popping all it sees. The

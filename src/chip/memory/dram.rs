@@ -1,6 +1,6 @@
 //! A chip's fixed DRAM model: peak bandwidth, latency and a bounded
 //! request queue, behind the same memory channels as the caches (the other
-//! model is DRAMsim3, [`crate::chip::dramsim`]).
+//! model is DRAMsim3, [`crate::chip::memory::dramsim`]).
 //!
 //! Modelled: the data bus as a serial resource of `bytes_per_cycle`, a
 //! request queue of `dram_queue` entries that refuses requests when full,
@@ -18,13 +18,13 @@
 
 use std::collections::VecDeque;
 
-use crate::chip::World;
-use crate::chip::arbiter::{Arbiter, Policy};
-use crate::chip::fifo::Fifo;
-pub use crate::chip::memory_probe::{DramPort, DramStats};
+use crate::chip::kernel::arbiter::{Arbiter, Policy};
+use crate::chip::kernel::fifo::Fifo;
+pub use crate::chip::kernel::memory_probe::{DramPort, DramStats};
+use crate::chip::kernel::state::{StateRecord, UnitState};
+use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, record};
 use crate::chip::messages::MemResponse;
-use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::unit::{Links, Probe, Role, Tick, Unit, record};
+use crate::chip::world::World;
 use crate::memory::DataKind;
 
 /// Sub-cycle resolution of the DRAM bus clock (so fractional bytes per
@@ -94,7 +94,7 @@ pub struct Dram {
     states: StateRecord,
     pub stats: DramStats,
     /// Each request's wait in the queue.
-    pub queue_delay: crate::chip::latency::QueueDelay, // latency hook
+    pub queue_delay: crate::chip::kernel::latency::QueueDelay, // latency hook
 }
 
 impl Dram {
@@ -117,7 +117,7 @@ impl Dram {
             last_queue_full: false,
             last_bus_busy: false,
             states: StateRecord::default(),
-            queue_delay: crate::chip::latency::QueueDelay::new(n), // latency hook
+            queue_delay: crate::chip::kernel::latency::QueueDelay::new(n), // latency hook
             stats: DramStats {
                 bytes_by_port_kind: vec![[0; 5]; n],
                 bytes_in_flight_by_port: vec![0; n],
@@ -280,7 +280,7 @@ impl Unit for Dram {
         }
     }
 
-    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+    fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
         vec![("dram", "queue", &self.queue_delay.log)] // latency hook
     }
 

@@ -5,9 +5,9 @@
 
 use std::io::Write;
 
-use crate::chip::state::StateCounts;
+use crate::chip::kernel::state::StateCounts;
+use crate::chip::kernel::unit::{FifoView, Probe, Unit};
 use crate::chip::system::System;
-use crate::chip::unit::{FifoView, Probe, Unit};
 use crate::config::Config;
 use crate::error::Error;
 
@@ -151,7 +151,7 @@ fn chip_rows(config: &Config) -> Vec<(&'static str, Fills)> {
     ));
     rows.push(("finished_tiles", Fills::Fifo(depth)));
     rows.extend(
-        crate::chip::links::UNIT_LINKS
+        crate::chip::kernel::links::UNIT_LINKS
             .iter()
             .map(|l| (l.0, Fills::Fifo(depth))),
     );
@@ -222,7 +222,7 @@ fn dram_bytes(config: &Config, interval: u64) -> u64 {
     let line = m.line_bytes as u64;
     match m.dram_model {
         crate::chip::config::DramModel::Fixed => {
-            // As `crate::chip::dram::Dram` rounds its bus time per byte.
+            // As `crate::chip::memory::dram::Dram` rounds its bus time per byte.
             const FRACTION: f64 = 65536.0;
             let per_byte = (FRACTION / m.dram_bytes_per_cycle(config.chip.clock_ghz))
                 .round()

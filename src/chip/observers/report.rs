@@ -5,9 +5,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::chip::state::{StateCounts, UnitState};
+use crate::chip::kernel::state::{StateCounts, UnitState};
+use crate::chip::kernel::unit::Role;
 use crate::chip::system::System;
-use crate::chip::unit::Role;
 use crate::config::key_name;
 use crate::memory::DataKind;
 use crate::render::functional::Work;
@@ -215,7 +215,7 @@ pub struct Report {
     /// line requests (hits and misses apart, the L2's too), the DRAM's
     /// queueing delay, the controller's requests by kind, the indirect
     /// gathers, and the tiles.
-    pub latencies: Vec<crate::chip::latency::LatencyReport>,
+    pub latencies: Vec<crate::chip::kernel::latency::LatencyReport>,
 }
 
 fn ratio(a: u64, b: u64) -> f64 {
@@ -265,7 +265,7 @@ impl Report {
             hash_full_cycles: 0,
         };
         let mut storage = Vec::new();
-        let latencies = crate::chip::distributions::reports(system);
+        let latencies = crate::chip::observers::distributions::reports(system);
         for (chip, u) in system.units() {
             if let Some(st) = u.storage() {
                 let mean = |sum: u64| ratio(sum, cycles);
@@ -377,7 +377,7 @@ impl Report {
         let candidates: Vec<&UnitReport> = compute.iter().map(|&i| &units[i]).collect();
         let mut bottleneck = bottleneck(&candidates, &caches, &dram, config);
         bottleneck.latency = unit_resources(bottleneck.unit).and_then(|(_, cache, _)| {
-            crate::chip::latency::bottleneck_note(&latencies, bottleneck.chip, cache)
+            crate::chip::kernel::latency::bottleneck_note(&latencies, bottleneck.chip, cache)
         });
         Report {
             chips: config.chips,

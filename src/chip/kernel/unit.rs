@@ -28,11 +28,11 @@
 //! unit account the skipped cycles ([`Unit::repeat_last`]) exactly as if it
 //! had ticked them.
 
-use crate::chip::World;
-pub use crate::chip::fifo::FifoView;
-use crate::chip::memory_probe::{CacheStats, DramPort, DramStats};
-use crate::chip::state::{StateCounts, StateRecord, UnitState};
-use crate::chip::storage::Storage;
+pub use crate::chip::kernel::fifo::FifoView;
+use crate::chip::kernel::memory_probe::{CacheStats, DramPort, DramStats};
+use crate::chip::kernel::state::{StateCounts, StateRecord, UnitState};
+use crate::chip::kernel::storage::Storage;
+use crate::chip::world::World;
 
 /// What a unit did in one cycle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -143,8 +143,8 @@ pub trait Unit {
     }
 
     /// The latency distributions the unit measured, as `(unit, what, log)`
-    /// (see [`crate::chip::latency`]).
-    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+    /// (see [`crate::chip::kernel::latency`]).
+    fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
         Vec::new()
     }
 
@@ -204,5 +204,5 @@ pub fn record(states: &mut StateRecord, state: UnitState, moved: bool) -> Tick {
     Tick { state, moved }
 }
 
-pub use crate::chip::flow::{FlowLog, FlowMark, FlowPhase};
-pub use crate::chip::links::{Channel, ChipLinks, Links, UNIT_LINK_COUNT};
+pub use crate::chip::kernel::flow::{FlowLog, FlowMark, FlowPhase};
+pub use crate::chip::kernel::links::{Channel, ChipLinks, Links, UNIT_LINK_COUNT};

@@ -13,18 +13,18 @@
 //! Abstracted away: the traversal stack (its memory is on-chip and free),
 //! ray packets, and texture fetches (scenes have none).
 
-use crate::chip::World;
-use crate::chip::arbiter::{Arbiter, Policy};
-use crate::chip::engine::{Engine, EngineStats};
+use crate::chip::kernel::arbiter::{Arbiter, Policy};
+use crate::chip::kernel::state::StateRecord;
+use crate::chip::kernel::storage::Storage;
+use crate::chip::kernel::unit::{
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
+};
 use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, SecondaryHit,
 };
-use crate::chip::state::StateRecord;
 use crate::chip::steps::StepRecorder;
-use crate::chip::storage::Storage;
-use crate::chip::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
-};
+use crate::chip::units::engine::{Engine, EngineStats};
+use crate::chip::world::World;
 use crate::memory::DataKind;
 use crate::memory::MapRegion;
 use crate::render::final_gather::trace_final_gather;
@@ -285,7 +285,7 @@ impl Unit for RayCaster {
     }
 
     /// Its line requests, as the ray cache answered them.
-    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+    fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
         let l = &self.engine.latency;
         vec![
             ("ray_cache", "hits", &l.hits),

@@ -1,8 +1,8 @@
 //! The latency distributions of a run, gathered from its units in the
 //! order `report.json` lists them (the recorders are in
-//! [`crate::chip::latency`]).
+//! [`crate::chip::kernel::latency`]).
 
-use crate::chip::latency::{CACHE_BELOW, LatencyLog, LatencyReport};
+use crate::chip::kernel::latency::{CACHE_BELOW, LatencyLog, LatencyReport};
 use crate::chip::system::System;
 
 /// The distributions of every unit of `system`, as `report.json` lists

@@ -41,19 +41,19 @@
 //!
 //! Abstracted away: the kd-tree traversal stack (on-chip, free).
 
-use crate::chip::World;
 use crate::chip::ahead::{AheadPort, indirect_work};
-use crate::chip::arbiter::Arbiter;
-use crate::chip::engine::{Engine, EngineStats};
+use crate::chip::kernel::arbiter::Arbiter;
+use crate::chip::kernel::state::StateRecord;
+use crate::chip::kernel::storage::Storage;
+use crate::chip::kernel::unit::{
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, record,
+};
 use crate::chip::messages::{
     GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, SecondaryHit,
 };
-use crate::chip::state::StateRecord;
 use crate::chip::steps::StepRecorder;
-use crate::chip::storage::Storage;
-use crate::chip::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, record,
-};
+use crate::chip::units::engine::{Engine, EngineStats};
+use crate::chip::world::World;
 use crate::memory::DataKind;
 use crate::memory::MapRegion;
 use crate::photon::KnnScratch;
@@ -120,7 +120,7 @@ pub struct Gatherer {
     pub stats: GathererStats,
     /// Workers computing indirect gathers ahead ([`crate::chip::ahead`]).
     ahead: Option<AheadPort>,
-    indirect_latency: crate::chip::latency::IndirectLatency, // latency hook
+    indirect_latency: crate::chip::kernel::latency::IndirectLatency, // latency hook
 }
 
 impl Gatherer {
@@ -428,7 +428,7 @@ impl Unit for Gatherer {
 
     /// Its line requests, as the photon cache answered them, and its
     /// indirect gathers.
-    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+    fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
         let (l, i) = (&self.engine.latency, &self.indirect_latency);
         vec![
             ("photon_cache", "hits", &l.hits),

@@ -1,6 +1,6 @@
 //! A chip's set-associative caches, joined to the units above and to the
 //! level below by bounded memory channels (a request FIFO and a response
-//! FIFO); the DRAM below is [`crate::chip::dram`].
+//! FIFO); the DRAM below is [`crate::chip::memory::dram`].
 //!
 //! Modelled: tags, LRU replacement, a limit on outstanding line fills
 //! (MSHRs, with merging of requests to a line already being filled), a
@@ -13,19 +13,19 @@
 //! * a hit accepted in cycle `t` is answered in cycle `t + hit_cycles`;
 //! * a miss accepted in cycle `t` reaches the level below at `t + 1`; its
 //!   fill reaches the cache one cycle after the level below answers, and
-//!   the answer leaves `hit_cycles` after that ([`crate::chip::dram`] has
+//!   the answer leaves `hit_cycles` after that ([`crate::chip::memory::dram`] has
 //!   the DRAM's part).
 
 use std::collections::VecDeque;
 
-use crate::chip::World;
-use crate::chip::answers::AnswerSink;
-use crate::chip::arbiter::{Arbiter, Policy};
-use crate::chip::fifo::Fifo;
-pub use crate::chip::memory_probe::CacheStats;
+use crate::chip::kernel::answers::AnswerSink;
+use crate::chip::kernel::arbiter::{Arbiter, Policy};
+use crate::chip::kernel::fifo::Fifo;
+pub use crate::chip::kernel::memory_probe::CacheStats;
+use crate::chip::kernel::state::{StateRecord, UnitState};
+use crate::chip::kernel::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
 use crate::chip::messages::{MemRequest, MemResponse};
-use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
+use crate::chip::world::World;
 use crate::memory::TagStore;
 
 /// Geometry and timing of one cache.
@@ -73,7 +73,7 @@ pub struct Cache {
     /// is due `hit_cycles` after the cycle it was decided in, so the queue
     /// is in time order.
     responses: VecDeque<(u64, u8, u64)>,
-    /// On the fused answer path (its answers in the links' [`crate::chip::answers::AnswerQueue`]
+    /// On the fused answer path (its answers in the links' [`crate::chip::kernel::answers::AnswerQueue`]
     /// instead of `responses`): the queue's next due cycle and its answers
     /// not yet sent, as of the last tick.
     fused: Option<(Option<u64>, usize)>,
@@ -84,7 +84,7 @@ pub struct Cache {
     last_waits: (bool, bool),
     states: StateRecord,
     pub stats: CacheStats,
-    fill_latency: crate::chip::latency::RequestLatency, // latency hook
+    fill_latency: crate::chip::kernel::latency::RequestLatency, // latency hook
 }
 
 impl Cache {
@@ -115,7 +115,7 @@ impl Cache {
             last_waits: (false, false),
             states: StateRecord::default(),
             stats: CacheStats::default(),
-            fill_latency: crate::chip::latency::RequestLatency::new(), // latency hook
+            fill_latency: crate::chip::kernel::latency::RequestLatency::new(), // latency hook
         }
     }
 
@@ -162,11 +162,11 @@ impl Cache {
         Ok(())
     }
 
-    /// The fill `id` (its line, and [`crate::chip::latency::MISS_BIT`] if
+    /// The fill `id` (its line, and [`crate::chip::kernel::latency::MISS_BIT`] if
     /// the cache below missed) arrived in cycle `now`; its waiters' answers
     /// go to `answers`.
     fn fill(&mut self, now: u64, id: u64, answers: &mut impl AnswerSink) {
-        let line = id & !crate::chip::latency::MISS_BIT;
+        let line = id & !crate::chip::kernel::latency::MISS_BIT;
         let at = self
             .mshrs
             .iter()
@@ -177,7 +177,7 @@ impl Cache {
         self.tags.install(line);
         self.stats.fills += 1;
         for &(port, id) in &m.waiters {
-            let id = id | crate::chip::latency::MISS_BIT; // latency hook: answered by a fill
+            let id = id | crate::chip::kernel::latency::MISS_BIT; // latency hook: answered by a fill
             answers.answer(now + self.params.hit_cycles as u64, port, id);
         }
         m.waiters.clear();
@@ -253,7 +253,7 @@ impl Unit for Cache {
         let refusal = if let [only] = self.up[..]
             && let Some(answers) = &mut ch.answers[only.channel]
         {
-            // The fused answer path (see `crate::chip::answers`).
+            // The fused answer path (see `crate::chip::kernel::answers`).
             while let Some(fill) = ch.mem_responses[self.down].pop(now) {
                 self.fill(now, fill.id, answers);
                 moved = true;
@@ -347,8 +347,8 @@ impl Unit for Cache {
     }
 
     /// Its fills: the hits and misses of the cache below, if one is.
-    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
-        use crate::chip::latency::CACHE_BELOW; // latency hook
+    fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
+        use crate::chip::kernel::latency::CACHE_BELOW; // latency hook
         let l = &self.fill_latency;
         vec![
             (CACHE_BELOW, "hits", &l.hits),
@@ -384,8 +384,8 @@ fn pick_two<T>(v: &mut [T], a: usize, b: usize) -> (&mut T, &mut T) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::chip::dram::tests::request;
-    use crate::chip::dram::{Dram, DramParams, DramPort};
+    use crate::chip::memory::dram::tests::request;
+    use crate::chip::memory::dram::{Dram, DramParams, DramPort};
     use crate::chip::testing::Bench;
 
     const LINE: u32 = 64;
@@ -419,7 +419,7 @@ mod tests {
         let mut next = 0;
         for now in start..10_000 {
             while let Some(r) = links.chips[0].mem_responses[0].pop(now) {
-                got.push((now, r.id & !crate::chip::latency::MISS_BIT));
+                got.push((now, r.id & !crate::chip::kernel::latency::MISS_BIT));
             }
             if got.len() == want {
                 return got;
@@ -512,7 +512,7 @@ mod tests {
     /// the fixed DRAM: the L1 times its fills as the L2's hits and misses.
     #[test]
     fn an_l1_times_the_l2_below_it() {
-        use crate::chip::latency::CACHE_BELOW;
+        use crate::chip::kernel::latency::CACHE_BELOW;
         let params = |size_bytes| CacheParams {
             size_bytes,
             line_bytes: 64,
@@ -534,7 +534,7 @@ mod tests {
             queue: 8,
         };
         let mut dram = Dram::new(0, dram_params, dram_port, Policy::RoundRobin);
-        let mut links = crate::chip::unit::Links::single_chip(8, 3);
+        let mut links = crate::chip::kernel::unit::Links::single_chip(8, 3);
         let bench = crate::chip::testing::Bench::new(&[]);
         let world = bench.world();
         let read = |address| MemRequest {

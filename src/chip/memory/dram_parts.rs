@@ -10,7 +10,7 @@
 //! follows from the geometry (so DRAMsim3 prints no warning), and no output
 //! files beyond the ones DRAMsim3 always opens. This file is pure Rust and
 //! builds without the `dramsim3` feature (the validation needs the channel
-//! rates); the unit that runs DRAMsim3 is `crate::chip::dramsim`.
+//! rates); the unit that runs DRAMsim3 is `crate::chip::memory::dramsim`.
 
 use std::fmt::Write;
 
@@ -215,7 +215,7 @@ impl PartSpec {
 /// with a transaction queue of `queue` requests (reads and writes each).
 pub fn dramsim3_ini(part: &PartSpec, channels: u32, queue: u32) -> String {
     let mut s = format!(
-        "; Written by pmsim for memory.dramsim3_part = \"{}\" (src/chip/dram_parts.rs).\n",
+        "; Written by pmsim for memory.dramsim3_part = \"{}\" (src/chip/memory/dram_parts.rs).\n",
         part.name
     );
     let _ = write!(

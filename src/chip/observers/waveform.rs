@@ -34,13 +34,13 @@
 //! in its last cycle or a counter changed only by a tick, never a counter
 //! the event kernel accounts lazily, so both kernels write the same bytes.
 
-use crate::chip::trace::Counting;
+use crate::chip::observers::trace::Counting;
 use std::collections::BTreeSet;
 use std::io::{BufWriter, Seek, Write};
 
-use crate::chip::state::UnitState;
+use crate::chip::kernel::state::UnitState;
+use crate::chip::kernel::unit::{FifoView, Unit};
 use crate::chip::system::System;
-use crate::chip::unit::{FifoView, Unit};
 use crate::config::Config;
 use crate::error::Error;
 
@@ -643,7 +643,7 @@ impl<'a> WaveformRecorder<'a> {
 
     /// Every signal's value now; those that changed are written at `at` ps.
     fn sample(&mut self, system: &System, at: u64) {
-        let probes: Vec<Vec<crate::chip::unit::Probe>> = system
+        let probes: Vec<Vec<crate::chip::kernel::unit::Probe>> = system
             .chips
             .iter()
             .map(|chip| chip.units.iter().map(|u| u.probe()).collect())
@@ -740,7 +740,7 @@ fn ps(cycle: u64, clock_ghz: f64) -> u64 {
 /// answered: its channel's requests popped minus its answers pushed.
 fn port_requests(
     system: &System,
-    probes: &[Vec<crate::chip::unit::Probe>],
+    probes: &[Vec<crate::chip::kernel::unit::Probe>],
     c: usize,
     j: usize,
     p: usize,

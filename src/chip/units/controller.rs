@@ -30,7 +30,7 @@
 //! ray `i + 1` is sent its draw cost after ray `i`, the first its draw cost
 //! after the decision ends.
 //!
-//! **Storage** ([`crate::chip::storage`]): the tile records (the hit points
+//! **Storage** ([`crate::chip::kernel::storage`]): the tile records (the hit points
 //! received, [`HIT_RECORD_BYTES`] + [`POINT_RESULT_BYTES`] each; the energy
 //! tables until the pdfs consume them, [`TABLE_CELL_BYTES`] a cell; the
 //! interpolation lists, [`INTERPOLATION_ENTRY_BYTES`] an entry; after the
@@ -47,18 +47,18 @@
 
 use std::collections::VecDeque;
 
-use crate::chip::World;
-use crate::chip::fifo::Fifo;
+use crate::chip::kernel::fifo::Fifo;
+use crate::chip::kernel::state::{StateRecord, UnitState};
+use crate::chip::kernel::storage::Storage;
+use crate::chip::kernel::unit::{
+    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
+};
 use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, FinishedTile, GatherResult,
     GatherValue, HitGather, HitGatherKind, IndirectResult, MemRequest, MemResponse, Slot,
     TileAssignment,
 };
-use crate::chip::state::{StateRecord, UnitState};
-use crate::chip::storage::Storage;
-use crate::chip::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
-};
+use crate::chip::world::World;
 use crate::config::Config;
 use crate::memory::DataKind;
 use crate::render::accumulate::{HitPointState, RecordSlots};
@@ -897,11 +897,11 @@ impl Unit for Controller {
         &self.flow.marks
     }
 
-    fn latencies(&self) -> crate::chip::latency::UnitLatencies<'_> {
+    fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
         let Some(l) = &self.flow.latency else {
             return Vec::new();
         };
-        crate::chip::latency::MESSAGE_KINDS
+        crate::chip::kernel::latency::MESSAGE_KINDS
             .iter()
             .zip(&l.logs)
             .map(|(k, log)| ("controller", k.1, log))
