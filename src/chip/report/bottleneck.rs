@@ -1,0 +1,198 @@
+//! The bottleneck rule: which unit bounds the frame, what bounds it, and
+//! the configuration keys whose change should help most.
+
+use serde::Serialize;
+
+use super::{CacheReport, DramReport, UnitReport};
+use crate::chip::state::UnitState;
+use crate::config::key_name;
+
+/// What bounds the bottleneck unit, in one word a table can group by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum BottleneckKind {
+    /// Its pipelines are busy: more of them would help.
+    Compute,
+    /// Its work waits on memory with the DRAM bus at least 60% busy.
+    MemoryBandwidth,
+    /// Its work waits on memory with the DRAM bus less busy: the time of
+    /// each access, not the bandwidth, holds it back.
+    MemoryLatency,
+}
+
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+pub struct Bottleneck {
+    /// The chip of the unit.
+    pub chip: Option<u32>,
+    /// The compute unit that most often computes or waits on memory.
+    pub unit: &'static str,
+    /// What bounds it: `compute`, `memory-bandwidth` or `memory-latency`
+    /// (the rule is in the summary's last clause).
+    pub kind: BottleneckKind,
+    /// The state that dominates the unit's non-idle time.
+    pub state: &'static str,
+    /// [fraction of all cycles] The unit's time in that state.
+    pub fraction: f64,
+    /// The configuration keys whose change should help most, one of which
+    /// `pmsim sensitivity` should rank first; empty when the counters cannot
+    /// tell.
+    pub levers: Vec<&'static str>,
+    /// All of the above as a sentence, with the advice.
+    pub summary: String,
+    /// The latencies behind it: how long the unit's cache hits and misses
+    /// took (p50, p99, max), how the L2 answered the L1s' misses, and the
+    /// DRAM queue's share; absent when the unit has no cache or its cache
+    /// was never missed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latency: Option<String>,
+}
+
+/// What `pmsim sensitivity` can make larger for each unit: its compute
+/// key, and its cache with that cache's size key.
+pub(super) fn unit_resources(unit: &str) -> Option<(&'static str, &'static str, &'static str)> {
+    match unit {
+        "photon_gatherer" => Some((
+            key_name!(gatherer.engines),
+            "photon_cache",
+            key_name!(memory.photon_cache_kib),
+        )),
+        "ray_caster" => Some((
+            key_name!(ray_caster.pipelines),
+            "ray_cache",
+            key_name!(memory.ray_cache_kib),
+        )),
+        _ => None,
+    }
+}
+
+/// The chip unit that most often computes or waits on memory (a blocked
+/// unit waits for the one downstream of it, a starved one for the one
+/// upstream), which of the two dominates, and the configuration keys whose
+/// change should help most: those `pmsim sensitivity` should rank first.
+///
+/// The rule. A unit computing with at least 85% of its pipelines used is
+/// compute-bound: more pipelines. Otherwise its pipelines idle because its
+/// work waits on memory. With the DRAM bus at least 60% busy, that is
+/// bandwidth: more of it, or a larger cache for fewer misses. Otherwise, if
+/// its misses (miss rate x DRAM latency) cost it more than its hits, it is
+/// latency: halving the DRAM latency helps at least as much as doubling the
+/// work in flight (Little's law), and a larger cache cuts the misses
+/// instead; the counters cannot tell which of those two wins (measured:
+/// latency first at 128x128, the cache first by a hair at 64x64 with 25 k
+/// photons). If its hits cost more, it cannot tell.
+pub(super) fn bottleneck(
+    units: &[&UnitReport],
+    caches: &[CacheReport],
+    dram: &DramReport,
+    config: &crate::Config,
+) -> Bottleneck {
+    let worked = |u: &UnitReport| u.busy + u.mem_wait;
+    let u = *units
+        .iter()
+        .max_by(|a, b| worked(a).total_cmp(&worked(b)))
+        .expect("at least one chip");
+    let (state, fraction) = [(UnitState::Busy, u.busy), (UnitState::MemWait, u.mem_wait)]
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("three states");
+    let pct = |x: f64| format!("{:.0}%", 100.0 * x);
+    let resources = unit_resources(u.name);
+    let memory_bound =
+        state == UnitState::MemWait || u.pipeline_utilization.is_some_and(|p| p < 0.85);
+    let m = &config.memory;
+    let (kind, why, levers): (BottleneckKind, String, Vec<&'static str>) = if memory_bound {
+        let waiting = match (state, u.pipeline_utilization) {
+            (UnitState::MemWait, _) | (_, None) => "waiting on memory".to_string(),
+            (_, Some(p)) => format!(
+                "computing, but its pipelines are only {} used: its work waits on memory",
+                pct(p)
+            ),
+        };
+        let cache = resources.and_then(|(_, name, _)| {
+            caches
+                .iter()
+                .find(|c| c.name == name && Some(c.chip) == u.chip)
+        });
+        let miss_rate = cache.map_or(0.0, |c| 1.0 - c.hit_rate);
+        let cache_lever = cache.and(resources).map(|(_, _, key)| key);
+        if dram.bus_utilization >= 0.6 {
+            (
+                BottleneckKind::MemoryBandwidth,
+                format!(
+                    "{waiting}, with the DRAM bus busy {}: bound by DRAM bandwidth",
+                    pct(dram.bus_utilization)
+                ),
+                std::iter::once(key_name!(memory.dram_gbps))
+                    .chain(cache_lever)
+                    .collect(),
+            )
+        } else {
+            let miss_cycles = miss_rate * m.dram_latency_cycles(config.chip.clock_ghz) as f64;
+            let levers = if miss_cycles > m.hit_cycles as f64 {
+                std::iter::once(key_name!(memory.dram_latency_ns))
+                    .chain(cache_lever)
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            (
+                BottleneckKind::MemoryLatency,
+                format!(
+                    "{waiting}, with the DRAM bus busy only {}: bound by memory latency \
+                     ({} of its requests miss the cache)",
+                    pct(dram.bus_utilization),
+                    pct(miss_rate)
+                ),
+                levers,
+            )
+        }
+    } else {
+        match u.pipeline_utilization {
+            Some(p) => (
+                BottleneckKind::Compute,
+                format!(
+                    "computing, with its pipelines {} used: bound by its compute",
+                    pct(p)
+                ),
+                resources
+                    .map(|(compute, _, _)| compute)
+                    .into_iter()
+                    .collect(),
+            ),
+            None => (BottleneckKind::Compute, "computing".to_string(), Vec::new()),
+        }
+    };
+    let quoted: Vec<String> = levers.iter().map(|k| format!("`{k}`")).collect();
+    let advice = match quoted.len() {
+        0 => " Which resource would help most cannot be told from these counters; `pmsim sensitivity` measures each.".to_string(),
+        1 => format!(
+            " The largest gain should come from {} (`pmsim sensitivity` measures each resource).",
+            quoted[0]
+        ),
+        _ => format!(
+            " The largest gain should come from {}; these counters cannot tell which (`pmsim sensitivity` measures each resource).",
+            quoted.join(" or ")
+        ),
+    };
+    Bottleneck {
+        chip: u.chip,
+        unit: u.name,
+        kind,
+        state: state.name(),
+        fraction,
+        levers,
+        latency: None,
+        summary: format!(
+            "chip {} {} is {} {} of the cycles ({} busy, {} mem_wait, {} blocked); it is {}.{}",
+            u.chip.unwrap_or(0),
+            u.name,
+            state.name(),
+            pct(fraction),
+            pct(u.busy),
+            pct(u.mem_wait),
+            pct(u.blocked),
+            why,
+            advice
+        ),
+    }
+}
