@@ -196,3 +196,177 @@ pub(super) fn bottleneck(
         ),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A compute unit of chip 0 with these fractions of the cycles.
+    fn unit(name: &'static str, busy: f64, mem_wait: f64, pipelines: Option<f64>) -> UnitReport {
+        UnitReport {
+            chip: Some(0),
+            name,
+            kind: "unit",
+            busy,
+            starved: 0.0,
+            blocked: 0.0,
+            mem_wait,
+            idle: 1.0 - busy - mem_wait,
+            pipeline_utilization: pipelines,
+            records_read: None,
+            demand_bytes: None,
+        }
+    }
+
+    fn cache(chip: u32, name: &'static str, hit_rate: f64) -> CacheReport {
+        CacheReport {
+            chip,
+            name,
+            size_kib: 64,
+            hits: 0,
+            misses: 0,
+            merged_misses: 0,
+            hit_rate,
+            bytes_below: 0,
+        }
+    }
+
+    fn dram(bus_utilization: f64) -> DramReport {
+        DramReport {
+            bytes_read: 0,
+            bytes_written: 0,
+            peak_gbps: 0.0,
+            achieved_gbps: 0.0,
+            bus_utilization,
+            bytes_by_kind: Default::default(),
+            bytes_by_unit: Default::default(),
+            queue_full_cycles: 0,
+            max_queued: 0,
+        }
+    }
+
+    /// A DRAM latency of 100 cycles against a 2-cycle hit.
+    fn config() -> crate::Config {
+        let mut c = crate::Config::default();
+        c.chip.clock_ghz = 1.0;
+        c.memory.dram_latency_ns = 100.0;
+        c.memory.hit_cycles = 2;
+        c
+    }
+
+    fn rule(units: &[UnitReport], caches: &[CacheReport], bus: f64) -> Bottleneck {
+        let units: Vec<&UnitReport> = units.iter().collect();
+        bottleneck(&units, caches, &dram(bus), &config())
+    }
+
+    #[test]
+    fn a_unit_with_its_pipelines_used_is_compute_bound_and_wants_pipelines() {
+        let b = rule(
+            &[unit("ray_caster", 0.7, 0.1, Some(0.85))],
+            &[cache(0, "ray_cache", 0.5)],
+            0.9,
+        );
+        assert_eq!(
+            (b.unit, b.kind, b.state),
+            ("ray_caster", BottleneckKind::Compute, "busy")
+        );
+        assert_eq!(b.levers, vec![key_name!(ray_caster.pipelines)]);
+        assert_eq!(b.fraction, 0.7);
+        assert!(b.summary.contains("bound by its compute"), "{}", b.summary);
+        assert!(
+            b.summary.contains("`ray_caster.pipelines`"),
+            "{}",
+            b.summary
+        );
+    }
+
+    /// Busy, but with its pipelines under 85% used: its work waits on
+    /// memory, and a bus at 60% or more makes that bandwidth.
+    #[test]
+    fn idle_pipelines_on_a_busy_bus_are_bound_by_bandwidth() {
+        let b = rule(
+            &[unit("photon_gatherer", 0.6, 0.2, Some(0.84))],
+            &[cache(0, "photon_cache", 0.9)],
+            0.6,
+        );
+        assert_eq!(b.kind, BottleneckKind::MemoryBandwidth);
+        assert_eq!(
+            b.levers,
+            vec![
+                key_name!(memory.dram_gbps),
+                key_name!(memory.photon_cache_kib)
+            ]
+        );
+        assert!(b.summary.contains("only 84% used"), "{}", b.summary);
+        assert!(b.summary.contains(" or "), "{}", b.summary);
+    }
+
+    /// Waiting on memory with the bus under 60%: latency. The misses'
+    /// cost (miss rate x 100 cycles) against the 2-cycle hit decides
+    /// whether the rule can name a lever.
+    #[test]
+    fn waiting_on_a_quiet_bus_is_latency_with_levers_only_when_misses_cost_more() {
+        let waiting = [unit("photon_gatherer", 0.2, 0.6, Some(0.3))];
+        let missing = rule(&waiting, &[cache(0, "photon_cache", 0.75)], 0.59);
+        assert_eq!(
+            (missing.kind, missing.state),
+            (BottleneckKind::MemoryLatency, "mem_wait")
+        );
+        assert_eq!(
+            missing.levers,
+            vec![
+                key_name!(memory.dram_latency_ns),
+                key_name!(memory.photon_cache_kib)
+            ]
+        );
+        assert!(
+            missing.summary.contains("25% of its requests miss"),
+            "{}",
+            missing.summary
+        );
+        // 1% misses cost 1 cycle, less than a hit: no lever to name.
+        let hitting = rule(&waiting, &[cache(0, "photon_cache", 0.99)], 0.59);
+        assert_eq!(hitting.kind, BottleneckKind::MemoryLatency);
+        assert!(hitting.levers.is_empty());
+        assert!(
+            hitting.summary.contains("cannot be told"),
+            "{}",
+            hitting.summary
+        );
+    }
+
+    /// The unit is the one with the most busy + mem_wait, whatever the
+    /// order; a cache of another chip is not its cache.
+    #[test]
+    fn the_unit_that_works_most_is_named_with_its_own_chips_cache() {
+        let mut gatherer = unit("photon_gatherer", 0.1, 0.7, Some(0.2));
+        gatherer.chip = Some(1);
+        let units = [unit("ray_caster", 0.5, 0.2, Some(0.9)), gatherer];
+        let b = rule(&units, &[cache(0, "photon_cache", 0.5)], 0.8);
+        assert_eq!((b.unit, b.chip), ("photon_gatherer", Some(1)));
+        assert_eq!(b.kind, BottleneckKind::MemoryBandwidth);
+        assert_eq!(b.levers, vec![key_name!(memory.dram_gbps)]);
+        assert!(
+            b.summary
+                .starts_with("chip 1 photon_gatherer is mem_wait 70%"),
+            "{}",
+            b.summary
+        );
+    }
+
+    /// A unit the rule has no keys for (the controller) and one without
+    /// pipelines are named, without levers.
+    #[test]
+    fn a_unit_without_resources_gets_no_levers() {
+        let controller = rule(&[unit("controller", 0.9, 0.0, Some(0.95))], &[], 0.1);
+        assert_eq!(controller.kind, BottleneckKind::Compute);
+        assert!(controller.levers.is_empty());
+        let no_pipelines = rule(&[unit("controller", 0.9, 0.0, None)], &[], 0.1);
+        assert_eq!(no_pipelines.kind, BottleneckKind::Compute);
+        assert!(
+            no_pipelines.summary.contains("it is computing."),
+            "{}",
+            no_pipelines.summary
+        );
+    }
+}
