@@ -32,11 +32,11 @@
 //! exploration commands ([`explore`]) start runs and read their folders.
 
 pub mod chip;
-pub mod compare;
 pub mod config;
 pub mod error;
 pub mod explore;
 pub mod fault;
+pub mod image_error;
 pub mod input;
 pub mod interrupt;
 pub mod invariants;

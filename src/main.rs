@@ -1,17 +1,16 @@
 //! The `pmsim` command line: it parses the arguments, calls the library
 //! (`pmsim::run::execute` for a run) and prints what comes back.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+use pmsim::ConfigBuilder;
 use pmsim::error::Error;
 use pmsim::explore::sensitivity::SensitivityArgs;
 use pmsim::explore::sweep::SweepArgs;
 use pmsim::run::RunArgs;
 use pmsim::run::bench::BenchArgs;
-use pmsim::{ConfigBuilder, compare, output};
 
 #[derive(Parser)]
 #[command(
@@ -42,21 +41,7 @@ enum Command {
     /// Compare two run folders (every report number with its ratio, the
     /// configuration keys that differ, the bottleneck), or an EXR image with
     /// a reference EXR (mean per channel, 8x8-block luminance).
-    Compare {
-        /// A run folder (or its report.json), or an EXR image.
-        a: PathBuf,
-        /// A run folder (or its report.json), or the reference EXR image.
-        b: PathBuf,
-        /// Block side of the image comparison.
-        #[arg(long, default_value_t = 8)]
-        block: u32,
-        /// Run folders: print the comparison as JSON.
-        #[arg(long)]
-        json: bool,
-        /// Images: write |A - B| per channel to FILE (EXR, or a PNG preview if FILE ends in .png).
-        #[arg(long, value_name = "FILE")]
-        diff_image: Option<PathBuf>,
-    },
+    Compare(pmsim::explore::compare::CompareArgs),
     /// Run every combination of configuration values (`--grid`), one run per
     /// point, then sweep.csv, summary.md and plots.
     Sweep(SweepArgs),
@@ -111,13 +96,7 @@ fn main() -> ExitCode {
         Command::Presets {
             action: Some(PresetsAction::Show { name }),
         } => show_preset(&name),
-        Command::Compare {
-            a,
-            b,
-            block,
-            json,
-            diff_image,
-        } => compare_paths(a, b, block, json, diff_image),
+        Command::Compare(args) => pmsim::explore::compare::compare(args),
         Command::Sweep(args) => pmsim::explore::sweep::sweep(args),
         Command::Collect(args) => pmsim::explore::collect::collect(args),
         Command::Sensitivity(args) => pmsim::explore::sensitivity::sensitivity(args),
@@ -133,62 +112,6 @@ fn main() -> ExitCode {
             ExitCode::from(e.exit_code() as u8)
         }
     }
-}
-
-fn compare_paths(
-    a: PathBuf,
-    b: PathBuf,
-    block: u32,
-    json: bool,
-    diff_image: Option<PathBuf>,
-) -> Result<(), Error> {
-    use pmsim::explore::compare_runs;
-    compare_runs::check_comparable(&a)?;
-    compare_runs::check_comparable(&b)?;
-    match (compare_runs::run_folder(&a), compare_runs::run_folder(&b)) {
-        (Some(ra), Some(rb)) => {
-            let c = compare_runs::compare(&ra, &rb)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&c).expect("serialises"));
-            } else {
-                print!("{}", c.to_text());
-            }
-            Ok(())
-        }
-        (None, None) => compare_images(a, b, block, diff_image),
-        (ra, _) => {
-            let (folder, other) = if ra.is_some() { (a, b) } else { (b, a) };
-            Err(Error::Output {
-                path: other,
-                message: format!(
-                    "is not a run folder, but {} is: compare takes two run folders or two EXR images",
-                    folder.display()
-                ),
-            })
-        }
-    }
-}
-
-fn compare_images(
-    image: PathBuf,
-    reference: PathBuf,
-    block: u32,
-    diff_image: Option<PathBuf>,
-) -> Result<(), Error> {
-    let (w, h, a) = output::read_exr(&image)?;
-    let (rw, rh, b) = output::read_exr(&reference)?;
-    if (w, h) != (rw, rh) || block == 0 {
-        return Err(Error::Output {
-            path: image,
-            message: format!("is {w}x{h}, the reference {rw}x{rh} (block {block})"),
-        });
-    }
-    let c = compare::compare(w, h, &a, &b, block);
-    if let Some(path) = diff_image {
-        compare::write_difference_image(&path, w, h, &a, &b)?;
-    }
-    println!("{}", serde_json::to_string_pretty(&c).expect("serialises"));
-    Ok(())
 }
 
 fn show_preset(name: &str) -> Result<(), Error> {

@@ -45,7 +45,7 @@ fn closed_furnace_radiance_is_le_over_one_minus_albedo() {
         "mean radiance {mean}, expected {expected}"
     );
     // Single pixels carry Monte Carlo noise; 8x8-block means must all be close.
-    let blocks = pmsim::compare::block_luminance(32, 32, &rendered.pixels, 8);
+    let blocks = pmsim::image_error::block_luminance(32, 32, &rendered.pixels, 8);
     for (i, b) in blocks.iter().enumerate() {
         let e = (b - expected as f64).abs() / expected as f64;
         assert!(e < 0.04, "block {i}: luminance {b}, off by {e:.4}");

@@ -10,7 +10,7 @@
 //! within 4.7% and 0.052. That is tight enough to notice a missing light
 //! path (without the caustic map `caustics` is 4 to 6% dark).
 
-use pmsim::compare::compare;
+use pmsim::image_error::compare;
 use pmsim::output::read_exr;
 
 use crate::common::{committed_scene, config, render_quiet, repo};
@@ -22,7 +22,7 @@ const BLOCK_BOUND: f64 = 0.04;
 
 /// Render `scene` at 64x64 with `sets` and check it against its reference,
 /// to [`MEAN_BOUND`] and [`BLOCK_BOUND`].
-pub fn check_against_reference(scene_name: &str, sets: &[&str]) -> pmsim::compare::Comparison {
+pub fn check_against_reference(scene_name: &str, sets: &[&str]) -> pmsim::image_error::Comparison {
     check_against_reference_within(scene_name, sets, MEAN_BOUND, BLOCK_BOUND)
 }
 
@@ -33,7 +33,7 @@ fn check_against_reference_within(
     sets: &[&str],
     mean_bound: f64,
     block_bound: f64,
-) -> pmsim::compare::Comparison {
+) -> pmsim::image_error::Comparison {
     let scene = committed_scene(scene_name);
     let mut all = vec![
         "image.width=64",

@@ -9,7 +9,7 @@
 
 pub mod balance;
 pub mod collect;
-pub mod compare_runs;
+pub mod compare;
 pub mod experiments;
 pub mod fields;
 pub mod plots;

@@ -379,7 +379,7 @@ pub fn execute(args: &RunArgs, observer: &dyn Observer) -> Result<RunOutcome, Er
         image: ImageSummary {
             width,
             height,
-            mean_rgb: crate::compare::mean_rgb(&pixels),
+            mean_rgb: crate::image_error::mean_rgb(&pixels),
             digest: crate::output::image_digest(&pixels),
         },
         work,

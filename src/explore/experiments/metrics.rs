@@ -121,7 +121,7 @@ fn image_error(dir: &Path, scene: &str) -> Result<f64, Error> {
             message: format!("is {w}x{h}; the error needs the reference's {rw}x{rh}"),
         });
     }
-    Ok(crate::compare::compare(w, h, &image, &r, 8).block_relative_l1)
+    Ok(crate::image_error::compare(w, h, &image, &r, 8).block_relative_l1)
 }
 
 /// One finished point.
@@ -138,7 +138,7 @@ pub(super) struct Row {
 fn noise(dir: &Path, reference: &Path) -> Result<f64, Error> {
     let (w, h, image) = output::read_exr(&dir.join("image.exr"))?;
     let (_, _, r) = output::read_exr(&reference.join("image.exr"))?;
-    Ok(crate::compare::compare(w, h, &image, &r, 1).block_relative_l1)
+    Ok(crate::image_error::compare(w, h, &image, &r, 1).block_relative_l1)
 }
 
 /// [µm² per bit] SRAM macro area per bit for a preset: the published 6T

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde_json::{Number, Value};
 
-use super::fields;
 use crate::error::Error;
+use crate::explore::fields;
 use crate::table::{Align, Table};
 
 #[derive(Serialize)]
@@ -71,7 +71,7 @@ pub fn check_comparable(path: &Path) -> Result<(), Error> {
         return error("does not exist".into());
     }
     if path.is_dir() && run_folder(path).is_none() {
-        if path.join(super::sweep::SWEEP_FILE).is_file() {
+        if path.join(crate::explore::sweep::SWEEP_FILE).is_file() {
             return error(format!(
                 "is a sweep's folder, not a run's: compare two of its points (e.g. {}), \
                  or read its sweep.csv",
@@ -137,7 +137,10 @@ fn differences(a: &[(String, String)], b: &[(String, String)]) -> Vec<Difference
 }
 
 pub fn compare(a: &Path, b: &Path) -> Result<RunComparison, Error> {
-    let (ra, rb) = (super::read_report(a)?, super::read_report(b)?);
+    let (ra, rb) = (
+        crate::explore::read_report(a)?,
+        crate::explore::read_report(b)?,
+    );
     let field_list = paired(&fields::numbers(&ra), &fields::numbers(&rb))
         .into_iter()
         .map(|(field, a, b)| {
@@ -160,8 +163,8 @@ pub fn compare(a: &Path, b: &Path) -> Result<RunComparison, Error> {
         a: a.to_path_buf(),
         b: b.to_path_buf(),
         bottleneck: BottleneckChange {
-            a: super::bottleneck_brief(&ra),
-            b: super::bottleneck_brief(&rb),
+            a: crate::explore::bottleneck_brief(&ra),
+            b: crate::explore::bottleneck_brief(&rb),
             changed: which(&ra) != which(&rb),
         },
         config_differences: differences(&read_config(a)?, &read_config(b)?),
