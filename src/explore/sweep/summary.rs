@@ -10,6 +10,7 @@ use super::points::{PointResult, metric, metric_keys};
 use crate::error::Error;
 use crate::explore::fields;
 use crate::output;
+use crate::table::Table;
 
 /// What the tables of a set of points say beyond the points.
 pub(crate) struct TablePage {
@@ -200,7 +201,7 @@ fn summary_markdown(page: &TablePage, summary: &CollectSummary, plots: &[PlotFil
         p.assignments
             .iter()
             .find(|(k, _)| k == key)
-            .map_or(String::new(), |(_, v)| v.replace('|', "\\|"))
+            .map_or(String::new(), |(_, v)| v.clone())
     };
     header.extend(
         [
@@ -213,12 +214,7 @@ fn summary_markdown(page: &TablePage, summary: &CollectSummary, plots: &[PlotFil
         ]
         .map(String::from),
     );
-    let _ = writeln!(
-        s,
-        "| {} |\n|{}",
-        header.join(" | "),
-        "---|".repeat(header.len())
-    );
+    let mut table = Table::new(header);
     for p in &summary.points {
         let number = |key: &str| metric(p, key).map(|n| n.to_string()).unwrap_or_default();
         let mut row: Vec<String> = name_column
@@ -245,10 +241,11 @@ fn summary_markdown(page: &TablePage, summary: &CollectSummary, plots: &[PlotFil
                 .and_then(crate::explore::bottleneck_brief)
                 .unwrap_or_default()
         } else {
-            p.error.replace('|', "\\|")
+            p.error.clone()
         });
-        let _ = writeln!(s, "| {} |", row.join(" | "));
+        table.row(row);
     }
+    s += &table.markdown();
     // Collected runs share no axis to plot against.
     if plots.is_empty() && !name_column {
         s.push_str("\nNo plots: no point has timing results.\n");
@@ -262,4 +259,43 @@ fn summary_markdown(page: &TablePage, summary: &CollectSummary, plots: &[PlotFil
         let _ = writeln!(s, "![{}]({})\n", plot.caption, plot.file);
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The summary's table is one row per point, a `|` in a value or an
+    /// error escaped once, and the numbers a failed point lacks left empty.
+    #[test]
+    fn the_summary_table_has_a_row_per_point_with_pipes_escaped_once() {
+        let point = |name: &str, value: &str, error: &str| PointResult {
+            name: name.into(),
+            assignments: vec![("scene".into(), value.into())],
+            status: "failed",
+            error: error.into(),
+            report: None,
+        };
+        let summary = CollectSummary::new(vec![
+            point("a", "x|y", "no such file: a|b"),
+            point("b", "z", "stopped"),
+        ]);
+        let page = TablePage {
+            name_column: true,
+            keys: vec!["scene".into()],
+            heading: "Runs".into(),
+            about: "two folders".into(),
+            rebuild: "pmsim collect".into(),
+        };
+        let md = summary_markdown(&page, &summary, &[]);
+        assert!(
+            md.contains(
+                "| point | `scene` | status | frame time [ms] | cycles | DRAM read [bytes] \
+                 | DRAM [GB/s] | bottleneck |\n|---|---|---|---|---|---|---|---|\n\
+                 | `a` | x\\|y | failed |  |  |  |  | no such file: a\\|b |\n\
+                 | `b` | z | failed |  |  |  |  | stopped |\n"
+            ),
+            "{md}"
+        );
+    }
 }
