@@ -42,6 +42,24 @@ pub struct ExperimentArgs {
     pub scene: Option<String>,
 }
 
+impl ExperimentArgs {
+    /// The command line as `results.md` quotes it.
+    fn command_line(&self) -> String {
+        let mut command = format!(
+            "pmsim experiment {} --out {}",
+            self.name,
+            self.out.display()
+        );
+        if let Some(scene) = &self.scene {
+            command += &format!(" --scene {scene}");
+        }
+        for s in &self.sets {
+            command += &format!(" --set {s}");
+        }
+        command
+    }
+}
+
 /// The scene.toml of a scene folder, or `None` for the embedded box.
 fn scene_path(scene: &str) -> Option<PathBuf> {
     (scene != "cornell")
@@ -199,7 +217,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             })
         })
         .collect::<Result<_, Error>>()?;
-    let markdown = write_results(&spec, &rows, &args, &out)?;
+    let markdown = write_results(&spec, &rows, &args.command_line(), &out)?;
     output::write_atomic(&out.join("results.md"), markdown.as_bytes())?;
     println!(
         "{}: {} runs in {:.0} s with {jobs} at once -> {}",

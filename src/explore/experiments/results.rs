@@ -3,7 +3,6 @@
 use std::fmt::Write;
 use std::path::Path;
 
-use super::ExperimentArgs;
 use super::equal_noise::equal_noise_table;
 use super::metrics::{Row, cell, number, value};
 use super::spec::{REFERENCE, Spec};
@@ -12,26 +11,17 @@ use crate::explore::plots::{self, Chart, Series};
 use crate::output;
 use crate::table::Table;
 
+/// `results.md` (returned) and `NAME.svg` (written into `out`); `command`
+/// is the command line that ran the experiment.
 pub(super) fn write_results(
     spec: &Spec,
     rows: &[Row],
-    args: &ExperimentArgs,
+    command: &str,
     out: &Path,
 ) -> Result<String, Error> {
     let reference = out.join(REFERENCE);
     let mut md = String::new();
     let _ = writeln!(md, "# Experiment `{}`\n\n{}\n", spec.name, spec.question);
-    let mut command = format!(
-        "pmsim experiment {} --out {}",
-        spec.name,
-        args.out.display()
-    );
-    if let Some(scene) = &args.scene {
-        let _ = write!(command, " --scene {scene}");
-    }
-    for s in &args.sets {
-        let _ = write!(command, " --set {s}");
-    }
     let _ = writeln!(
         md,
         "Command: `{command}` ({} mode{}, scene `{}`, settings {}).\n",

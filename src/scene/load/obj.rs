@@ -137,6 +137,10 @@ const TEXTURE_KEYWORDS: &[&str] = &[
     "map_d",
 ];
 
+/// The largest glossy exponent (`Ns`) accepted: the images stay finite up
+/// to 1e8 (measured on `scenes/glossy`); NaN from 1e10 on.
+pub const MAX_GLOSSY_EXPONENT: f32 = 1e6;
+
 fn scan_mtl(path: &Path, text: &str) -> Result<HashMap<String, usize>, Error> {
     let mut names: HashMap<String, usize> = HashMap::new();
     for (i, line) in text.lines().enumerate() {
@@ -394,7 +398,3 @@ pub(super) fn scan_obj(
     }
     Ok(libraries)
 }
-
-/// The largest glossy exponent (`Ns`) accepted: the images stay finite up
-/// to 1e8 (measured on `scenes/glossy`); NaN from 1e10 on.
-pub const MAX_GLOSSY_EXPONENT: f32 = 1e6;
