@@ -1,28 +1,9 @@
 //! pmsim: a simulator of a photon-mapping ray-tracing chip.
 //!
-//! ```text
-//!             +-------------------------- host --------------------------+
-//!             |  image split into tiles; a queue of tiles per chip       |
-//!             +---------------+------------------------------^-----------+
-//!                   tiles     |                              | finished tiles
-//!             +---------------v------------------------------+-----------+
-//!             |                       controller                         |
-//!             | tile records, irradiance-cache decisions, combined       |
-//!             | importance sampling, direction bins, frame buffer        |
-//!             +---+-----------^---------------+------------^-------------+
-//!      eye rays,  |           | eye hits      | caustic &  | gather
-//!   final-gather  |           | (x, BRDF,     | importance | results
-//!          rays   |           |  direct)      | gathers    |
-//!             +---v-----------+---+       +---v------------+-------------+
-//!             |    ray caster     |------>|       photon gatherer        |
-//!             | BVH, eye/shadow/  | y_i   | 2 input queues, hashed       |
-//!             | final-gather rays | hits  | reorder queues, kNN engines  |
-//!             +--------+----------+       +--------------+---------------+
-//!                      | BVH nodes, triangles            | kd nodes, photons
-//!                  [ ray cache ]                    [ photon cache ]
-//!                      +----------------+----------------+
-//!                                     DRAM
-//! ```
+//! A host splits the image into tiles for one or more chips; each chip's
+//! controller, ray caster and photon gatherer render a tile through their
+//! caches and a DRAM. The chip's diagram, every link named, is at the top of
+//! `docs/architecture.md`.
 //!
 //! This crate holds the functional algorithm of that chip (the [`render`]
 //! stages, the [`photon`] maps, the [`scene`]) as plain functions that also
