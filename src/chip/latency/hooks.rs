@@ -1,47 +1,10 @@
-//! Latency distributions: how long memory requests, DRAM queueing, gathers,
-//! final-gather rays and tiles took, as histograms (p50, p90, p99, max in
-//! `report.json`, a table in `report.md`, `plots/latency.svg`).
-//!
-//! Recording is cheap because the hot loop records only into plain
-//! arrays: a [`LatencyLog`] counts every latency below its linear range
-//! in a `Vec<u64>` bucket (an add), and only longer ones go into an
-//! `hdrhistogram` (three significant digits). The two are merged into one
-//! histogram when the report is made. Every log is a pure function of the
-//! simulated cycles, so the distributions are deterministic.
-//!
-//! What is measured, and where (each hook is one marked line in the unit
-//! that sees both ends):
-//! * a cache's line requests, hits and misses apart
-//!   ([`RequestLatency`], in the engine of the unit above the cache): from
-//!   the cycle the unit sent a request (its id carries it) to the cycle it
-//!   took the answer. A cache marks the answers of misses (merged misses too)
-//!   with [`MISS_BIT`], which the cache that receives a fill clears;
-//! * the L2's line requests, hits and misses apart, timed the same way by
-//!   the L1s above it: from the cycle an L1 sent a miss below to the cycle
-//!   it took the fill (each L1 times its own fills, under [`CACHE_BELOW`];
-//!   [`reports`] names them after the cache below and merges the L1s', and
-//!   drops them where the DRAM is below);
-//! * the fixed DRAM's queueing delay ([`QueueDelay`]): from a request's
-//!   admission into the DRAM queue to the start of its transfer on the bus;
-//! * DRAMsim3's queueing delay ([`DramsimQueueDelay`]), reads only: from a
-//!   request's entry into DRAMsim3 to the DRAM clock its first read command
-//!   issued in (its answer's clock less the part's read delay);
-//! * the controller's requests ([`MessageLatency`]): eye rays, caustic and
-//!   importance gathers and final-gather rays, from the cycle the
-//!   controller sent one to the cycle it took its answer (a final-gather
-//!   ray's answer is its indirect gather's result, or its miss);
-//! * indirect gathers ([`IndirectLatency`], in the photon gatherer): from
-//!   the secondary hit's entry into the hashed-reordering queues to the
-//!   start of its gather, and to the send of its result;
-//! * tiles ([`TileLatency`], in the host): from the host handing a tile to
-//!   a chip to the host taking it back.
+//! The recording hooks, each kept by the unit that sees both ends of what
+//! it times: line requests, the DRAM queues, indirect gathers, the
+//! controller's messages, the tiles.
 
 use std::collections::VecDeque;
 
-use hdrhistogram::Histogram;
-use schemars::JsonSchema;
-use serde::Serialize;
-
+use super::log::{LINEAR_CYCLES, LatencyLog};
 use crate::chip::unit::FlowPhase;
 
 /// Bits of a memory request id that hold the context (the cycle the
@@ -53,131 +16,6 @@ pub const CONTEXT_BITS: u32 = 20;
 /// fill (a miss or a merged miss); the requesting engine reads it, and a
 /// cache receiving a fill from below clears it.
 pub const MISS_BIT: u64 = 1 << 63;
-
-/// [cycles] Latencies below this are counted in [`LatencyLog::linear`].
-pub const LINEAR_CYCLES: usize = 2048;
-
-/// One latency distribution, in cycles.
-#[derive(Clone, Debug)]
-pub struct LatencyLog {
-    /// Counts of each latency below its length (empty for logs recorded
-    /// rarely, which go straight to the histogram).
-    linear: Vec<u64>,
-    /// Everything at or above the linear range.
-    tail: Histogram<u64>,
-    /// [cycles] The longest recorded in the tail, exactly (the histogram
-    /// keeps three significant digits).
-    tail_max: u64,
-}
-
-impl Default for LatencyLog {
-    fn default() -> Self {
-        LatencyLog::new(0)
-    }
-}
-
-impl LatencyLog {
-    /// A log counting latencies below `linear` cycles in plain buckets.
-    pub fn new(linear: usize) -> Self {
-        LatencyLog {
-            linear: vec![0; linear],
-            tail: Histogram::new(3).expect("3 significant digits are valid"),
-            tail_max: 0,
-        }
-    }
-
-    /// Record one latency of `cycles`.
-    #[inline(always)]
-    pub fn record(&mut self, cycles: u64) {
-        match self.linear.get_mut(cycles as usize) {
-            Some(n) => *n += 1,
-            None => {
-                record_n(&mut self.tail, cycles, 1);
-                self.tail_max = self.tail_max.max(cycles);
-            }
-        }
-    }
-
-    /// Add `other`'s samples to this log.
-    pub fn merge(&mut self, other: &LatencyLog) {
-        if self.linear.len() < other.linear.len() {
-            self.linear.resize(other.linear.len(), 0);
-        }
-        for (n, &m) in self.linear.iter_mut().zip(&other.linear) {
-            *n += m;
-        }
-        self.tail
-            .add(&other.tail)
-            .expect("histograms of one precision that resize");
-        self.tail_max = self.tail_max.max(other.tail_max);
-    }
-
-    /// The whole distribution as one histogram.
-    pub fn histogram(&self) -> Histogram<u64> {
-        let mut h = self.tail.clone();
-        for (v, &n) in self.linear.iter().enumerate() {
-            if n > 0 {
-                record_n(&mut h, v as u64, n);
-            }
-        }
-        h
-    }
-
-    pub fn summary(&self) -> LatencySummary {
-        let mut s = LatencySummary::of(&self.histogram());
-        let linear_max = self.linear.iter().rposition(|&n| n > 0).unwrap_or(0) as u64;
-        if s.count > 0 {
-            // A percentile is its bucket's highest value: never above the max.
-            s.max_cycles = self.tail_max.max(linear_max);
-            s.p50_cycles = s.p50_cycles.min(s.max_cycles);
-            s.p90_cycles = s.p90_cycles.min(s.max_cycles);
-            s.p99_cycles = s.p99_cycles.min(s.max_cycles);
-        }
-        s
-    }
-}
-
-/// Record `n` samples of `v`, growing the histogram's range as needed (a
-/// `saturating_record` would clip to the current range).
-fn record_n(h: &mut Histogram<u64>, v: u64, n: u64) {
-    if h.record_n(v, n).is_err() {
-        h.saturating_record_n(v, n);
-    }
-}
-
-/// p50, p90, p99 and max of a distribution, in cycles.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, JsonSchema)]
-pub struct LatencySummary {
-    /// [samples] Latencies recorded.
-    pub count: u64,
-    /// [cycles] Mean latency.
-    pub mean_cycles: f64,
-    /// [cycles] Median: half the samples took at most this.
-    pub p50_cycles: u64,
-    /// [cycles] 90th percentile.
-    pub p90_cycles: u64,
-    /// [cycles] 99th percentile.
-    pub p99_cycles: u64,
-    /// [cycles] The longest.
-    pub max_cycles: u64,
-}
-
-impl LatencySummary {
-    /// The summary of `h` (values exact to three significant digits).
-    pub fn of(h: &Histogram<u64>) -> Self {
-        if h.is_empty() {
-            return LatencySummary::default();
-        }
-        LatencySummary {
-            count: h.len(),
-            mean_cycles: h.mean(),
-            p50_cycles: h.value_at_quantile(0.5),
-            p90_cycles: h.value_at_quantile(0.9),
-            p99_cycles: h.value_at_quantile(0.99),
-            max_cycles: h.max(),
-        }
-    }
-}
 
 /// The latencies of an engine's line requests, hits and misses apart.
 #[derive(Clone, Debug)]
@@ -225,53 +63,6 @@ impl RequestLatency {
             self.misses.record(cycles);
         }
     }
-}
-
-/// The unit name under which a cache reports the latencies of its own
-/// fills: the hits and misses of the cache below it, which [`reports`]
-/// names (or drops, when the DRAM is below).
-pub const CACHE_BELOW: &str = "(the cache below)";
-
-/// The distributions of every unit of `system`, as `report.json` lists
-/// them: in the units' order, a cache's [`CACHE_BELOW`] logs named after
-/// the cache below it (the L1s' merged into one per chip), and dropped
-/// where no cache is below.
-pub fn reports(system: &crate::chip::system::System) -> Vec<LatencyReport> {
-    let mut logs: Vec<(Option<u32>, &'static str, &'static str, LatencyLog)> = Vec::new();
-    let units: Vec<_> = system.units().collect();
-    for &(chip, u) in &units {
-        for (unit, what, log) in u.latencies() {
-            let name = if unit == CACHE_BELOW {
-                let Some((_, down)) = u.cache_channels() else {
-                    continue;
-                };
-                let below = units.iter().find(|(c, v)| {
-                    *c == chip && v.cache_channels().is_some_and(|(up, _)| up.contains(&down))
-                });
-                match below {
-                    Some((_, v)) => v.name(),
-                    None => continue,
-                }
-            } else {
-                unit
-            };
-            match logs
-                .iter_mut()
-                .find(|l| l.0 == chip && l.1 == name && l.2 == what)
-            {
-                Some(l) => l.3.merge(log),
-                None => logs.push((chip, name, what, log.clone())),
-            }
-        }
-    }
-    logs.into_iter()
-        .map(|(chip, name, of, log)| LatencyReport {
-            chip,
-            name,
-            of,
-            summary: log.summary(),
-        })
-        .collect()
 }
 
 /// The DRAM queue's delay, per port: the admission cycles of the requests
@@ -520,92 +311,10 @@ impl TileLatency {
     }
 }
 
-/// One distribution of `report.json`'s `latencies`.
-#[derive(Clone, Debug, Serialize, JsonSchema)]
-pub struct LatencyReport {
-    /// The chip; `null` for the host's tiles (all chips).
-    pub chip: Option<u32>,
-    /// Whose latency: `ray_cache`, `photon_cache`, `l2` (their line
-    /// requests, as the unit or cache above sent them), `dram`,
-    /// `controller`, `photon_gatherer`, `host`.
-    pub name: &'static str,
-    /// Of what: `hits`, `misses` (a cache's), `queue` (the DRAM's queueing
-    /// delay), `eye_rays`, `caustic_gathers`, `importance_gathers`,
-    /// `final_gather_rays` (the controller's), `hash_queue`,
-    /// `indirect_gathers` (the photon gatherer's), `tiles` (the host's).
-    pub of: &'static str,
-    #[serde(flatten)]
-    pub summary: LatencySummary,
-}
-
-/// `(unit, what, log)`: the distributions one unit keeps.
-pub type UnitLatencies<'a> = Vec<(&'static str, &'static str, &'a LatencyLog)>;
-
-/// A sentence on the bottleneck unit's memory latencies, if it has a cache
-/// whose requests were measured: how long its hits and misses take, how
-/// the L2 (if there is one) answers the L1s' misses, and how much of the
-/// misses' time the DRAM queue adds.
-pub fn bottleneck_note(
-    latencies: &[LatencyReport],
-    chip: Option<u32>,
-    cache: &str,
-) -> Option<String> {
-    let find = |unit: &str, what: &str| {
-        latencies
-            .iter()
-            .find(|l| l.chip == chip && l.name == unit && l.of == what && l.summary.count > 0)
-    };
-    let misses = find(cache, "misses")?;
-    let hits = find(cache, "hits");
-    let queue = find("dram", "queue");
-    let mut s = format!(
-        "Its {} misses take {} cycles at the median and {} at p99 (max {})",
-        cache, misses.summary.p50_cycles, misses.summary.p99_cycles, misses.summary.max_cycles
-    );
-    if let Some(h) = hits {
-        s.push_str(&format!(
-            ", its hits {} at the median and {} at p99",
-            h.summary.p50_cycles, h.summary.p99_cycles
-        ));
-    }
-    if let (Some(h), Some(m)) = (find("l2", "hits"), find("l2", "misses")) {
-        let share = m.summary.count as f64 / (h.summary.count + m.summary.count) as f64;
-        s.push_str(&format!(
-            "; the l2 answers the L1s' misses in {} cycles at the median when it hits and {} when \
-             it misses ({:.0}% of them)",
-            h.summary.p50_cycles,
-            m.summary.p50_cycles,
-            100.0 * share
-        ));
-    }
-    if let Some(q) = queue {
-        s.push_str(&format!(
-            "; DRAM requests queue {} cycles at the median and {} at p99",
-            q.summary.p50_cycles, q.summary.p99_cycles
-        ));
-    }
-    s.push('.');
-    Some(s)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn linear_and_tail_merge_into_one_distribution() {
-        let mut log = LatencyLog::new(16);
-        for v in 0..10 {
-            log.record(v);
-        }
-        log.record(1000);
-        log.record(123_456);
-        let s = log.summary();
-        assert_eq!(s.count, 12);
-        assert_eq!(s.p50_cycles, 5);
-        // The max exactly, however long.
-        assert_eq!(s.max_cycles, 123_456);
-    }
+    use crate::chip::latency::CACHE_BELOW;
 
     #[test]
     fn a_request_is_a_hit_or_a_miss_by_its_answer() {
@@ -629,19 +338,6 @@ mod tests {
         assert_eq!(m.logs[1].summary().max_cycles, 3);
         // Every request answered: the window is empty.
         assert!(m.sent.is_empty());
-    }
-
-    #[test]
-    fn merged_logs_hold_both_samples() {
-        let (mut a, mut b) = (LatencyLog::new(8), LatencyLog::new(8));
-        a.record(3);
-        a.record(5000);
-        b.record(3);
-        b.record(7);
-        b.record(90_000);
-        a.merge(&b);
-        let s = a.summary();
-        assert_eq!((s.count, s.p50_cycles, s.max_cycles), (5, 7, 90_000));
     }
 
     #[test]
