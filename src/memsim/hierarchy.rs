@@ -1,10 +1,14 @@
 //! Memory mode's caches: the ray and photon caches, the optional L2 and
 //! the DRAM bytes below them, fed one read at a time.
 
-use super::MAX_LAYOUT_BYTES;
 use crate::config::Config;
 use crate::invariants::Check;
 use crate::memory::{DataKind, Layout, TagStore};
+
+/// A read is kept as its address in 4-byte words (every record size and
+/// region start is a multiple of 4); its kind follows from the layout.
+/// Memory mode therefore needs a layout under this many bytes.
+pub const MAX_LAYOUT_BYTES: u64 = 4 << 32;
 
 pub(super) fn pack(address: u64) -> u32 {
     debug_assert!(address.is_multiple_of(4) && address < MAX_LAYOUT_BYTES);

@@ -49,6 +49,7 @@ use crate::photon::{KnnScratch, PhotonMaps};
 use crate::render::functional::{Resolved, Tile, Work, render_tile_observed, tiles};
 use crate::render::reorder::ReorderStorage;
 use crate::scene::Scene;
+pub use hierarchy::MAX_LAYOUT_BYTES;
 use hierarchy::{CacheCounts, Hierarchy, L2, PHOTON, RAY};
 pub use memory_report::{MemoryCacheReport, MemoryDramReport, MemoryReport};
 use read_log::{HeldGather, ReadLog, TileRun};
@@ -57,11 +58,6 @@ use read_log::{HeldGather, ReadLog, TileRun};
 /// (12), map and k (4), and the frame-order sequence number (4), as
 /// [`HeldGather`] stores it.
 pub const HELD_GATHER_BYTES: u64 = 20;
-
-/// A read is kept as its address in 4-byte words (every record size and
-/// region start is a multiple of 4); its kind follows from the layout.
-/// Memory mode therefore needs a layout under this many bytes.
-pub const MAX_LAYOUT_BYTES: u64 = 4 << 32;
 
 /// The outputs of a memory-mode run.
 pub struct MemoryRun {

@@ -1,51 +1,9 @@
 //! The bottleneck rule: which unit bounds the frame, what bounds it, and
 //! the configuration keys whose change should help most.
 
-use serde::Serialize;
-
-use super::{CacheReport, DramReport, UnitReport};
+use super::numbers::{Bottleneck, BottleneckKind, CacheReport, DramReport, UnitReport};
 use crate::chip::state::UnitState;
 use crate::config::key_name;
-
-/// What bounds the bottleneck unit, in one word a table can group by.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
-#[serde(rename_all = "kebab-case")]
-pub enum BottleneckKind {
-    /// Its pipelines are busy: more of them would help.
-    Compute,
-    /// Its work waits on memory with the DRAM bus at least 60% busy.
-    MemoryBandwidth,
-    /// Its work waits on memory with the DRAM bus less busy: the time of
-    /// each access, not the bandwidth, holds it back.
-    MemoryLatency,
-}
-
-#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
-pub struct Bottleneck {
-    /// The chip of the unit.
-    pub chip: Option<u32>,
-    /// The compute unit that most often computes or waits on memory.
-    pub unit: &'static str,
-    /// What bounds it: `compute`, `memory-bandwidth` or `memory-latency`
-    /// (the rule is in the summary's last clause).
-    pub kind: BottleneckKind,
-    /// The state that dominates the unit's non-idle time.
-    pub state: &'static str,
-    /// [fraction of all cycles] The unit's time in that state.
-    pub fraction: f64,
-    /// The configuration keys whose change should help most, one of which
-    /// `pmsim sensitivity` should rank first; empty when the counters cannot
-    /// tell.
-    pub levers: Vec<&'static str>,
-    /// All of the above as a sentence, with the advice.
-    pub summary: String,
-    /// The latencies behind it: how long the unit's cache hits and misses
-    /// took (p50, p99, max), how the L2 answered the L1s' misses, and the
-    /// DRAM queue's share; absent when the unit has no cache or its cache
-    /// was never missed.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub latency: Option<String>,
-}
 
 /// What `pmsim sensitivity` can make larger for each unit: its compute
 /// key, and its cache with that cache's size key.

@@ -1,6 +1,6 @@
 //! `report.md`: the timing report as tables a person reads.
 
-use super::Report;
+use super::numbers::Report;
 use crate::table::Table;
 
 impl Report {
