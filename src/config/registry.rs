@@ -18,6 +18,9 @@
 //!
 //! The upper bounds keep a typo from exhausting memory or running for
 //! days; each is far beyond what a useful run needs.
+//!
+//! The file is long because it is one table of every key: split by
+//! section, the table would no longer be the one place a key is declared.
 
 use std::fmt;
 use std::sync::LazyLock;

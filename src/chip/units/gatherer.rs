@@ -21,13 +21,11 @@
 //!   irradiance-cache decision and pdfs, a caustic result the decision,
 //!   an indirect gather only its own pixel's resolve.
 //!
-//! Measured on the default scene, round-robin is the faster: 37.47 ms
-//! against 37.62 ms per frame at 64x64 (+0.4% for priority), 84.97 against
-//! 85.91 ms at 128x128 (+1.1%). Priority leaves the engines starved more
-//! often: a tile's gathers at `x` take the free contexts in a burst and
-//! pause the other tile's indirect gathers, while finishing them early
-//! gains little, since the tile then waits for the controller's datapath.
-//! `docs/architecture.md` has the commands and the table.
+//! Round-robin is the faster on the default scene: priority leaves the
+//! engines starved more often, since a tile's gathers at `x` take the free
+//! contexts in a burst and pause the other tile's indirect gathers
+//! (`docs/results.md`, "The photon gatherer's arbitration", has the
+//! measurement).
 //!
 //! The hashed queues are drained one at a time: a queue that fills is
 //! drained whole, in the order queues filled; when no queue is full and
