@@ -194,8 +194,26 @@ fn a_closed_pipe_ends_every_command_quietly() {
     use std::os::unix::process::ExitStatusExt;
     use std::process::Stdio;
     let dir = temp_dir("outputs-pipe");
-    let run = small_run_in(&dir);
+    // Two chips, so that each comparison prints more than a pipe holds
+    // (64 KiB: about 100 KiB of JSON, 120 KiB of text). With less, a
+    // command scheduled before the pipe closes can write it all and exit.
+    let run = dir.join("run");
+    let sets: Vec<&str> = SMALL.iter().copied().chain(["chips=2"]).collect();
+    let r = pmsim(&with_sets(
+        &["run", "--quiet", "--out", run.to_str().unwrap()],
+        &sets,
+    ));
+    assert!(r.status.success(), "{}", stderr(&r));
     let run = run.to_str().unwrap();
+    for json in [true, false] {
+        let args = if json {
+            vec!["compare", "--json", run, run]
+        } else {
+            vec!["compare", run, run]
+        };
+        let printed = pmsim(&args).stdout.len();
+        assert!(printed > 64 * 1024, "{args:?} prints only {printed} bytes");
+    }
     let commands: [&[&str]; 6] = [
         &["compare", "--json", run, run],
         &["compare", run, run],
