@@ -7,7 +7,7 @@
 //! The checks of each mode: every mode writes every pixel exactly once
 //! ([`PixelWrites`]) and only finite pixels ([`finite_image`]); memory mode adds its caches ([`crate::memsim`]); the
 //! chip model adds its FIFOs, memory channels, caches, DRAM and unit states
-//! ([`crate::chip::observers::invariants`]).
+//! ([`crate::chip::observers::conservation`]).
 
 use std::collections::BTreeMap;
 

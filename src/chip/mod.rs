@@ -42,7 +42,7 @@ pub mod world;
 
 use world::World;
 
-use observers::{invariants, perfetto, report, trace, waveform};
+use observers::{conservation, perfetto, report, trace, waveform};
 use units::controller;
 
 use crate::config::Config;
@@ -297,7 +297,7 @@ pub fn simulate_with(
     let mut work = system.host.work.clone();
     work.add_photons(maps);
     let report = report::Report::new(&system, &work);
-    let invariants = invariants::checks(&system, stopped.is_none());
+    let invariants = conservation::checks(&system, stopped.is_none());
     Ok(Simulation {
         width: config.image.width,
         height: config.image.height,

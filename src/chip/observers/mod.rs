@@ -1,9 +1,10 @@
 //! What watches a run and writes it down: the trace, the Perfetto
 //! timeline, the waveforms, the report with its latency distributions, and
-//! the invariants checked at its end. None of them changes the run.
+//! the invariants checked at its end (`conservation`: the chip's
+//! conservation laws). None of them changes the run.
 
+pub mod conservation;
 pub mod distributions;
-pub mod invariants;
 pub mod perfetto;
 pub mod report;
 pub mod trace;

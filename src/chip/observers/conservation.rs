@@ -1,4 +1,5 @@
-//! The chip model's invariants (see [`crate::invariants`]), checked from
+//! The chip model's invariants, its conservation laws (see
+//! [`crate::invariants`]), checked from
 //! the counters the units and FIFOs keep. Each compares counts that
 //! different code increments: a FIFO's pushes against its pops, a cache's
 //! lookups against the requests its channels delivered, the bytes a cache
