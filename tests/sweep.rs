@@ -427,3 +427,65 @@ fn resume_skips_complete_points_and_collect_tables_any_run_folders() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// An experiment killed part way goes on with `--resume`: the runs whose
+/// report is complete with the same configuration are not run again, and
+/// its table is the same as a whole run's.
+#[test]
+fn a_resumed_experiment_runs_only_what_is_missing() {
+    let dir = temp_dir("experiment-resume");
+    let out = dir.join("orders");
+    let experiment = |extra: &[&str]| {
+        let mut args = vec!["experiment", "orders", "--out", out.to_str().unwrap()];
+        args.extend([
+            "--jobs",
+            "2",
+            "--set",
+            "image.width=8",
+            "--set",
+            "image.height=8",
+        ]);
+        args.extend([
+            "--set",
+            "photons.global=2000",
+            "--set",
+            "final_gather.rays=8",
+        ]);
+        args.extend(extra);
+        crate::common::pmsim(&args)
+    };
+    let r = experiment(&[]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let table = |md: &str| -> Vec<String> {
+        md.lines()
+            .filter(|l| l.starts_with('|'))
+            .map(str::to_string)
+            .collect()
+    };
+    let whole = table(&std::fs::read_to_string(out.join("results.md")).unwrap());
+    let kept = out.join("reorder.order=naive/report.json");
+    let before = (
+        read(&kept),
+        std::fs::metadata(&kept).unwrap().modified().unwrap(),
+    );
+    // As if killed while the hashed order ran: its folder has no report.
+    std::fs::remove_file(out.join("reorder.order=hashed/report.json")).unwrap();
+    std::fs::remove_file(out.join("results.md")).unwrap();
+    let r = experiment(&["--resume"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let runs = whole.len() - 2; // the table's header and rule
+    let said = format!(
+        "resuming: {} of {runs} runs are complete with the same configuration; 1 to run",
+        runs - 1
+    );
+    assert!(stdout(&r).contains(&said), "{}", stdout(&r));
+    let after = (
+        read(&kept),
+        std::fs::metadata(&kept).unwrap().modified().unwrap(),
+    );
+    assert!(before == after, "a complete run ran again");
+    assert_eq!(
+        table(&std::fs::read_to_string(out.join("results.md")).unwrap()),
+        whole
+    );
+}

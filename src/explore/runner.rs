@@ -13,6 +13,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::Value;
 
 use crate::error::Error;
 use crate::{interrupt, output};
@@ -339,4 +340,44 @@ mod tests {
         assert_eq!(long.len(), 197);
         assert_eq!(long, point_name(&[a("k", &"x".repeat(300))]));
     }
+}
+
+/// Those of `points` that a resumed sweep or experiment runs again: all
+/// but the points whose folder in `out` holds a complete report (no
+/// `error.txt`) of this pmsim's format, `base`'s mode, and the
+/// configuration and scene the point would run now (by their SHA-256 in
+/// the report's provenance).
+pub fn unfinished(base: &RunBase, out: &Path, points: Vec<Point>) -> Result<Vec<Point>, Error> {
+    let scene = crate::run::setup::load_scene(base.scene.as_deref())?;
+    let scene_sha256 =
+        crate::run::provenance::Provenance::new(base.scene.as_deref(), None, None, "")?
+            .scene
+            .sha256;
+    let done = |p: &Point| -> bool {
+        let dir = out.join(&p.name);
+        if dir.join(ERROR_FILE).exists() {
+            return false;
+        }
+        let Ok(report) = super::read_report(&dir) else {
+            return false;
+        };
+        let sets: Vec<String> = base.sets.iter().chain(&p.sets).cloned().collect();
+        // A point whose configuration does not build runs, to fail as itself.
+        let Ok(config) = crate::run::setup::build_config(
+            &scene,
+            base.preset.as_deref(),
+            base.config.as_deref(),
+            &sets,
+        ) else {
+            return false;
+        };
+        let config_sha256 = crate::run::provenance::sha256_hex(config.to_toml().as_bytes());
+        let provenance = &report["provenance"];
+        report["complete"] == Value::Bool(true)
+            && report["schema_version"] == crate::run::report::SCHEMA_VERSION
+            && report["mode"] == base.mode.as_str()
+            && provenance["config_sha256"] == config_sha256.as_str()
+            && provenance["scene"]["sha256"] == scene_sha256.as_str()
+    };
+    Ok(points.into_iter().filter(|p| !done(p)).collect())
 }

@@ -40,6 +40,11 @@ pub struct ExperimentArgs {
     /// box) instead of the experiment's own (not for `scenes`).
     #[arg(long)]
     pub scene: Option<String>,
+    /// Skip the runs whose folder in --out already holds a complete report
+    /// of the same configuration and scene (an experiment interrupted or
+    /// killed part way goes on where it stopped).
+    #[arg(long)]
+    pub resume: bool,
 }
 
 impl ExperimentArgs {
@@ -174,10 +179,23 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             runs.push((reference, vec![point]));
         }
         runs.push((base, points));
-        for (base, points) in &runs {
+        for (base, points) in runs {
+            let points = if args.resume {
+                let all = points.len();
+                let left = runner::unfinished(&base, &out, points)?;
+                println!(
+                    "resuming: {} of {all} runs are complete with the same configuration; {} to run",
+                    all - left.len(),
+                    left.len()
+                );
+                outcomes.extend(std::iter::repeat_n(Outcome::Ok, all - left.len()));
+                left
+            } else {
+                points
+            };
             for (p, o) in points
                 .iter()
-                .zip(runner::run_points(&exe, base, &out, points, jobs)?)
+                .zip(runner::run_points(&exe, &base, &out, &points, jobs)?)
             {
                 if let Outcome::Failed { message, .. } = &o {
                     failed.push(format!("{}: {message}", p.name));

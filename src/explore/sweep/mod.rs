@@ -10,9 +10,7 @@ mod summary;
 
 use std::path::{Path, PathBuf};
 
-use serde_json::Value;
-
-use super::runner::{self, BaseArgs, ERROR_FILE, Point};
+use super::runner::{self, BaseArgs, Point};
 use crate::error::Error;
 use crate::output;
 use charts::write_plots;
@@ -145,7 +143,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     let mut points: Vec<Point> = file.points().into_iter().map(|(p, _)| p).collect();
     if args.resume {
         let all = points.len();
-        points = points_to_resume(&file, &out, points)?;
+        points = runner::unfinished(&file.base, &out, points)?;
         println!(
             "resuming: {} of {all} points are complete with the same configuration; {} to run",
             all - points.len(),
@@ -194,46 +192,6 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         ));
     }
     summary.into_result(&out)
-}
-
-/// Those of `points` that `--resume` runs again: all but the points whose
-/// folder in `out` holds a complete report (no `error.txt`) of this pmsim's
-/// format, the sweep's mode, and the configuration and scene the point
-/// would run now (by their SHA-256 in the report's provenance).
-fn points_to_resume(file: &SweepFile, out: &Path, points: Vec<Point>) -> Result<Vec<Point>, Error> {
-    let base = &file.base;
-    let scene = crate::run::setup::load_scene(base.scene.as_deref())?;
-    let scene_sha256 =
-        crate::run::provenance::Provenance::new(base.scene.as_deref(), None, None, "")?
-            .scene
-            .sha256;
-    let done = |p: &Point| -> bool {
-        let dir = out.join(&p.name);
-        if dir.join(ERROR_FILE).exists() {
-            return false;
-        }
-        let Ok(report) = super::read_report(&dir) else {
-            return false;
-        };
-        let sets: Vec<String> = base.sets.iter().chain(&p.sets).cloned().collect();
-        // A point whose configuration does not build runs, to fail as itself.
-        let Ok(config) = crate::run::setup::build_config(
-            &scene,
-            base.preset.as_deref(),
-            base.config.as_deref(),
-            &sets,
-        ) else {
-            return false;
-        };
-        let config_sha256 = crate::run::provenance::sha256_hex(config.to_toml().as_bytes());
-        let provenance = &report["provenance"];
-        report["complete"] == Value::Bool(true)
-            && report["schema_version"] == crate::run::report::SCHEMA_VERSION
-            && report["mode"] == base.mode.as_str()
-            && provenance["config_sha256"] == config_sha256.as_str()
-            && provenance["scene"]["sha256"] == scene_sha256.as_str()
-    };
-    Ok(points.into_iter().filter(|p| !done(p)).collect())
 }
 
 /// Build `sweep.csv`, `summary.md` and `plots/` from the folders of `dir`.
