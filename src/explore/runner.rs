@@ -321,27 +321,6 @@ pub fn run_points(
         .collect()
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn point_names_are_safe_and_deterministic() {
-        let a = |k: &str, v: &str| (k.to_string(), v.to_string());
-        assert_eq!(
-            point_name(&[
-                a("memory.photon_cache_kib", "64"),
-                a("memory.dram_gbps", "12.8")
-            ]),
-            "memory.photon_cache_kib=64__memory.dram_gbps=12.8"
-        );
-        assert_eq!(point_name(&[a("sampling", "a/b c")]), "sampling=a_b_c");
-        let long = point_name(&[a("k", &"x".repeat(300))]);
-        assert_eq!(long.len(), 197);
-        assert_eq!(long, point_name(&[a("k", &"x".repeat(300))]));
-    }
-}
-
 /// Those of `points` that a resumed sweep or experiment runs again: all
 /// but the points whose folder in `out` holds a complete report (no
 /// `error.txt`) of this pmsim's format, `base`'s mode, and the
@@ -380,4 +359,25 @@ pub fn unfinished(base: &RunBase, out: &Path, points: Vec<Point>) -> Result<Vec<
             && provenance["scene"]["sha256"] == scene_sha256.as_str()
     };
     Ok(points.into_iter().filter(|p| !done(p)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn point_names_are_safe_and_deterministic() {
+        let a = |k: &str, v: &str| (k.to_string(), v.to_string());
+        assert_eq!(
+            point_name(&[
+                a("memory.photon_cache_kib", "64"),
+                a("memory.dram_gbps", "12.8")
+            ]),
+            "memory.photon_cache_kib=64__memory.dram_gbps=12.8"
+        );
+        assert_eq!(point_name(&[a("sampling", "a/b c")]), "sampling=a_b_c");
+        let long = point_name(&[a("k", &"x".repeat(300))]);
+        assert_eq!(long.len(), 197);
+        assert_eq!(long, point_name(&[a("k", &"x".repeat(300))]));
+    }
 }
