@@ -62,9 +62,10 @@ use crate::chip::unit::{
 use crate::config::Config;
 use crate::memory::DataKind;
 use crate::render::accumulate::{HitPointState, RecordSlots};
-use crate::render::final_gather::FinalGatherRay;
+use crate::config::Binning;
+use crate::render::final_gather::{BinPasses, FinalGatherRay};
 use crate::render::functional::{
-    FinalGatherPlan, Tile, Work, path_id, plan_final_gathers, tile_pixels,
+    Tile, TileRecords, Work, decide_tile, order_rays, path_id, tile_pixels, tile_records,
 };
 use crate::render::importance::{
     EnergyTable, brdf_sample_count, cdf_search_steps, distributions_built,
@@ -159,11 +160,11 @@ struct TileRecord {
     tables_held: u64,
     /// Entries of the interpolation lists, from the decision to the resolve.
     interpolation_terms: u64,
-    /// Final-gather rays in direction-bin order, and how many were sent.
-    rays: Vec<FinalGatherRay>,
-    /// [rays] What the direction bins hold as each ray of `rays` is sent.
-    binned: Vec<u32>,
-    rays_sent: usize,
+    /// Where the final-gather rays come from, once decided.
+    rays: TileRays,
+    /// Records whose pdfs are held, from the decision until the tile's
+    /// last direction is drawn (times the distributions each builds).
+    pdfs_held: u64,
     rays_outstanding: u32,
     slots: Vec<RecordSlots>,
     pixels: Vec<(u32, crate::math::Color)>,
@@ -171,6 +172,25 @@ struct TileRecord {
     write_address: u64,
     writes_outstanding: u32,
     work: Work,
+}
+
+/// A tile's final-gather rays on the datapath (`reorder.binning`).
+enum TileRays {
+    /// Not decided yet.
+    Undecided,
+    /// `sort`: drawn once, in direction-bin order, with what the bins
+    /// hold as each is sent, and how many were sent.
+    Sorted {
+        rays: Vec<FinalGatherRay>,
+        binned: Vec<u32>,
+        sent: usize,
+    },
+    /// `regenerate`: one pass per bin over the records, and the next ray
+    /// the passes found (drawn, waiting for room in the link).
+    Passes {
+        passes: Box<BinPasses>,
+        next: Option<FinalGatherRay>,
+    },
 }
 
 /// What the tile datapath is doing.
@@ -192,6 +212,10 @@ pub struct ControllerStats {
     pub datapath_busy_cycles: u64,
     /// [bytes] Frame-buffer bytes the finished tiles wrote.
     pub tile_bytes_written: u64,
+    /// Final-gather directions drawn (every pass's, under `regenerate`).
+    pub directions_drawn: u64,
+    /// [cycles] Datapath cycles of drawing them.
+    pub draw_cycles: u64,
 }
 
 /// What the tile datapath did in a cycle.
@@ -495,8 +519,7 @@ impl Controller {
                 if until > now + 1 {
                     return waiting;
                 }
-                let first = self.record(slot).rays.first().copied();
-                let draw = first.map_or(1, |ray| self.draw_cycles(&ray, c));
+                let draw = self.next_draw(slot, world).max(1);
                 self.datapath = Datapath::Drawing(slot, now + draw);
                 DatapathStep::Moved
             }
@@ -513,10 +536,8 @@ impl Controller {
                     return waiting;
                 }
                 let spp = config.eye.samples_per_pixel;
-                let r = self.record(slot);
-                let Some(&ray) = r.rays.get(r.rays_sent) else {
-                    r.phase = Phase::Gathering;
-                    self.datapath = Datapath::Free;
+                let Some(ray) = self.record(slot).rays.waiting() else {
+                    self.finish_drawing(slot);
                     return DatapathStep::Moved;
                 };
                 if !ports.final_gather_rays.can_push(now) {
@@ -538,59 +559,97 @@ impl Controller {
                     .final_gather_rays
                     .push(now, request)
                     .expect("checked not full");
-                r.rays_sent += 1;
                 r.rays_outstanding += 1;
-                match r.rays.get(r.rays_sent).copied() {
-                    None => {
-                        r.phase = Phase::Gathering;
-                        self.datapath = Datapath::Free;
-                    }
-                    Some(next) => {
-                        let draw = self.draw_cycles(&next, c);
-                        self.datapath = Datapath::Drawing(slot, now + draw);
-                    }
+                r.rays.sent();
+                let draw = self.next_draw(slot, world);
+                if draw == 0 {
+                    // Nothing left to draw: the last ray is out.
+                    self.finish_drawing(slot);
+                } else {
+                    self.datapath = Datapath::Drawing(slot, now + draw);
                 }
                 DatapathStep::Moved
             }
         }
     }
 
-    /// [cycles] Drawing `ray`: its direction and weights, and the cdf
-    /// search if it comes from the table.
-    fn draw_cycles(&self, ray: &FinalGatherRay, c: &crate::chip::config::ControllerConfig) -> u64 {
-        let steps = if ray.sample < self.brdf_samples {
-            0
-        } else {
-            self.cdf_steps
-        };
-        c.ray_cycles as u64 + steps * c.cdf_cycles_per_step as u64
+    /// All of `slot`'s rays are drawn and sent: its pdfs are freed.
+    fn finish_drawing(&mut self, slot: Slot) {
+        let r = self.record(slot);
+        r.phase = Phase::Gathering;
+        r.pdfs_held = 0;
+        self.datapath = Datapath::Free;
     }
 
-    /// Irradiance-cache decisions and the rays of a tile, in direction-bin
-    /// order (the functional renderer's glue). Returns the comparisons the
-    /// decision made and the record count.
+    /// [cycles] Draw `slot`'s next ray: the cycles until it may be sent
+    /// (the draws the passes drop on the way included), or, with no ray
+    /// left, those of the draws after the last one (0: none).
+    fn next_draw(&mut self, slot: Slot, world: &World) -> u64 {
+        let c = &world.config.controller;
+        let r = self.records[slot as usize].as_mut().expect("a live record");
+        let (cycles, drawn) = match &mut r.rays {
+            TileRays::Undecided => unreachable!("drawing follows the decision"),
+            TileRays::Sorted { rays, sent, .. } => match rays.get(*sent) {
+                Some(ray) => {
+                    let table = ray.sample >= self.brdf_samples;
+                    (self.draws_cycles(table as u64, 1, c), 1)
+                }
+                None => (0, 0),
+            },
+            TileRays::Passes { passes, next } => {
+                let (ray, draws) = passes.next_ray(world.scene);
+                *next = ray;
+                (self.draws_cycles(draws.table, draws.total(), c), draws.total())
+            }
+        };
+        self.stats.directions_drawn += drawn;
+        self.stats.draw_cycles += cycles;
+        cycles
+    }
+
+    /// [cycles] Drawing `draws` directions, `from_table` of them from the
+    /// table: each its direction and weights, and those from the table
+    /// the cdf's search.
+    fn draws_cycles(
+        &self,
+        from_table: u64,
+        draws: u64,
+        c: &crate::chip::config::ControllerConfig,
+    ) -> u64 {
+        draws * c.ray_cycles as u64 + from_table * self.cdf_steps * c.cdf_cycles_per_step as u64
+    }
+
+    /// Irradiance-cache decisions and the records of a tile, then where
+    /// its rays come from: the passes over the records (`regenerate`), or
+    /// the rays drawn and sorted (`sort`; the functional renderer's glue).
+    /// Returns the comparisons the decision made and the record count.
     fn decide(&mut self, slot: Slot, world: &World) -> (u64, u64) {
+        let (scene, config) = (world.scene, world.config);
+        let distributions = distributions_built(config.sampling) as u64;
         let r = self.record(slot);
-        let FinalGatherPlan {
-            rays,
-            binned,
-            slots,
-            records,
-            comparisons,
-        } = plan_final_gathers(
-            world.scene,
-            world.config,
-            &mut r.points,
-            &r.ravg,
-            &r.tables,
-            &mut r.work,
-        );
-        r.rays = rays;
-        r.binned = binned;
+        let comparisons = decide_tile(&mut r.points, &r.ravg, config);
+        let TileRecords { draws, slots } = tile_records(config, &r.points, &r.tables, &mut r.work);
+        let records = draws.len() as u64;
+        r.rays = match config.reorder.binning {
+            Binning::Regenerate => TileRays::Passes {
+                passes: Box::new(BinPasses::new(config, draws, config.reorder.bins())),
+                next: None,
+            },
+            Binning::Sort => {
+                let (rays, binned) = order_rays(scene, config, draws);
+                TileRays::Sorted {
+                    rays,
+                    binned,
+                    sent: 0,
+                }
+            }
+        };
         r.slots = slots;
-        // The energy tables are consumed by the pdfs.
+        // The energy tables are consumed by the pdfs, held until the
+        // tile's directions are all drawn.
         r.tables = Vec::new();
         r.tables_held = 0;
+        r.pdfs_held = records * distributions;
         r.interpolation_terms = r
             .points
             .iter()
@@ -613,13 +672,11 @@ impl Controller {
                 _ => {
                     let received = (r.eye_sent - r.eye_outstanding) as u64;
                     received * (HIT_RECORD_BYTES + POINT_RESULT_BYTES)
-                        + r.tables_held * cells * TABLE_CELL_BYTES
+                        + (r.tables_held + r.pdfs_held) * cells * TABLE_CELL_BYTES
                         + r.interpolation_terms * INTERPOLATION_ENTRY_BYTES
                 }
             };
-            // The bins' contents as the next ray leaves (bounded bins emit a
-            // bin when it fills, so they hold less than the unsent rays).
-            rays += r.binned.get(r.rays_sent).copied().unwrap_or(0) as u64 * BINNED_RAY_BYTES;
+            rays += r.rays.binned() as u64 * BINNED_RAY_BYTES;
         }
         let pending = self
             .pending_gathers
@@ -773,6 +830,36 @@ impl Controller {
     }
 }
 
+impl TileRays {
+    /// The ray to send next, drawn already.
+    fn waiting(&self) -> Option<FinalGatherRay> {
+        match self {
+            TileRays::Undecided => None,
+            TileRays::Sorted { rays, sent, .. } => rays.get(*sent).copied(),
+            TileRays::Passes { next, .. } => *next,
+        }
+    }
+
+    /// The waiting ray was sent.
+    fn sent(&mut self) {
+        match self {
+            TileRays::Undecided => unreachable!("a ray was waiting"),
+            TileRays::Sorted { sent, .. } => *sent += 1,
+            TileRays::Passes { next, .. } => *next = None,
+        }
+    }
+
+    /// [rays] What the direction bins hold as the next ray leaves (bounded
+    /// bins emit a bin when it fills, so they hold less than the unsent
+    /// rays; regenerated bins hold none).
+    fn binned(&self) -> u32 {
+        match self {
+            TileRays::Sorted { binned, sent, .. } => binned.get(*sent).copied().unwrap_or(0),
+            TileRays::Undecided | TileRays::Passes { .. } => 0,
+        }
+    }
+}
+
 impl TileRecord {
     fn new(a: TileAssignment, spp: u32, width: u32) -> Self {
         let t = a.tile;
@@ -806,9 +893,8 @@ impl TileRecord {
             tables: vec![None; n],
             tables_held: 0,
             interpolation_terms: 0,
-            rays: Vec::new(),
-            binned: Vec::new(),
-            rays_sent: 0,
+            rays: TileRays::Undecided,
+            pdfs_held: 0,
             rays_outstanding: 0,
             slots: Vec::new(),
             pixels: Vec::new(),
@@ -998,10 +1084,22 @@ mod tests {
     /// A 4x1 tile of real hit points, answered by mock neighbours (the ray
     /// caster and the photon gatherer compute the functional results at
     /// once, every final-gather ray misses): the datapath's cycles are the
-    /// cost formula, term by term, with a distinct cost for each operation.
+    /// cost formula, term by term, with a distinct cost for each operation,
+    /// under both binnings. Regenerated, every pass draws every record's
+    /// directions again, so the draws are `bins` times the sorted ones and
+    /// a ray goes when the draws of its pass up to it are done.
     #[test]
     fn the_datapath_costs_follow_the_work() {
+        for binning in ["sort", "regenerate"] {
+            datapath_costs_follow_the_work(binning);
+        }
+    }
+
+    fn datapath_costs_follow_the_work(binning: &str) {
+        let binning_key = format!("reorder.binning={binning}");
         let bench = Bench::new(&[
+            &binning_key,
+            "reorder.direction_bins=3",
             "image.width=32",
             "image.height=32",
             "tile.size=4",
@@ -1059,9 +1157,12 @@ mod tests {
                 (g.ravg, Some(g.table))
             })
             .unzip();
-        let plan = plan_final_gathers(
+        // The rays and their order, as the sorting renderer gives them.
+        let mut sorting = config.clone();
+        sorting.reorder.binning = Binning::Sort;
+        let plan = crate::render::functional::plan_final_gathers(
             world.scene,
-            config,
+            &sorting,
             &mut points,
             &ravg,
             &tables,
@@ -1153,7 +1254,44 @@ mod tests {
             }
         }
         assert!(finished);
-        let ray_cycles: u64 = plan.rays.iter().map(|r| draw(r.sample)).sum();
+        // When each ray may go, counted from the decision's end: sorted,
+        // its own draw after the one before; regenerated, pass by pass (a
+        // pass per bin over the records in order, each drawing all of a
+        // record's samples), the draws since the last ray sent.
+        let bins = 3;
+        let mut gaps: Vec<u64> = Vec::new();
+        let ray_cycles: u64 = if binning == "sort" {
+            gaps.extend(plan.rays.iter().map(|r| draw(r.sample)));
+            gaps.iter().sum()
+        } else {
+            let mut record_points: Vec<u32> = plan.rays.iter().map(|r| r.point).collect();
+            record_points.sort();
+            record_points.dedup();
+            assert_eq!(record_points.len() as u64, plan.records);
+            let mut since = 0;
+            let mut total = 0;
+            for bin in 0..bins {
+                for &point in &record_points {
+                    for sample in 0..4 {
+                        since += draw(sample);
+                        total += draw(sample);
+                        let ray = plan
+                            .rays
+                            .iter()
+                            .find(|r| r.point == point && r.sample == sample);
+                        if ray.is_some_and(|r| {
+                            crate::render::reorder::direction_bin(r.direction, bins) == bin
+                        }) {
+                            gaps.push(since);
+                            since = 0;
+                        }
+                    }
+                }
+            }
+            assert_eq!(controller.stats.directions_drawn, bins as u64 * plan.records * 4);
+            total
+        };
+        assert_eq!(controller.stats.draw_cycles, ray_cycles);
         assert_eq!(
             controller.stats.datapath_busy_cycles,
             decide + ray_cycles + resolve
@@ -1166,8 +1304,9 @@ mod tests {
         assert_eq!(sent.iter().map(|s| s.1).collect::<Vec<_>>(), samples);
         let start = last_gather_read.expect("all gathers answered") + 1;
         let mut at = start + decide - 1;
-        for &(cycle, sample) in &sent {
-            at += draw(sample);
+        assert_eq!(gaps.len(), sent.len());
+        for (&(cycle, sample), gap) in sent.iter().zip(gaps) {
+            at += gap;
             assert_eq!(
                 cycle,
                 at + 1,

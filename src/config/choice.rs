@@ -10,7 +10,7 @@
 use serde::Serialize;
 use serde::ser::Impossible;
 
-use super::types::{IrradianceCacheKind, Order, Sampling};
+use super::types::{Binning, IrradianceCacheKind, Order, Sampling};
 use crate::chip::arbiter::Policy;
 use crate::chip::config::{DramModel, DramPart, Kernel};
 use crate::memory::layout::PhotonLayout;
@@ -65,6 +65,7 @@ choice!(Order {
     Both,
     Hilbert
 });
+choice!(Binning { Regenerate, Sort });
 choice!(Policy {
     RoundRobin,
     Priority
@@ -199,6 +200,7 @@ mod tests {
         round_trips::<Sampling>();
         round_trips::<IrradianceCacheKind>();
         round_trips::<Order>();
+        round_trips::<Binning>();
         round_trips::<Policy>();
         round_trips::<KdLayout>();
         round_trips::<PhotonLayout>();

@@ -212,6 +212,29 @@ impl Order {
     }
 }
 
+/// How a tile's final-gather rays reach their direction bins
+/// (`reorder.binning`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Binning {
+    /// The seed's generative binning: one pass per bin over the tile's
+    /// records, each record's directions drawn again from its
+    /// counter-based streams and only those in the pass's bin sent. No
+    /// ray waits; the draws repeat once per bin.
+    Regenerate,
+    /// Drawn once in generation order and appended to their bins, which
+    /// are sent when full (bounded by the bins' share of
+    /// `reorder.storage_kib`) or at the end of the tile.
+    Sort,
+}
+
+impl Binning {
+    /// Its name in `config.toml` ([`super::Choice`]).
+    pub fn name(self) -> &'static str {
+        super::Choice::name(self)
+    }
+}
+
 /// `reorder.*`: the reorderings of the queries and their on-chip storage
 /// (see [`Order`] and the budget methods below).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -219,6 +242,7 @@ impl Order {
 pub struct ReorderConfig {
     pub order: Order,
     pub direction_bins: u32,
+    pub binning: Binning,
     pub hash_queues: u32,
     pub queue_depth: u32,
     /// [KiB] The budget of the direction bins' rays
@@ -257,11 +281,26 @@ impl ReorderConfig {
         }
     }
 
+    /// Whether the bins hold rays: the order bins them and they are sorted
+    /// into the bins (regenerated bins hold none).
+    pub fn bins_hold_rays(&self) -> bool {
+        self.order.uses_bins() && self.binning == Binning::Sort
+    }
+
+    /// [passes] Passes of the controller over a tile's records: one per
+    /// bin when the bins are regenerated, else one.
+    pub fn generation_passes(&self) -> u32 {
+        match self.binning {
+            Binning::Regenerate => self.bins(),
+            Binning::Sort => 1,
+        }
+    }
+
     /// [bytes] The part of `storage_kib` the direction bins get: `None`
-    /// when the bins are unbounded (`storage_kib` = 0) or the order sorts
-    /// no rays.
+    /// when the bins are unbounded (`storage_kib` = 0), regenerated (they
+    /// hold no rays) or the order sorts no rays.
     pub fn bin_budget_bytes(&self) -> Option<u64> {
-        if self.storage_kib == 0 || !self.order.uses_bins() {
+        if self.storage_kib == 0 || !self.bins_hold_rays() {
             return None;
         }
         let total = self.storage_kib as u64 * 1024;
@@ -318,7 +357,7 @@ impl ReorderConfig {
         let bins = self.bins() as u64 * BINNED_RAY_BYTES * tiles.max(1) as u64;
         let hash = self.queues() as u64 * HASH_ENTRY_BYTES;
         let share = self.bin_storage_share as f64;
-        let bytes = match (self.order.uses_bins(), self.order.uses_hashing()) {
+        let bytes = match (self.bins_hold_rays(), self.order.uses_hashing()) {
             (true, true) => (bins as f64 / share).max(hash as f64 / (1.0 - share)),
             (true, false) => bins as f64,
             (false, true) => hash as f64,
@@ -333,7 +372,7 @@ impl ReorderConfig {
         while kib < 1 << 32 {
             let mut c = self.clone();
             c.storage_kib = kib as u32;
-            let bins_ok = !c.order.uses_bins() || c.bin_depth(tiles).is_some_and(|d| d > 0);
+            let bins_ok = !c.bins_hold_rays() || c.bin_depth(tiles).is_some_and(|d| d > 0);
             let hash_ok = !c.order.uses_hashing() || c.depth() > 0;
             if bins_ok && hash_ok {
                 break;

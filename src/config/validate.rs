@@ -117,19 +117,34 @@ impl Config {
         if reorder.storage_kib == 0 || reorder.storage_kib as u64 >= min {
             return Ok(());
         }
+        // Regenerated bins hold no rays: only the queues have a minimum.
+        let bins = if reorder.bins_hold_rays() {
+            format!(
+                "one {BINNED_RAY_BYTES}-byte ray per direction bin ({} bins) of each of the {tiles} \
+                 tiles in flight and ",
+                reorder.bins()
+            )
+        } else {
+            String::new()
+        };
+        let share = if reorder.bins_hold_rays() && reorder.order.uses_hashing() {
+            format!(
+                ", with {} of the budget to the bins (reorder.bin_storage_share)",
+                reorder.bin_storage_share
+            )
+        } else {
+            String::new()
+        };
         Err(Error::Config {
             key: key_name!(reorder.storage_kib).into(),
             message: format!(
-                "{} KiB is below the minimum of {min} KiB for order `{}`: one {BINNED_RAY_BYTES}-byte \
-                 ray per direction bin ({} bins) of each of the {tiles} tiles in flight and one \
-                 {HASH_ENTRY_BYTES}-byte entry per hashed queue ({} queues), with {} of the budget \
-                 to the bins (reorder.bin_storage_share); give at least {min} KiB, or fewer bins \
-                 or reorder.hash_queues",
+                "{} KiB is below the minimum of {min} KiB for order `{}` (reorder.binning = `{}`): \
+                 {bins}one {HASH_ENTRY_BYTES}-byte entry per hashed queue ({} queues){share}; give \
+                 at least {min} KiB, or fewer bins or reorder.hash_queues",
                 reorder.storage_kib,
                 reorder.order.name(),
-                reorder.bins(),
+                reorder.binning.name(),
                 reorder.queues(),
-                reorder.bin_storage_share,
             ),
         })
     }

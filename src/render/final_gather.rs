@@ -7,8 +7,12 @@
 
 use glam::Vec3;
 
+use crate::config::Config;
 use crate::math::Color;
 use crate::memory::MemoryObserver;
+use crate::render::accumulate::HitPointState;
+use crate::render::importance::{DirectionSampler, EnergyTable, brdf_sample_count};
+use crate::render::reorder::direction_bin;
 use crate::render::{ShadingPoint, trace_through_specular};
 use crate::rng::{Domain, Rng};
 use crate::scene::Scene;
@@ -60,4 +64,174 @@ pub fn trace_final_gather<O: MemoryObserver>(
         throughput: path.throughput,
     });
     (secondary, path.segments)
+}
+
+/// One record's final-gather directions, drawable again: its sampler (the
+/// pdf and cdf the controller builds from the energy table) and the key of
+/// its counter-based stream. Drawing sample `k` always gives the same ray.
+#[derive(Clone, Debug)]
+pub struct RecordDraws {
+    /// The record's hit point in the tile.
+    point: u32,
+    shading: ShadingPoint,
+    sampler: DirectionSampler,
+    /// The stream's key: the record's pixel and eye sample.
+    pixel: u32,
+    eye_sample: u32,
+}
+
+impl RecordDraws {
+    /// The draws of record hit point `index` (`h`, with a hit) from its table.
+    pub fn new(config: &Config, index: u32, h: &HitPointState, table: &EnergyTable) -> Self {
+        let shading = h.point.expect("a record has a hit point");
+        RecordDraws {
+            point: index,
+            shading,
+            sampler: DirectionSampler::new(
+                &shading,
+                table,
+                config.sampling,
+                &config.importance,
+                config.final_gather.rays,
+            ),
+            pixel: h.pixel,
+            eye_sample: h.sample,
+        }
+    }
+
+    /// The record's stream, from its start.
+    fn stream(&self, seed: u64) -> Rng {
+        Rng::new(
+            seed,
+            Domain::FinalGather,
+            self.pixel as u64,
+            self.eye_sample as u64,
+        )
+    }
+
+    /// Sample `k`, the next in `rng` (`None`: it cannot contribute).
+    fn draw(&self, scene: &Scene, k: u32, rng: &mut Rng) -> Option<FinalGatherRay> {
+        self.sampler.sample(k, rng).map(|g| FinalGatherRay {
+            point: self.point,
+            sample: k,
+            origin: self.shading.ray_origin(scene, g.direction),
+            direction: g.direction,
+            weight: g.weight,
+            irradiance_weight: g.irradiance_weight,
+        })
+    }
+
+    /// Every ray of the record, in sample order (one pass, no bins).
+    pub fn all(&self, scene: &Scene, config: &Config) -> Vec<FinalGatherRay> {
+        let mut rng = self.stream(config.seed);
+        (0..config.final_gather.rays)
+            .filter_map(|k| self.draw(scene, k, &mut rng))
+            .collect()
+    }
+}
+
+/// [draws] Directions drawn, by where they came from: the BRDF (no cdf
+/// search) or a cell distribution (a search of its cdf).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Draws {
+    pub brdf: u64,
+    pub table: u64,
+}
+
+impl Draws {
+    pub fn total(&self) -> u64 {
+        self.brdf + self.table
+    }
+}
+
+/// Generative direction binning (`reorder.binning = regenerate`): the
+/// controller's passes over a tile's records, one per direction bin. In
+/// pass `b` every record's directions are drawn again, in sample order,
+/// from the start of its stream, and the rays in bin `b` are sent; the
+/// others are dropped. So no ray waits anywhere, and the rays and their
+/// order are those of a stable sort by bin of the rays drawn once; the
+/// price is `bins` draws of every direction.
+#[derive(Clone, Debug)]
+pub struct BinPasses {
+    records: Vec<RecordDraws>,
+    bins: u32,
+    rays: u32,
+    brdf_samples: u32,
+    seed: u64,
+    /// The cursor: the pass (bin), the record and the sample to draw next.
+    pass: u32,
+    record: usize,
+    sample: u32,
+    rng: Option<Rng>,
+    /// Draws made since the last ray was sent.
+    spent: Draws,
+    /// All draws made.
+    pub drawn: Draws,
+}
+
+impl BinPasses {
+    /// Passes over `records` into `bins` bins (1: one pass, generation order).
+    pub fn new(config: &Config, records: Vec<RecordDraws>, bins: u32) -> Self {
+        BinPasses {
+            records,
+            bins: bins.max(1),
+            rays: config.final_gather.rays,
+            brdf_samples: brdf_sample_count(
+                config.sampling,
+                &config.importance,
+                config.final_gather.rays,
+            ),
+            seed: config.seed,
+            pass: 0,
+            record: 0,
+            sample: 0,
+            rng: None,
+            spent: Draws::default(),
+            drawn: Draws::default(),
+        }
+    }
+
+    /// Records the passes go over.
+    pub fn records(&self) -> usize {
+        self.records.len()
+    }
+
+    /// Whether every pass is done.
+    pub fn done(&self) -> bool {
+        self.pass >= self.bins || self.records.is_empty()
+    }
+
+    /// Draw until the next ray of the current pass's bin: that ray and the
+    /// draws it took (the dropped ones before it and its own), or `None`
+    /// and the draws after the last ray sent.
+    pub fn next_ray(&mut self, scene: &Scene) -> (Option<FinalGatherRay>, Draws) {
+        while !self.done() {
+            let record = &self.records[self.record];
+            let rng = self.rng.get_or_insert_with(|| record.stream(self.seed));
+            let (k, pass) = (self.sample, self.pass);
+            let ray = record.draw(scene, k, rng);
+            if k < self.brdf_samples {
+                self.spent.brdf += 1;
+                self.drawn.brdf += 1;
+            } else {
+                self.spent.table += 1;
+                self.drawn.table += 1;
+            }
+            self.sample += 1;
+            if self.sample == self.rays {
+                self.sample = 0;
+                self.rng = None;
+                self.record += 1;
+                if self.record == self.records.len() {
+                    self.record = 0;
+                    self.pass += 1;
+                }
+            }
+            let bins = self.bins;
+            if let Some(r) = ray.filter(|r| bins == 1 || direction_bin(r.direction, bins) == pass) {
+                return (Some(r), std::mem::take(&mut self.spent));
+            }
+        }
+        (None, std::mem::take(&mut self.spent))
+    }
 }

@@ -11,7 +11,7 @@
 
 use serde::Serialize;
 
-use crate::config::Config;
+use crate::config::{Binning, Config};
 use crate::math::Color;
 use crate::memory::{
     GatherQuery, MapRegion, MemoryObserver, NoObserver, Query, QueryObserver, Stage,
@@ -20,9 +20,11 @@ use crate::photon::{KnnScratch, PhotonMap, PhotonMaps};
 use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
 use crate::render::direct::direct_lighting;
 use crate::render::eye::trace_eye;
-use crate::render::final_gather::{FinalGatherRay, SecondaryPoint, trace_final_gather};
+use crate::render::final_gather::{
+    BinPasses, FinalGatherRay, RecordDraws, SecondaryPoint, trace_final_gather,
+};
 use crate::render::gathers::{caustic_radiance, importance_gather, indirect_radiance};
-use crate::render::importance::{DirectionSampler, EnergyTable};
+use crate::render::importance::EnergyTable;
 use crate::render::irradiance_cache::{CacheCandidate, CacheDecision, plan_tile};
 use crate::render::reorder::{BufferUse, ReorderStorage, binned_order, hashed_order_counted};
 use crate::rng::{Domain, Rng};
@@ -221,46 +223,13 @@ pub fn eye_sample<O: MemoryObserver>(
     }
 }
 
-/// The final-gather rays of record hit point `index` (`h`), drawn from the
-/// combined pdf of its energy table and BRDF, in sample order.
-pub fn record_rays(
-    scene: &Scene,
-    config: &Config,
-    index: u32,
-    h: &HitPointState,
-    table: &EnergyTable,
-) -> Vec<FinalGatherRay> {
-    let Some(p) = &h.point else {
-        return Vec::new();
-    };
-    let n_fg = config.final_gather.rays;
-    let sampler = DirectionSampler::new(p, table, config.sampling, &config.importance, n_fg);
-    let mut rng = Rng::new(
-        config.seed,
-        Domain::FinalGather,
-        h.pixel as u64,
-        h.sample as u64,
-    );
-    (0..n_fg)
-        .filter_map(|k| {
-            sampler.sample(k, &mut rng).map(|g| FinalGatherRay {
-                point: index,
-                sample: k,
-                origin: p.ray_origin(scene, g.direction),
-                direction: g.direction,
-                weight: g.weight,
-                irradiance_weight: g.irradiance_weight,
-            })
-        })
-        .collect()
-}
-
 /// The final-gather work of a tile, decided: its rays in emission
 /// (direction-bin) order, and an empty result slot per record.
 pub struct FinalGatherPlan {
     pub rays: Vec<FinalGatherRay>,
     /// [rays] Rays in the direction bins when each ray of `rays` is sent
-    /// (itself included): what the chip's bins hold.
+    /// (itself included): what the chip's bins hold (none when the bins
+    /// are regenerated).
     pub binned: Vec<u32>,
     pub slots: Vec<RecordSlots>,
     /// Hit points that are irradiance records.
@@ -271,9 +240,8 @@ pub struct FinalGatherPlan {
 
 /// The controller's glue between the gathers at `x` and the final gathers:
 /// irradiance-cache decisions over the tile (in place), then the rays of
-/// every record by combined importance sampling, ordered by direction bins
-/// of `reorder.bin_depth` rays each (the bins' share of
-/// `reorder.storage_kib` for one of the tiles in flight).
+/// every record by combined importance sampling, in direction-bin order
+/// (see [`order_rays`]).
 /// `ravg[i]` and `tables[i]` are hit point `i`'s importance gather (`None`
 /// without a hit). Counts records and interpolated points into `work`.
 pub fn plan_final_gathers(
@@ -290,6 +258,86 @@ pub fn plan_final_gathers(
     plan
 }
 
+/// The records of a tile whose points are decided: each one's draws (its
+/// pdf and stream), in hit-point order, and an empty result slot per
+/// record (a default slot elsewhere).
+pub struct TileRecords {
+    pub draws: Vec<RecordDraws>,
+    pub slots: Vec<RecordSlots>,
+}
+
+/// The records of a tile whose points are decided ([`TileRecords`]).
+/// Counts records and interpolated points into `work`.
+pub fn tile_records(
+    config: &Config,
+    points: &[HitPointState],
+    tables: &[Option<EnergyTable>],
+    work: &mut Work,
+) -> TileRecords {
+    let mut draws = Vec::new();
+    let mut slots: Vec<RecordSlots> = vec![RecordSlots::default(); points.len()];
+    for (i, h) in points.iter().enumerate() {
+        if h.point.is_none() {
+            continue;
+        }
+        match h.decision {
+            CacheDecision::Record => {
+                work.irradiance_records += 1;
+                slots[i] = RecordSlots::new(config.final_gather.rays);
+                let table = tables[i].as_ref().expect("a hit point has its gather");
+                draws.push(RecordDraws::new(config, i as u32, h, table));
+            }
+            CacheDecision::Interpolate(_) => work.interpolated_points += 1,
+        }
+    }
+    TileRecords { draws, slots }
+}
+
+/// The rays of `draws` in emission order, and what the direction bins
+/// hold as each leaves (see [`FinalGatherPlan::binned`]).
+///
+/// `reorder.binning = regenerate`: one pass per bin, each drawing every
+/// record's directions again and keeping those in its bin
+/// ([`BinPasses`]). `sort`: each ray drawn once, in generation order, and
+/// appended to its bin, which is sent when full (`reorder.bin_depth` rays,
+/// the bins' share of `reorder.storage_kib` for one of the tiles in
+/// flight) or at the end. Unbounded, the two give the same order.
+pub fn order_rays(
+    scene: &Scene,
+    config: &Config,
+    draws: Vec<RecordDraws>,
+) -> (Vec<FinalGatherRay>, Vec<u32>) {
+    let bins = config.reorder.bins();
+    match config.reorder.binning {
+        Binning::Regenerate => {
+            let mut passes = BinPasses::new(config, draws, bins);
+            let mut rays = Vec::new();
+            while let (Some(ray), _) = passes.next_ray(scene) {
+                rays.push(ray);
+            }
+            let held = vec![0; rays.len()];
+            (rays, held)
+        }
+        Binning::Sort => {
+            let rays: Vec<FinalGatherRay> =
+                draws.iter().flat_map(|d| d.all(scene, config)).collect();
+            let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
+            let binned = binned_order(
+                &dirs,
+                bins,
+                config.reorder.bin_depth(config.controller.tiles_in_flight),
+            );
+            let held = if config.reorder.order.uses_bins() {
+                binned.held
+            } else {
+                // Without bins a ray is cast as it is drawn: nothing waits.
+                vec![0; rays.len()]
+            };
+            (binned.order.iter().map(|&i| rays[i as usize]).collect(), held)
+        }
+    }
+}
+
 /// The rays of every record of a tile whose points are decided, ordered
 /// by direction bins (see [`plan_final_gathers`]); `comparisons` is 0.
 pub fn plan_rays(
@@ -299,38 +347,12 @@ pub fn plan_rays(
     tables: &[Option<EnergyTable>],
     work: &mut Work,
 ) -> FinalGatherPlan {
-    let mut rays: Vec<FinalGatherRay> = Vec::new();
-    let mut slots: Vec<RecordSlots> = vec![RecordSlots::default(); points.len()];
-    let mut records = 0;
-    for (i, h) in points.iter().enumerate() {
-        if h.point.is_none() {
-            continue;
-        }
-        match h.decision {
-            CacheDecision::Record => {
-                work.irradiance_records += 1;
-                records += 1;
-                slots[i] = RecordSlots::new(config.final_gather.rays);
-                let table = tables[i].as_ref().expect("a hit point has its gather");
-                rays.extend(record_rays(scene, config, i as u32, h, table));
-            }
-            CacheDecision::Interpolate(_) => work.interpolated_points += 1,
-        }
-    }
-    let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
-    let binned = binned_order(
-        &dirs,
-        config.reorder.bins(),
-        config.reorder.bin_depth(config.controller.tiles_in_flight),
-    );
+    let TileRecords { draws, slots } = tile_records(config, points, tables, work);
+    let records = draws.len() as u64;
+    let (rays, binned) = order_rays(scene, config, draws);
     FinalGatherPlan {
-        rays: binned.order.iter().map(|&i| rays[i as usize]).collect(),
-        binned: if config.reorder.order.uses_bins() {
-            binned.held
-        } else {
-            // Without bins a ray is cast as it is drawn: nothing waits.
-            vec![0; rays.len()]
-        },
+        rays,
+        binned,
         slots,
         records,
         comparisons: 0,
@@ -538,7 +560,7 @@ pub fn tile_back<O: QueryObserver>(
         ..
     } = plan;
     let mut storage = ReorderStorage::new(config);
-    if config.reorder.order.uses_bins() {
+    if config.reorder.bins_hold_rays() {
         for &held in &binned {
             storage.binned_rays.step(held as u64);
         }

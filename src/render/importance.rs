@@ -19,18 +19,27 @@ use crate::rng::Rng;
 /// Photon energy by incoming direction at one point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnergyTable {
+    grid: CellGrid,
+    cells: Vec<f32>,
+}
+
+/// The table's cells in the frame of the point's normal: `theta x phi`
+/// cells uniform in `cos theta` and in `phi`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct CellGrid {
     theta: u32,
     phi: u32,
     frame_normal: Vec3,
-    cells: Vec<f32>,
 }
 
 impl EnergyTable {
     pub fn new(theta: u32, phi: u32, normal: Vec3) -> Self {
         EnergyTable {
-            theta,
-            phi,
-            frame_normal: normal,
+            grid: CellGrid {
+                theta,
+                phi,
+                frame_normal: normal,
+            },
             cells: vec![0.0; theta as usize * phi as usize],
         }
     }
@@ -45,29 +54,16 @@ impl EnergyTable {
     }
 
     fn frame(&self) -> Frame {
-        Frame::from_normal(self.frame_normal)
-    }
-
-    /// The cell of a local direction with `z > 0`.
-    fn cell_of_local(&self, d: Vec3) -> usize {
-        let t = ((1.0 - d.z) * self.theta as f32).clamp(0.0, self.theta as f32 - 1.0) as u32;
-        let phi = d.y.atan2(d.x).rem_euclid(2.0 * PI);
-        let p = (phi / (2.0 * PI) * self.phi as f32).clamp(0.0, self.phi as f32 - 1.0) as u32;
-        (t * self.phi + p) as usize
+        Frame::from_normal(self.grid.frame_normal)
     }
 
     /// Add `energy` arriving from world direction `incoming` (upper hemisphere only).
     pub fn add(&mut self, incoming: Vec3, energy: f32) {
         let local = self.frame().to_local(incoming);
         if local.z > 0.0 {
-            let c = self.cell_of_local(local);
+            let c = self.grid.cell_of_local(local);
             self.cells[c] += energy;
         }
-    }
-
-    /// [sr] Solid angle of one cell.
-    fn cell_solid_angle(&self) -> f32 {
-        2.0 * PI / self.cells.len() as f32
     }
 
     /// Cell probabilities with the floor applied.
@@ -82,6 +78,26 @@ impl EnergyTable {
         self.cells.iter().map(|&c| (c + f) / norm).collect()
     }
 
+    fn centre_direction(&self, c: usize) -> Vec3 {
+        self.frame()
+            .to_world(self.grid.direction_in_cell(c, 0.5, 0.5))
+    }
+}
+
+impl CellGrid {
+    /// The cell of a local direction with `z > 0`.
+    fn cell_of_local(&self, d: Vec3) -> usize {
+        let t = ((1.0 - d.z) * self.theta as f32).clamp(0.0, self.theta as f32 - 1.0) as u32;
+        let phi = d.y.atan2(d.x).rem_euclid(2.0 * PI);
+        let p = (phi / (2.0 * PI) * self.phi as f32).clamp(0.0, self.phi as f32 - 1.0) as u32;
+        (t * self.phi + p) as usize
+    }
+
+    /// [sr] Solid angle of one cell.
+    fn cell_solid_angle(&self) -> f32 {
+        2.0 * PI / (self.theta * self.phi) as f32
+    }
+
     /// Local direction uniformly inside cell `c`.
     fn direction_in_cell(&self, c: usize, u1: f32, u2: f32) -> Vec3 {
         let (t, p) = (c as u32 / self.phi, c as u32 % self.phi);
@@ -91,9 +107,6 @@ impl EnergyTable {
         Vec3::new(r * phi.cos(), r * phi.sin(), z.max(1e-6))
     }
 
-    fn centre_direction(&self, c: usize) -> Vec3 {
-        self.frame().to_world(self.direction_in_cell(c, 0.5, 0.5))
-    }
 }
 
 /// A discrete distribution with its cdf.
@@ -175,10 +188,14 @@ pub struct GatherDirection {
     pub irradiance_weight: f32,
 }
 
-/// The sampling densities of one point: the BRDF and the table-derived ones.
-pub struct DirectionSampler<'a> {
-    point: &'a ShadingPoint,
-    table: &'a EnergyTable,
+/// The sampling densities of one point: the BRDF and the table-derived
+/// ones. It owns what it needs (the point, the cells' geometry and the
+/// distributions built from the table), so the controller can keep it
+/// and draw the point's directions again.
+#[derive(Clone, Debug)]
+pub struct DirectionSampler {
+    point: ShadingPoint,
+    grid: CellGrid,
     frame: Frame,
     sampling: Sampling,
     /// Table (photon) distribution over cells.
@@ -189,10 +206,10 @@ pub struct DirectionSampler<'a> {
     count: u32,
 }
 
-impl<'a> DirectionSampler<'a> {
+impl DirectionSampler {
     pub fn new(
-        point: &'a ShadingPoint,
-        table: &'a EnergyTable,
+        point: &ShadingPoint,
+        table: &EnergyTable,
         sampling: Sampling,
         config: &ImportanceConfig,
         count: u32,
@@ -219,9 +236,9 @@ impl<'a> DirectionSampler<'a> {
         });
         let brdf_samples = brdf_sample_count(sampling, config, count);
         DirectionSampler {
-            point,
-            table,
-            frame: Frame::from_normal(table.frame_normal),
+            point: *point,
+            grid: table.grid,
+            frame: Frame::from_normal(table.grid.frame_normal),
             sampling,
             photon,
             product,
@@ -236,12 +253,12 @@ impl<'a> DirectionSampler<'a> {
         if local.z <= 0.0 {
             return 0.0;
         }
-        dist.pdf[self.table.cell_of_local(local)] / self.table.cell_solid_angle()
+        dist.pdf[self.grid.cell_of_local(local)] / self.grid.cell_solid_angle()
     }
 
     /// [1/sr] The combined density with which directions are drawn.
     pub fn pdf(&self, d: Vec3) -> f32 {
-        let p = self.point;
+        let p = &self.point;
         match self.sampling {
             Sampling::Brdf => p.bsdf.pdf(p.normal, p.wo, d),
             Sampling::Photon => self.cell_density(&self.photon, d),
@@ -255,14 +272,14 @@ impl<'a> DirectionSampler<'a> {
 
     /// Final-gather sample `sample` (None when it cannot contribute).
     pub fn sample(&self, sample: u32, rng: &mut Rng) -> Option<GatherDirection> {
-        let p = self.point;
+        let p = &self.point;
         let (u0, u1, u2) = (rng.next_f32(), rng.next_f32(), rng.next_f32());
         let direction = if sample < self.brdf_samples {
             p.bsdf.sample(p.normal, p.wo, u0, u1, u2)?.wi
         } else {
             let dist = self.product.as_ref().unwrap_or(&self.photon);
             let c = dist.sample(u0);
-            self.frame.to_world(self.table.direction_in_cell(c, u1, u2))
+            self.frame.to_world(self.grid.direction_in_cell(c, u1, u2))
         };
         let pdf = self.pdf(direction);
         let cos = direction.dot(p.normal);
@@ -348,7 +365,7 @@ mod tests {
         let mut counts = vec![0u32; pdf.len()];
         for _ in 0..n {
             let s = sampler.sample(0, &mut rng).unwrap();
-            counts[table.cell_of_local(s.direction)] += 1;
+            counts[table.grid.cell_of_local(s.direction)] += 1;
         }
         let chi2: f64 = counts
             .iter()

@@ -184,8 +184,13 @@ impl ReorderStorage {
             budget_bytes: (r.storage_kib > 0).then(|| r.storage_kib as u64 * 1024),
             binned_rays: BufferUse::new(
                 BINNED_RAY_BYTES,
-                r.bin_depth(tiles)
-                    .map(|d| d as u64 * r.bins() as u64 * BINNED_RAY_BYTES),
+                if r.order.uses_bins() && !r.bins_hold_rays() {
+                    // Regenerated bins hold no ray.
+                    Some(0)
+                } else {
+                    r.bin_depth(tiles)
+                        .map(|d| d as u64 * r.bins() as u64 * BINNED_RAY_BYTES)
+                },
             ),
             hash_queues: BufferUse::new(HASH_ENTRY_BYTES, Some(r.storage_bytes())),
         }
