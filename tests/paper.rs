@@ -49,7 +49,8 @@ fn without_the_irradiance_cache_both_reorderings_cut_traffic_6x_under_raw() {
 /// A tight budget bounds both buffers in memory mode (peaks within their
 /// parts, the parts within the budget), changes the order but not the
 /// image, and the same budget bounds the chip's binned rays and hashed
-/// queues, whose peaks together stay within it.
+/// queues, whose peaks together stay within it (sorted bins: regenerated
+/// ones hold no rays, see `generative_binning_*`).
 #[test]
 fn the_reorder_storage_budget_bounds_the_bins_and_the_queues_in_every_mode() {
     let scene = load_embedded_cornell().unwrap();
@@ -59,6 +60,7 @@ fn the_reorder_storage_budget_bounds_the_bins_and_the_queues_in_every_mode() {
         "photons.global=5000",
         "final_gather.rays=16",
         "irradiance_cache.enabled=false",
+        "reorder.binning=sort",
     ];
     let with = |extra: &[&str]| {
         let mut sets = base.to_vec();
@@ -117,10 +119,19 @@ fn a_reorder_budget_below_its_minimum_is_refused_naming_the_minimum() {
         }
         b.build().map_err(|e| e.to_string())
     };
-    let e = build(&["reorder.storage_kib=7"]).expect_err("7 KiB is below the minimum");
+    // Sorted bins: 16 bins x 2 tiles x 16 bytes = 512 bytes is the bins'
+    // half, the queues' 4 KiB the other half.
+    let sort = "reorder.binning=sort";
+    let e = build(&[sort, "reorder.storage_kib=7"]).expect_err("7 KiB is below the minimum");
     assert!(e.contains("reorder.storage_kib"), "{e}");
     assert!(e.contains("minimum of 8 KiB"), "{e}");
-    build(&["reorder.storage_kib=8"]).expect("8 KiB is the minimum");
+    assert!(e.contains("ray per direction bin"), "{e}");
+    build(&[sort, "reorder.storage_kib=8"]).expect("8 KiB is the minimum");
+    // Regenerated bins (the default) hold no rays: the queues get it all.
+    let e = build(&["reorder.storage_kib=3"]).expect_err("below 4");
+    assert!(e.contains("minimum of 4 KiB"), "{e}");
+    assert!(!e.contains("ray per direction bin"), "{e}");
+    build(&["reorder.storage_kib=4"]).expect("4 KiB is the minimum");
     // Only the hashed queues: 64 queues x 64 bytes = 4 KiB.
     let e = build(&["reorder.order=hashed", "reorder.storage_kib=3"]).expect_err("below 4");
     assert!(e.contains("minimum of 4 KiB"), "{e}");
@@ -342,4 +353,100 @@ fn the_importance_experiment_gives_the_rays_for_equal_noise() {
     assert_eq!(rows.len(), 30, "{md}");
     assert!(rows.iter().all(|r| !r.contains("sampling=brdf |")), "{md}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Generative direction binning (`reorder.binning = regenerate`, the
+/// default) against the sort it replaces, unbounded: the same rays in the
+/// same order, so the same image and the same photon-map traffic, byte
+/// for byte; the bins hold nothing (the sort holds a whole tile), and a
+/// budget goes to the hashed queues whole.
+#[test]
+fn generative_binning_gives_the_sorted_image_with_nothing_in_the_bins() {
+    let scene = load_embedded_cornell().unwrap();
+    let base = [
+        "image.width=16",
+        "image.height=16",
+        "photons.global=5000",
+        "final_gather.rays=16",
+        "irradiance_cache.enabled=false",
+    ];
+    let with = |extra: &[&str]| {
+        let mut sets = base.to_vec();
+        sets.extend_from_slice(extra);
+        config(&sets)
+    };
+    let regenerated = memory_run(&scene, &with(&[]));
+    let sorted = memory_run(&scene, &with(&["reorder.binning=sort"]));
+    assert_eq!(regenerated.pixels, sorted.pixels);
+    assert_eq!(photon_bytes(&regenerated), photon_bytes(&sorted));
+    let (r, s) = (
+        &regenerated.report.reorder_storage,
+        &sorted.report.reorder_storage,
+    );
+    assert_eq!(r.binned_rays.capacity_bytes, Some(0));
+    assert_eq!(r.binned_rays.peak_bytes, 0);
+    // Sorted, one tile's 256 points x 16 rays wait at the peak (fewer:
+    // a few directions fall below the surface and are dropped).
+    assert!(s.binned_rays.peak_bytes > 200 * 16 * 16, "{}", s.binned_rays.peak_bytes);
+    // 16 KiB: sorted, half to the bins; regenerated, all to the queues.
+    let budget = with(&["reorder.storage_kib=16"]);
+    assert_eq!(budget.reorder.hash_budget_bytes(), 16 * 1024);
+    assert_eq!(budget.reorder.depth(), 4);
+    let bounded = memory_run(&scene, &budget);
+    assert_eq!(bounded.pixels, sorted.pixels, "the budget moves no pixel");
+    assert_eq!(bounded.report.reorder_storage.binned_rays.peak_bytes, 0);
+}
+
+/// The chip with regenerated bins renders the functional image, holds no
+/// ray in its bins, and holds each record's pdf (32 cells of 4 bytes)
+/// from the decision to the tile's last draw instead; the sorted chip's
+/// bins hold the tile's rays. Regenerating costs the controller's
+/// datapath: more busy cycles than sorting, the same frame.
+#[test]
+fn generative_binning_on_the_chip_holds_pdfs_not_rays() {
+    let scene = load_embedded_cornell().unwrap();
+    let base = [
+        "image.width=16",
+        "image.height=16",
+        "tile.size=8",
+        "photons.global=5000",
+        "final_gather.rays=16",
+        "irradiance_cache.enabled=false",
+    ];
+    let run = |extra: &[&str]| {
+        let mut sets = base.to_vec();
+        sets.extend_from_slice(extra);
+        let c = config(&sets);
+        let sim = crate::chip::simulate_quiet(&scene, &c).expect("the chip runs");
+        let peak = |buffer: &str| {
+            sim.report
+                .storage
+                .iter()
+                .filter(|u| u.unit == "controller")
+                .flat_map(|u| u.buffers.iter())
+                .find(|b| b.name == buffer)
+                .map(|b| b.peak_bytes)
+                .expect("the buffer is reported")
+        };
+        let (rays, records) = (peak("binned_rays"), peak("tile_records"));
+        let controller = sim
+            .report
+            .units
+            .iter()
+            .find(|u| u.name == "controller")
+            .and_then(|u| u.pipeline_utilization)
+            .expect("the controller's datapath is reported");
+        (sim.pixels.clone(), rays, records, controller * sim.cycles as f64)
+    };
+    let (regenerated, rays_r, records_r, busy_r) = run(&[]);
+    let (sorted, rays_s, records_s, busy_s) = run(&["reorder.binning=sort"]);
+    assert_eq!(regenerated, sorted, "the same rays in the same order");
+    assert_eq!(rays_r, 0, "regenerated bins hold no ray");
+    assert!(rays_s > 50 * 16 * 16, "a sorted 8x8 tile's rays wait: {rays_s}");
+    // Both hold the pdfs of a tile's 64 records while they draw (and the
+    // hit records); regenerated, they replace the sorted rays.
+    assert!(records_r >= 64 * 32 * 4, "{records_r}");
+    assert!(records_r < records_s + rays_s, "{records_r} vs {records_s} + {rays_s}");
+    // 16 bins: each direction drawn 16 times instead of once.
+    assert!(busy_r > 4.0 * busy_s, "{busy_r} vs {busy_s} busy cycles");
 }

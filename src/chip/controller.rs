@@ -86,17 +86,21 @@ pub const INTERPOLATION_ENTRY_BYTES: u64 = 8;
 /// point (3); the position and normal are read from the hit record.
 pub const PENDING_GATHER_BYTES: u64 = 4;
 
-/// [bytes] Worst-case tile record: every hit point a record, with all its
-/// rays binned (and so no interpolation list).
+/// [bytes] Worst-case tile record: every hit point a record (and so no
+/// interpolation list), with its energy table or the pdfs built from it,
+/// and, when the bins hold rays (`reorder.binning = sort`), all its rays
+/// binned.
 pub fn tile_record_bytes(config: &Config) -> u64 {
     let points =
         config.tile.size as u64 * config.tile.size as u64 * config.eye.samples_per_pixel as u64;
     let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
-    points
-        * (HIT_RECORD_BYTES
-            + POINT_RESULT_BYTES
-            + cells * TABLE_CELL_BYTES
-            + config.final_gather.rays as u64 * BINNED_RAY_BYTES)
+    let tables = (distributions_built(config.sampling) as u64).max(1);
+    let binned = if config.reorder.bins_hold_rays() {
+        config.final_gather.rays as u64 * BINNED_RAY_BYTES
+    } else {
+        0
+    };
+    points * (HIT_RECORD_BYTES + POINT_RESULT_BYTES + tables * cells * TABLE_CELL_BYTES + binned)
 }
 
 /// The links of [`Controller::pending_gathers`].

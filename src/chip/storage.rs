@@ -138,6 +138,8 @@ mod tests {
             "controller.tiles_in_flight=1",
             "reorder.hash_queues=4",
             "reorder.queue_depth=16",
+            // Sorted bins hold rays (regenerated ones hold none).
+            "reorder.binning=sort",
         ]);
         let sim = crate::chip::simulate(&bench.scene, &bench.maps, &bench.config, &|_, _| {})
             .expect("the run finishes");
