@@ -109,9 +109,22 @@ impl RecordDraws {
         )
     }
 
-    /// Sample `k`, the next in `rng` (`None`: it cannot contribute).
-    fn draw(&self, scene: &Scene, k: u32, rng: &mut Rng) -> Option<FinalGatherRay> {
-        self.sampler.sample(k, rng).map(|g| FinalGatherRay {
+    /// Sample `k`, the next in `rng`, if it lies in bin `bin` of `bins`
+    /// (any, with one bin) and can contribute. Its weights are worked out
+    /// only then: a pass needs a dropped sample's direction, not its weights.
+    fn draw(
+        &self,
+        scene: &Scene,
+        k: u32,
+        rng: &mut Rng,
+        bin: u32,
+        bins: u32,
+    ) -> Option<FinalGatherRay> {
+        let direction = self.sampler.direction(k, rng)?;
+        if bins > 1 && direction_bin(direction, bins) != bin {
+            return None;
+        }
+        self.sampler.weigh(k, direction).map(|g| FinalGatherRay {
             point: self.point,
             sample: k,
             origin: self.shading.ray_origin(scene, g.direction),
@@ -125,7 +138,7 @@ impl RecordDraws {
     pub fn all(&self, scene: &Scene, config: &Config) -> Vec<FinalGatherRay> {
         let mut rng = self.stream(config.seed);
         (0..config.final_gather.rays)
-            .filter_map(|k| self.draw(scene, k, &mut rng))
+            .filter_map(|k| self.draw(scene, k, &mut rng, 0, 1))
             .collect()
     }
 }
@@ -209,7 +222,7 @@ impl BinPasses {
             let record = &self.records[self.record];
             let rng = self.rng.get_or_insert_with(|| record.stream(self.seed));
             let (k, pass) = (self.sample, self.pass);
-            let ray = record.draw(scene, k, rng);
+            let ray = record.draw(scene, k, rng, pass, self.bins);
             if k < self.brdf_samples {
                 self.spent.brdf += 1;
                 self.drawn.brdf += 1;
@@ -227,9 +240,8 @@ impl BinPasses {
                     self.pass += 1;
                 }
             }
-            let bins = self.bins;
-            if let Some(r) = ray.filter(|r| bins == 1 || direction_bin(r.direction, bins) == pass) {
-                return (Some(r), std::mem::take(&mut self.spent));
+            if ray.is_some() {
+                return (ray, std::mem::take(&mut self.spent));
             }
         }
         (None, std::mem::take(&mut self.spent))

@@ -272,15 +272,27 @@ impl DirectionSampler {
 
     /// Final-gather sample `sample` (None when it cannot contribute).
     pub fn sample(&self, sample: u32, rng: &mut Rng) -> Option<GatherDirection> {
+        self.weigh(sample, self.direction(sample, rng)?)
+    }
+
+    /// The direction of sample `sample`, the next in `rng` (it takes three
+    /// numbers either way), before its weights (None: the BRDF drew none).
+    pub fn direction(&self, sample: u32, rng: &mut Rng) -> Option<Vec3> {
         let p = &self.point;
         let (u0, u1, u2) = (rng.next_f32(), rng.next_f32(), rng.next_f32());
-        let direction = if sample < self.brdf_samples {
-            p.bsdf.sample(p.normal, p.wo, u0, u1, u2)?.wi
+        if sample < self.brdf_samples {
+            Some(p.bsdf.sample(p.normal, p.wo, u0, u1, u2)?.wi)
         } else {
             let dist = self.product.as_ref().unwrap_or(&self.photon);
             let c = dist.sample(u0);
-            self.frame.to_world(self.grid.direction_in_cell(c, u1, u2))
-        };
+            Some(self.frame.to_world(self.grid.direction_in_cell(c, u1, u2)))
+        }
+    }
+
+    /// Sample `sample` drawn in `direction`: its weights, or None when it
+    /// cannot contribute.
+    pub fn weigh(&self, sample: u32, direction: Vec3) -> Option<GatherDirection> {
+        let p = &self.point;
         let pdf = self.pdf(direction);
         let cos = direction.dot(p.normal);
         if pdf.is_nan() || pdf <= 0.0 || cos <= 0.0 || direction.dot(p.geometric_normal) <= 0.0 {
