@@ -387,7 +387,11 @@ fn generative_binning_gives_the_sorted_image_with_nothing_in_the_bins() {
     assert_eq!(r.binned_rays.peak_bytes, 0);
     // Sorted, one tile's 256 points x 16 rays wait at the peak (fewer:
     // a few directions fall below the surface and are dropped).
-    assert!(s.binned_rays.peak_bytes > 200 * 16 * 16, "{}", s.binned_rays.peak_bytes);
+    assert!(
+        s.binned_rays.peak_bytes > 200 * 16 * 16,
+        "{}",
+        s.binned_rays.peak_bytes
+    );
     // 16 KiB: sorted, half to the bins; regenerated, all to the queues.
     let budget = with(&["reorder.storage_kib=16"]);
     assert_eq!(budget.reorder.hash_budget_bytes(), 16 * 1024);
@@ -436,17 +440,28 @@ fn generative_binning_on_the_chip_holds_pdfs_not_rays() {
             .find(|u| u.name == "controller")
             .and_then(|u| u.pipeline_utilization)
             .expect("the controller's datapath is reported");
-        (sim.pixels.clone(), rays, records, controller * sim.cycles as f64)
+        (
+            sim.pixels.clone(),
+            rays,
+            records,
+            controller * sim.cycles as f64,
+        )
     };
     let (regenerated, rays_r, records_r, busy_r) = run(&[]);
     let (sorted, rays_s, records_s, busy_s) = run(&["reorder.binning=sort"]);
     assert_eq!(regenerated, sorted, "the same rays in the same order");
     assert_eq!(rays_r, 0, "regenerated bins hold no ray");
-    assert!(rays_s > 50 * 16 * 16, "a sorted 8x8 tile's rays wait: {rays_s}");
+    assert!(
+        rays_s > 50 * 16 * 16,
+        "a sorted 8x8 tile's rays wait: {rays_s}"
+    );
     // Both hold the pdfs of a tile's 64 records while they draw (and the
     // hit records); regenerated, they replace the sorted rays.
     assert!(records_r >= 64 * 32 * 4, "{records_r}");
-    assert!(records_r < records_s + rays_s, "{records_r} vs {records_s} + {rays_s}");
+    assert!(
+        records_r < records_s + rays_s,
+        "{records_r} vs {records_s} + {rays_s}"
+    );
     // 16 bins: each direction drawn 16 times instead of once.
     assert!(busy_r > 4.0 * busy_s, "{busy_r} vs {busy_s} busy cycles");
 }

@@ -9,7 +9,10 @@
 //! one final-gather ray; reading one message from each input; and one tile
 //! datapath that, in order of need, resolves a finished tile or decides a
 //! tile's irradiance cache, builds its pdfs and draws its rays, sent in
-//! direction-bin order as drawn. A resolved tile's frame buffer is written
+//! direction-bin order as drawn: under `reorder.binning = regenerate` one
+//! pass per bin over the records, every direction drawn again in each and
+//! those of the pass's bin sent ([`BinPasses`]); under `sort`, drawn once
+//! and sorted into the bins. A resolved tile's frame buffer is written
 //! to DRAM (uncached, one line per request) before the tile goes to the
 //! host.
 //!
@@ -19,20 +22,23 @@
 //!   them), plus, for each record, `pdf_cycles_per_cell` per cell of each
 //!   distribution its directions need (`table_theta x table_phi` cells;
 //!   one distribution, two under `cis-product`, none under `brdf`);
-//! * drawing a ray: `ray_cycles`, plus `cdf_cycles_per_step` for each of
-//!   the `ceil(log2 cells)` steps of the cdf's binary search when the ray
-//!   comes from the table (under `cis-mixture` the first `brdf_fraction` of
-//!   a point's rays come from the BRDF and search nothing);
+//! * drawing a direction: `ray_cycles`, plus `cdf_cycles_per_step` for
+//!   each of the `ceil(log2 cells)` steps of the cdf's binary search when
+//!   it comes from the table (under `cis-mixture` the first `brdf_fraction`
+//!   of a point's rays come from the BRDF and search nothing); regenerated,
+//!   every pass's draws are charged, the dropped ones too;
 //! * resolving: `resolve_cycles_per_point` per hit point, plus
 //!   `resolve_cycles_per_term` for each record a point interpolates from.
 //!
 //! A step of `n` cycles occupies the datapath `n` cycles (at least one);
-//! ray `i + 1` is sent its draw cost after ray `i`, the first its draw cost
-//! after the decision ends.
+//! ray `i + 1` is sent the cost of the draws between them after ray `i`
+//! (sorted: its own draw), the first that cost after the decision ends;
+//! regenerated, the draws after the last ray still occupy the datapath.
 //!
 //! **Storage** ([`crate::chip::storage`]): the tile records (the hit points
 //! received, [`HIT_RECORD_BYTES`] + [`POINT_RESULT_BYTES`] each; the energy
-//! tables until the pdfs consume them, [`TABLE_CELL_BYTES`] a cell; the
+//! tables until the pdfs consume them, then the pdfs until the tile's last
+//! direction is drawn, [`TABLE_CELL_BYTES`] a cell; the
 //! interpolation lists, [`INTERPOLATION_ENTRY_BYTES`] an entry; after the
 //! resolve only the frame buffer, 12 bytes a pixel), the direction-binned
 //! rays not yet sent ([`BINNED_RAY_BYTES`]) and the gathers waiting to be
@@ -59,10 +65,10 @@ use crate::chip::storage::Storage;
 use crate::chip::unit::{
     Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
 };
+use crate::config::Binning;
 use crate::config::Config;
 use crate::memory::DataKind;
 use crate::render::accumulate::{HitPointState, RecordSlots};
-use crate::config::Binning;
 use crate::render::final_gather::{BinPasses, FinalGatherRay};
 use crate::render::functional::{
     Tile, TileRecords, Work, decide_tile, order_rays, path_id, tile_pixels, tile_records,
@@ -603,7 +609,10 @@ impl Controller {
             TileRays::Passes { passes, next } => {
                 let (ray, draws) = passes.next_ray(world.scene);
                 *next = ray;
-                (self.draws_cycles(draws.table, draws.total(), c), draws.total())
+                (
+                    self.draws_cycles(draws.table, draws.total(), c),
+                    draws.total(),
+                )
             }
         };
         self.stats.directions_drawn += drawn;
@@ -1292,7 +1301,10 @@ mod tests {
                     }
                 }
             }
-            assert_eq!(controller.stats.directions_drawn, bins as u64 * plan.records * 4);
+            assert_eq!(
+                controller.stats.directions_drawn,
+                bins as u64 * plan.records * 4
+            );
             total
         };
         assert_eq!(controller.stats.draw_cycles, ray_cycles);

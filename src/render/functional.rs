@@ -333,7 +333,10 @@ pub fn order_rays(
                 // Without bins a ray is cast as it is drawn: nothing waits.
                 vec![0; rays.len()]
             };
-            (binned.order.iter().map(|&i| rays[i as usize]).collect(), held)
+            (
+                binned.order.iter().map(|&i| rays[i as usize]).collect(),
+                held,
+            )
         }
     }
 }

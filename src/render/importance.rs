@@ -106,7 +106,6 @@ impl CellGrid {
         let r = (1.0 - z * z).max(0.0).sqrt();
         Vec3::new(r * phi.cos(), r * phi.sin(), z.max(1e-6))
     }
-
 }
 
 /// A discrete distribution with its cdf.

@@ -6,6 +6,10 @@
 //!   the curve is cut into `bins` equal runs. Rays are emitted bin by bin,
 //!   in generation order within a bin, so rays with similar directions
 //!   from nearby origins follow each other through the BVH and the scene.
+//!   By default the rays are generated bin by bin, drawn again in one pass
+//!   per bin ([`crate::render::final_gather::BinPasses`]), so no ray
+//!   waits; [`binned_order`] is the baseline that sorts rays drawn once
+//!   (`reorder.binning = sort`).
 //! * **Hashed reordering** of the indirect gathers at `y_i`: the position is
 //!   quantised to a grid of cell side `cell`, and the cell hashed (Teschner
 //!   et al. 2003: `(x 73856093) ^ (y 19349663) ^ (z 83492791)`) to one of
