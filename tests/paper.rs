@@ -15,6 +15,20 @@ fn memory_run(scene: &Scene, config: &Config) -> MemoryRun {
     simulate_memory(scene, &maps, config, &|_, _| {}).expect("memory mode runs")
 }
 
+/// A 16x16 box without the irradiance cache (every hit point casts 16
+/// rays, 5,000 photons), with `extra`.
+fn small_box(extra: &[&str]) -> Config {
+    let mut sets = vec![
+        "image.width=16",
+        "image.height=16",
+        "photons.global=5000",
+        "final_gather.rays=16",
+        "irradiance_cache.enabled=false",
+    ];
+    sets.extend_from_slice(extra);
+    config(&sets)
+}
+
 /// [bytes] Photon-map bytes (kd nodes and records), asked for and from DRAM.
 fn photon_bytes(r: &MemoryRun) -> (u64, u64) {
     let d = &r.report.demand_bytes_by_kind;
@@ -28,7 +42,9 @@ fn photon_bytes(r: &MemoryRun) -> (u64, u64) {
 /// storage for both reorderings together) on a 48x48 box whose 0.7 MB
 /// photon map is eleven times the 64 KiB photon cache: both reorderings
 /// cut photon-map traffic at least 6x under the raw demand (the papers:
-/// about 8x at 512x512; pmsim measures 6.7x here).
+/// about 8x at 512x512; pmsim measures 9.9x here with the default
+/// regenerated bins, whose queues get the whole budget, and 6.7x with
+/// `reorder.binning = sort`, whose bins take half of it).
 #[test]
 fn without_the_irradiance_cache_both_reorderings_cut_traffic_6x_under_raw() {
     let scene = load_embedded_cornell().unwrap();
@@ -54,18 +70,10 @@ fn without_the_irradiance_cache_both_reorderings_cut_traffic_6x_under_raw() {
 #[test]
 fn the_reorder_storage_budget_bounds_the_bins_and_the_queues_in_every_mode() {
     let scene = load_embedded_cornell().unwrap();
-    let base = [
-        "image.width=16",
-        "image.height=16",
-        "photons.global=5000",
-        "final_gather.rays=16",
-        "irradiance_cache.enabled=false",
-        "reorder.binning=sort",
-    ];
     let with = |extra: &[&str]| {
-        let mut sets = base.to_vec();
+        let mut sets = vec!["reorder.binning=sort"];
         sets.extend_from_slice(extra);
-        config(&sets)
+        small_box(&sets)
     };
     let unbounded = memory_run(&scene, &with(&[]));
     let budget = 16 * 1024;
@@ -363,18 +371,7 @@ fn the_importance_experiment_gives_the_rays_for_equal_noise() {
 #[test]
 fn generative_binning_gives_the_sorted_image_with_nothing_in_the_bins() {
     let scene = load_embedded_cornell().unwrap();
-    let base = [
-        "image.width=16",
-        "image.height=16",
-        "photons.global=5000",
-        "final_gather.rays=16",
-        "irradiance_cache.enabled=false",
-    ];
-    let with = |extra: &[&str]| {
-        let mut sets = base.to_vec();
-        sets.extend_from_slice(extra);
-        config(&sets)
-    };
+    let with = small_box;
     let regenerated = memory_run(&scene, &with(&[]));
     let sorted = memory_run(&scene, &with(&["reorder.binning=sort"]));
     assert_eq!(regenerated.pixels, sorted.pixels);
@@ -405,22 +402,14 @@ fn generative_binning_gives_the_sorted_image_with_nothing_in_the_bins() {
 /// ray in its bins, and holds each record's pdf (32 cells of 4 bytes)
 /// from the decision to the tile's last draw instead; the sorted chip's
 /// bins hold the tile's rays. Regenerating costs the controller's
-/// datapath: more busy cycles than sorting, the same frame.
+/// datapath: more busy cycles than sorting, for the same image.
 #[test]
 fn generative_binning_on_the_chip_holds_pdfs_not_rays() {
     let scene = load_embedded_cornell().unwrap();
-    let base = [
-        "image.width=16",
-        "image.height=16",
-        "tile.size=8",
-        "photons.global=5000",
-        "final_gather.rays=16",
-        "irradiance_cache.enabled=false",
-    ];
     let run = |extra: &[&str]| {
-        let mut sets = base.to_vec();
+        let mut sets = vec!["tile.size=8"];
         sets.extend_from_slice(extra);
-        let c = config(&sets);
+        let c = small_box(&sets);
         let sim = crate::chip::simulate_quiet(&scene, &c).expect("the chip runs");
         let peak = |buffer: &str| {
             sim.report
