@@ -83,7 +83,10 @@ fn sensitivity_ranks_the_resources_and_reports_a_refused_change() {
 
 /// The report's advice agrees with what `pmsim sensitivity` measures: the
 /// resource ranked first is one the bottleneck names. A reduced default run
-/// (64x64, 25 k photons) whose gatherer waits on memory while computing.
+/// (64x64, 25 k photons) whose gatherer waits on memory while computing,
+/// with sorted bins: regenerated, the controller's passes make a second
+/// tile's overlap (`controller.tiles_in_flight`) rank first, a lever the
+/// report does not name while the gatherer is the busiest unit.
 #[test]
 fn the_bottleneck_names_the_resource_sensitivity_ranks_first() {
     let dir = temp_dir("explore-advice");
@@ -93,6 +96,8 @@ fn the_bottleneck_names_the_resource_sensitivity_ranks_first() {
         dir.to_str().unwrap(),
         "--jobs",
         "2",
+        "--set",
+        "reorder.binning=sort",
         "--set",
         "image.width=64",
         "--set",

@@ -50,6 +50,16 @@ pub const PLAN_MEMORY_PER_FINAL_GATHER_RAY: u64 = 160;
 /// [bytes/ray] One final-gather ray of every tile the chip holds in flight:
 /// the ray (48 bytes), what its bin held (4) and its result slot (24).
 pub const HELD_MEMORY_PER_FINAL_GATHER_RAY: u64 = 76;
+/// [bytes/ray] The same under `reorder.binning = regenerate`: its result
+/// slot only (the passes draw the rays as they are sent).
+pub const REGENERATED_MEMORY_PER_FINAL_GATHER_RAY: u64 = 24;
+/// [bytes/hit point] A record's draws that regenerating passes keep, besides
+/// [`MEMORY_PER_REGENERATED_CELL`] a cell: its shading point twice, the
+/// sampler's frame and cell grid, the distributions' headers.
+pub const REGENERATED_MEMORY_PER_RECORD: u64 = 400;
+/// [bytes/cell] A regenerated record's distributions: the pdf and cdf
+/// (32-bit floats) of at most two (`cis-product`).
+pub const MEMORY_PER_REGENERATED_CELL: u64 = 16;
 /// [bytes/pixel] `image.exr` (three 32-bit floats, uncompressed at worst)
 /// and `image.png` (three bytes).
 pub const OUTPUT_PER_PIXEL: u64 = 15;
@@ -184,12 +194,23 @@ impl Estimate {
             RunMode::Memory => (MEMORY_MODE_MEMORY_PER_PIXEL, rendered),
             RunMode::Timing => {
                 let in_flight = (config.controller.tiles_in_flight as u64).min(tile_count);
-                let held = point_bytes + rays * HELD_MEMORY_PER_FINAL_GATHER_RAY;
+                // Regenerated bins keep each record's draws, not its rays.
+                let (plan, held) = match config.reorder.binning {
+                    crate::config::Binning::Sort => (
+                        rays * PLAN_MEMORY_PER_FINAL_GATHER_RAY,
+                        point_bytes + rays * HELD_MEMORY_PER_FINAL_GATHER_RAY,
+                    ),
+                    crate::config::Binning::Regenerate => (
+                        0,
+                        point_bytes
+                            + REGENERATED_MEMORY_PER_RECORD
+                            + cells * MEMORY_PER_REGENERATED_CELL
+                            + rays * REGENERATED_MEMORY_PER_FINAL_GATHER_RAY,
+                    ),
+                };
                 (
                     TIMING_MEMORY_PER_PIXEL,
-                    tile_points.saturating_mul(
-                        rays * PLAN_MEMORY_PER_FINAL_GATHER_RAY + held.saturating_mul(in_flight),
-                    ),
+                    tile_points.saturating_mul(plan + held.saturating_mul(in_flight)),
                 )
             }
         };

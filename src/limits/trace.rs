@@ -156,7 +156,9 @@ impl ChipWork {
         };
         let controller = comparisons * c.decide_cycles_per_comparison as f64
             + records * tables * cells * c.pdf_cycles_per_cell as f64
+            // Regenerated bins draw every direction once per bin.
             + final_gather
+                * config.reorder.generation_passes() as f64
                 * (c.ray_cycles.max(1) as f64 + cells.log2().ceil() * c.cdf_cycles_per_step as f64)
             + points * c.resolve_cycles_per_point as f64
             + terms * c.resolve_cycles_per_term as f64
