@@ -149,7 +149,9 @@ const CYCLE_BY_CYCLE: &[&str] = &[
     "gather.caustic_k=8",
     "final_gather.rays=8",
     "sim.trace_interval_cycles=1",
-    "sim.max_trace_mib=1024",
+    // The estimate bounds the regenerating controller's 16 passes a tile
+    // at its worst (the runs' traces are far smaller).
+    "sim.max_trace_mib=2048",
 ];
 
 /// The skip-versus-tick cases of `tests/chip.rs`, with a trace row every

@@ -173,6 +173,9 @@ fn at(signals: &Signals, signal: &str, ps: u64) -> Val {
 fn tiny() -> Vec<&'static str> {
     let mut sets = crate::common::TINY.to_vec();
     sets.push("sim.trace_interval_cycles=1");
+    // Above the default 256 MiB: the estimate bounds the regenerating
+    // controller's passes at their worst (the trace is far smaller).
+    sets.push("sim.max_trace_mib=1024");
     sets
 }
 
