@@ -6,6 +6,10 @@
 //!   the curve is cut into `bins` equal runs. Rays are emitted bin by bin,
 //!   in generation order within a bin, so rays with similar directions
 //!   from nearby origins follow each other through the BVH and the scene.
+//!   By default the rays are generated bin by bin, drawn again in one pass
+//!   per bin ([`crate::render::final_gather::BinPasses`]), so no ray
+//!   waits; [`binned_order`] is the baseline that sorts rays drawn once
+//!   (`reorder.binning = sort`).
 //! * **Hashed reordering** of the indirect gathers at `y_i`: the position is
 //!   quantised to a grid of cell side `cell`, and the cell hashed (Teschner
 //!   et al. 2003: `(x 73856093) ^ (y 19349663) ^ (z 83492791)`) to one of
@@ -184,8 +188,13 @@ impl ReorderStorage {
             budget_bytes: (r.storage_kib > 0).then(|| r.storage_kib as u64 * 1024),
             binned_rays: BufferUse::new(
                 BINNED_RAY_BYTES,
-                r.bin_depth(tiles)
-                    .map(|d| d as u64 * r.bins() as u64 * BINNED_RAY_BYTES),
+                if r.order.uses_bins() && !r.bins_hold_rays() {
+                    // Regenerated bins hold no ray.
+                    Some(0)
+                } else {
+                    r.bin_depth(tiles)
+                        .map(|d| d as u64 * r.bins() as u64 * BINNED_RAY_BYTES)
+                },
             ),
             hash_queues: BufferUse::new(HASH_ENTRY_BYTES, Some(r.storage_bytes())),
         }
