@@ -46,8 +46,9 @@ use crate::memory::{
     DataKind, GatherQuery, MapRegion, NaiveKey, bytes_by_kind, photon_bytes_per_gather,
 };
 use crate::photon::{KnnScratch, PhotonMaps};
-use crate::render::functional::{Resolved, Tile, Work, render_tile_observed, tiles};
+use crate::render::functional::{Resolved, Tile, Work, tiles};
 use crate::render::reorder::ReorderStorage;
+use crate::render::tile::render_tile_observed;
 use crate::scene::Scene;
 pub use hierarchy::MAX_LAYOUT_BYTES;
 use hierarchy::{CacheCounts, Hierarchy, L2, PHOTON, RAY};

@@ -10,8 +10,9 @@ use rayon::prelude::*;
 use crate::config::Config;
 use crate::math::Color;
 use crate::photon::{PhotonMaps, trace_photon_maps};
-use crate::render::functional::{Tile, TileOutput, Work, render_tile, tiles};
+use crate::render::functional::{Tile, Work, tiles};
 use crate::render::reorder::ReorderStorage;
+use crate::render::tile::{TileOutput, render_tile};
 use crate::scene::Scene;
 
 /// A rendered image and the work it took.

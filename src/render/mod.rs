@@ -21,6 +21,7 @@ pub mod importance;
 pub mod irradiance_cache;
 pub mod reorder;
 pub mod sequential;
+pub mod tile;
 
 use glam::Vec3;
 

@@ -33,9 +33,10 @@ use crate::math::Color;
 use crate::memory::{NoObserver, QueryObserver};
 use crate::photon::PhotonMaps;
 use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages};
-use crate::render::functional::{Tile, TileFront, Work, plan_rays, tile_back, tile_front};
+use crate::render::functional::{Tile, Work, plan_rays};
 use crate::render::irradiance_cache::{CacheDecision, ward_weight};
 use crate::render::reorder::ReorderStorage;
+use crate::render::tile::{TileFront, tile_back, tile_front};
 use crate::scene::Scene;
 
 /// The frame-wide decision of one hit point.
@@ -294,7 +295,7 @@ mod tests {
         let per_tile: u64 = tiles
             .iter()
             .map(|t| {
-                crate::render::functional::render_tile(&scene, &maps, &config, t)
+                crate::render::tile::render_tile(&scene, &maps, &config, t)
                     .work
                     .irradiance_records
             })
