@@ -14,8 +14,10 @@ use crate::memory::DataKind;
 pub const PROCESS_BYTES: u64 = 10 << 20;
 /// [bytes/triangle] The scene as loaded, at the peak of loading (the OBJ's
 /// vertices, the triangles, the BVH and its build); measured 470 on the
-/// 215,340-triangle `large` scene.
-pub const MEMORY_PER_TRIANGLE: u64 = 512;
+/// 215,340-triangle `large` scene when this was set, and 512 to 522 in
+/// session 6 (the peak of a 16x16 functional run, less the process:
+/// `tests/memory_estimate.rs`), which 512 no longer covered.
+pub const MEMORY_PER_TRIANGLE: u64 = 576;
 /// [bytes/pixel] Memory per pixel in functional mode: the image, each tile's
 /// pixels until the image is assembled, the pixel-write counts, the EXR and
 /// PNG encodings; measured 40 at 512x512 and 1024x1024.
