@@ -63,28 +63,9 @@ pub fn render_with_maps(
             r
         })
         .collect();
-    let mut pixels = vec![Color::ZERO; (width * height) as usize];
-    let mut pixel_writes = crate::invariants::PixelWrites::new(pixels.len());
-    let mut work = Work::default();
-    let mut storage = ReorderStorage::new(config);
-    work.add_photons(maps);
-    for t in &results {
-        for &(p, c) in &t.pixels {
-            pixels[p as usize] = c;
-            pixel_writes.record(p);
-        }
-        pixel_writes.record_tile();
-        work.add(&t.work);
-        storage.add(&t.storage);
-    }
-    Rendered {
-        width,
-        height,
-        pixels,
-        pixel_writes,
-        work,
-        storage,
-    }
+    let pixels = results.iter().flat_map(|t| t.pixels.iter().copied());
+    let tiles = results.iter().map(|t| (&t.work, &t.storage));
+    assemble(config, maps, pixels, tiles)
 }
 
 /// [`render_with_maps`] under Ward's sequential cache
@@ -96,27 +77,40 @@ fn render_sequential(
     all: &[Tile],
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Rendered {
-    let (width, height) = (config.image.width, config.image.height);
     let (resolved, decided) = crate::render::sequential::render_frame(scene, maps, config, all);
     progress(all.len() as u64, all.len() as u64);
-    let mut pixels = vec![Color::ZERO; (width * height) as usize];
-    let mut pixel_writes = crate::invariants::PixelWrites::new(pixels.len());
+    let tiles = decided.iter().map(|t| (&t.work, &t.storage));
+    assemble(config, maps, resolved, tiles)
+}
+
+/// The image from its `(pixel index, radiance)`s, and the work and reorder
+/// storage of its tiles (one item per tile put into the image), with the
+/// photon maps' work.
+fn assemble<'t>(
+    config: &Config,
+    maps: &PhotonMaps,
+    pixels: impl IntoIterator<Item = (u32, Color)>,
+    tiles: impl Iterator<Item = (&'t Work, &'t ReorderStorage)>,
+) -> Rendered {
+    let (width, height) = (config.image.width, config.image.height);
+    let mut image = vec![Color::ZERO; (width * height) as usize];
+    let mut pixel_writes = crate::invariants::PixelWrites::new(image.len());
     let mut work = Work::default();
     let mut storage = ReorderStorage::new(config);
     work.add_photons(maps);
-    for (p, c) in resolved {
-        pixels[p as usize] = c;
+    for (p, c) in pixels {
+        image[p as usize] = c;
         pixel_writes.record(p);
     }
-    for t in &decided {
+    for (w, s) in tiles {
         pixel_writes.record_tile();
-        work.add(&t.work);
-        storage.add(&t.storage);
+        work.add(w);
+        storage.add(s);
     }
     Rendered {
         width,
         height,
-        pixels,
+        pixels: image,
         pixel_writes,
         work,
         storage,
