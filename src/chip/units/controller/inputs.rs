@@ -67,25 +67,13 @@ impl Controller {
             busy = true;
         }
         if let Some(m) = ports.indirect_results.pop(now) {
-            let pixel = self.record(m.slot).points[m.point as usize].pixel;
-            self.flow
-                .mark(now, pixel, m.id, FlowPhase::End, "final-gather ray");
-            let r = self.record(m.slot);
-            r.rays_outstanding -= 1;
-            r.work.final_gather_rays += 1;
-            r.work.final_gather_bounce_rays += m.bounce_rays as u64;
+            let r = self.ray_answered(now, m.slot, m.point, m.id, m.bounce_rays);
             r.work.indirect_gathers += 1;
             r.slots[m.point as usize].store(m.sample, m.radiance, m.irradiance);
             busy = true;
         }
         if let Some(m) = ports.final_gather_misses.pop(now) {
-            let pixel = self.record(m.slot).points[m.point as usize].pixel;
-            self.flow
-                .mark(now, pixel, m.id, FlowPhase::End, "final-gather ray");
-            let r = self.record(m.slot);
-            r.rays_outstanding -= 1;
-            r.work.final_gather_rays += 1;
-            r.work.final_gather_bounce_rays += m.bounce_rays as u64;
+            self.ray_answered(now, m.slot, m.point, m.id, m.bounce_rays);
             busy = true;
         }
         while let Some(ack) = ports.mem_responses.pop(now) {
@@ -124,5 +112,26 @@ impl Controller {
                 _ => {}
             }
         }
+    }
+
+    /// The answer to final-gather ray `id` of point `point` of the tile in
+    /// `slot` came back (its indirect result or its miss); returns the
+    /// tile's record.
+    fn ray_answered(
+        &mut self,
+        now: u64,
+        slot: Slot,
+        point: u32,
+        id: u64,
+        bounce_rays: u32,
+    ) -> &mut TileRecord {
+        let pixel = self.record(slot).points[point as usize].pixel;
+        self.flow
+            .mark(now, pixel, id, FlowPhase::End, "final-gather ray");
+        let r = self.record(slot);
+        r.rays_outstanding -= 1;
+        r.work.final_gather_rays += 1;
+        r.work.final_gather_bounce_rays += bounce_rays as u64;
+        r
     }
 }
