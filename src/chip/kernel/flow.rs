@@ -46,6 +46,13 @@ impl FlowLog {
         }
     }
 
+    /// A log that follows no pixel, for a unit that sees no request's
+    /// steps (no image has pixel `u32::MAX`: a side is at most
+    /// `MAX_IMAGE_SIDE`).
+    pub fn none() -> Self {
+        FlowLog::new(u32::MAX)
+    }
+
     /// A log that also times every request it sees start and end.
     pub fn timed(pixel: u32) -> Self {
         FlowLog {

@@ -224,8 +224,7 @@ impl Scheduler {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::chip::kernel::state::StateRecord;
-    use crate::chip::kernel::unit::{Probe, Role, Tick};
+    use crate::chip::kernel::unit::{Role, Tick, UnitCore};
     use crate::chip::testing::Bench;
     use std::sync::Arc;
     use std::sync::atomic::AtomicBool;
@@ -235,35 +234,32 @@ mod tests {
     struct Sleeper {
         timer: Option<u64>,
         ticked: Vec<u64>,
-        states: StateRecord,
+        core: UnitCore,
+    }
+
+    impl Sleeper {
+        fn new(timer: Option<u64>) -> Self {
+            Sleeper {
+                timer,
+                ticked: Vec::new(),
+                core: UnitCore::new("sleeper", Role::Compute),
+            }
+        }
     }
 
     impl Unit for Sleeper {
-        fn name(&self) -> &'static str {
-            "sleeper"
+        fn core(&self) -> &UnitCore {
+            &self.core
         }
-        fn role(&self) -> Role {
-            Role::Compute
+        fn core_mut(&mut self) -> &mut UnitCore {
+            &mut self.core
         }
         fn tick(&mut self, now: u64, _links: &mut Links, _world: &World) -> Tick {
             self.ticked.push(now);
-            self.states.record(UnitState::Starved);
-            Tick {
-                state: UnitState::Starved,
-                moved: false,
-            }
-        }
-        fn repeat_last(&mut self, cycles: u64) {
-            self.states.repeat(cycles);
+            self.core.record(UnitState::Starved, false)
         }
         fn next_event(&self, now: u64) -> Option<u64> {
             self.timer.filter(|&t| t > now)
-        }
-        fn states(&self) -> &StateRecord {
-            &self.states
-        }
-        fn probe(&self) -> Probe {
-            Probe::default()
         }
     }
 
@@ -294,40 +290,28 @@ mod tests {
 
     #[test]
     fn an_unmarked_unit_is_not_ticked_and_its_sleep_is_accounted() {
-        let mut u = Sleeper {
-            timer: None,
-            ticked: Vec::new(),
-            states: StateRecord::default(),
-        };
+        let mut u = Sleeper::new(None);
         run(&mut u, 100, &[]);
         assert_eq!(u.ticked, vec![0], "asleep after its first tick");
-        assert_eq!(u.states.counts.get(UnitState::Starved), 100);
+        assert_eq!(u.core.states.counts.get(UnitState::Starved), 100);
     }
 
     #[test]
     fn a_marked_unit_ticks_in_the_cycle_it_is_marked_in_and_then_sleeps() {
-        let mut u = Sleeper {
-            timer: None,
-            ticked: Vec::new(),
-            states: StateRecord::default(),
-        };
+        let mut u = Sleeper::new(None);
         // Marked before its place in cycle 5 (by a unit earlier in the
         // order) and twice in cycle 9: one tick each time.
         run(&mut u, 20, &[5, 9, 9]);
         assert_eq!(u.ticked, vec![0, 5, 9]);
-        assert_eq!(u.states.counts.get(UnitState::Starved), 20);
+        assert_eq!(u.core.states.counts.get(UnitState::Starved), 20);
     }
 
     #[test]
     fn a_sleeping_unit_wakes_at_its_timer_exactly() {
-        let mut u = Sleeper {
-            timer: Some(17),
-            ticked: Vec::new(),
-            states: StateRecord::default(),
-        };
+        let mut u = Sleeper::new(Some(17));
         run(&mut u, 40, &[]);
         // The timer fires at 17; after it the unit has none and sleeps on.
         assert_eq!(u.ticked, vec![0, 17]);
-        assert_eq!(u.states.counts.get(UnitState::Starved), 40);
+        assert_eq!(u.core.states.counts.get(UnitState::Starved), 40);
     }
 }

@@ -100,26 +100,90 @@ pub struct ReorderStats {
     pub max_hash_entries: u64,
 }
 
-pub trait Unit {
-    /// The unit's name in the trace, the report and errors.
-    fn name(&self) -> &'static str;
+/// What every unit keeps alike, which the [`Unit`] trait's default
+/// methods read: its name and role, the record of its states, its on-chip
+/// buffers and its flow log. A unit without buffers leaves its storage
+/// empty; one that follows no request keeps a log that follows no pixel.
+pub struct UnitCore {
+    pub name: &'static str,
+    pub role: Role,
+    pub states: StateRecord,
+    pub storage: Storage,
+    pub flow: FlowLog,
+}
 
-    fn role(&self) -> Role;
+impl UnitCore {
+    pub fn new(name: &'static str, role: Role) -> Self {
+        UnitCore {
+            name,
+            role,
+            states: StateRecord::default(),
+            storage: Storage::new(None),
+            flow: FlowLog::none(),
+        }
+    }
+
+    /// The same core with these buffers.
+    pub fn with_storage(self, storage: Storage) -> Self {
+        UnitCore { storage, ..self }
+    }
+
+    /// The same core with this flow log.
+    pub fn with_flow(self, flow: FlowLog) -> Self {
+        UnitCore { flow, ..self }
+    }
+
+    /// Record a cycle's state and return the [`Tick`].
+    #[inline]
+    pub fn record(&mut self, state: UnitState, moved: bool) -> Tick {
+        record(&mut self.states, state, moved)
+    }
+}
+
+pub trait Unit {
+    fn core(&self) -> &UnitCore;
+
+    fn core_mut(&mut self) -> &mut UnitCore;
+
+    /// The unit's name in the trace, the report and errors.
+    fn name(&self) -> &'static str {
+        self.core().name
+    }
+
+    fn role(&self) -> Role {
+        self.core().role
+    }
 
     /// Advance by one cycle, `now`.
     fn tick(&mut self, now: u64, links: &mut Links, world: &World) -> Tick;
 
     /// Account `cycles` more cycles like the last one, in which nothing
     /// moved anywhere: the same state, the same per-cycle counters.
-    fn repeat_last(&mut self, cycles: u64);
+    fn repeat_last(&mut self, cycles: u64) {
+        self.core_mut().states.repeat(cycles);
+        self.repeat_counters(cycles);
+    }
+
+    /// The part of [`Unit::repeat_last`] beyond the states: the unit's own
+    /// per-cycle counters, repeated `cycles` times.
+    fn repeat_counters(&mut self, _cycles: u64) {}
 
     /// The earliest cycle after `now` at which the unit may change anything
     /// on its own (a timer), if any; messages from others are not events.
+    /// Required: a unit that forgot a timer would sleep through it.
     fn next_event(&self, now: u64) -> Option<u64>;
 
-    fn states(&self) -> &StateRecord;
+    fn states(&self) -> &StateRecord {
+        &self.core().states
+    }
 
-    fn probe(&self) -> Probe;
+    /// The unit's counters; by default only its states.
+    fn probe(&self) -> Probe {
+        Probe {
+            states: self.core().states.counts,
+            ..Probe::default()
+        }
+    }
 
     /// A cache's channels: those it serves, and the one it misses into
     /// (for the invariants; wiring, not a counter, so not in the probe).
@@ -134,12 +198,13 @@ pub trait Unit {
 
     /// The unit's on-chip buffers and their bytes over time, if it has any.
     fn storage(&self) -> Option<&Storage> {
-        None
+        let storage = &self.core().storage;
+        (!storage.buffers.is_empty()).then_some(storage)
     }
 
     /// The steps of the followed pixel's requests this unit saw, in order.
     fn flow_marks(&self) -> &[FlowMark] {
-        &[]
+        &self.core().flow.marks
     }
 
     /// The latency distributions the unit measured, as `(unit, what, log)`

@@ -22,8 +22,8 @@ use crate::chip::kernel::answers::AnswerSink;
 use crate::chip::kernel::arbiter::{Arbiter, Policy};
 use crate::chip::kernel::fifo::Fifo;
 pub use crate::chip::kernel::memory_probe::CacheStats;
-use crate::chip::kernel::state::{StateRecord, UnitState};
-use crate::chip::kernel::unit::{Channel, Links, Probe, Role, Tick, Unit, record};
+use crate::chip::kernel::state::UnitState;
+use crate::chip::kernel::unit::{Channel, Links, Probe, Role, Tick, Unit, UnitCore};
 use crate::chip::messages::{MemRequest, MemResponse};
 use crate::chip::world::World;
 use crate::memory::TagStore;
@@ -61,7 +61,6 @@ enum Refusal {
 }
 
 pub struct Cache {
-    name: &'static str,
     chip: usize,
     params: CacheParams,
     line_shift: u32,
@@ -82,7 +81,7 @@ pub struct Cache {
     arbiter: Arbiter,
     /// Per-cycle counters of the last tick, repeated by [`Unit::repeat_last`].
     last_waits: (bool, bool),
-    states: StateRecord,
+    core: UnitCore,
     pub stats: CacheStats,
     fill_latency: crate::chip::kernel::latency::RequestLatency, // latency hook
 }
@@ -100,7 +99,6 @@ impl Cache {
         assert!(params.line_bytes.is_power_of_two(), "validated line size");
         let arbiter = Arbiter::new(policy, up.len());
         Cache {
-            name,
             chip,
             params,
             line_shift: params.line_bytes.trailing_zeros(),
@@ -113,7 +111,7 @@ impl Cache {
             down,
             arbiter,
             last_waits: (false, false),
-            states: StateRecord::default(),
+            core: UnitCore::new(name, Role::Cache),
             stats: CacheStats::default(),
             fill_latency: crate::chip::kernel::latency::RequestLatency::new(), // latency hook
         }
@@ -235,12 +233,12 @@ impl Cache {
 }
 
 impl Unit for Cache {
-    fn name(&self) -> &'static str {
-        self.name
+    fn core(&self) -> &UnitCore {
+        &self.core
     }
 
-    fn role(&self) -> Role {
-        Role::Cache
+    fn core_mut(&mut self) -> &mut UnitCore {
+        &mut self.core
     }
 
     /// Take fills, deliver due answers, then accept up to `ports` requests
@@ -313,11 +311,10 @@ impl Unit for Cache {
         } else {
             UnitState::Idle
         };
-        record(&mut self.states, state, moved)
+        self.core.record(state, moved)
     }
 
-    fn repeat_last(&mut self, cycles: u64) {
-        self.states.repeat(cycles);
+    fn repeat_counters(&mut self, cycles: u64) {
         self.stats.mshr_full_cycles += self.last_waits.0 as u64 * cycles;
         self.stats.below_full_cycles += self.last_waits.1 as u64 * cycles;
     }
@@ -330,13 +327,9 @@ impl Unit for Cache {
         }
     }
 
-    fn states(&self) -> &StateRecord {
-        &self.states
-    }
-
     fn probe(&self) -> Probe {
         Probe {
-            states: self.states.counts,
+            states: self.core.states.counts,
             cache: Some((self.stats, self.params.size_bytes)),
             ..Probe::default()
         }
@@ -359,8 +352,8 @@ impl Unit for Cache {
     fn describe(&self) -> String {
         format!(
             "{} ({}, {} fills outstanding, {} answers queued)",
-            self.name,
-            self.states.last.name(),
+            self.core.name,
+            self.core.states.last.name(),
             self.mshrs.len(),
             self.fused
                 .map_or(self.responses.len(), |(_, queued)| queued)

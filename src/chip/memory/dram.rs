@@ -21,8 +21,8 @@ use std::collections::VecDeque;
 use crate::chip::kernel::arbiter::{Arbiter, Policy};
 use crate::chip::kernel::fifo::Fifo;
 pub use crate::chip::kernel::memory_probe::{DramPort, DramStats};
-use crate::chip::kernel::state::{StateRecord, UnitState};
-use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, record};
+use crate::chip::kernel::state::UnitState;
+use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, UnitCore};
 use crate::chip::messages::MemResponse;
 use crate::chip::world::World;
 use crate::memory::DataKind;
@@ -91,7 +91,7 @@ pub struct Dram {
     next_done: u64,
     last_queue_full: bool,
     last_bus_busy: bool,
-    states: StateRecord,
+    core: UnitCore,
     pub stats: DramStats,
     /// Each request's wait in the queue.
     pub queue_delay: crate::chip::kernel::latency::QueueDelay, // latency hook
@@ -116,7 +116,7 @@ impl Dram {
             next_done: u64::MAX,
             last_queue_full: false,
             last_bus_busy: false,
-            states: StateRecord::default(),
+            core: UnitCore::new("dram", Role::Dram),
             queue_delay: crate::chip::kernel::latency::QueueDelay::new(n), // latency hook
             stats: DramStats {
                 bytes_by_port_kind: vec![[0; 5]; n],
@@ -163,12 +163,12 @@ impl Dram {
 }
 
 impl Unit for Dram {
-    fn name(&self) -> &'static str {
-        "dram"
+    fn core(&self) -> &UnitCore {
+        &self.core
     }
 
-    fn role(&self) -> Role {
-        Role::Dram
+    fn core_mut(&mut self) -> &mut UnitCore {
+        &mut self.core
     }
 
     /// Deliver finished requests, admit new ones into the queue while it has
@@ -242,11 +242,10 @@ impl Unit for Dram {
         self.last_bus_busy = bus_busy;
         self.last_queue_full = queue_full;
         let state = dram_state(bus_busy || moved, blocked, self.pending() > 0, active);
-        record(&mut self.states, state, moved)
+        self.core.record(state, moved)
     }
 
-    fn repeat_last(&mut self, cycles: u64) {
-        self.states.repeat(cycles);
+    fn repeat_counters(&mut self, cycles: u64) {
         self.stats.busy_cycles += self.last_bus_busy as u64 * cycles;
         self.stats.queue_full_cycles += self.last_queue_full as u64 * cycles;
     }
@@ -268,13 +267,9 @@ impl Unit for Dram {
         done.chain(timers).filter(|&c| c > now).min()
     }
 
-    fn states(&self) -> &StateRecord {
-        &self.states
-    }
-
     fn probe(&self) -> Probe {
         Probe {
-            states: self.states.counts,
+            states: self.core.states.counts,
             dram: Some((self.stats.clone(), self.ports.clone())),
             ..Probe::default()
         }
@@ -287,7 +282,7 @@ impl Unit for Dram {
     fn describe(&self) -> String {
         format!(
             "dram ({}, {} queued of {}, {} in flight)",
-            self.states.last.name(),
+            self.core.states.last.name(),
             self.queued,
             self.queue_capacity,
             self.pending() - self.queued

@@ -6,8 +6,8 @@
 //! per chip per cycle. Abstracted away: the host's link bandwidth.
 
 use crate::chip::kernel::arbiter::{Arbiter, Policy};
-use crate::chip::kernel::state::{StateRecord, UnitState};
-use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, record};
+use crate::chip::kernel::state::UnitState;
+use crate::chip::kernel::unit::{Links, Role, Tick, Unit, UnitCore};
 use crate::chip::messages::TileAssignment;
 use crate::chip::world::World;
 use crate::invariants::PixelWrites;
@@ -16,12 +16,12 @@ use crate::render::functional::{Tile, Work};
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct HostStats {
-    pub states: StateRecord,
     pub tiles_assigned: u64,
     pub tiles_finished: u64,
 }
 
 pub struct Host {
+    core: UnitCore,
     tiles: Vec<Tile>,
     next_tile: usize,
     /// Among the chips whose tile queue has room.
@@ -44,6 +44,7 @@ impl Host {
     pub fn new(tiles: Vec<Tile>, pixels: usize, chips: usize) -> Self {
         let n = tiles.len();
         Host {
+            core: UnitCore::new("host", Role::Host),
             tiles,
             next_tile: 0,
             chips: Arbiter::new(Policy::RoundRobin, chips),
@@ -73,12 +74,12 @@ impl Host {
 }
 
 impl Unit for Host {
-    fn name(&self) -> &'static str {
-        "host"
+    fn core(&self) -> &UnitCore {
+        &self.core
     }
 
-    fn role(&self) -> Role {
-        Role::Host
+    fn core_mut(&mut self) -> &mut UnitCore {
+        &mut self.core
     }
 
     /// Hand out at most one tile; take at most one finished tile per chip.
@@ -129,26 +130,11 @@ impl Unit for Host {
         } else {
             UnitState::Starved
         };
-        record(&mut self.stats.states, state, busy)
-    }
-
-    fn repeat_last(&mut self, cycles: u64) {
-        self.stats.states.repeat(cycles);
+        self.core.record(state, busy)
     }
 
     fn next_event(&self, _now: u64) -> Option<u64> {
         None
-    }
-
-    fn states(&self) -> &StateRecord {
-        &self.stats.states
-    }
-
-    fn probe(&self) -> Probe {
-        Probe {
-            states: self.stats.states.counts,
-            ..Probe::default()
-        }
     }
 
     fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
@@ -158,7 +144,7 @@ impl Unit for Host {
     fn describe(&self) -> String {
         format!(
             "host ({}, {} of {} tiles finished)",
-            self.stats.states.last.name(),
+            self.core.states.last.name(),
             self.stats.tiles_finished,
             self.tiles.len()
         )

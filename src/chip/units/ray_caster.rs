@@ -14,10 +14,9 @@
 //! ray packets, and texture fetches (scenes have none).
 
 use crate::chip::kernel::arbiter::{Arbiter, Policy};
-use crate::chip::kernel::state::StateRecord;
 use crate::chip::kernel::storage::Storage;
 use crate::chip::kernel::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
+    Channel, FlowLog, FlowPhase, Links, Probe, Role, Tick, Unit, UnitCore,
 };
 use crate::chip::messages::{
     EyeHit, EyeRayRequest, FinalGatherMiss, FinalGatherRequest, SecondaryHit,
@@ -51,7 +50,6 @@ pub enum RayResult {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RayCasterStats {
-    pub states: StateRecord,
     pub eye_rays: u64,
     pub final_gather_rays: u64,
     pub shadow_rays: u64,
@@ -63,6 +61,8 @@ const INPUT_EYE: usize = 0;
 const INPUT_FINAL_GATHER: usize = 1;
 
 pub struct RayCaster {
+    /// Its states, its rays in flight (in bytes) and the followed pixel's rays.
+    core: UnitCore,
     chip: usize,
     /// The memory channel to the ray cache.
     memory: Channel,
@@ -70,13 +70,10 @@ pub struct RayCaster {
     /// Between eye and final-gather rays when both wait (round-robin).
     inputs: Arbiter,
     shade_cycles: u32,
-    /// Its rays in flight, in bytes.
-    storage: Storage,
-    flow: FlowLog,
     pub stats: RayCasterStats,
 }
 
-/// The buffer of [`RayCaster::storage`].
+/// The buffer of the ray caster's storage.
 const RAY_CONTEXTS: usize = 0;
 
 impl RayCaster {
@@ -89,7 +86,16 @@ impl RayCaster {
         let capacity = contexts * RAY_CONTEXT_BYTES;
         let mut storage = Storage::new(Some(capacity));
         storage.add("ray_contexts", Some(RAY_CONTEXT_BYTES), Some(capacity));
+        let flow = FlowLog::new(
+            world
+                .config
+                .sim
+                .perfetto_flow_pixel(world.config.image.width),
+        );
         RayCaster {
+            core: UnitCore::new("ray_caster", Role::Compute)
+                .with_storage(storage)
+                .with_flow(flow),
             chip,
             memory,
             engine: Engine::new(
@@ -101,13 +107,6 @@ impl RayCaster {
             ),
             inputs: Arbiter::new(Policy::RoundRobin, 2),
             shade_cycles: c.shade_cycles,
-            storage,
-            flow: FlowLog::new(
-                world
-                    .config
-                    .sim
-                    .perfetto_flow_pixel(world.config.image.width),
-            ),
             stats: RayCasterStats::default(),
         }
     }
@@ -186,12 +185,12 @@ impl RayCaster {
 }
 
 impl Unit for RayCaster {
-    fn name(&self) -> &'static str {
-        "ray_caster"
+    fn core(&self) -> &UnitCore {
+        &self.core
     }
 
-    fn role(&self) -> Role {
-        Role::Compute
+    fn core_mut(&mut self) -> &mut UnitCore {
+        &mut self.core
     }
 
     /// Memory responses and the pipelines, then at most one finished ray
@@ -227,7 +226,8 @@ impl Unit for RayCaster {
             match self.inputs.grant(|i| ready[i]) {
                 Some(INPUT_EYE) => {
                     let r = ch.eye_requests.pop(now).expect("peeked");
-                    self.flow
+                    self.core
+                        .flow
                         .mark(now, r.pixel, r.id, FlowPhase::Step, "eye ray");
                     self.start_eye(world, r);
                     accepted = true;
@@ -235,7 +235,8 @@ impl Unit for RayCaster {
                 Some(INPUT_FINAL_GATHER) => {
                     let r = ch.final_gather_rays.pop(now).expect("peeked");
                     let pixel = (r.path_id / world.config.eye.samples_per_pixel as u64) as u32;
-                    self.flow
+                    self.core
+                        .flow
                         .mark(now, pixel, r.id, FlowPhase::Step, "final-gather ray");
                     self.start_final_gather(world, r);
                     accepted = true;
@@ -249,18 +250,14 @@ impl Unit for RayCaster {
             ch.final_gather_misses.blocks(now),
         ];
         let in_flight = self.engine.busy_contexts() as u64;
-        self.storage
+        self.core
+            .storage
             .set(RAY_CONTEXTS, now, in_flight * RAY_CONTEXT_BYTES);
         let state = self.engine.state(activity, sent || accepted, &full, active);
-        record(
-            &mut self.stats.states,
-            state,
-            activity.moved || sent || accepted,
-        )
+        self.core.record(state, activity.moved || sent || accepted)
     }
 
-    fn repeat_last(&mut self, cycles: u64) {
-        self.stats.states.repeat(cycles);
+    fn repeat_counters(&mut self, cycles: u64) {
         self.engine.repeat_last(cycles);
     }
 
@@ -268,20 +265,8 @@ impl Unit for RayCaster {
         self.engine.next_event(now)
     }
 
-    fn states(&self) -> &StateRecord {
-        &self.stats.states
-    }
-
     fn probe(&self) -> Probe {
-        self.engine.probe(self.stats.states.counts)
-    }
-
-    fn storage(&self) -> Option<&Storage> {
-        Some(&self.storage)
-    }
-
-    fn flow_marks(&self) -> &[FlowMark] {
-        &self.flow.marks
+        self.engine.probe(self.core.states.counts)
     }
 
     /// Its line requests, as the ray cache answered them.
@@ -296,7 +281,7 @@ impl Unit for RayCaster {
     fn describe(&self) -> String {
         format!(
             "ray_caster ({}, {} rays in flight)",
-            self.stats.states.last.name(),
+            self.core.states.last.name(),
             self.engine.busy_contexts()
         )
     }
@@ -371,7 +356,7 @@ mod tests {
             }
         }
         let sent_at = sent_at.expect("the ray finished");
-        let s = rc.stats.states.counts;
+        let s = rc.core().states.counts;
         // As for the photon gatherer: busy for the work, the cycle it took
         // the ray and the cycle it sent the hit; starved in the cycle the
         // mock reads the hit.

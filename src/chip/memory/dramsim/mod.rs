@@ -48,8 +48,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use dramsim3::MemorySystem;
 
 use crate::chip::kernel::arbiter::{Arbiter, Policy};
-use crate::chip::kernel::state::StateRecord;
-use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, record};
+use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, UnitCore};
 use crate::chip::memory::dram::{DramPort, DramStats, dram_state};
 use crate::chip::memory::dram_parts::{PartSpec, dramsim3_ini};
 use crate::chip::messages::MemResponse;
@@ -147,7 +146,7 @@ pub struct Dramsim {
     /// [DRAM clocks] Data-bus time of every completed burst, all channels.
     bus_clocks: u64,
     last_queue_full: bool,
-    states: StateRecord,
+    core: UnitCore,
     pub stats: DramStats,
     queue_delay: crate::chip::kernel::latency::DramsimQueueDelay, // latency hook
 }
@@ -204,7 +203,7 @@ impl Dramsim {
             completed: Vec::new(),
             bus_clocks: 0,
             last_queue_full: false,
-            states: StateRecord::default(),
+            core: UnitCore::new("dram", Role::Dram),
             stats: DramStats {
                 bytes_by_port_kind: vec![[0; 5]; n],
                 bytes_in_flight_by_port: vec![0; n],
@@ -328,12 +327,12 @@ impl Dramsim {
 }
 
 impl Unit for Dramsim {
-    fn name(&self) -> &'static str {
-        "dram"
+    fn core(&self) -> &UnitCore {
+        &self.core
     }
 
-    fn role(&self) -> Role {
-        Role::Dram
+    fn core_mut(&mut self) -> &mut UnitCore {
+        &mut self.core
     }
 
     /// Catch DRAMsim3 up to the start of cycle `now`, let requests in while
@@ -391,11 +390,10 @@ impl Unit for Dramsim {
             }
         }
         let state = dram_state(moved, blocked, self.pending() > 0, active);
-        record(&mut self.states, state, moved)
+        self.core.record(state, moved)
     }
 
-    fn repeat_last(&mut self, cycles: u64) {
-        self.states.repeat(cycles);
+    fn repeat_counters(&mut self, cycles: u64) {
         self.stats.queue_full_cycles += self.last_queue_full as u64 * cycles;
     }
 
@@ -407,13 +405,9 @@ impl Unit for Dramsim {
         (self.pending() > 0 || self.last_queue_full).then_some(now + 1)
     }
 
-    fn states(&self) -> &StateRecord {
-        &self.states
-    }
-
     fn probe(&self) -> Probe {
         Probe {
-            states: self.states.counts,
+            states: self.core.states.counts,
             dram: Some((self.stats.clone(), self.ports.clone())),
             ..Probe::default()
         }
@@ -428,7 +422,7 @@ impl Unit for Dramsim {
             "dram (DRAMsim3 {} x{}, {}, {} bursts inside, {} answers waiting)",
             self.part.name,
             self.channels,
-            self.states.last.name(),
+            self.core.states.last.name(),
             self.inside,
             self.done.iter().map(VecDeque::len).sum::<usize>()
         )

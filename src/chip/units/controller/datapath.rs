@@ -80,7 +80,8 @@ impl Controller {
                     path_id: path_id(&r.points[ray.point as usize], spp),
                     ray,
                 };
-                self.flow
+                self.core
+                    .flow
                     .mark(now, pixel, id, FlowPhase::Start, "final-gather ray");
                 ports
                     .final_gather_rays
@@ -213,9 +214,10 @@ impl Controller {
             .iter()
             .map(VecDeque::len)
             .sum::<usize>() as u64;
-        self.storage.set(TILE_RECORDS, now, records);
-        self.storage.set(BINNED_RAYS, now, rays);
-        self.storage
+        self.core.storage.set(TILE_RECORDS, now, records);
+        self.core.storage.set(BINNED_RAYS, now, rays);
+        self.core
+            .storage
             .set(PENDING_GATHERS, now, pending * PENDING_GATHER_BYTES);
     }
 

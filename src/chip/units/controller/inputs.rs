@@ -14,7 +14,8 @@ impl Controller {
             busy = true;
         }
         if let Some(hit) = ports.eye_hits.pop(now) {
-            self.flow
+            self.core
+                .flow
                 .mark(now, hit.state.pixel, hit.id, FlowPhase::End, "eye ray");
             let id = self.id();
             let id2 = self.id();
@@ -49,7 +50,7 @@ impl Controller {
                 GatherValue::Caustic(_) => "caustic gather",
                 GatherValue::Importance(_) => "importance gather",
             };
-            self.flow.mark(now, pixel, g.id, FlowPhase::End, what);
+            self.core.flow.mark(now, pixel, g.id, FlowPhase::End, what);
             let r = self.record(g.slot);
             r.gathers_outstanding -= 1;
             match g.value {
@@ -126,7 +127,8 @@ impl Controller {
         bounce_rays: u32,
     ) -> &mut TileRecord {
         let pixel = self.record(slot).points[point as usize].pixel;
-        self.flow
+        self.core
+            .flow
             .mark(now, pixel, id, FlowPhase::End, "final-gather ray");
         let r = self.record(slot);
         r.rays_outstanding -= 1;

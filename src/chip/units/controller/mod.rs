@@ -54,10 +54,10 @@
 use std::collections::VecDeque;
 
 use crate::chip::kernel::fifo::Fifo;
-use crate::chip::kernel::state::{StateRecord, UnitState};
+use crate::chip::kernel::state::UnitState;
 use crate::chip::kernel::storage::Storage;
 use crate::chip::kernel::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, Role, Tick, Unit, record,
+    Channel, FlowLog, FlowPhase, Links, Probe, Role, Tick, Unit, UnitCore,
 };
 use crate::chip::messages::HIT_RECORD_BYTES;
 use crate::chip::messages::{
@@ -220,7 +220,6 @@ enum Datapath {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ControllerStats {
-    pub states: StateRecord,
     pub tiles: u64,
     /// [cycles] Cycles the tile datapath worked.
     pub datapath_busy_cycles: u64,
@@ -245,6 +244,9 @@ enum DatapathStep {
 }
 
 pub struct Controller {
+    /// Its states, its tile memory's buffers and the followed pixel's
+    /// requests (with every request's latency).
+    core: UnitCore,
     chip: usize,
     /// The memory channel for frame-buffer writes.
     memory: Channel,
@@ -260,7 +262,6 @@ pub struct Controller {
     cdf_steps: u64,
     /// [cells] Cells of the distributions one record's pdf build processes.
     pdf_cells: u64,
-    storage: Storage,
     next_id: u64,
     line_bytes: u32,
     frame_buffer_base: u64,
@@ -270,7 +271,6 @@ pub struct Controller {
     width: u32,
     /// Whether the datapath counted a busy cycle in the last tick.
     last_datapath_busy: bool,
-    flow: FlowLog,
     pub stats: ControllerStats,
 }
 
@@ -283,7 +283,16 @@ impl Controller {
         storage.add("tile_records", None, None);
         storage.add("binned_rays", Some(BINNED_RAY_BYTES), None);
         storage.add("pending_gathers", Some(PENDING_GATHER_BYTES), None);
+        let flow = FlowLog::timed(
+            world
+                .config
+                .sim
+                .perfetto_flow_pixel(world.config.image.width),
+        );
         Controller {
+            core: UnitCore::new("controller", Role::Compute)
+                .with_storage(storage)
+                .with_flow(flow),
             chip,
             memory,
             records: (0..c.tiles_in_flight).map(|_| None).collect(),
@@ -297,7 +306,6 @@ impl Controller {
             ),
             cdf_steps: cdf_search_steps(cells) as u64,
             pdf_cells: cells as u64 * distributions_built(config.sampling) as u64,
-            storage,
             next_id: 0,
             line_bytes: world.config.memory.line_bytes,
             frame_buffer_base: world.layout.frame_buffer,
@@ -305,12 +313,6 @@ impl Controller {
             spp: world.config.eye.samples_per_pixel,
             width: world.config.image.width,
             last_datapath_busy: false,
-            flow: FlowLog::timed(
-                world
-                    .config
-                    .sim
-                    .perfetto_flow_pixel(world.config.image.width),
-            ),
             stats: ControllerStats::default(),
         }
     }
@@ -383,7 +385,9 @@ impl Controller {
             let sent = out.push(now, g).is_ok();
             if sent {
                 self.pending_gathers[link].pop_front();
-                self.flow.mark(now, g.pixel, g.id, FlowPhase::Start, what);
+                self.core
+                    .flow
+                    .mark(now, g.pixel, g.id, FlowPhase::Start, what);
             }
             flag(sent);
         }
@@ -420,7 +424,7 @@ impl Controller {
         } else {
             UnitState::Idle
         };
-        record(&mut self.stats.states, state, moved)
+        self.core.record(state, moved)
     }
 
     /// Each `send_*` returns `None` with nothing to send, else whether it went.
@@ -461,7 +465,8 @@ impl Controller {
             sample: r.points[point as usize].sample,
         };
         ports.eye_requests.push(now, request).expect("checked");
-        self.flow
+        self.core
+            .flow
             .mark(now, request.pixel, id, FlowPhase::Start, "eye ray");
         r.eye_sent += 1;
         r.eye_outstanding += 1;
@@ -495,12 +500,12 @@ impl Controller {
 }
 
 impl Unit for Controller {
-    fn name(&self) -> &'static str {
-        "controller"
+    fn core(&self) -> &UnitCore {
+        &self.core
     }
 
-    fn role(&self) -> Role {
-        Role::Compute
+    fn core_mut(&mut self) -> &mut UnitCore {
+        &mut self.core
     }
 
     fn tick(&mut self, now: u64, links: &mut Links, world: &World) -> Tick {
@@ -531,8 +536,7 @@ impl Unit for Controller {
         tick
     }
 
-    fn repeat_last(&mut self, cycles: u64) {
-        self.stats.states.repeat(cycles);
+    fn repeat_counters(&mut self, cycles: u64) {
         self.stats.datapath_busy_cycles += self.last_datapath_busy as u64 * cycles;
     }
 
@@ -545,13 +549,9 @@ impl Unit for Controller {
         (at > now).then_some(at)
     }
 
-    fn states(&self) -> &StateRecord {
-        &self.stats.states
-    }
-
     fn probe(&self) -> Probe {
         Probe {
-            states: self.stats.states.counts,
+            states: self.core.states.counts,
             pipeline: Some((self.stats.datapath_busy_cycles, 1)),
             busy_pipelines: Some(self.last_datapath_busy as u64),
             demand_bytes: Some({
@@ -563,16 +563,8 @@ impl Unit for Controller {
         }
     }
 
-    fn storage(&self) -> Option<&Storage> {
-        Some(&self.storage)
-    }
-
-    fn flow_marks(&self) -> &[FlowMark] {
-        &self.flow.marks
-    }
-
     fn latencies(&self) -> crate::chip::kernel::latency::UnitLatencies<'_> {
-        let Some(l) = &self.flow.latency else {
+        let Some(l) = &self.core.flow.latency else {
             return Vec::new();
         };
         crate::chip::kernel::latency::MESSAGE_KINDS
@@ -585,7 +577,7 @@ impl Unit for Controller {
     fn describe(&self) -> String {
         format!(
             "controller ({}, {} tiles in flight)",
-            self.stats.states.last.name(),
+            self.core.states.last.name(),
             self.tiles_in_flight()
         )
     }

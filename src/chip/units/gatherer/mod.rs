@@ -41,10 +41,9 @@
 
 use crate::chip::ahead::{AheadPort, indirect_work};
 use crate::chip::kernel::arbiter::Arbiter;
-use crate::chip::kernel::state::StateRecord;
 use crate::chip::kernel::storage::Storage;
 use crate::chip::kernel::unit::{
-    Channel, FlowLog, FlowMark, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, record,
+    Channel, FlowLog, FlowPhase, Links, Probe, ReorderStats, Role, Tick, Unit, UnitCore,
 };
 use crate::chip::messages::{
     GatherResult, GatherValue, HitGather, HitGatherKind, IndirectResult, SecondaryHit,
@@ -86,7 +85,6 @@ pub enum GatherOut {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GathererStats {
-    pub states: StateRecord,
     pub caustic_gathers: u64,
     pub importance_gathers: u64,
     pub indirect_gathers: u64,
@@ -95,6 +93,9 @@ pub struct GathererStats {
 }
 
 pub struct Gatherer {
+    /// Its states, its hash queues and contexts, and the followed pixel's
+    /// gathers.
+    core: UnitCore,
     chip: usize,
     /// The memory channel to the photon cache.
     memory: Channel,
@@ -109,12 +110,10 @@ pub struct Gatherer {
     live: [u64; 3],
     /// [bytes] One context of each input (see the file comment).
     context_bytes: [u64; 3],
-    storage: Storage,
     /// Whether the last tick's head secondary hit waited for room.
     last_hash_full: bool,
     setup_cycles: u32,
     scratch: KnnScratch,
-    flow: FlowLog,
     pub stats: GathererStats,
     /// Workers computing indirect gathers ahead ([`crate::chip::ahead`]).
     ahead: Option<AheadPort>,
@@ -142,7 +141,16 @@ impl Gatherer {
         let mut storage = Storage::new(Some(hash_capacity + context_capacity));
         storage.add("hash_queues", Some(HASH_ENTRY_BYTES), Some(hash_capacity));
         storage.add("gather_contexts", None, Some(context_capacity));
+        let flow = FlowLog::new(
+            world
+                .config
+                .sim
+                .perfetto_flow_pixel(world.config.image.width),
+        );
         Gatherer {
+            core: UnitCore::new("photon_gatherer", Role::Compute)
+                .with_storage(storage)
+                .with_flow(flow),
             chip,
             memory,
             engine: Engine::new(
@@ -157,16 +165,9 @@ impl Gatherer {
             inputs: Arbiter::new(c.arbitration, 3),
             live: [0; 3],
             context_bytes,
-            storage,
             last_hash_full: false,
             setup_cycles: c.setup_cycles,
             scratch: KnnScratch::default(),
-            flow: FlowLog::new(
-                world
-                    .config
-                    .sim
-                    .perfetto_flow_pixel(world.config.image.width),
-            ),
             stats: GathererStats::default(),
             ahead: None,
             indirect_latency: Default::default(), // latency hook
@@ -260,16 +261,16 @@ impl Gatherer {
 }
 
 impl Unit for Gatherer {
-    fn name(&self) -> &'static str {
-        "photon_gatherer"
+    fn core(&self) -> &UnitCore {
+        &self.core
+    }
+
+    fn core_mut(&mut self) -> &mut UnitCore {
+        &mut self.core
     }
 
     fn attach_ahead(&mut self, port: Option<AheadPort>) {
         self.ahead = port;
-    }
-
-    fn role(&self) -> Role {
-        Role::Compute
     }
 
     /// Memory responses and the engines; at most one result out per output
@@ -344,8 +345,13 @@ impl Unit for Gatherer {
             match self.inputs.grant(|i| ready[i]) {
                 Some(INPUT_INDIRECT) => {
                     let hit = self.hash.pop();
-                    self.flow
-                        .mark(now, hit.pixel, hit.id, FlowPhase::Step, "final-gather ray");
+                    self.core.flow.mark(
+                        now,
+                        hit.pixel,
+                        hit.id,
+                        FlowPhase::Step,
+                        "final-gather ray",
+                    );
                     self.indirect_latency.start(hit.id, now); // latency hook
                     self.start_indirect(world, hit);
                     moved = true;
@@ -362,7 +368,9 @@ impl Unit for Gatherer {
                         input == INPUT_IMPORTANCE,
                         "a gather in the queue of its kind"
                     );
-                    self.flow.mark(now, g.pixel, g.id, FlowPhase::Step, what);
+                    self.core
+                        .flow
+                        .mark(now, g.pixel, g.id, FlowPhase::Step, what);
                     self.start_hit(world, g);
                     moved = true;
                 }
@@ -370,7 +378,8 @@ impl Unit for Gatherer {
             }
         }
 
-        self.storage
+        self.core
+            .storage
             .set(HASH_BUFFER, now, self.hash.len() as u64 * HASH_ENTRY_BYTES);
         let contexts = self
             .live
@@ -378,7 +387,7 @@ impl Unit for Gatherer {
             .zip(&self.context_bytes)
             .map(|(n, b)| n * b)
             .sum();
-        self.storage.set(CONTEXT_BUFFER, now, contexts);
+        self.core.storage.set(CONTEXT_BUFFER, now, contexts);
 
         let full = [
             ch.gather_results.blocks(now),
@@ -387,21 +396,16 @@ impl Unit for Gatherer {
         let state = self
             .engine
             .state(activity, moved, &full, active || !self.hash.is_empty());
-        record(&mut self.stats.states, state, moved || activity.moved)
+        self.core.record(state, moved || activity.moved)
     }
 
-    fn repeat_last(&mut self, cycles: u64) {
-        self.stats.states.repeat(cycles);
+    fn repeat_counters(&mut self, cycles: u64) {
         self.stats.hash_full_cycles += self.last_hash_full as u64 * cycles;
         self.engine.repeat_last(cycles);
     }
 
     fn next_event(&self, now: u64) -> Option<u64> {
         self.engine.next_event(now)
-    }
-
-    fn states(&self) -> &StateRecord {
-        &self.stats.states
     }
 
     fn probe(&self) -> Probe {
@@ -412,16 +416,8 @@ impl Unit for Gatherer {
                 hash_full_cycles: self.stats.hash_full_cycles,
                 max_hash_entries: self.hash.max_entries,
             }),
-            ..self.engine.probe(self.stats.states.counts)
+            ..self.engine.probe(self.core.states.counts)
         }
-    }
-
-    fn storage(&self) -> Option<&Storage> {
-        Some(&self.storage)
-    }
-
-    fn flow_marks(&self) -> &[FlowMark] {
-        &self.flow.marks
     }
 
     /// Its line requests, as the photon cache answered them, and its
@@ -439,7 +435,7 @@ impl Unit for Gatherer {
     fn describe(&self) -> String {
         format!(
             "photon_gatherer ({}, {} gathers in flight, {} in hash queues)",
-            self.stats.states.last.name(),
+            self.core.states.last.name(),
             self.engine.busy_contexts(),
             self.hash.len()
         )

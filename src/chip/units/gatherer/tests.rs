@@ -97,7 +97,7 @@ fn one_gather_has_exact_state_counts() {
         }
     }
     let sent_at = sent_at.expect("the gather finished");
-    let s = g.stats.states.counts;
+    let s = g.core().states.counts;
     // Busy: the work, the cycle it accepted the gather (cycle 1, which
     // would otherwise wait on its first request) and the cycle it sent
     // the result. Starved: the next one, in which the mock reads it
