@@ -377,3 +377,101 @@ impl<'w> System<'w> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::chip::kernel::scheduler::HostLink;
+    use crate::chip::testing::Bench;
+
+    /// The operation count of every FIFO of the system: per chip, its two
+    /// host links, then its own in [`crate::chip::kernel::links::ChipLinks::views`] order.
+    fn ops(links: &Links) -> Vec<Vec<u64>> {
+        (0..links.chips.len())
+            .map(|c| {
+                [links.assign[c].ops(), links.finished[c].ops()]
+                    .into_iter()
+                    .chain(links.chips[c].views().map(|f| f.ops()))
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The FIFOs whose count changed between `before` and `after` that
+    /// `touches` does not hold, by name.
+    fn strangers(
+        before: &[Vec<u64>],
+        after: &[Vec<u64>],
+        touches: &Touches,
+        links: &Links,
+    ) -> Vec<String> {
+        let mut found = Vec::new();
+        for (c, (b, a)) in before.iter().zip(after).enumerate() {
+            for (k, (x, y)) in b.iter().zip(a).enumerate() {
+                if x == y {
+                    continue;
+                }
+                let known = match k {
+                    0 => touches.host_links.contains(&HostLink::Assign(c)),
+                    1 => touches.host_links.contains(&HostLink::Finished(c)),
+                    k => touches.chip == Some(c) && touches.chip_links.contains(&(k - 2)),
+                };
+                if !known {
+                    let name = match k {
+                        0 | 1 => ["tile_assignments", "finished_tiles"][k],
+                        k => links.chips[c].view(k - 2).name(),
+                    };
+                    found.push(format!("chip{c}.{name}"));
+                }
+            }
+        }
+        found
+    }
+
+    /// A unit that pushed into or popped from a FIFO the wiring did not
+    /// give it would not be flagged by that FIFO's changes, and the event
+    /// kernel would let it sleep through them: the outputs would change
+    /// only with `sim.skip_idle_cycles`, silently. So every unit, ticked
+    /// every cycle of whole frames (one chip and the fused answer path,
+    /// two chips with an L2), changes only the FIFOs in its touches.
+    #[test]
+    fn every_unit_changes_only_the_fifos_the_wiring_gave_it() {
+        let runs: [&[&str]; 2] = [
+            &["image.width=8", "image.height=8"],
+            &[
+                "image.width=8",
+                "image.height=8",
+                "chips=2",
+                "memory.l2_kib=64",
+                "sim.kernel=reference",
+            ],
+        ];
+        for sets in runs {
+            let bench = Bench::new(sets);
+            let world = bench.world();
+            let mut s = System::new(&world).expect("the fixed DRAM");
+            let mut ticks = 0u64;
+            while !s.host.done() {
+                assert!(s.cycle < 5_000_000, "{sets:?}: the frame did not finish");
+                let now = s.cycle;
+                let before = ops(&s.links);
+                s.host.tick(now, &mut s.links, &world);
+                let after = ops(&s.links);
+                let wrong = strangers(&before, &after, &s.host_touches, &s.links);
+                assert!(wrong.is_empty(), "{sets:?}: the host changed {wrong:?}");
+                for chip in &mut s.chips {
+                    for (u, t) in chip.units.iter_mut().zip(&chip.touches) {
+                        let before = ops(&s.links);
+                        u.tick(now, &mut s.links, &world);
+                        let after = ops(&s.links);
+                        let wrong = strangers(&before, &after, t, &s.links);
+                        assert!(wrong.is_empty(), "{sets:?}: {} changed {wrong:?}", u.name());
+                        ticks += (before != after) as u64;
+                    }
+                }
+                s.cycle += 1;
+            }
+            assert!(ticks > 1000, "{sets:?}: the units moved messages");
+        }
+    }
+}
