@@ -311,13 +311,15 @@ impl<'w> System<'w> {
         }
         for (c, chip) in self.chips.iter_mut().enumerate() {
             let base = 1 + c * per_chip;
-            for (j, (u, t)) in chip.units.iter_mut().zip(&chip.touches).enumerate() {
+            let (units, touches) = (&mut chip.units[..per_chip], &chip.touches[..per_chip]);
+            for j in 0..per_chip {
                 if s.sleeps(base + j, now) {
                     continue;
                 }
+                let u = units[j].as_mut();
                 let (state, moved) =
-                    s.step(base + j, u.as_mut(), t, now, &mut self.links, world, sleep);
-                progress |= state == UnitState::Busy || moved;
+                    s.step(base + j, u, &touches[j], now, &mut self.links, world, sleep);
+                progress |= (state == UnitState::Busy) | moved;
                 any_moved |= moved;
                 if j == place::CONTROLLER {
                     s.notice_activity(&self.links, c, per_chip);

@@ -91,6 +91,9 @@ pub(crate) fn wire(world: &World) -> Result<Wiring, Error> {
             for g in [from, to] {
                 touches[g as usize].chip_links.push(k);
                 touches[g as usize].chip = Some(c);
+                if g == to || fifo.width() > 0 {
+                    touches[g as usize].arrival_links.push(k);
+                }
             }
         }
     }

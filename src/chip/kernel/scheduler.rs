@@ -62,6 +62,11 @@ pub(crate) struct Touches {
     pub host_links: Vec<HostLink>,
     /// Places in the chip's [`ChipLinks::view`].
     pub chip_links: Vec<usize>,
+    /// The places of `chip_links` whose arrivals the unit can see: those it
+    /// reads, and those it writes over a link with a width (whose
+    /// [`Fifo::can_push`](crate::chip::kernel::fifo::Fifo::can_push) waits for the arrival). A writer of a link
+    /// without one sees only its fill, which a pop flags.
+    pub arrival_links: Vec<usize>,
 }
 
 impl Touches {
@@ -101,7 +106,7 @@ impl Touches {
         }
         if let Some(c) = self.chip {
             let ch = &links.chips[c];
-            for &k in &self.chip_links {
+            for &k in &self.arrival_links {
                 first = first.min(ch.arrival_after(k, now).unwrap_or(u64::MAX));
             }
         }
@@ -165,7 +170,7 @@ impl Scheduler {
     /// Tick unit `g` in cycle `now` (it does not sleep, see
     /// [`Scheduler::sleeps`]), first accounting the cycles it slept;
     /// returns `(state, moved)`.
-    #[inline]
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)] // the event kernel's hot call, kept flat
     pub fn step(
         &mut self,

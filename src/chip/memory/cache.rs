@@ -362,7 +362,7 @@ impl Unit for Cache {
 }
 
 /// Mutable references to two different elements of `v`.
-#[inline]
+#[inline(always)]
 fn pick_two<T>(v: &mut [T], a: usize, b: usize) -> (&mut T, &mut T) {
     assert_ne!(a, b, "a cache's channels are distinct");
     if a < b {

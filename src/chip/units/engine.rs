@@ -111,7 +111,7 @@ struct Queues {
 impl Queues {
     /// Move context `i` of `pipeline` on to its next step, its final work,
     /// or done.
-    #[inline]
+    #[inline(always)]
     fn advance<R>(&mut self, contexts: &mut [Context<R>], line: u64, i: u32, pipeline: usize) {
         let c = &mut contexts[i as usize];
         if let Some(step) = c.steps.get(c.next) {
