@@ -306,7 +306,7 @@ impl<'w> System<'w> {
             progress |= state == UnitState::Busy || moved;
             any_moved |= moved;
             for c in 0..self.chips.len() {
-                s.notice_activity(&self.links, c, per_chip);
+                s.notice_activity(&self.links, c, per_chip, now);
             }
         }
         for (c, chip) in self.chips.iter_mut().enumerate() {
@@ -322,7 +322,7 @@ impl<'w> System<'w> {
                 progress |= (state == UnitState::Busy) | moved;
                 any_moved |= moved;
                 if j == place::CONTROLLER {
-                    s.notice_activity(&self.links, c, per_chip);
+                    s.notice_activity(&self.links, c, per_chip, now);
                 }
             }
         }

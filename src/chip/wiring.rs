@@ -12,7 +12,7 @@
 
 use crate::chip::config::{DramModel, Kernel};
 use crate::chip::kernel::answers::AnswerQueue;
-use crate::chip::kernel::fifo::{Fifo, Mark};
+use crate::chip::kernel::fifo::{Fifo, Mark, new_mark};
 use crate::chip::kernel::links::{UNIT_LINKS, place};
 use crate::chip::kernel::scheduler::{HostLink, Touches};
 use crate::chip::kernel::unit::{Channel, ChipLinks, Links, Unit};
@@ -54,7 +54,7 @@ pub(crate) fn wire(world: &World) -> Result<Wiring, Error> {
     }
     let units_per_chip = units.first().map_or(0, Vec::len);
     let total = 1 + n * units_per_chip;
-    let marks: Vec<Mark> = (0..total).map(|_| Mark::default()).collect();
+    let marks: Vec<Mark> = (0..total).map(|_| new_mark()).collect();
     let mut links = Links {
         assign: (0..n)
             .map(|_| Fifo::new("tile_assignments", config.fifos.tile_queue))

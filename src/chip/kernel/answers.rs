@@ -19,9 +19,8 @@
 //! byte-identical outputs).
 
 use std::collections::VecDeque;
-use std::sync::atomic::Ordering;
 
-use crate::chip::kernel::fifo::{Ends, FifoStats, FifoView};
+use crate::chip::kernel::fifo::{Ends, FifoStats, FifoView, mark_at};
 use crate::chip::messages::{MemResponse, Message};
 
 /// Answers of a cache to its only requester, an engine.
@@ -98,7 +97,7 @@ impl AnswerSource for AnswerQueue {
         if self.sent == self.capacity
             && let Some([writer, _]) = &self.ends
         {
-            writer.store(true, Ordering::Relaxed);
+            mark_at(writer, now);
         }
         self.sent -= 1;
         self.stats.pops += 1;
@@ -117,7 +116,7 @@ impl AnswerSource for AnswerQueue {
         if k == self.capacity
             && let Some([writer, _]) = &self.ends
         {
-            writer.store(true, Ordering::Relaxed);
+            mark_at(writer, now);
         }
         self.sent = 0;
         self.stats.pops += k as u64;
@@ -171,8 +170,9 @@ impl AnswerQueue {
             self.stats.occupancy_sum += k;
             self.stats.max_occupancy = self.stats.max_occupancy.max(k);
             self.stats.full_cycles += (self.sent == self.capacity) as u64;
+            // The engine sees them from the next cycle.
             if let Some([_, reader]) = &self.ends {
-                reader.store(true, Ordering::Relaxed);
+                mark_at(reader, now + 1);
             }
         }
         self.stats.refused_pushes += blocked as u64;

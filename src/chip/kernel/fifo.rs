@@ -21,16 +21,36 @@
 
 use std::collections::VecDeque;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::chip::messages::Message;
 
-/// A unit's flag, set when a FIFO it reads or writes changes in a way the
-/// unit can see: how the event kernel learns that a sleeping unit must be
-/// ticked again (see [`crate::chip::system`]). Atomic only so that the
-/// links stay `Send`; every access is a plain load or store. Each FIFO
-/// holds its two ends' flags, so a change costs a store and no lookup.
-pub type Mark = Arc<AtomicBool>;
+/// A unit's flag: the first cycle in which a change of a FIFO it reads or
+/// writes becomes visible to it ([`UNMARKED`]: none since its last tick).
+/// How the event kernel learns that a sleeping unit must be ticked again,
+/// and when (see [`crate::chip::kernel::scheduler`]): a push is seen by
+/// the reader only when the message arrives, so it marks that cycle, and
+/// the reader is not ticked in between for nothing; a pop that frees a
+/// slot is seen at once. Atomic only so that the links stay `Send`; every
+/// access is a plain load or store. Each FIFO holds its two ends' flags, so
+/// a change costs a compare and a store, and no lookup.
+pub type Mark = Arc<AtomicU64>;
+
+/// A [`Mark`] with no change to see.
+pub const UNMARKED: u64 = u64::MAX;
+
+/// A new flag, unmarked.
+pub fn new_mark() -> Mark {
+    Arc::new(AtomicU64::new(UNMARKED))
+}
+
+/// Flag `mark` for cycle `cycle`, unless it is flagged for an earlier one.
+#[inline]
+pub fn mark_at(mark: &Mark, cycle: u64) {
+    if cycle < mark.load(Ordering::Relaxed) {
+        mark.store(cycle, Ordering::Relaxed);
+    }
+}
 
 /// The flags of a FIFO's writer and reader.
 pub type Ends = [Mark; 2];
@@ -105,11 +125,14 @@ impl<T> Fifo<T> {
         self.ends = Some(ends);
     }
 
-    /// A push changes what the reader sees: flag it.
+    /// A push changes what the reader sees from the cycle its message
+    /// arrives in: flag it for that cycle. (No reader looks at a message
+    /// before it arrives: each reads through [`Fifo::peek`] and
+    /// [`Fifo::pop`].)
     #[inline]
-    fn mark_reader(&self) {
+    fn mark_reader(&self, arrives: u64) {
         if let Some([_, reader]) = &self.ends {
-            reader.store(true, Ordering::Relaxed);
+            mark_at(reader, arrives);
         }
     }
 
@@ -118,9 +141,9 @@ impl<T> Fifo<T> {
     /// [`Fifo::blocks`], which a pop from a FIFO with room leaves as they
     /// were. So a full FIFO's pop flags the writer, and no other does.
     #[inline]
-    fn mark_writer_if(&self, was_full: bool) {
+    fn mark_writer_if(&self, was_full: bool, now: u64) {
         if was_full && let Some([writer, _]) = &self.ends {
-            writer.store(true, Ordering::Relaxed);
+            mark_at(writer, now);
         }
     }
 
@@ -257,7 +280,7 @@ impl<T: Message> Fifo<T> {
         self.ops += 1;
         self.last_ready = ready;
         self.last_push = now;
-        self.mark_reader();
+        self.mark_reader(ready);
         self.stats.max_occupancy = self.stats.max_occupancy.max(self.items.len() as u64);
         Ok(())
     }
@@ -290,7 +313,7 @@ impl<T: Message> Fifo<T> {
                 self.stats.pops += 1;
                 let was_full = self.items.len() >= self.capacity;
                 let (_, m) = self.items.pop_front().expect("peeked");
-                self.mark_writer_if(was_full);
+                self.mark_writer_if(was_full, now);
                 if T::FIXED_BYTES.is_none() {
                     self.bytes -= m.bytes() as u64;
                 }

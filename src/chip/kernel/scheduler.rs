@@ -9,7 +9,7 @@
 
 use std::sync::atomic::Ordering;
 
-use crate::chip::kernel::fifo::Mark;
+use crate::chip::kernel::fifo::{Mark, UNMARKED, mark_at};
 use crate::chip::kernel::state::UnitState;
 use crate::chip::kernel::unit::{Links, Unit, Watch};
 use crate::chip::world::World;
@@ -116,7 +116,8 @@ impl Touches {
 
 /// What the event kernel keeps of one unit.
 pub(crate) struct Slot {
-    /// Set by a change of a FIFO the unit reads or writes.
+    /// The first cycle in which a change of a FIFO the unit reads or
+    /// writes is visible to it (see [`Mark`]).
     mark: Mark,
     /// The unit did not move in its last tick and its inputs have not
     /// changed since: it is not ticked until marked or `wake`.
@@ -160,11 +161,12 @@ impl Scheduler {
         }
     }
 
-    /// Unit `g` sleeps in cycle `now`: not marked, and no timer due.
+    /// Unit `g` sleeps in cycle `now`: no change it can see by then, and
+    /// no timer due.
     #[inline(always)]
     pub fn sleeps(&self, g: usize, now: u64) -> bool {
         let slot = &self.slots[g];
-        slot.asleep && now < slot.wake && !slot.mark.load(Ordering::Relaxed)
+        slot.asleep && now < slot.wake && now < slot.mark.load(Ordering::Relaxed)
     }
 
     /// Tick unit `g` in cycle `now` (it does not sleep, see
@@ -189,7 +191,7 @@ impl Scheduler {
             self.sleeping_busy -= (unit.states().last == UnitState::Busy) as usize;
         }
         let t = unit.tick(now, links, world);
-        slot.mark.store(false, Ordering::Relaxed);
+        slot.mark.store(UNMARKED, Ordering::Relaxed);
         if sleep && !t.moved {
             slot.asleep = true;
             slot.since = now + 1;
@@ -205,13 +207,13 @@ impl Scheduler {
     /// Mark every unit of a chip whose activity ([`Links::chip_active`])
     /// changed: each watches it.
     #[inline]
-    pub fn notice_activity(&mut self, links: &Links, c: usize, per_chip: usize) {
+    pub fn notice_activity(&mut self, links: &Links, c: usize, per_chip: usize, now: u64) {
         let active = links.chip_active(c);
         if active != self.active[c] {
             self.active[c] = active;
             let base = 1 + c * per_chip;
             for slot in &self.slots[base..base + per_chip] {
-                slot.mark.store(true, Ordering::Relaxed);
+                mark_at(&slot.mark, now);
             }
         }
     }
@@ -231,8 +233,6 @@ mod tests {
     use super::*;
     use crate::chip::kernel::unit::{Role, Tick, UnitCore};
     use crate::chip::testing::Bench;
-    use std::sync::Arc;
-    use std::sync::atomic::AtomicBool;
 
     /// A unit that never moves, with an optional timer; it records the
     /// cycles it was ticked in.
@@ -270,7 +270,7 @@ mod tests {
 
     fn scheduler(units: usize) -> Scheduler {
         let marks = (0..units)
-            .map(|_| Arc::new(AtomicBool::new(false)))
+            .map(|_| crate::chip::kernel::fifo::new_mark())
             .collect();
         Scheduler::new(marks, vec![true])
     }
@@ -278,13 +278,20 @@ mod tests {
     /// Cycles `0..cycles` of the event kernel's loop over one unit, with
     /// its flag set (a push into a FIFO it reads) in the cycles `marked`.
     fn run(unit: &mut Sleeper, cycles: u64, marked: &[u64]) {
+        let marks: Vec<(u64, u64)> = marked.iter().map(|&c| (c, c)).collect();
+        run_marked(unit, cycles, &marks);
+    }
+
+    /// As [`run`], the flag set in cycle `.0` of each of `marks` for cycle
+    /// `.1` (a push whose message arrives then).
+    fn run_marked(unit: &mut Sleeper, cycles: u64, marks: &[(u64, u64)]) {
         let bench = Bench::new(&[]);
         let world = bench.world();
         let mut links = Links::single_chip(4, 1);
         let mut s = scheduler(1);
         for now in 0..cycles {
-            if marked.contains(&now) {
-                s.slots[0].mark.store(true, Ordering::Relaxed);
+            for &(_, due) in marks.iter().filter(|m| m.0 == now) {
+                mark_at(&s.slots[0].mark, due);
             }
             if !s.sleeps(0, now) {
                 s.step(0, unit, &Touches::default(), now, &mut links, &world, true);
@@ -309,6 +316,21 @@ mod tests {
         run(&mut u, 20, &[5, 9, 9]);
         assert_eq!(u.ticked, vec![0, 5, 9]);
         assert_eq!(u.core.states.counts.get(UnitState::Starved), 20);
+    }
+
+    /// A push marks its reader for the cycle its message arrives in: the
+    /// reader is not ticked before (it would see nothing new), and a later
+    /// push for an earlier arrival brings the tick forward.
+    #[test]
+    fn a_push_wakes_its_reader_when_its_message_arrives() {
+        let mut u = Sleeper::new(None);
+        // In cycle 5 a message arriving at 6; in 10 one arriving at 14
+        // (a wide link), then in 11 one arriving at 12.
+        run_marked(&mut u, 30, &[(5, 6), (10, 14), (11, 12)]);
+        // (A unit with links would find the arrival at 14 on them when it
+        // sleeps again at 12; this one has none.)
+        assert_eq!(u.ticked, vec![0, 6, 12]);
+        assert_eq!(u.core.states.counts.get(UnitState::Starved), 30);
     }
 
     #[test]
