@@ -21,6 +21,7 @@
 use std::collections::VecDeque;
 
 use crate::chip::kernel::fifo::{Ends, FifoStats, FifoView, mark_at};
+use crate::chip::kernel::ring::Ring;
 use crate::chip::messages::{MemResponse, Message};
 
 /// Answers of a cache to its only requester, an engine.
@@ -30,7 +31,7 @@ pub struct AnswerQueue {
     /// `(due cycle, request id)` of every answer decided and not yet taken,
     /// in due order (an answer is due a fixed time after the cycle it was
     /// decided in, and decisions come in cycle order).
-    items: VecDeque<(u64, u64)>,
+    items: Ring<(u64, u64)>,
     /// The first `sent` items were sent in cycle `sent_at` (the engine may
     /// take them from the cycle after).
     sent: usize,
@@ -120,9 +121,7 @@ impl AnswerSource for AnswerQueue {
         }
         self.sent = 0;
         self.stats.pops += k as u64;
-        for (_, id) in self.items.drain(..k) {
-            each(id);
-        }
+        self.items.drain_front(k, |(_, id)| each(id));
     }
 }
 
@@ -133,7 +132,7 @@ impl AnswerQueue {
         AnswerQueue {
             name,
             capacity: capacity as usize,
-            items: VecDeque::new(),
+            items: Ring::default(),
             sent: 0,
             sent_at: 0,
             ever_sent: false,
@@ -155,10 +154,7 @@ impl AnswerQueue {
         );
         // One more than the capacity tells whether any are left over.
         let limit = self.items.len().min(self.capacity + 1);
-        let mut due = 0;
-        while due < limit && self.items[due].0 <= now {
-            due += 1;
-        }
+        let due = self.items.count_front_while(limit, |(due, _)| due <= now);
         let (k, blocked) = (due.min(self.capacity), due > self.capacity);
         if k > 0 {
             self.sent = k;
@@ -183,7 +179,7 @@ impl AnswerQueue {
     pub fn next_due(&self, now: u64) -> Option<u64> {
         self.items
             .get(self.sent)
-            .map(|&(due, _)| due)
+            .map(|(due, _)| due)
             .filter(|&c| c > now)
     }
 

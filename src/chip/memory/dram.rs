@@ -16,11 +16,10 @@
 //! * the queue holds at most `dram_queue` requests; a full queue leaves
 //!   requests in their channels, so backpressure reaches the caches.
 
-use std::collections::VecDeque;
-
 use crate::chip::kernel::arbiter::{Arbiter, Policy};
 use crate::chip::kernel::fifo::Fifo;
 pub use crate::chip::kernel::memory_probe::{DramPort, DramStats};
+use crate::chip::kernel::ring::Ring;
 use crate::chip::kernel::state::UnitState;
 use crate::chip::kernel::unit::{Links, Probe, Role, Tick, Unit, UnitCore};
 use crate::chip::messages::MemResponse;
@@ -77,14 +76,14 @@ pub struct Dram {
     bus_free: u64,
     ports: Vec<DramPort>,
     /// The queue, kept per port (the arbiter grants among their heads).
-    queues: Vec<VecDeque<DramRequest>>,
+    queues: Vec<Ring<DramRequest>>,
     queued: usize,
     admission: Arbiter,
     grants: Arbiter,
     /// Per port, `(done cycle, tag, bytes)` in grant order: the bus is
     /// serial and the latency fixed, so each port's completions are in
     /// time order.
-    in_flight: Vec<VecDeque<(u64, u64, u32)>>,
+    in_flight: Vec<Ring<(u64, u64, u32)>>,
     /// Requests in `in_flight`, and the earliest completion among them
     /// (`u64::MAX`: none), kept so a tick with nothing due looks at no port.
     in_flight_count: usize,
@@ -107,11 +106,11 @@ impl Dram {
             latency_cycles: params.latency_cycles,
             queue_capacity: params.queue.max(1) as usize,
             bus_free: 0,
-            queues: vec![VecDeque::new(); n],
+            queues: vec![Ring::default(); n],
             queued: 0,
             admission: Arbiter::new(policy, n),
             grants: Arbiter::new(policy, n),
-            in_flight: vec![VecDeque::new(); n],
+            in_flight: vec![Ring::default(); n],
             in_flight_count: 0,
             next_done: u64::MAX,
             last_queue_full: false,
@@ -140,7 +139,7 @@ impl Dram {
         for (p, port) in self.ports.iter().enumerate() {
             let out = &mut responses[port.channel];
             let queue = &mut self.in_flight[p];
-            while let Some(&(done, tag, bytes)) = queue.front() {
+            while let Some((done, tag, bytes)) = queue.get(0) {
                 if done > now {
                     break;
                 }
@@ -153,7 +152,7 @@ impl Dram {
                 self.in_flight_count -= 1;
                 moved = true;
             }
-            if let Some(&(done, _, _)) = queue.front() {
+            if let Some((done, _, _)) = queue.get(0) {
                 next = next.min(done);
             }
         }
@@ -263,7 +262,7 @@ impl Unit for Dram {
         }
         // Some completion is due already and waits for room (which flags
         // the DRAM): the first of the others.
-        let done = self.in_flight.iter().filter_map(|q| q.front().map(|f| f.0));
+        let done = self.in_flight.iter().filter_map(|q| q.get(0).map(|f| f.0));
         done.chain(timers).filter(|&c| c > now).min()
     }
 
