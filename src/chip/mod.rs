@@ -241,10 +241,13 @@ pub fn simulate_with(
         Some(w) => Some(waveform::WaveformRecorder::new(&system, w)?),
         None => None,
     };
-    let outcome = system.run(interval, |s| {
+    // The timeline and the waveforms record cycle by cycle; the trace and
+    // the progress bar need only the rows and the tiles' returns.
+    let every_cycle = timeline.is_some() || wave.is_some();
+    let outcome = system.run(interval, every_cycle, |s| {
         // Reading the clock every cycle would cost more than the cycle.
         calls = calls.wrapping_add(1);
-        if calls.is_multiple_of(4096) {
+        if !every_cycle || calls.is_multiple_of(4096) {
             let stop = |limit: String| Error::Stopped {
                 cycle: s.cycle,
                 limit,

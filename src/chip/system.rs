@@ -21,6 +21,10 @@ use crate::chip::world::World;
 use crate::error::Error;
 use crate::render::functional::tiles;
 
+/// [cycles] The longest run without a call of [`System::run`]'s observer
+/// (which checks for an interrupt and the time limit).
+pub const OBSERVE_CYCLES: u64 = 4096;
+
 /// One chip: its units, in tick order.
 pub struct Chip {
     pub index: u32,
@@ -117,20 +121,23 @@ impl<'w> System<'w> {
         .chain(self.links.chips[c].views())
     }
 
-    /// Run until the host has every tile. `observe` is called after every
-    /// cycle ticked and after every run of skipped cycles (the trace, the
-    /// timeline and the progress bar hang on it); skips never cross a
-    /// multiple of `interval`. An error from `observe` stops the run. With
-    /// `sim.skip_idle_cycles`, runs of cycles in which nothing moves are
-    /// accounted at once.
+    /// Run until the host has every tile. `observe` is called (the trace,
+    /// the timeline, the waveforms and the progress bar hang on it) at
+    /// every multiple of `interval`, in every cycle a tile came back, at
+    /// least every [`OBSERVE_CYCLES`] cycles and after every run of
+    /// skipped cycles, and, with `every_cycle`, after every cycle; skips
+    /// never cross a multiple of `interval`. An error from `observe` stops
+    /// the run. With `sim.skip_idle_cycles`, runs of cycles in which
+    /// nothing moves are accounted at once.
     pub fn run(
         &mut self,
         interval: u64,
+        every_cycle: bool,
         observe: impl FnMut(&System) -> Result<(), Error>,
     ) -> Result<(), Error> {
         let workers = crate::chip::ahead::workers(self.threads);
         let outcome = if workers == 0 {
-            self.run_clock(interval, observe)
+            self.run_clock(interval, every_cycle, observe)
         } else {
             let world = self.world;
             std::thread::scope(|scope| {
@@ -139,7 +146,7 @@ impl<'w> System<'w> {
                 for (chip, port) in self.chips.iter_mut().zip(ports) {
                     chip.units[place::GATHERER].attach_ahead(Some(port));
                 }
-                let outcome = self.run_clock(interval, observe);
+                let outcome = self.run_clock(interval, every_cycle, observe);
                 // Dropping the ports ends the workers' queue.
                 for chip in &mut self.chips {
                     chip.units[place::GATHERER].attach_ahead(None);
@@ -168,6 +175,7 @@ impl<'w> System<'w> {
     fn run_clock(
         &mut self,
         interval: u64,
+        every_cycle: bool,
         mut observe: impl FnMut(&System) -> Result<(), Error>,
     ) -> Result<(), Error> {
         let window = self.world.config.sim.deadlock_cycles;
@@ -183,13 +191,21 @@ impl<'w> System<'w> {
                 });
             }
             let now = self.cycle;
+            let finished = self.host.stats.tiles_finished;
             let (progress, moved) = self.tick();
             self.cycle += 1;
-            if self.cycle == row {
+            let at_row = self.cycle == row;
+            if at_row {
                 self.settle();
                 row += interval;
             }
-            observe(self)?;
+            if every_cycle
+                || at_row
+                || self.host.stats.tiles_finished != finished
+                || self.cycle.is_multiple_of(OBSERVE_CYCLES)
+            {
+                observe(self)?;
+            }
             if progress {
                 self.stalled_cycles = 0;
             } else {

@@ -229,7 +229,9 @@ mod tests {
         let bench = Bench::new(&["image.width=8", "image.height=8"]);
         let world = bench.world();
         let mut system = System::new(&world).expect("the fixed DRAM");
-        system.run(1 << 20, |_| Ok(())).expect("runs to its end");
+        system
+            .run(1 << 20, false, |_| Ok(()))
+            .expect("runs to its end");
         let all = checks(&system, true);
         assert!(all.iter().all(|c| c.status == Status::Holds), "{all:?}");
         let request = MemRequest {

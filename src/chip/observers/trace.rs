@@ -472,7 +472,7 @@ mod tests {
         let mut system = System::new(&world).expect("the fixed DRAM");
         let mut recorder = TraceRecorder::new(10, 4096, Vec::new());
         let err = system
-            .run(10, |s| recorder.observe(s))
+            .run(10, false, |s| recorder.observe(s))
             .expect_err("outgrows 4 KiB");
         let text = err.to_string();
         assert!(
