@@ -88,7 +88,7 @@ fn main() -> ExitCode {
             )
         }
         Command::Presets { action: None } => {
-            for p in pmsim::chip::config::PRESETS {
+            for p in pmsim::config::chip::PRESETS {
                 println!("{:<10} {}", p.name, p.summary);
             }
             Ok(())
@@ -117,7 +117,7 @@ fn main() -> ExitCode {
 fn show_preset(name: &str) -> Result<(), Error> {
     let mut builder = ConfigBuilder::new();
     builder.preset(name)?;
-    let preset = pmsim::chip::config::preset(name).expect("known after builder.preset");
+    let preset = pmsim::config::chip::preset(name).expect("known after builder.preset");
     print!(
         "# Preset {name}: {}\n# Every key; pass this file to --config to start from it.\n{}",
         preset.summary,

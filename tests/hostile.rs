@@ -207,7 +207,7 @@ fn dramsim3_runs_stay_within_the_deadlock_window_and_the_trace_estimate() {
             .unwrap_or_else(|e| panic!("{what} (window {}): {e}", config.sim.deadlock_cycles));
         // What the fixed DRAM's latency and bus would have estimated.
         let mut fixed = config.clone();
-        fixed.memory.dram_model = pmsim::chip::config::DramModel::Fixed;
+        fixed.memory.dram_model = pmsim::config::chip::DramModel::Fixed;
         println!(
             "{what}: window {} (fixed DRAM {}), {} cycles of {} estimated ({:.2}x; \
              with the fixed DRAM's timing {:.2}x)",

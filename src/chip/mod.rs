@@ -27,7 +27,6 @@
 //! is the functional renderer's, byte for byte.
 
 pub mod ahead;
-pub mod config;
 pub mod kernel;
 pub mod memory;
 pub mod messages;

@@ -10,7 +10,6 @@
 //!
 //! FIFOs account their occupancy lazily, at each push and pop.
 
-use crate::chip::config::Kernel;
 use crate::chip::kernel::links::place;
 use crate::chip::kernel::scheduler::{Scheduler, Touches, tick_or_replay};
 use crate::chip::kernel::state::UnitState;
@@ -18,6 +17,7 @@ use crate::chip::kernel::unit::{FifoView, Links, Unit, Watch};
 use crate::chip::units::host::Host;
 use crate::chip::wiring::{Wiring, wire};
 use crate::chip::world::World;
+use crate::config::chip::Kernel;
 use crate::error::Error;
 use crate::render::functional::tiles;
 

@@ -10,7 +10,6 @@
 //! "dramsim3"` and the cargo feature `dramsim3`, DRAMsim3
 //! (`crate::chip::memory::dramsim`): the same ports and channels either way.
 
-use crate::chip::config::{DramModel, Kernel};
 use crate::chip::kernel::answers::AnswerQueue;
 use crate::chip::kernel::fifo::{Fifo, Mark};
 use crate::chip::kernel::links::{UNIT_LINKS, place};
@@ -22,6 +21,7 @@ use crate::chip::units::controller::Controller;
 use crate::chip::units::gatherer::Gatherer;
 use crate::chip::units::ray_caster::RayCaster;
 use crate::chip::world::World;
+use crate::config::chip::{DramModel, Kernel};
 use crate::error::Error;
 
 /// What the wiring makes: the links, each chip's units in tick order, and
@@ -310,5 +310,5 @@ fn dramsim3(
     _c: usize,
     _ports: Vec<DramPort>,
 ) -> Result<Box<dyn Unit + Send>, Error> {
-    Err(crate::chip::config::dramsim3_unavailable())
+    Err(crate::config::chip::dramsim3_unavailable())
 }

@@ -79,13 +79,10 @@ impl ConfigBuilder {
         Ok(())
     }
 
-    /// Overlay one of the embedded chip presets ([`crate::chip::config::PRESETS`]).
+    /// Overlay one of the embedded chip presets ([`super::chip::PRESETS`]).
     pub fn preset(&mut self, name: &str) -> Result<(), Error> {
-        let known: Vec<&str> = crate::chip::config::PRESETS
-            .iter()
-            .map(|p| p.name)
-            .collect();
-        let preset = crate::chip::config::preset(name).ok_or_else(|| Error::Config {
+        let known: Vec<&str> = super::chip::PRESETS.iter().map(|p| p.name).collect();
+        let preset = super::chip::preset(name).ok_or_else(|| Error::Config {
             key: "--preset".into(),
             message: match nearest(name, known.iter().copied()) {
                 Some(near) => format!(

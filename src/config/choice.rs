@@ -10,9 +10,8 @@
 use serde::Serialize;
 use serde::ser::Impossible;
 
+use super::chip::{DramModel, DramPart, Kernel, Policy};
 use super::types::{Binning, IrradianceCacheKind, Order, Sampling};
-use crate::chip::config::{DramModel, DramPart, Kernel};
-use crate::chip::kernel::arbiter::Policy;
 use crate::memory::layout::PhotonLayout;
 use crate::photon::order::KdLayout;
 

@@ -1,7 +1,8 @@
 //! Run configuration: typed, every key declared once in the registry.
 //!
 //! - [`types`]: the serde structs of `config.toml`'s tables and the
-//!   functional model's enums (the chip's are in [`crate::chip::config`]).
+//!   functional model's enums.
+//! - [`chip`]: the chip model's tables and enums, and its presets.
 //! - [`choice`]: the enums keys take, named by their serde names.
 //! - [`registry`]: each key's name, default, unit, allowed values and
 //!   meaning; the defaults, the single-key checks, `pmsim keys` and the
@@ -14,6 +15,7 @@
 //! order. Unknown keys and invalid values are errors that name the key.
 
 pub mod builder;
+pub mod chip;
 pub mod choice;
 pub mod registry;
 pub mod types;

@@ -27,13 +27,12 @@ use std::sync::LazyLock;
 
 use serde::Serialize;
 
+use super::chip::{
+    ChipConfig, ControllerConfig, DramModel, DramPart, FifoConfig, GathererConfig, Kernel,
+    MemoryConfig, Policy, RayCasterConfig, SimConfig,
+};
 use super::choice::Choice;
 use super::types::*;
-use crate::chip::config::{
-    ChipConfig, ControllerConfig, DramModel, DramPart, FifoConfig, GathererConfig, Kernel,
-    MemoryConfig, RayCasterConfig, SimConfig,
-};
-use crate::chip::kernel::arbiter::Policy;
 use crate::error::Error;
 use crate::memory::layout::PhotonLayout;
 use crate::photon::order::KdLayout;

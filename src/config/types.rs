@@ -5,11 +5,11 @@
 //! here but in its entry in [`super::registry`] (`pmsim keys` prints
 //! them); the registry builds [`Config::default`], and a field without an
 //! entry makes the defaults fail to deserialise. The chip's tables are in
-//! [`crate::chip::config`], `limits` in [`crate::limits`].
+//! [`super::chip`], `limits` in [`crate::limits`].
 
 use serde::{Deserialize, Serialize};
 
-use crate::chip::config::{
+use super::chip::{
     ChipConfig, ControllerConfig, FifoConfig, GathererConfig, MemoryConfig, RayCasterConfig,
     SimConfig,
 };

@@ -8,8 +8,8 @@
 //! ([`crate::chip::check_config`], [`crate::limits::check_run`]).
 
 use super::Config;
+use super::chip::{DramModel, dramsim3_unavailable};
 use super::registry::{check_each, key_name};
-use crate::chip::config::{DramModel, dramsim3_unavailable};
 use crate::error::Error;
 use crate::render::reorder::{BINNED_RAY_BYTES, HASH_ENTRY_BYTES};
 
@@ -214,7 +214,7 @@ mod tests {
     /// Every preset sets keys of the registry, of their types, in range.
     #[test]
     fn every_preset_builds_and_era2007_is_the_defaults() {
-        for preset in crate::chip::config::PRESETS {
+        for preset in crate::config::chip::PRESETS {
             let mut b = ConfigBuilder::new();
             b.preset(preset.name).unwrap();
             let config = b.build().unwrap_or_else(|e| panic!("{}: {e}", preset.name));

@@ -51,7 +51,7 @@ const OFF_THE_PATH: [&str; 6] = ["tREFI", "tREFIb", "tXS", "tXP", "tCKE", "tCKES
 /// column-to-column time, plus a clock into and one out of the DRAM's
 /// clock. `tests/dramsim.rs` holds it above the latencies measured.
 pub fn dram_latency_bound(config: &Config) -> u64 {
-    use crate::chip::config::DramModel;
+    use crate::config::chip::DramModel;
     let m = &config.memory;
     let clock = config.chip.clock_ghz;
     match m.dram_model {
@@ -84,7 +84,7 @@ pub fn dram_latency_bound(config: &Config) -> u64 {
 /// stretched by the share of time refresh takes (tRFC / tREFI), plus a
 /// clock into and one out of the DRAM's clock.
 pub fn dram_mean_latency_bound(config: &Config) -> u64 {
-    use crate::chip::config::DramModel;
+    use crate::config::chip::DramModel;
     let m = &config.memory;
     if m.dram_model == DramModel::Fixed {
         return m.dram_latency_cycles(config.chip.clock_ghz);
@@ -123,7 +123,7 @@ fn refresh_share_left(part: &crate::chip::memory::dram_parts::PartSpec) -> f64 {
 /// mapping spreads consecutive rows (one bank's row cycle, tRAS + tRP,
 /// is shorter than the activates of its rank's other banks in between).
 pub fn dram_line_cycles(config: &Config) -> f64 {
-    use crate::chip::config::DramModel;
+    use crate::config::chip::DramModel;
     let m = &config.memory;
     let clock = config.chip.clock_ghz;
     let bus = m.line_bytes as f64 / m.dram_bytes_per_cycle(clock);

@@ -6,18 +6,10 @@
 //! of importance, caustic and indirect gathers. Requesters are numbered `0..n` in the order
 //! the wiring lists them.
 
-use serde::{Deserialize, Serialize};
-
-/// How an [`Arbiter`] chooses among the requesters that are ready.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Policy {
-    /// The first ready requester after the one served last (fair).
-    #[default]
-    RoundRobin,
-    /// The ready requester with the lowest index (fixed priority).
-    Priority,
-}
+/// How an [`Arbiter`] chooses: a configuration choice
+/// (`gatherer.arbitration`, `memory.arbitration`), so it is declared with
+/// the chip's configuration and named here for the arbiter's users.
+pub use crate::config::chip::Policy;
 
 #[derive(Clone, Debug)]
 pub struct Arbiter {

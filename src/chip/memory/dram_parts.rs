@@ -14,7 +14,7 @@
 
 use std::fmt::Write;
 
-use crate::chip::config::DramPart;
+use crate::config::chip::DramPart;
 
 /// One DRAM part: a channel's geometry and timing, and the address mapping.
 #[derive(Debug)]

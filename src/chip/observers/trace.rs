@@ -221,7 +221,7 @@ fn dram_bytes(config: &Config, interval: u64) -> u64 {
     let m = &config.memory;
     let line = m.line_bytes as u64;
     match m.dram_model {
-        crate::chip::config::DramModel::Fixed => {
+        crate::config::chip::DramModel::Fixed => {
             // As `crate::chip::memory::dram::Dram` rounds its bus time per byte.
             const FRACTION: f64 = 65536.0;
             let per_byte = (FRACTION / m.dram_bytes_per_cycle(config.chip.clock_ghz))
@@ -229,7 +229,7 @@ fn dram_bytes(config: &Config, interval: u64) -> u64 {
                 .max(1.0);
             ((interval as f64 * FRACTION / per_byte).ceil() as u64).saturating_add(line)
         }
-        crate::chip::config::DramModel::Dramsim3 => {
+        crate::config::chip::DramModel::Dramsim3 => {
             let part = m.dramsim3_part.spec();
             let channels = part.channels(m.dram_gbps).unwrap_or(1) as u64;
             let clocks = interval as f64 / (config.chip.clock_ghz * part.tck_ns);

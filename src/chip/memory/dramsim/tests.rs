@@ -2,9 +2,9 @@
 //! bandwidth, channels, bursts, the write buffer, the clock ratio, and its files.
 
 use super::*;
-use crate::chip::config::DramPart;
 use crate::chip::messages::MemRequest;
 use crate::chip::testing::Bench;
+use crate::config::chip::DramPart;
 
 fn dram(part: DramPart, channels: u32, clock_ghz: f64) -> Dramsim {
     let ports = vec![DramPort {

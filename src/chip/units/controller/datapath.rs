@@ -144,7 +144,7 @@ impl Controller {
         &self,
         from_table: u64,
         draws: u64,
-        c: &crate::chip::config::ControllerConfig,
+        c: &crate::config::chip::ControllerConfig,
     ) -> u64 {
         draws * c.ray_cycles as u64 + from_table * self.cdf_steps * c.cdf_cycles_per_step as u64
     }

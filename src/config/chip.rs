@@ -6,8 +6,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::chip::kernel::arbiter::Policy;
-
 /// `chip.*`: the clock.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -73,6 +71,19 @@ pub struct MemoryConfig {
     pub l2_hit_cycles: u32,
     pub kd_layout: crate::photon::order::KdLayout,
     pub photon_layout: crate::memory::layout::PhotonLayout,
+}
+
+/// How an arbiter ([`crate::chip::kernel::arbiter::Arbiter`]) chooses
+/// among the requesters that are ready (`gatherer.arbitration`,
+/// `memory.arbitration`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Policy {
+    /// The first ready requester after the one served last (fair).
+    #[default]
+    RoundRobin,
+    /// The ready requester with the lowest index (fixed priority).
+    Priority,
 }
 
 /// Which loop runs the chip's clock (`sim.kernel`); both give the same
