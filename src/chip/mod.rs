@@ -41,7 +41,7 @@ pub mod world;
 
 use world::World;
 
-use observers::{conservation, perfetto, report, trace, waveform};
+use observers::{conservation, perfetto, trace, utilization, waveform};
 use units::controller;
 
 use crate::config::Config;
@@ -60,7 +60,7 @@ pub struct Simulation {
     pub pixel_writes: crate::invariants::PixelWrites,
     pub work: Work,
     pub cycles: u64,
-    pub report: report::Report,
+    pub report: utilization::Report,
     /// `trace.csv` (empty when it was streamed to a writer).
     pub trace_csv: String,
     /// Why a watchdog stopped the run before its end (`None`: it finished).
@@ -295,7 +295,7 @@ pub fn simulate_with(
     }
     let mut work = system.host.work.clone();
     work.add_photons(maps);
-    let report = report::Report::new(&system, &work);
+    let report = utilization::Report::new(&system, &work);
     let invariants = conservation::checks(&system, stopped.is_none());
     Ok(Simulation {
         width: config.image.width,

@@ -8,22 +8,22 @@
 //! scene exceeds the limit, or whose caches' tag arrays would allocate
 //! more. Each part of the estimate is an upper bound on the peak resident
 //! memory of its structures, measured with `pmsim run` (each constant says
-//! what it was measured at; in `memory`); `tests/memory_estimate.rs` holds
+//! what it was measured at; in `memory_estimate`); `tests/memory_estimate.rs` holds
 //! the whole to 1..2 times the measured peak over a grid of configurations.
 //! A timing run is also refused, by [`crate::chip::check_config`], which
 //! every caller of the chip model makes, if its deadlock window is shorter
 //! than twice the longest stretch a healthy chip may move nothing
 //! ([`quiet_stretch`], in `deadlock`), or if its `trace.csv` would outgrow
 //! `sim.max_trace_mib` ([`check_trace`]: the run's length from
-//! [`trace_estimate`], in `trace`, held to 1..10 times the measured run by
+//! [`trace_estimate`], in `trace_estimate`, held to 1..10 times the measured run by
 //! `tests/trace_estimate.rs`, and the rows' bytes at that length from
 //! [`crate::chip::observers::trace::size_bound`]). A sweep checks every point's
 //! estimates before it runs one ([`check_sweep`], [`check_point`]).
 
 mod deadlock;
-mod memory;
+mod memory_estimate;
 mod scene;
-mod trace;
+mod trace_estimate;
 
 use std::path::Path;
 
@@ -33,10 +33,10 @@ pub use deadlock::{
     CHANNEL_CYCLES, check_deadlock_window, dram_latency_bound, dram_line_cycles,
     dram_mean_latency_bound, longest_memory_wait, mean_memory_wait, quiet_stretch,
 };
-use memory::mib;
-pub use memory::*;
+use memory_estimate::mib;
+pub use memory_estimate::*;
 pub use scene::*;
-pub use trace::{
+pub use trace_estimate::{
     MISS_SHARE, MISS_SHARE_FEW_LINES, RECORD_SHARE_SIDE, TraceEstimate, check_trace, trace_estimate,
 };
 

@@ -36,7 +36,7 @@ use std::time::Instant;
 
 use clap::ValueEnum;
 
-use crate::chip::observers::report::Report as ChipReport;
+use crate::chip::observers::utilization::Report as ChipReport;
 use crate::error::Error;
 use crate::interrupt::{self, Abandon};
 use crate::memsim::MemoryReport;

@@ -10,7 +10,7 @@
 use schemars::JsonSchema;
 use serde::Serialize;
 
-use crate::chip::observers::report::Report as ChipReport;
+use crate::chip::observers::utilization::Report as ChipReport;
 use crate::invariants::Invariants;
 use crate::memsim::MemoryReport;
 use crate::render::functional::Work;

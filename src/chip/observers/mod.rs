@@ -6,6 +6,6 @@
 pub mod conservation;
 pub mod distributions;
 pub mod perfetto;
-pub mod report;
 pub mod trace;
+pub mod utilization;
 pub mod waveform;

@@ -132,7 +132,7 @@ pub fn line_chart(chart: &Chart) -> Result<String, String> {
 /// with samples) as a line over its p50, p90, p99 and max, on a log axis;
 /// `None` when no distribution has a sample.
 pub fn latency(
-    latencies: &[crate::chip::kernel::latency::LatencyReport],
+    latencies: &[crate::chip::observers::distributions::LatencyReport],
 ) -> Result<Option<String>, String> {
     let series: Vec<Series> = latencies
         .iter()

@@ -36,13 +36,13 @@
 //! * tiles ([`TileLatency`], in the host): from the host handing a tile to
 //!   a chip to the host taking it back.
 
-mod distributions;
 mod hooks;
 mod log;
+mod unit_logs;
 
-pub use distributions::{CACHE_BELOW, LatencyReport, UnitLatencies, bottleneck_note};
 pub use hooks::{
     CONTEXT_BITS, DramsimQueueDelay, IndirectLatency, MESSAGE_KINDS, MISS_BIT, MessageLatency,
     QueueDelay, RequestLatency, TileLatency,
 };
 pub use log::{LINEAR_CYCLES, LatencyLog, LatencySummary};
+pub use unit_logs::{CACHE_BELOW, UnitLatencies};

@@ -169,7 +169,7 @@ pub struct Report {
     /// line requests (hits and misses apart, the L2's too), the DRAM's
     /// queueing delay, the controller's requests by kind, the indirect
     /// gathers, and the tiles.
-    pub latencies: Vec<crate::chip::kernel::latency::LatencyReport>,
+    pub latencies: Vec<crate::chip::observers::distributions::LatencyReport>,
 }
 
 /// What bounds the bottleneck unit, in one word a table can group by.

@@ -2,25 +2,49 @@
 //! the configuration keys whose change should help most.
 
 use super::numbers::{Bottleneck, BottleneckKind, CacheReport, DramReport, UnitReport};
+use crate::chip::kernel::links::place;
 use crate::chip::kernel::state::UnitState;
+use crate::chip::kernel::unit::Unit;
 use crate::config::key_name;
 
-/// What `pmsim sensitivity` can make larger for each unit: its compute
-/// key, and its cache with that cache's size key.
-pub(super) fn unit_resources(unit: &str) -> Option<(&'static str, &'static str, &'static str)> {
-    match unit {
-        "photon_gatherer" => Some((
-            key_name!(gatherer.engines),
-            "photon_cache",
-            key_name!(memory.photon_cache_kib),
-        )),
-        "ray_caster" => Some((
-            key_name!(ray_caster.pipelines),
-            "ray_cache",
-            key_name!(memory.ray_cache_kib),
-        )),
-        _ => None,
-    }
+/// What `pmsim sensitivity` can make larger for one unit, with the unit
+/// and its cache named as they name themselves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Resources {
+    /// The unit ([`Unit::name`]).
+    pub unit: &'static str,
+    /// The key of its compute.
+    pub compute: &'static str,
+    /// Its first-level cache ([`Unit::name`]) and that cache's size key.
+    pub cache: &'static str,
+    pub cache_size: &'static str,
+}
+
+/// [`Resources`] of the units that have levers, from one chip's units in
+/// the wiring's order (every chip is wired alike). The units are found by
+/// their place in the wiring and their names read from them, so renaming
+/// a unit or a cache cannot silently leave it without its levers.
+pub(super) fn unit_resources(chip: &[Box<dyn Unit + Send>]) -> Vec<Resources> {
+    let name = |at: usize| chip[at].name();
+    vec![
+        Resources {
+            unit: name(place::GATHERER),
+            compute: key_name!(gatherer.engines),
+            cache: name(place::PHOTON_CACHE),
+            cache_size: key_name!(memory.photon_cache_kib),
+        },
+        Resources {
+            unit: name(place::RAY_CASTER),
+            compute: key_name!(ray_caster.pipelines),
+            cache: name(place::RAY_CACHE),
+            cache_size: key_name!(memory.ray_cache_kib),
+        },
+    ]
+}
+
+/// The resources of the unit named `unit`, if it has any.
+pub(super) fn resources_of<'a>(resources: &'a [Resources], unit: &str) -> Option<&'a Resources> {
+    resources.iter().find(|r| r.unit == unit)
 }
 
 /// The chip unit that most often computes or waits on memory (a blocked
@@ -42,6 +66,7 @@ pub(super) fn bottleneck(
     units: &[&UnitReport],
     caches: &[CacheReport],
     dram: &DramReport,
+    resources: &[Resources],
     config: &crate::Config,
 ) -> Bottleneck {
     let worked = |u: &UnitReport| u.busy + u.mem_wait;
@@ -54,7 +79,7 @@ pub(super) fn bottleneck(
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .expect("three states");
     let pct = |x: f64| format!("{:.0}%", 100.0 * x);
-    let resources = unit_resources(u.name);
+    let resources = resources_of(resources, u.name);
     let memory_bound =
         state == UnitState::MemWait || u.pipeline_utilization.is_some_and(|p| p < 0.85);
     let m = &config.memory;
@@ -66,13 +91,13 @@ pub(super) fn bottleneck(
                 pct(p)
             ),
         };
-        let cache = resources.and_then(|(_, name, _)| {
+        let cache = resources.and_then(|r| {
             caches
                 .iter()
-                .find(|c| c.name == name && Some(c.chip) == u.chip)
+                .find(|c| c.name == r.cache && Some(c.chip) == u.chip)
         });
         let miss_rate = cache.map_or(0.0, |c| 1.0 - c.hit_rate);
-        let cache_lever = cache.and(resources).map(|(_, _, key)| key);
+        let cache_lever = cache.and(resources).map(|r| r.cache_size);
         if dram.bus_utilization >= 0.6 {
             (
                 BottleneckKind::MemoryBandwidth,
@@ -112,10 +137,7 @@ pub(super) fn bottleneck(
                     "computing, with its pipelines {} used: bound by its compute",
                     pct(p)
                 ),
-                resources
-                    .map(|(compute, _, _)| compute)
-                    .into_iter()
-                    .collect(),
+                resources.map(|r| r.compute).into_iter().collect(),
             ),
             None => (BottleneckKind::Compute, "computing".to_string(), Vec::new()),
         }
@@ -212,9 +234,46 @@ mod tests {
         c
     }
 
+    /// The resources of the default wiring's units, by their names.
+    fn resources() -> Vec<Resources> {
+        vec![
+            Resources {
+                unit: "photon_gatherer",
+                compute: key_name!(gatherer.engines),
+                cache: "photon_cache",
+                cache_size: key_name!(memory.photon_cache_kib),
+            },
+            Resources {
+                unit: "ray_caster",
+                compute: key_name!(ray_caster.pipelines),
+                cache: "ray_cache",
+                cache_size: key_name!(memory.ray_cache_kib),
+            },
+        ]
+    }
+
+    /// The wiring's units found by place are compute units with a cache
+    /// of their own, named as [`resources`] names them (so the tests'
+    /// names are the units').
+    #[test]
+    fn the_resources_are_the_wirings_compute_units_and_their_caches() {
+        use crate::chip::kernel::unit::Role;
+        let bench = crate::chip::testing::Bench::new(&["image.width=8", "image.height=8"]);
+        let world = bench.world();
+        let system = crate::chip::system::System::new(&world).expect("the fixed DRAM");
+        let units = &system.chips[0].units;
+        let role = |name: &str| units.iter().find(|u| u.name() == name).map(|u| u.role());
+        let wired = unit_resources(units);
+        for r in &wired {
+            assert_eq!(role(r.unit), Some(Role::Compute), "{r:?}");
+            assert_eq!(role(r.cache), Some(Role::Cache), "{r:?}");
+        }
+        assert_eq!(wired, resources());
+    }
+
     fn rule(units: &[UnitReport], caches: &[CacheReport], bus: f64) -> Bottleneck {
         let units: Vec<&UnitReport> = units.iter().collect();
-        bottleneck(&units, caches, &dram(bus), &config())
+        bottleneck(&units, caches, &dram(bus), &resources(), &config())
     }
 
     #[test]
