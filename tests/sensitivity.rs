@@ -81,37 +81,36 @@ fn sensitivity_ranks_the_resources_and_reports_a_refused_change() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The report's advice agrees with what `pmsim sensitivity` measures: the
-/// resource ranked first is one the bottleneck names. A reduced default run
-/// (64x64, 25 k photons) whose gatherer waits on memory while computing,
-/// with sorted bins: regenerated, the controller's passes make a second
-/// tile's overlap (`controller.tiles_in_flight`) rank first, a lever the
-/// report does not name while the gatherer is the busiest unit.
-#[test]
-fn the_bottleneck_names_the_resource_sensitivity_ranks_first() {
-    let dir = temp_dir("explore-advice");
-    let r = pmsim(&[
+/// Runs `pmsim sensitivity` on a reduced default frame (64x64, 25 k
+/// photons) with `sets`, and asserts that the resource it ranks first is
+/// one the base run's bottleneck names; returns that bottleneck.
+fn advice_agrees_with_sensitivity(name: &str, sets: &[&str]) -> serde_json::Value {
+    let dir = temp_dir(name);
+    let mut args = vec![
         "sensitivity",
         "--out",
         dir.to_str().unwrap(),
         "--jobs",
         "2",
         "--set",
-        "reorder.binning=sort",
-        "--set",
         "image.width=64",
         "--set",
         "image.height=64",
         "--set",
         "photons.global=25000",
-    ]);
+    ];
+    for set in sets {
+        args.extend(["--set", set]);
+    }
+    let r = pmsim(&args);
     assert!(r.status.success(), "{}", stderr(&r));
     let rows = csv_rows(&dir.join("sensitivity.csv"));
     let col = |name: &str| rows[0].iter().position(|h| h == name).unwrap();
     let first = &rows[2][col("key")];
     let report: serde_json::Value =
         serde_json::from_slice(&read(dir.join("base").join("report.json"))).unwrap();
-    let levers: Vec<&str> = report["bottleneck"]["levers"]
+    let bottleneck = report["bottleneck"].clone();
+    let levers: Vec<&str> = bottleneck["levers"]
         .as_array()
         .unwrap()
         .iter()
@@ -120,7 +119,36 @@ fn the_bottleneck_names_the_resource_sensitivity_ranks_first() {
     assert!(
         levers.contains(&first.as_str()),
         "sensitivity ranks {first} first; the report names {levers:?}: {}",
-        report["bottleneck"]["summary"]
+        bottleneck["summary"]
     );
     std::fs::remove_dir_all(&dir).unwrap();
+    bottleneck
+}
+
+/// The report's advice agrees with what `pmsim sensitivity` measures on
+/// the default configuration: with regenerated bins the photon gatherer
+/// works most, but it starves behind the controller's passes (its misses
+/// are cheap), and a second tile's overlap, `controller.tiles_in_flight`,
+/// ranks first; the rule names the controller and that key.
+#[test]
+fn the_bottleneck_names_the_resource_sensitivity_ranks_first() {
+    let b = advice_agrees_with_sensitivity("explore-advice", &[]);
+    assert_eq!(b["unit"], "controller", "{}", b["summary"]);
+}
+
+/// With sorted bins the controller draws each ray once, and the photon
+/// gatherer, its pipelines 93% used, is compute-bound: `gatherer.engines`
+/// ranks first and the rule's compute branch names it.
+#[test]
+fn the_bottleneck_under_sorted_bins_names_the_resource_sensitivity_ranks_first() {
+    let b = advice_agrees_with_sensitivity("explore-advice-sort", &["reorder.binning=sort"]);
+    assert_eq!(
+        (&b["unit"], &b["kind"]),
+        (
+            &serde_json::json!("photon_gatherer"),
+            &serde_json::json!("compute")
+        ),
+        "{}",
+        b["summary"]
+    );
 }

@@ -12,7 +12,7 @@ use crate::chip::kernel::unit::Role;
 use crate::chip::system::System;
 use crate::memory::DataKind;
 use crate::render::functional::Work;
-use bottleneck::{bottleneck, resources_of, unit_resources};
+use bottleneck::{bottleneck, unit_levers};
 pub use numbers::{
     Bottleneck, BottleneckKind, BufferReport, CacheReport, DramReport, FifoReport, ReorderReport,
     Report, StorageReport, UnitReport,
@@ -175,9 +175,9 @@ impl Report {
             max_queued,
         };
         let candidates: Vec<&UnitReport> = compute.iter().map(|&i| &units[i]).collect();
-        let resources = unit_resources(&system.chips[0].units);
-        let mut bottleneck = bottleneck(&candidates, &caches, &dram, &resources, config);
-        bottleneck.latency = resources_of(&resources, bottleneck.unit).and_then(|r| {
+        let levers = unit_levers(&system.chips[0].units);
+        let mut bottleneck = bottleneck(&candidates, &caches, &dram, &levers, config);
+        bottleneck.latency = levers.of(bottleneck.unit).and_then(|r| {
             crate::chip::observers::distributions::bottleneck_note(
                 &latencies,
                 bottleneck.chip,
