@@ -142,6 +142,19 @@ pub(super) fn bottleneck(
             let controller = units
                 .iter()
                 .find(|c| c.name == levers.controller && c.chip == u.chip);
+            let latency = |keys| {
+                (
+                    u,
+                    BottleneckKind::MemoryLatency,
+                    format!(
+                        "{waiting}, with the DRAM bus busy only {}: bound by memory latency \
+                         ({} of its requests miss the cache)",
+                        pct(dram.bus_utilization),
+                        pct(miss_rate)
+                    ),
+                    keys,
+                )
+            };
             if dram.bus_utilization >= 0.6 {
                 (
                     u,
@@ -155,15 +168,7 @@ pub(super) fn bottleneck(
                         .collect(),
                 )
             } else if miss_cycles > m.hit_cycles as f64 {
-                (
-                    u,
-                    BottleneckKind::MemoryLatency,
-                    format!(
-                        "{waiting}, with the DRAM bus busy only {}: bound by memory latency \
-                         ({} of its requests miss the cache)",
-                        pct(dram.bus_utilization),
-                        pct(miss_rate)
-                    ),
+                latency(
                     std::iter::once(key_name!(memory.dram_latency_ns))
                         .chain(cache_lever)
                         .collect(),
@@ -195,17 +200,7 @@ pub(super) fn bottleneck(
                     vec![key_name!(controller.tiles_in_flight)],
                 )
             } else {
-                (
-                    u,
-                    BottleneckKind::MemoryLatency,
-                    format!(
-                        "{waiting}, with the DRAM bus busy only {}: bound by memory latency \
-                         ({} of its requests miss the cache)",
-                        pct(dram.bus_utilization),
-                        pct(miss_rate)
-                    ),
-                    Vec::new(),
-                )
+                latency(Vec::new())
             }
         } else {
             match u.pipeline_utilization {
