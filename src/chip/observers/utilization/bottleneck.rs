@@ -85,8 +85,8 @@ pub(super) fn unit_levers(chip: &[Box<dyn Unit + Send>]) -> Levers {
 /// waits on memory, while the controller, from whose tiles all work comes,
 /// starves less than it does, the controller bounds the frame: with
 /// regenerated bins its datapath makes one pass over a tile's records per
-/// direction bin, and the unit starves while a pass finds few rays of its
-/// bin. More tiles in flight overlap those gaps with another tile's work,
+/// direction bin, and the unit starves when those passes do not keep it
+/// fed. More tiles in flight overlap those gaps with another tile's work,
 /// so the advice is `controller.tiles_in_flight` (the kind is `compute`:
 /// the controller's datapath). Measured with `pmsim sensitivity` at 64x64:
 /// with 25 k photons the photon gatherer starves 14% and waits on memory
