@@ -71,7 +71,8 @@ fn without_the_irradiance_cache_both_reorderings_cut_traffic_6x_under_raw() {
 fn the_reorder_storage_budget_bounds_the_bins_and_the_queues_in_every_mode() {
     let scene = load_embedded_cornell().unwrap();
     let with = |extra: &[&str]| {
-        let mut sets = vec!["reorder.binning=sort"];
+        // Sorted bins hold a tile's rays in the tile memory too.
+        let mut sets = vec!["reorder.binning=sort", "controller.tile_memory_kib=1280"];
         sets.extend_from_slice(extra);
         small_box(&sets)
     };
@@ -437,7 +438,8 @@ fn generative_binning_on_the_chip_holds_pdfs_not_rays() {
         )
     };
     let (regenerated, rays_r, records_r, busy_r) = run(&[]);
-    let (sorted, rays_s, records_s, busy_s) = run(&["reorder.binning=sort"]);
+    let (sorted, rays_s, records_s, busy_s) =
+        run(&["reorder.binning=sort", "controller.tile_memory_kib=1280"]);
     assert_eq!(regenerated, sorted, "the same rays in the same order");
     assert_eq!(rays_r, 0, "regenerated bins hold no ray");
     assert!(

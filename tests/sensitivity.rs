@@ -141,7 +141,11 @@ fn the_bottleneck_names_the_resource_sensitivity_ranks_first() {
 /// ranks first and the rule's compute branch names it.
 #[test]
 fn the_bottleneck_under_sorted_bins_names_the_resource_sensitivity_ranks_first() {
-    let b = advice_agrees_with_sensitivity("explore-advice-sort", &["reorder.binning=sort"]);
+    let b = advice_agrees_with_sensitivity(
+        "explore-advice-sort",
+        // Sorted bins hold a tile's rays: 1150 KiB for two 16x16 tiles.
+        &["reorder.binning=sort", "controller.tile_memory_kib=1280"],
+    );
     assert_eq!(
         (&b["unit"], &b["kind"]),
         (

@@ -136,11 +136,16 @@ pub fn check_config(config: &Config, scene: SceneSize) -> Result<(), Error> {
     let need = per_tile * config.controller.tiles_in_flight as u64;
     let have = config.controller.tile_memory_kib as u64 * 1024;
     if need > have {
+        let sorted = if config.reorder.bins_hold_rays() {
+            ": sorted bins (reorder.binning = sort) hold every final-gather ray of a tile"
+        } else {
+            ""
+        };
         return Err(Error::Config {
             key: "controller.tile_memory_kib".into(),
             message: format!(
                 "{} tiles of {}x{} pixels at {} samples and {} final-gather rays need {} KiB \
-                 of tile memory ({} KiB each, worst case); {} KiB is configured",
+                 of tile memory ({} KiB each, worst case){sorted}; {} KiB is configured",
                 config.controller.tiles_in_flight,
                 config.tile.size,
                 config.tile.size,

@@ -456,7 +456,7 @@ fn table() -> Vec<Key> {
         key!(chip.clock_ghz = 0.5, "GHz", Float(0.001, 100.0), "Clock of every unit of a chip.").also(BUS_RATE),
         // 2: the seed's "two tiles".
         key!(controller.tiles_in_flight = 2, "tiles", Int(1, 64), "Tiles the controller works on at once.").also(TILE_MEMORY),
-        key!(controller.tile_memory_kib = 1280, "KiB", Int(1, 1 << 22), "On-chip memory for the tile records of all tiles in flight.").also(TILE_MEMORY),
+        key!(controller.tile_memory_kib = 128, "KiB", Int(1, 1 << 22), "On-chip memory for the tile records of all tiles in flight.").also(TILE_MEMORY),
         key!(controller.decide_cycles_per_comparison = 2, "cycles/comparison", Int(0, U16), "Irradiance-cache decision: one comparison of a hit point with a record (Ward's weight against 1/a), as many as the decision makes."),
         key!(controller.pdf_cycles_per_cell = 2, "cycles/cell", Int(0, U16), "Building a record's pdf/cdf, per energy-table cell of each distribution built (one per record, two under cis-product, none under brdf)."),
         key!(controller.ray_cycles = 1, "cycles/ray", Int(1, U16), "Drawing one final-gather direction: its random numbers, direction and weights."),
