@@ -271,8 +271,10 @@ fn the_chip_experiment_gives_frames_per_second_and_sram_area() {
     assert_eq!(rows.len(), 4, "{md}");
     for r in &rows {
         let area: f64 = r[7].trim_end_matches(" |").parse().unwrap();
-        // era2007 (90 nm, 1.0 µm² cells): about 1.5 MiB, some 19 mm².
-        assert!(area > 5.0 && area < 100.0, "{area}");
+        // era2007 (90 nm, 1.0 µm² cells): its caches, 128 KiB of tile
+        // memory, the hashed queues and the contexts, about 370 KiB here:
+        // some 4.6 mm².
+        assert!(area > 3.0 && area < 10.0, "{area}");
         let fps: f64 = r[3].parse().unwrap();
         assert!(fps > 0.0);
     }
