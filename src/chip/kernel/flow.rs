@@ -53,11 +53,16 @@ impl FlowLog {
         FlowLog::new(u32::MAX)
     }
 
-    /// A log that also times every request it sees start and end.
-    pub fn timed(pixel: u32) -> Self {
+    /// A log that follows the pixel `sim.perfetto_flow_x`, `_y` name.
+    pub fn following(config: &crate::config::Config) -> Self {
+        FlowLog::new(config.sim.perfetto_flow_pixel(config.image.width))
+    }
+
+    /// The same log, also timing every request it sees start and end.
+    pub fn timed(self) -> Self {
         FlowLog {
             latency: Some(Default::default()),
-            ..FlowLog::new(pixel)
+            ..self
         }
     }
 

@@ -86,12 +86,7 @@ impl RayCaster {
         let capacity = contexts * RAY_CONTEXT_BYTES;
         let mut storage = Storage::new(Some(capacity));
         storage.add("ray_contexts", Some(RAY_CONTEXT_BYTES), Some(capacity));
-        let flow = FlowLog::new(
-            world
-                .config
-                .sim
-                .perfetto_flow_pixel(world.config.image.width),
-        );
+        let flow = FlowLog::following(world.config);
         RayCaster {
             core: UnitCore::new("ray_caster", Role::Compute)
                 .with_storage(storage)

@@ -283,12 +283,7 @@ impl Controller {
         storage.add("tile_records", None, None);
         storage.add("binned_rays", Some(BINNED_RAY_BYTES), None);
         storage.add("pending_gathers", Some(PENDING_GATHER_BYTES), None);
-        let flow = FlowLog::timed(
-            world
-                .config
-                .sim
-                .perfetto_flow_pixel(world.config.image.width),
-        );
+        let flow = FlowLog::following(world.config).timed();
         Controller {
             core: UnitCore::new("controller", Role::Compute)
                 .with_storage(storage)

@@ -141,12 +141,7 @@ impl Gatherer {
         let mut storage = Storage::new(Some(hash_capacity + context_capacity));
         storage.add("hash_queues", Some(HASH_ENTRY_BYTES), Some(hash_capacity));
         storage.add("gather_contexts", None, Some(context_capacity));
-        let flow = FlowLog::new(
-            world
-                .config
-                .sim
-                .perfetto_flow_pixel(world.config.image.width),
-        );
+        let flow = FlowLog::following(world.config);
         Gatherer {
             core: UnitCore::new("photon_gatherer", Role::Compute)
                 .with_storage(storage)
