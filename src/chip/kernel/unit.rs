@@ -136,7 +136,8 @@ impl UnitCore {
     /// Record a cycle's state and return the [`Tick`].
     #[inline]
     pub fn record(&mut self, state: UnitState, moved: bool) -> Tick {
-        record(&mut self.states, state, moved)
+        self.states.record(state);
+        Tick { state, moved }
     }
 }
 
@@ -261,12 +262,6 @@ impl Watch {
     pub fn arrival(&self) -> u64 {
         self.arrival
     }
-}
-
-/// Records a tick's state and returns the [`Tick`].
-pub fn record(states: &mut StateRecord, state: UnitState, moved: bool) -> Tick {
-    states.record(state);
-    Tick { state, moved }
 }
 
 pub use crate::chip::kernel::flow::{FlowLog, FlowMark, FlowPhase};
