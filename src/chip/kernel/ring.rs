@@ -59,7 +59,9 @@ impl IdRing {
 
 /// A growing ring of small `Copy` values with a power-of-two mask: a
 /// [`std::collections::VecDeque`] for the hot queues, whose index is a
-/// mask instead of a wrap test.
+/// mask instead of a wrap test. (The engines keep [`IdRing`]: bounded by
+/// their contexts, it needs no test for growth on a push; as a `Ring` it
+/// cost 0.7% more instructions a request.)
 #[derive(Clone, Debug)]
 pub struct Ring<T: Copy> {
     slots: Vec<T>,
@@ -98,6 +100,11 @@ impl<T: Copy> Ring<T> {
     #[inline]
     pub fn get(&self, i: usize) -> Option<T> {
         (i < self.len).then(|| self.slots[(self.head + i) & self.mask()])
+    }
+
+    #[inline]
+    pub fn front(&self) -> Option<T> {
+        self.get(0)
     }
 
     #[inline]

@@ -139,7 +139,7 @@ impl Dram {
         for (p, port) in self.ports.iter().enumerate() {
             let out = &mut responses[port.channel];
             let queue = &mut self.in_flight[p];
-            while let Some((done, tag, bytes)) = queue.get(0) {
+            while let Some((done, tag, bytes)) = queue.front() {
                 if done > now {
                     break;
                 }
@@ -152,7 +152,7 @@ impl Dram {
                 self.in_flight_count -= 1;
                 moved = true;
             }
-            if let Some((done, _, _)) = queue.get(0) {
+            if let Some((done, _, _)) = queue.front() {
                 next = next.min(done);
             }
         }
@@ -262,7 +262,7 @@ impl Unit for Dram {
         }
         // Some completion is due already and waits for room (which flags
         // the DRAM): the first of the others.
-        let done = self.in_flight.iter().filter_map(|q| q.get(0).map(|f| f.0));
+        let done = self.in_flight.iter().filter_map(|q| q.front().map(|f| f.0));
         done.chain(timers).filter(|&c| c > now).min()
     }
 

@@ -363,7 +363,8 @@ impl<W: Write> TraceRecorder<W> {
     /// run was too low) or could not be written.
     #[inline]
     pub fn observe(&mut self, system: &System) -> Result<(), Error> {
-        // Called every cycle: between rows there is nothing to do.
+        // Called at every row and between them (tiles' returns, the
+        // timeline's cycles): between rows there is nothing to do.
         if system.cycle < self.next_row && self.error.is_none() {
             return Ok(());
         }
