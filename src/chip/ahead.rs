@@ -9,10 +9,10 @@
 //! hash queue and takes the work back with [`AheadPort::take`] when the
 //! gather starts; a job not done yet is waited for. Should the workers be
 //! gone, the gatherer computes inline, as it does with one thread. A
-//! worker keeps the reads packed, 4 bytes each (the kind and the record),
-//! and at most [`MAX_PENDING`] jobs wait per chip, so the work held ahead
-//! stays a few MiB; the clocked thread turns the reads into [`Step`]s when
-//! the gather starts, as its own recorder would.
+//! worker records the reads as the [`Step`]s the clocked thread's own
+//! recorder would, so that thread only copies them; at most
+//! [`MAX_PENDING`] jobs wait per chip, so the work held ahead stays a few
+//! MiB. Jobs go to the workers in batches of [`BATCH`].
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -24,7 +24,7 @@ use crate::chip::messages::SecondaryHit;
 use crate::chip::steps::{Step, StepRecorder};
 use crate::chip::world::World;
 use crate::math::Color;
-use crate::memory::{DataKind, MapRegion, MemoryObserver};
+use crate::memory::{MapRegion, MemoryObserver};
 use crate::photon::KnnScratch;
 use crate::render::functional::indirect_contribution;
 
@@ -56,38 +56,17 @@ pub fn indirect_work(
 /// gathered inline when it starts.
 pub const MAX_PENDING: usize = 4096;
 
-/// [bytes] What a worker holds per record read (the estimate counts it).
-pub const BYTES_PER_PACKED_READ: u64 = 4;
+/// [bytes] What a worker holds per record read (the estimate counts it):
+/// a [`Step`], so the clocked thread only copies the reads.
+pub const BYTES_PER_READ: u64 = std::mem::size_of::<Step>() as u64;
 
-/// Bits of a packed read that hold the record's index (the kind above).
-const INDEX_BITS: u32 = 29;
+/// Jobs handed to the workers at once. A worker asleep on an empty queue
+/// is woken by the system (a context switch each); sending jobs in small
+/// batches wakes it a few times less often, and a gather that waits for a
+/// job still in the batch sends it first.
+const BATCH: usize = 8;
 
-/// The reads of a gather, packed: kind and record index in a `u32`.
-#[derive(Default)]
-struct PackedReads {
-    reads: Vec<u32>,
-    /// A record index too large to pack: the work is done inline instead.
-    overflow: bool,
-}
-
-impl MemoryObserver for PackedReads {
-    fn touch(&mut self, kind: DataKind, index: u32) {
-        if index >> INDEX_BITS != 0 {
-            self.overflow = true;
-        }
-        self.reads.push((kind as u32) << INDEX_BITS | index);
-    }
-}
-
-/// A worker's result: the packed reads and the two values.
-struct Packed {
-    reads: Vec<u32>,
-    radiance: Color,
-    irradiance: Color,
-}
-
-/// The indirect gather of `hit`, its reads told to `observer`: the one
-/// computation behind [`indirect_work`] and [`packed_work`].
+/// The indirect gather of `hit`, its reads told to `observer`.
 fn gather<O: MemoryObserver>(
     world: &World,
     hit: &SecondaryHit,
@@ -111,25 +90,15 @@ struct Job {
     hit: SecondaryHit,
 }
 
-/// The worker's side of [`indirect_work`]: the same gather, its reads
-/// packed; `None` if a record index does not pack.
-fn packed_work(world: &World, hit: &SecondaryHit, scratch: &mut KnnScratch) -> Option<Packed> {
-    let mut reads = PackedReads::default();
-    let (radiance, irradiance) = gather(world, hit, scratch, &mut reads);
-    (!reads.overflow).then_some(Packed {
-        reads: reads.reads,
-        radiance,
-        irradiance,
-    })
-}
-
 /// A gatherer's end of the workers: jobs out, work back by request id.
 pub struct AheadPort {
-    jobs: Sender<Job>,
-    done: Receiver<(u64, Option<Packed>)>,
+    jobs: Sender<Vec<Job>>,
+    /// Jobs submitted and not yet sent (at most [`BATCH`]).
+    outbox: Vec<Job>,
+    done: Receiver<(u64, IndirectWork)>,
     chip: usize,
     /// Work that came back before its gather started.
-    ready: HashMap<u64, Option<Packed>>,
+    ready: HashMap<u64, IndirectWork>,
     /// Jobs submitted and not yet taken.
     pending: usize,
     broken: bool,
@@ -141,39 +110,42 @@ impl AheadPort {
         if self.broken || self.pending >= MAX_PENDING {
             return;
         }
-        let job = Job {
+        self.outbox.push(Job {
             chip: self.chip,
             hit,
-        };
-        if self.jobs.send(job).is_ok() {
-            self.pending += 1;
-        } else {
+        });
+        self.pending += 1;
+        if self.outbox.len() >= BATCH {
+            self.send();
+        }
+    }
+
+    /// Hand the jobs not yet sent to the workers.
+    fn send(&mut self) {
+        if self.outbox.is_empty() {
+            return;
+        }
+        let batch = std::mem::replace(&mut self.outbox, Vec::with_capacity(BATCH));
+        if self.jobs.send(batch).is_err() {
             self.broken = true;
         }
     }
 
     /// The work of request `id`, waiting for it if a worker still has it,
-    /// its reads recorded into `steps`; `None` if it was
+    /// its reads copied into `steps`; `None` if it was
     /// never submitted or the workers are gone.
-    pub fn take(&mut self, id: u64, world: &World, mut steps: Vec<Step>) -> Option<IndirectWork> {
-        let packed = self.wait(id)??;
-        let mut recorder = StepRecorder::new(&mut steps, &world.layout, MapRegion::Global);
-        for &read in &packed.reads {
-            let kind = DataKind::ALL[(read >> INDEX_BITS) as usize];
-            recorder.touch(kind, read & ((1 << INDEX_BITS) - 1));
-        }
-        Some(IndirectWork {
-            steps,
-            radiance: packed.radiance,
-            irradiance: packed.irradiance,
-        })
+    pub fn take(&mut self, id: u64, mut steps: Vec<Step>) -> Option<IndirectWork> {
+        let work = self.wait(id)?;
+        steps.extend_from_slice(&work.steps);
+        Some(IndirectWork { steps, ..work })
     }
 
-    fn wait(&mut self, id: u64) -> Option<Option<Packed>> {
+    fn wait(&mut self, id: u64) -> Option<IndirectWork> {
         if let Some(work) = self.ready.remove(&id) {
             self.pending -= 1;
             return Some(work);
         }
+        self.send();
         while !self.broken && self.pending > self.ready.len() {
             match self.done.recv() {
                 Ok((got, work)) if got == id => {
@@ -213,7 +185,7 @@ pub fn start<'scope, 'env>(
     chips: usize,
     workers: usize,
 ) -> (Vec<AheadPort>, Stop) {
-    let (jobs_tx, jobs_rx) = channel::<Job>();
+    let (jobs_tx, jobs_rx) = channel::<Vec<Job>>();
     let jobs_rx = Arc::new(Mutex::new(jobs_rx));
     let stop = Arc::new(AtomicBool::new(false));
     let mut done_txs = Vec::with_capacity(chips);
@@ -223,6 +195,7 @@ pub fn start<'scope, 'env>(
         done_txs.push(done_tx);
         ports.push(AheadPort {
             jobs: jobs_tx.clone(),
+            outbox: Vec::with_capacity(BATCH),
             done: done_rx,
             chip,
             ready: HashMap::new(),
@@ -239,22 +212,32 @@ pub fn start<'scope, 'env>(
 
 fn work(
     world: &World,
-    jobs: &Mutex<Receiver<Job>>,
-    done: &[Sender<(u64, Option<Packed>)>],
+    jobs: &Mutex<Receiver<Vec<Job>>>,
+    done: &[Sender<(u64, IndirectWork)>],
     stop: &AtomicBool,
 ) {
     let mut scratch = KnnScratch::default();
+    let mut steps = Vec::new();
     loop {
         // Poll, so a stopped run ends its workers even if a port lingers.
-        let job = match jobs.lock() {
+        let batch = match jobs.lock() {
             Ok(rx) => rx.recv_timeout(Duration::from_millis(20)),
             Err(_) => return,
         };
-        match job {
-            Ok(job) => {
-                let work = packed_work(world, &job.hit, &mut scratch);
-                if done[job.chip].send((job.hit.id, work)).is_err() {
-                    return;
+        match batch {
+            Ok(batch) => {
+                for job in batch {
+                    // Recorded into a reused buffer, sent at its exact size.
+                    let work = indirect_work(world, &job.hit, &mut scratch, steps);
+                    let sent = IndirectWork {
+                        steps: work.steps.to_vec(),
+                        ..work
+                    };
+                    steps = work.steps;
+                    steps.clear();
+                    if done[job.chip].send((job.hit.id, sent)).is_err() {
+                        return;
+                    }
                 }
             }
             Err(RecvTimeoutError::Timeout) if !stop.load(Ordering::Relaxed) => {}
@@ -326,19 +309,13 @@ mod tests {
             }
             // Taken backwards: every other result arrives before its turn.
             for (h, want) in hits.iter().zip(&inline).rev() {
-                let got = port.take(h.id, &world, Vec::new()).expect("submitted");
+                let got = port.take(h.id, Vec::new()).expect("submitted");
                 assert_eq!(got.steps, want.steps);
                 assert_eq!(got.radiance, want.radiance);
                 assert_eq!(got.irradiance, want.irradiance);
             }
-            assert!(
-                port.take(hits[3].id, &world, Vec::new()).is_none(),
-                "taken already"
-            );
-            assert!(
-                port.take(1000, &world, Vec::new()).is_none(),
-                "never submitted"
-            );
+            assert!(port.take(hits[3].id, Vec::new()).is_none(), "taken already");
+            assert!(port.take(1000, Vec::new()).is_none(), "never submitted");
         });
     }
 }

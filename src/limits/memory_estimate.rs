@@ -97,7 +97,7 @@ pub struct Estimate {
     pub tiles: u64,
     /// [bytes] The chips' units and FIFOs (timing mode), and with more than
     /// one thread the indirect gathers computed ahead for each chip: up to
-    /// [`crate::chip::ahead::MAX_PENDING`] of them, their reads packed.
+    /// [`crate::chip::ahead::MAX_PENDING`] of them, a step per read.
     pub chips: u64,
     /// [bytes] The caches' tag arrays, as far as the run can touch them: a
     /// set is touched only by a line of the data its cache holds (timing
@@ -262,7 +262,7 @@ impl Estimate {
                 let ahead = if workers > 0 {
                     crate::chip::ahead::MAX_PENDING as u64
                         * gather_reads(config.gather.k, global)
-                        * crate::chip::ahead::BYTES_PER_PACKED_READ
+                        * crate::chip::ahead::BYTES_PER_READ
                 } else {
                     0
                 };

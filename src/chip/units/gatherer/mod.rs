@@ -227,7 +227,7 @@ impl Gatherer {
     fn start_indirect(&mut self, world: &World, hit: SecondaryHit) {
         let steps = self.engine.step_buffer();
         let work = match self.ahead.as_mut() {
-            Some(ahead) => ahead.take(hit.id, world, steps),
+            Some(ahead) => ahead.take(hit.id, steps),
             None => Some(indirect_work(world, &hit, &mut self.scratch, steps)),
         };
         let work = work.unwrap_or_else(|| {
