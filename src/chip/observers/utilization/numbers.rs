@@ -189,7 +189,9 @@ pub enum BottleneckKind {
 pub struct Bottleneck {
     /// The chip of the unit.
     pub chip: Option<u32>,
-    /// The compute unit that most often computes or waits on memory.
+    /// The unit that bounds the frame: the compute unit that most often
+    /// computes or waits on memory, or the controller when that unit
+    /// starves for the controller's work (the rule is in the summary).
     pub unit: &'static str,
     /// What bounds it: `compute`, `memory-bandwidth` or `memory-latency`
     /// (the rule is in the summary's last clause).
