@@ -23,6 +23,9 @@ pub enum Domain {
     /// One stream per final-gather ray's path through mirrors and glass
     /// (`a` = hit-point id, `b` = final-gather sample).
     FinalGatherPath = 6,
+    /// One stream per final-gather ray drawn bin first, for its direction
+    /// inside its cell (`a` = pixel index << 32 | sample, `b` = final-gather sample).
+    FinalGatherRay = 7,
 }
 
 /// A stream of uniform random numbers: SplitMix64's finaliser applied to a

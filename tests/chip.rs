@@ -67,6 +67,13 @@ fn image_is_the_functional_image_under_any_timing() {
             &cornell,
             &["eye.samples_per_pixel=2", "sampling=cis-product"],
         ),
+        // The three binnings (bin-first is the default).
+        (&cornell, &["sampling=brdf", "reorder.direction_bins=5"]),
+        (&cornell, &["reorder.binning=regenerate"]),
+        (
+            &cornell,
+            &["reorder.binning=sort", "controller.tile_memory_kib=4096"],
+        ),
         (
             &cornell,
             &["irradiance_cache.enabled=false", "memory.dram_gbps=1"],

@@ -366,15 +366,19 @@ fn the_importance_experiment_gives_the_rays_for_equal_noise() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Generative direction binning (`reorder.binning = regenerate`, the
-/// default) against the sort it replaces, unbounded: the same rays in the
+/// Regenerated direction bins (`reorder.binning = regenerate`) against
+/// the sort, unbounded: the same rays in the
 /// same order, so the same image and the same photon-map traffic, byte
 /// for byte; the bins hold nothing (the sort holds a whole tile), and a
 /// budget goes to the hashed queues whole.
 #[test]
 fn generative_binning_gives_the_sorted_image_with_nothing_in_the_bins() {
     let scene = load_embedded_cornell().unwrap();
-    let with = small_box;
+    let with = |extra: &[&str]| {
+        let mut sets = vec!["reorder.binning=regenerate"];
+        sets.extend_from_slice(extra);
+        small_box(&sets)
+    };
     let regenerated = memory_run(&scene, &with(&[]));
     let sorted = memory_run(&scene, &with(&["reorder.binning=sort"]));
     assert_eq!(regenerated.pixels, sorted.pixels);
@@ -439,7 +443,7 @@ fn generative_binning_on_the_chip_holds_pdfs_not_rays() {
             controller * sim.cycles as f64,
         )
     };
-    let (regenerated, rays_r, records_r, busy_r) = run(&[]);
+    let (regenerated, rays_r, records_r, busy_r) = run(&["reorder.binning=regenerate"]);
     let (sorted, rays_s, records_s, busy_s) =
         run(&["reorder.binning=sort", "controller.tile_memory_kib=1280"]);
     assert_eq!(regenerated, sorted, "the same rays in the same order");
@@ -457,4 +461,203 @@ fn generative_binning_on_the_chip_holds_pdfs_not_rays() {
     );
     // 16 bins: each direction drawn 16 times instead of once.
     assert!(busy_r > 4.0 * busy_s, "{busy_r} vs {busy_s} busy cycles");
+}
+
+/// Bin-first binning (`reorder.binning = bin-first`, the default) on a
+/// tile's records drawn on their own: pass `b` sends only rays whose cell
+/// lies in bin `b`, the passes come in bin order, every sample is drawn
+/// exactly once (those that cannot contribute are dropped, not drawn
+/// again), and every ray sent is a distinct sample. The same records and
+/// the same draws give the same rays again.
+#[test]
+fn bin_first_draws_every_ray_once_in_the_pass_of_its_bin() {
+    use pmsim::render::final_gather::{BinFirstPasses, RecordDraws};
+    use pmsim::render::functional::eye_sample;
+    use pmsim::render::gathers::importance_gather;
+    use pmsim::render::importance::{BinFirstCells, DirectionSampler};
+
+    let scene = load_embedded_cornell().unwrap();
+    let c = config(&[
+        "image.width=32",
+        "image.height=32",
+        "final_gather.rays=24",
+        "reorder.direction_bins=7",
+    ]);
+    assert_eq!(c.reorder.binning, pmsim::config::Binning::BinFirst);
+    let maps = trace_photon_maps(&scene, &c.photons, c.seed);
+    let resolved = pmsim::render::functional::Resolved::new(&scene, &c);
+    let mut records = Vec::new();
+    let mut cells = Vec::new();
+    for pixel in (0..1024).step_by(37) {
+        let h = eye_sample(&scene, &c, pixel, 0, &mut pmsim::memory::NoObserver).state;
+        let Some(at) = h.point else { continue };
+        let g = importance_gather(
+            &maps.global,
+            &at,
+            c.gather.importance_k as usize,
+            resolved.max_radius,
+            resolved.ravg_range,
+            (c.importance.table_theta, c.importance.table_phi),
+            &mut pmsim::photon::KnnScratch::default(),
+            &mut pmsim::memory::NoObserver,
+        );
+        let sampler = DirectionSampler::new(
+            &at,
+            &g.table,
+            c.sampling,
+            &c.importance,
+            c.final_gather.rays,
+        );
+        cells.push(BinFirstCells::new(&sampler, 7));
+        records.push(RecordDraws::new(&c, records.len() as u32, &h, &g.table));
+    }
+    assert!(records.len() >= 20, "{} records", records.len());
+    let n = records.len();
+    let draw_all = |records: Vec<RecordDraws>| {
+        let mut passes = BinFirstPasses::new(&c, records, 7);
+        let mut sent = Vec::new();
+        loop {
+            match passes.next_ray(&scene) {
+                (Some(ray), draws) => {
+                    // The pass stays on until it has no ray left.
+                    assert!(draws.bin_first >= 1, "a draw a ray sent, and the dropped");
+                    sent.push((passes.pass(), ray));
+                }
+                (None, draws) => {
+                    assert_eq!(draws.bin_first, 0);
+                    break;
+                }
+            }
+        }
+        (sent, passes.drawn)
+    };
+    let (sent, drawn) = draw_all(records.clone());
+    // Every sample of every record drawn once, none again.
+    assert_eq!(drawn.bin_first, n as u64 * 24);
+    assert_eq!(drawn.brdf + drawn.table, 0);
+    // Each walk passes at most every entry once and looks at every record
+    // once a pass: at least a step a ray and a look.
+    let walks = drawn.walk_steps;
+    let entries = (c.importance.table_theta * c.importance.table_phi) as u64;
+    assert!(walks >= n as u64 * (24 + 7) && walks <= n as u64 * (24 + 7 + entries));
+    let mut seen = std::collections::HashSet::new();
+    let mut last_pass = 0;
+    for (pass, ray) in &sent {
+        assert!(*pass >= last_pass, "the passes go in bin order");
+        last_pass = *pass;
+        assert!(seen.insert((ray.point, ray.sample)), "a sample sent twice");
+        let bin = cells[ray.point as usize].bin_of(ray.direction, 7);
+        assert_eq!(bin, *pass, "ray {} of record {}", ray.sample, ray.point);
+    }
+    // Almost every draw contributes (a few fall below the geometric normal).
+    assert!(
+        sent.len() as u64 * 100 >= drawn.bin_first * 95,
+        "{}",
+        sent.len()
+    );
+    assert!(last_pass > 0, "the rays spread over several bins");
+    let (again, _) = draw_all(records);
+    let key = |s: &[(u32, pmsim::render::final_gather::FinalGatherRay)]| {
+        s.iter()
+            .map(|(p, r)| (*p, r.point, r.sample, r.direction.to_array()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(key(&sent), key(&again));
+}
+
+/// Bin-first bins hold no ray in any mode: the budget goes to the hashed
+/// queues whole (the same minimum as regenerated bins), the bins' peak is
+/// 0 in memory mode and on the chip, and the chip's tile records hold each
+/// record's bin-ordered cells (32 entries of a 4-byte cdf, a 1-byte cell
+/// and a 1-byte bin, and a 2-byte cursor: 194 bytes) from the decision to
+/// the tile's last draw, within the worst case the tile memory is sized for.
+#[test]
+fn bin_first_bins_hold_no_rays_and_the_budget_goes_to_the_queues() {
+    let scene = load_embedded_cornell().unwrap();
+    let budget = small_box(&["reorder.storage_kib=16"]);
+    assert_eq!(budget.reorder.binning, pmsim::config::Binning::BinFirst);
+    assert_eq!(budget.reorder.hash_budget_bytes(), 16 * 1024);
+    assert_eq!(budget.reorder.bin_budget_bytes(), None);
+    assert_eq!(budget.reorder.min_storage_kib(2), 4);
+    let unbounded = memory_run(&scene, &small_box(&[]));
+    let bounded = memory_run(&scene, &budget);
+    assert_eq!(
+        bounded.pixels, unbounded.pixels,
+        "the budget moves no pixel"
+    );
+    for r in [&bounded, &unbounded] {
+        let s = &r.report.reorder_storage;
+        assert_eq!(s.binned_rays.capacity_bytes, Some(0));
+        assert_eq!(s.binned_rays.peak_bytes, 0);
+    }
+    assert!(bounded.report.reorder_storage.hash_queues.peak_bytes <= 16 * 1024);
+
+    let chip = small_box(&["reorder.storage_kib=16", "tile.size=8"]);
+    let per_record = pmsim::chip::units::controller::record_draw_bytes(&chip);
+    assert_eq!(per_record, 32 * (4 + 1 + 1) + 1 + 1);
+    let sim = crate::chip::simulate_quiet(&scene, &chip).expect("the chip runs");
+    let peak = |unit: &str, buffer: &str| {
+        sim.report
+            .storage
+            .iter()
+            .filter(|u| u.unit == unit)
+            .flat_map(|u| u.buffers.iter())
+            .find(|b| b.name == buffer)
+            .map(|b| b.peak_bytes)
+            .expect("the buffer is reported")
+    };
+    assert_eq!(peak("controller", "binned_rays"), 0);
+    let hashed = peak("photon_gatherer", "hash_queues");
+    assert!(hashed > 0 && hashed <= 16 * 1024, "{hashed}");
+    // 8x8 records without the cache: every hit point is a record.
+    let records = peak("controller", "tile_records");
+    let worst = pmsim::chip::units::controller::tile_record_bytes(&chip)
+        * chip.controller.tiles_in_flight as u64;
+    assert!(records >= 64 * per_record && records <= worst, "{records}");
+    assert_eq!(
+        sim.pixels,
+        render_pixels(&scene, &chip),
+        "the functional image"
+    );
+}
+
+fn render_pixels(scene: &Scene, c: &Config) -> Vec<pmsim::math::Color> {
+    crate::common::render_quiet(scene, c).pixels
+}
+
+/// Bin-first bins (the default, so every test of `validation.rs` holds
+/// them to the Mitsuba references) against regenerated ones on `cornell`
+/// and `glossy` (the tabulated BRDF share matters most on a glossy
+/// surface), at the validation tests' 64x64 and 8 samples: regenerated
+/// bins hold the bounds too, and the two images differ only by their
+/// random streams and densities, measured 0.0034 (cornell) and 0.0059
+/// (glossy) of 8x8-block error and at most 0.06% in a channel's mean,
+/// held to 0.01 and 0.2%.
+#[test]
+fn bin_first_holds_the_validation_bounds_near_the_regenerated_image() {
+    for scene_name in ["cornell", "glossy"] {
+        crate::validation::check_against_reference(scene_name, &["reorder.binning=regenerate"]);
+        let scene = crate::common::committed_scene(scene_name);
+        let at = |binning: &str| {
+            let c = config(&[
+                "image.width=64",
+                "image.height=64",
+                "eye.samples_per_pixel=8",
+                binning,
+            ]);
+            crate::common::render_quiet(&scene, &c).pixels
+        };
+        let (bin_first, regenerated) = (
+            at("reorder.binning=bin-first"),
+            at("reorder.binning=regenerate"),
+        );
+        assert_ne!(bin_first, regenerated, "other streams, another image");
+        let apart = pmsim::image_error::compare(64, 64, &bin_first, &regenerated, 8);
+        eprintln!("{scene_name}: bin-first against regenerated {apart:?}");
+        assert!(apart.block_relative_l1 < 0.01, "{scene_name}: {apart:?}");
+        assert!(
+            apart.mean_relative_error.iter().all(|&e| e < 0.002),
+            "{scene_name}: {apart:?}"
+        );
+    }
 }

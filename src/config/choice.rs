@@ -64,7 +64,11 @@ choice!(Order {
     Both,
     Hilbert
 });
-choice!(Binning { Regenerate, Sort });
+choice!(Binning {
+    Regenerate,
+    Sort,
+    BinFirst
+});
 choice!(Policy {
     RoundRobin,
     Priority

@@ -226,6 +226,11 @@ pub enum Binning {
     /// are sent when full (bounded by the bins' share of
     /// `reorder.storage_kib`) or at the end of the tile.
     Sort,
+    /// Each ray draws its bin first, from the bins' marginal of its
+    /// record's distribution tabulated over the energy table's cells, then
+    /// its cell within the bin and its direction within the cell; one pass
+    /// per bin sends the rays of that bin, each drawn once. No ray waits.
+    BinFirst,
 }
 
 impl Binning {
@@ -287,12 +292,12 @@ impl ReorderConfig {
         self.order.uses_bins() && self.binning == Binning::Sort
     }
 
-    /// [passes] Passes of the controller over a tile's records: one per
-    /// bin when the bins are regenerated, else one.
-    pub fn generation_passes(&self) -> u32 {
+    /// [draws] Times the controller draws each final-gather direction:
+    /// once per bin when the bins are regenerated, else once.
+    pub fn draws_per_direction(&self) -> u32 {
         match self.binning {
             Binning::Regenerate => self.bins(),
-            Binning::Sort => 1,
+            Binning::Sort | Binning::BinFirst => 1,
         }
     }
 

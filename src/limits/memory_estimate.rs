@@ -52,10 +52,11 @@ pub const PLAN_MEMORY_PER_FINAL_GATHER_RAY: u64 = 160;
 /// [bytes/ray] One final-gather ray of every tile the chip holds in flight:
 /// the ray (48 bytes), what its bin held (4) and its result slot (24).
 pub const HELD_MEMORY_PER_FINAL_GATHER_RAY: u64 = 76;
-/// [bytes/ray] The same under `reorder.binning = regenerate`: its result
-/// slot only (the passes draw the rays as they are sent).
+/// [bytes/ray] The same under `reorder.binning = regenerate` or
+/// `bin-first`: its result slot only (the passes draw the rays as they
+/// are sent).
 pub const REGENERATED_MEMORY_PER_FINAL_GATHER_RAY: u64 = 24;
-/// [bytes/hit point] A record's draws that regenerating passes keep, besides
+/// [bytes/hit point] A record's draws that regenerating (or bin-first) passes keep, besides
 /// [`MEMORY_PER_REGENERATED_CELL`] a cell: its shading point twice, the
 /// sampler's frame and cell grid, the distributions' headers.
 pub const REGENERATED_MEMORY_PER_RECORD: u64 = 400;
@@ -202,7 +203,7 @@ impl Estimate {
                         rays * PLAN_MEMORY_PER_FINAL_GATHER_RAY,
                         point_bytes + rays * HELD_MEMORY_PER_FINAL_GATHER_RAY,
                     ),
-                    crate::config::Binning::Regenerate => (
+                    crate::config::Binning::Regenerate | crate::config::Binning::BinFirst => (
                         0,
                         point_bytes
                             + REGENERATED_MEMORY_PER_RECORD

@@ -114,7 +114,7 @@ impl ChipWork {
     /// irradiance records ([`RECORD_SHARE_SIDE`]) (all with the cache off), and in a scene with mirrors or glass every segment to bounce
     /// `eye.max_specular_depth` times).
     fn of(config: &Config, scene: SceneSize) -> ChipWork {
-        use crate::config::Sampling;
+        use crate::config::Binning;
         let (w, h) = (config.image.width as u64, config.image.height as u64);
         let side = config.tile.size as u64;
         let tiles = w.div_ceil(side) * h.div_ceil(side);
@@ -138,11 +138,8 @@ impl ChipWork {
             + final_gather * gather_reads(g.k, global) as f64;
         let c = &config.controller;
         let cells = (config.importance.table_theta * config.importance.table_phi) as f64;
-        let tables = match config.sampling {
-            Sampling::Brdf => 0.0,
-            Sampling::CisProduct => 2.0,
-            _ => 1.0,
-        };
+        let tables =
+            crate::render::importance::cell_passes(config.sampling, config.reorder.binning) as f64;
         // A point is compared with at most every record (those before it,
         // then, if not recorded, all of them), and interpolates from at most
         // every record.
@@ -156,10 +153,20 @@ impl ChipWork {
         };
         let controller = comparisons * c.decide_cycles_per_comparison as f64
             + records * tables * cells * c.pdf_cycles_per_cell as f64
-            // Regenerated bins draw every direction once per bin.
-            + final_gather
-                * config.reorder.generation_passes() as f64
-                * (c.ray_cycles.max(1) as f64 + cells.log2().ceil() * c.cdf_cycles_per_step as f64)
+            + if config.reorder.binning == Binning::BinFirst {
+                // One draw a ray, its walk step and the cells the walks
+                // pass, and a look at every record in every pass.
+                final_gather * (c.ray_cycles.max(1) + c.cdf_cycles_per_step) as f64
+                    + records
+                        * (cells + config.reorder.bins() as f64)
+                        * c.cdf_cycles_per_step as f64
+            } else {
+                // Regenerated bins draw every direction once per bin.
+                final_gather
+                    * config.reorder.draws_per_direction() as f64
+                    * (c.ray_cycles.max(1) as f64
+                        + cells.log2().ceil() * c.cdf_cycles_per_step as f64)
+            }
             + points * c.resolve_cycles_per_point as f64
             + terms * c.resolve_cycles_per_term as f64
             + points;

@@ -7,11 +7,11 @@
 
 use glam::Vec3;
 
-use crate::config::Config;
+use crate::config::{Binning, Config};
 use crate::math::Color;
 use crate::memory::MemoryObserver;
 use crate::render::accumulate::HitPointState;
-use crate::render::importance::{DirectionSampler, EnergyTable, brdf_sample_count};
+use crate::render::importance::{BinFirstCells, DirectionSampler, EnergyTable, brdf_sample_count};
 use crate::render::reorder::direction_bin;
 use crate::render::{ShadingPoint, trace_through_specular};
 use crate::rng::{Domain, Rng};
@@ -144,16 +144,30 @@ impl RecordDraws {
 }
 
 /// [draws] Directions drawn, by where they came from: the BRDF (no cdf
-/// search) or a cell distribution (a search of its cdf).
+/// search), a cell distribution (a binary search of its cdf), or bin
+/// first (a walk of the bin-ordered cdf, whose comparisons are
+/// `walk_steps`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Draws {
     pub brdf: u64,
     pub table: u64,
+    pub bin_first: u64,
+    /// [comparisons] Steps of the bin-first walks: a ray's cdf entries
+    /// passed and the one that holds it, and one look at a record's next
+    /// ray in each pass.
+    pub walk_steps: u64,
 }
 
 impl Draws {
     pub fn total(&self) -> u64 {
-        self.brdf + self.table
+        self.brdf + self.table + self.bin_first
+    }
+
+    fn add(&mut self, o: Draws) {
+        self.brdf += o.brdf;
+        self.table += o.table;
+        self.bin_first += o.bin_first;
+        self.walk_steps += o.walk_steps;
     }
 }
 
@@ -223,13 +237,19 @@ impl BinPasses {
             let rng = self.rng.get_or_insert_with(|| record.stream(self.seed));
             let (k, pass) = (self.sample, self.pass);
             let ray = record.draw(scene, k, rng, pass, self.bins);
-            if k < self.brdf_samples {
-                self.spent.brdf += 1;
-                self.drawn.brdf += 1;
+            let draw = if k < self.brdf_samples {
+                Draws {
+                    brdf: 1,
+                    ..Draws::default()
+                }
             } else {
-                self.spent.table += 1;
-                self.drawn.table += 1;
-            }
+                Draws {
+                    table: 1,
+                    ..Draws::default()
+                }
+            };
+            self.spent.add(draw);
+            self.drawn.add(draw);
             self.sample += 1;
             if self.sample == self.rays {
                 self.sample = 0;
@@ -245,5 +265,212 @@ impl BinPasses {
             }
         }
         (None, std::mem::take(&mut self.spent))
+    }
+}
+
+/// One record's rays drawn bin first: its bin-ordered cells and a cursor,
+/// the next sample and the cdf entry that holds it.
+///
+/// Sample `k` of `N` takes the point `(k + xi) / N` of the cdf, `xi` the
+/// first number of the record's stream: each ray's bin is drawn from the
+/// bins' marginal and its cell from that bin's cells, stratified over the
+/// record's rays, so the samples' entries (and bins) never decrease with
+/// `k` and a pass only moves the cursor on.
+#[derive(Clone, Debug)]
+struct BinFirstRecord {
+    point: u32,
+    shading: ShadingPoint,
+    cells: BinFirstCells,
+    /// Key of the rays' streams (pixel and eye sample).
+    key: u64,
+    xi: f32,
+    next: u32,
+    entry: usize,
+}
+
+impl BinFirstRecord {
+    fn new(d: &RecordDraws, bins: u32, seed: u64) -> Self {
+        BinFirstRecord {
+            point: d.point,
+            shading: d.shading,
+            cells: BinFirstCells::new(&d.sampler, bins),
+            key: (d.pixel as u64) << 32 | d.eye_sample as u64,
+            xi: d.stream(seed).next_f32(),
+            next: 0,
+            entry: 0,
+        }
+    }
+
+    /// Move the cursor to the entry that holds sample `self.next` of
+    /// `rays`: the comparisons it took (one a cdf entry passed, one for
+    /// the entry that holds it; the last entry takes what rounding leaves).
+    fn seek(&mut self, rays: u32) -> u64 {
+        let u = (self.next as f32 + self.xi) / rays as f32;
+        let last = self.cells.entries() - 1;
+        let mut steps = 1;
+        while self.entry < last && self.cells.cdf(self.entry) <= u {
+            self.entry += 1;
+            steps += 1;
+        }
+        steps
+    }
+
+    /// The ray of sample `self.next`, in the cursor's entry (None when it
+    /// cannot contribute).
+    fn draw(&self, scene: &Scene, seed: u64) -> Option<FinalGatherRay> {
+        let k = self.next;
+        let mut rng = Rng::new(seed, Domain::FinalGatherRay, self.key, k as u64);
+        let (u1, u2) = rng.next_2d();
+        let g = self.cells.sample(k, self.entry, u1, u2)?;
+        Some(FinalGatherRay {
+            point: self.point,
+            sample: k,
+            origin: self.shading.ray_origin(scene, g.direction),
+            direction: g.direction,
+            weight: g.weight,
+            irradiance_weight: g.irradiance_weight,
+        })
+    }
+}
+
+/// Bin-first direction binning (`reorder.binning = bin-first`): the
+/// controller's passes over a tile's records, one per direction bin, each
+/// sending the rays whose bin is the pass's. A ray's bin and cell come
+/// from one walk of its record's bin-ordered cdf and its direction from
+/// its own stream ([`BinFirstRecord`]), so every direction is drawn once,
+/// in the pass of its bin: nothing waits, nothing is drawn again. A ray's
+/// bin is its cell's (the bin of the cell's centre), so a ray near a
+/// cell's edge may point into the next bin.
+#[derive(Clone, Debug)]
+pub struct BinFirstPasses {
+    records: Vec<BinFirstRecord>,
+    bins: u32,
+    rays: u32,
+    seed: u64,
+    /// The cursor: the pass (bin) and the record.
+    pass: u32,
+    record: usize,
+    /// Whether the current record was looked at in this pass.
+    looked: bool,
+    /// Draws made since the last ray was sent.
+    spent: Draws,
+    /// All draws made.
+    pub drawn: Draws,
+}
+
+impl BinFirstPasses {
+    /// Passes over `records` into `bins` bins (1: one pass, sample order).
+    pub fn new(config: &Config, records: Vec<RecordDraws>, bins: u32) -> Self {
+        let bins = bins.max(1);
+        let rays = config.final_gather.rays;
+        let mut spent = Draws::default();
+        let records = records
+            .iter()
+            .map(|d| {
+                let mut r = BinFirstRecord::new(d, bins, config.seed);
+                spent.walk_steps += r.seek(rays);
+                r
+            })
+            .collect();
+        BinFirstPasses {
+            records,
+            bins,
+            rays,
+            seed: config.seed,
+            pass: 0,
+            record: 0,
+            looked: false,
+            drawn: spent,
+            spent,
+        }
+    }
+
+    /// Whether every pass is done.
+    pub fn done(&self) -> bool {
+        self.pass >= self.bins || self.records.is_empty()
+    }
+
+    /// The pass (direction bin) under way.
+    pub fn pass(&self) -> u32 {
+        self.pass
+    }
+
+    /// Draw the next ray of the current pass's bin: that ray and the
+    /// draws and steps it took (since the last ray sent), or `None` and
+    /// those after the last ray sent.
+    pub fn next_ray(&mut self, scene: &Scene) -> (Option<FinalGatherRay>, Draws) {
+        while !self.done() {
+            let look = !self.looked;
+            self.looked = true;
+            let r = &mut self.records[self.record];
+            let mut step = Draws {
+                walk_steps: look as u64,
+                ..Draws::default()
+            };
+            let mut ray = None;
+            let in_pass = r.next < self.rays && r.cells.bin(r.entry) == self.pass;
+            if in_pass {
+                ray = r.draw(scene, self.seed);
+                step.bin_first = 1;
+                r.next += 1;
+                if r.next < self.rays {
+                    step.walk_steps += r.seek(self.rays);
+                }
+            } else {
+                self.record += 1;
+                self.looked = false;
+                if self.record == self.records.len() {
+                    self.record = 0;
+                    self.pass += 1;
+                }
+            }
+            self.spent.add(step);
+            self.drawn.add(step);
+            if ray.is_some() {
+                return (ray, std::mem::take(&mut self.spent));
+            }
+        }
+        (None, std::mem::take(&mut self.spent))
+    }
+}
+
+/// A tile's rays generated bin by bin, pass by pass: regenerated
+/// ([`BinPasses`]) or drawn bin first ([`BinFirstPasses`]).
+#[derive(Clone, Debug)]
+pub enum TilePasses {
+    Regenerate(BinPasses),
+    BinFirst(BinFirstPasses),
+}
+
+impl TilePasses {
+    /// The passes `binning` makes over `records` into `bins` bins (`None`
+    /// for `sort`, which makes none).
+    pub fn new(config: &Config, records: Vec<RecordDraws>, bins: u32) -> Option<Self> {
+        match config.reorder.binning {
+            Binning::Regenerate => Some(TilePasses::Regenerate(BinPasses::new(
+                config, records, bins,
+            ))),
+            Binning::BinFirst => Some(TilePasses::BinFirst(BinFirstPasses::new(
+                config, records, bins,
+            ))),
+            Binning::Sort => None,
+        }
+    }
+
+    /// The next ray and the draws it took (see [`BinPasses::next_ray`]).
+    pub fn next_ray(&mut self, scene: &Scene) -> (Option<FinalGatherRay>, Draws) {
+        match self {
+            TilePasses::Regenerate(p) => p.next_ray(scene),
+            TilePasses::BinFirst(p) => p.next_ray(scene),
+        }
+    }
+
+    /// Every ray left, in emission order.
+    pub fn drain(&mut self, scene: &Scene) -> Vec<FinalGatherRay> {
+        let mut rays = Vec::new();
+        while let (Some(ray), _) = self.next_ray(scene) {
+            rays.push(ray);
+        }
+        rays
     }
 }

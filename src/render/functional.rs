@@ -19,7 +19,7 @@ use crate::photon::{KnnScratch, PhotonMap, PhotonMaps};
 use crate::render::accumulate::{HitPointState, RecordSlots, pixel_averages, resolve_tile};
 use crate::render::direct::direct_lighting;
 use crate::render::eye::trace_eye;
-use crate::render::final_gather::{BinPasses, FinalGatherRay, RecordDraws, SecondaryPoint};
+use crate::render::final_gather::{FinalGatherRay, RecordDraws, SecondaryPoint, TilePasses};
 use crate::render::gathers::indirect_radiance;
 use crate::render::importance::EnergyTable;
 use crate::render::irradiance_cache::{CacheCandidate, CacheDecision, plan_tile};
@@ -293,49 +293,43 @@ pub fn tile_records(
 /// The rays of `draws` in emission order, and what the direction bins
 /// hold as each leaves (see [`FinalGatherPlan::binned`]).
 ///
-/// `reorder.binning = regenerate`: one pass per bin, each drawing every
-/// record's directions again and keeping those in its bin
-/// ([`BinPasses`]). `sort`: each ray drawn once, in generation order, and
-/// appended to its bin, which is sent when full (`reorder.bin_depth` rays,
-/// the bins' share of `reorder.storage_kib` for one of the tiles in
-/// flight) or at the end. Unbounded, the two give the same order.
+/// `reorder.binning = regenerate` and `bin-first`: one pass per bin
+/// ([`TilePasses`]), regenerated ones drawing every record's directions
+/// again and keeping those in the pass's bin, bin-first ones drawing
+/// once the directions whose bin is the pass's; nothing waits. `sort`:
+/// each ray drawn once, in generation order, and appended to its bin,
+/// which is sent when full (`reorder.bin_depth` rays, the bins' share of
+/// `reorder.storage_kib` for one of the tiles in flight) or at the end.
+/// Unbounded, `sort` and `regenerate` give the same order.
 pub fn order_rays(
     scene: &Scene,
     config: &Config,
     draws: Vec<RecordDraws>,
 ) -> (Vec<FinalGatherRay>, Vec<u32>) {
     let bins = config.reorder.bins();
-    match config.reorder.binning {
-        Binning::Regenerate => {
-            let mut passes = BinPasses::new(config, draws, bins);
-            let mut rays = Vec::new();
-            while let (Some(ray), _) = passes.next_ray(scene) {
-                rays.push(ray);
-            }
-            let held = vec![0; rays.len()];
-            (rays, held)
-        }
-        Binning::Sort => {
-            let rays: Vec<FinalGatherRay> =
-                draws.iter().flat_map(|d| d.all(scene, config)).collect();
-            let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
-            let binned = binned_order(
-                &dirs,
-                bins,
-                config.reorder.bin_depth(config.controller.tiles_in_flight),
-            );
-            let held = if config.reorder.order.uses_bins() {
-                binned.held
-            } else {
-                // Without bins a ray is cast as it is drawn: nothing waits.
-                vec![0; rays.len()]
-            };
-            (
-                binned.order.iter().map(|&i| rays[i as usize]).collect(),
-                held,
-            )
-        }
+    if config.reorder.binning != Binning::Sort {
+        let mut passes = TilePasses::new(config, draws, bins).expect("the binning makes passes");
+        let rays = passes.drain(scene);
+        let held = vec![0; rays.len()];
+        return (rays, held);
     }
+    let rays: Vec<FinalGatherRay> = draws.iter().flat_map(|d| d.all(scene, config)).collect();
+    let dirs: Vec<glam::Vec3> = rays.iter().map(|r| r.direction).collect();
+    let binned = binned_order(
+        &dirs,
+        bins,
+        config.reorder.bin_depth(config.controller.tiles_in_flight),
+    );
+    let held = if config.reorder.order.uses_bins() {
+        binned.held
+    } else {
+        // Without bins a ray is cast as it is drawn: nothing waits.
+        vec![0; rays.len()]
+    };
+    (
+        binned.order.iter().map(|&i| rays[i as usize]).collect(),
+        held,
+    )
 }
 
 /// The rays of every record of a tile whose points are decided, ordered

@@ -11,9 +11,10 @@ use std::f32::consts::PI;
 
 use glam::Vec3;
 
-use crate::config::{ImportanceConfig, Sampling};
+use crate::config::{Binning, ImportanceConfig, Sampling};
 use crate::math::{Color, Frame, luminance};
 use crate::render::ShadingPoint;
+use crate::render::reorder::direction_bin;
 use crate::rng::Rng;
 
 /// Photon energy by incoming direction at one point.
@@ -79,8 +80,7 @@ impl EnergyTable {
     }
 
     fn centre_direction(&self, c: usize) -> Vec3 {
-        self.frame()
-            .to_world(self.grid.direction_in_cell(c, 0.5, 0.5))
+        self.grid.centre_direction(&self.frame(), c)
     }
 }
 
@@ -96,6 +96,11 @@ impl CellGrid {
     /// [sr] Solid angle of one cell.
     fn cell_solid_angle(&self) -> f32 {
         2.0 * PI / (self.theta * self.phi) as f32
+    }
+
+    /// World direction of the centre of cell `c` in `frame`.
+    fn centre_direction(&self, frame: &Frame, c: usize) -> Vec3 {
+        frame.to_world(self.direction_in_cell(c, 0.5, 0.5))
     }
 
     /// Local direction uniformly inside cell `c`.
@@ -163,6 +168,21 @@ pub fn distributions_built(sampling: Sampling) -> u32 {
         Sampling::Brdf => 0,
         Sampling::Photon | Sampling::CisMixture => 1,
         Sampling::CisProduct => 2,
+    }
+}
+
+/// Passes over a record's cells its pdf build makes: one per cell
+/// distribution built; bin first (`reorder.binning = bin-first`) also one
+/// to tabulate the BRDF when directions come from it and one to label the
+/// cells with their bins and order them ([`BinFirstCells`]).
+pub fn cell_passes(sampling: Sampling, binning: Binning) -> u32 {
+    let built = distributions_built(sampling);
+    match binning {
+        Binning::Regenerate | Binning::Sort => built,
+        Binning::BinFirst => {
+            let brdf = matches!(sampling, Sampling::Brdf | Sampling::CisMixture) as u32;
+            built + brdf + 1
+        }
     }
 }
 
@@ -291,20 +311,163 @@ impl DirectionSampler {
     /// Sample `sample` drawn in `direction`: its weights, or None when it
     /// cannot contribute.
     pub fn weigh(&self, sample: u32, direction: Vec3) -> Option<GatherDirection> {
-        let p = &self.point;
-        let pdf = self.pdf(direction);
-        let cos = direction.dot(p.normal);
-        if pdf.is_nan() || pdf <= 0.0 || cos <= 0.0 || direction.dot(p.geometric_normal) <= 0.0 {
-            return None;
-        }
-        let f = p.bsdf.eval(p.normal, p.wo, direction);
-        let n = self.count as f32;
-        Some(GatherDirection {
+        weigh(
+            &self.point,
             sample,
             direction,
-            weight: f * (cos / (pdf * n)),
-            irradiance_weight: cos / (pdf * n),
-        })
+            self.pdf(direction),
+            self.count,
+        )
+    }
+
+    /// [probability] Each cell's share of the distribution the directions
+    /// are drawn from, tabulated over the energy table's cells: the photon
+    /// or product distribution as they are; the BRDF's density at the
+    /// cell's centre (the cells have equal solid angles; exact for the
+    /// cosine lobe, whose density is linear in `cos theta`), plus 5% of
+    /// its mean so that a lobe narrower than a cell stays samplable; under
+    /// `cis-mixture` the two mixed in the BRDF's share of the samples.
+    fn cell_weights(&self) -> Vec<f32> {
+        let p = &self.point;
+        let cells = self.photon.pdf.len();
+        let brdf = || {
+            let at_centres: Vec<f32> = (0..cells)
+                .map(|c| {
+                    let d = self.grid.centre_direction(&self.frame, c);
+                    p.bsdf.pdf(p.normal, p.wo, d).max(0.0)
+                })
+                .collect();
+            let mean = at_centres.iter().sum::<f32>() / cells as f32;
+            let floored: Vec<f32> = at_centres.iter().map(|b| b + 0.05 * mean + 1e-12).collect();
+            Distribution::new(&floored).pdf
+        };
+        match self.sampling {
+            Sampling::Brdf => brdf(),
+            Sampling::Photon => self.photon.pdf.clone(),
+            Sampling::CisProduct => self.product.as_ref().expect("product").pdf.clone(),
+            Sampling::CisMixture => {
+                let nb = self.brdf_samples as f32 / self.count as f32;
+                brdf()
+                    .iter()
+                    .zip(&self.photon.pdf)
+                    .map(|(b, ph)| nb * b + (1.0 - nb) * ph)
+                    .collect()
+            }
+        }
+    }
+}
+
+/// Sample `sample` of `count` drawn in `direction` with density `pdf` at
+/// `p`: its weights, or None when it cannot contribute.
+fn weigh(
+    p: &ShadingPoint,
+    sample: u32,
+    direction: Vec3,
+    pdf: f32,
+    count: u32,
+) -> Option<GatherDirection> {
+    let cos = direction.dot(p.normal);
+    if pdf.is_nan() || pdf <= 0.0 || cos <= 0.0 || direction.dot(p.geometric_normal) <= 0.0 {
+        return None;
+    }
+    let f = p.bsdf.eval(p.normal, p.wo, direction);
+    let n = count as f32;
+    Some(GatherDirection {
+        sample,
+        direction,
+        weight: f * (cos / (pdf * n)),
+        irradiance_weight: cos / (pdf * n),
+    })
+}
+
+/// A record's directions drawn bin first (`reorder.binning = bin-first`):
+/// its sampling distribution tabulated over the energy table's cells
+/// ([`DirectionSampler::cell_weights`]), each cell in the direction bin of
+/// its centre, with the cells in bin order. One walk of this cdf draws a
+/// ray's bin from the bins' marginal and its cell from the cells of that
+/// bin, conditioned on it; the direction is uniform inside the cell, so
+/// its density is the cell's share over the cell's solid angle.
+#[derive(Clone, Debug)]
+pub struct BinFirstCells {
+    point: ShadingPoint,
+    grid: CellGrid,
+    frame: Frame,
+    /// Per entry, in bin order (cells in index order within a bin): its
+    /// cell, its bin, its probability and the cdf up to and including it.
+    cell: Vec<u32>,
+    bin: Vec<u32>,
+    mass: Vec<f32>,
+    cdf: Vec<f32>,
+    count: u32,
+}
+
+impl BinFirstCells {
+    /// `sampler`'s distribution over its cells, ordered by their bins among `bins`.
+    pub fn new(sampler: &DirectionSampler, bins: u32) -> Self {
+        let weights = sampler.cell_weights();
+        let label =
+            |c: usize| direction_bin(sampler.grid.centre_direction(&sampler.frame, c), bins);
+        let mut order: Vec<u32> = (0..weights.len() as u32).collect();
+        order.sort_by_key(|&c| label(c as usize));
+        let mut acc = 0.0;
+        let mass: Vec<f32> = order.iter().map(|&c| weights[c as usize]).collect();
+        let cdf = mass
+            .iter()
+            .map(|m| {
+                acc += m;
+                acc
+            })
+            .collect();
+        BinFirstCells {
+            point: sampler.point,
+            grid: sampler.grid,
+            frame: sampler.frame,
+            bin: order.iter().map(|&c| label(c as usize)).collect(),
+            cell: order,
+            mass,
+            cdf,
+            count: sampler.count,
+        }
+    }
+
+    /// The bin of the cell that holds world direction `d` (above the
+    /// surface): the bin of the cell's centre among `bins`.
+    pub fn bin_of(&self, d: Vec3, bins: u32) -> u32 {
+        let cell = self.grid.cell_of_local(self.frame.to_local(d));
+        direction_bin(self.grid.centre_direction(&self.frame, cell), bins)
+    }
+
+    /// Entries (cells).
+    pub fn entries(&self) -> usize {
+        self.cell.len()
+    }
+
+    /// The bin of entry `e`.
+    pub fn bin(&self, e: usize) -> u32 {
+        self.bin[e]
+    }
+
+    /// The cell of entry `e` in the energy table.
+    pub fn cell(&self, e: usize) -> u32 {
+        self.cell[e]
+    }
+
+    /// The cdf up to and including entry `e`.
+    pub fn cdf(&self, e: usize) -> f32 {
+        self.cdf[e]
+    }
+
+    /// [1/sr] The density of every direction in entry `e`'s cell.
+    pub fn density(&self, e: usize) -> f32 {
+        self.mass[e] / self.grid.cell_solid_angle()
+    }
+
+    /// Sample `sample` drawn in entry `e` at `(u1, u2)` inside its cell:
+    /// its weights, or None when it cannot contribute.
+    pub fn sample(&self, sample: u32, e: usize, u1: f32, u2: f32) -> Option<GatherDirection> {
+        let local = self.grid.direction_in_cell(self.cell[e] as usize, u1, u2);
+        let direction = self.frame.to_world(local);
+        weigh(&self.point, sample, direction, self.density(e), self.count)
     }
 }
 

@@ -105,7 +105,7 @@ impl Controller {
     pub(super) fn finish_drawing(&mut self, slot: Slot) {
         let r = self.record(slot);
         r.phase = Phase::Gathering;
-        r.pdfs_held = 0;
+        r.drawing_records = 0;
         self.datapath = Datapath::Free;
     }
 
@@ -119,18 +119,25 @@ impl Controller {
             TileRays::Undecided => unreachable!("drawing follows the decision"),
             TileRays::Sorted { rays, sent, .. } => match rays.get(*sent) {
                 Some(ray) => {
-                    let table = ray.sample >= self.brdf_samples;
-                    (self.draws_cycles(table as u64, 1, c), 1)
+                    let draw = if ray.sample >= self.brdf_samples {
+                        Draws {
+                            table: 1,
+                            ..Draws::default()
+                        }
+                    } else {
+                        Draws {
+                            brdf: 1,
+                            ..Draws::default()
+                        }
+                    };
+                    (self.draws_cycles(draw, c), 1)
                 }
                 None => (0, 0),
             },
             TileRays::Passes { passes, next } => {
                 let (ray, draws) = passes.next_ray(world.scene);
                 *next = ray;
-                (
-                    self.draws_cycles(draws.table, draws.total(), c),
-                    draws.total(),
-                )
+                (self.draws_cycles(draws, c), draws.total())
             }
         };
         self.stats.directions_drawn += drawn;
@@ -138,16 +145,16 @@ impl Controller {
         cycles
     }
 
-    /// [cycles] Drawing `draws` directions, `from_table` of them from the
-    /// table: each its direction and weights, and those from the table
-    /// the cdf's search.
+    /// [cycles] Drawing `draws`: each direction and its weights, the
+    /// binary search of the cdf for those from the table, and the steps
+    /// of the bin-first walks.
     pub(super) fn draws_cycles(
         &self,
-        from_table: u64,
-        draws: u64,
+        draws: Draws,
         c: &crate::config::chip::ControllerConfig,
     ) -> u64 {
-        draws * c.ray_cycles as u64 + from_table * self.cdf_steps * c.cdf_cycles_per_step as u64
+        draws.total() * c.ray_cycles as u64
+            + (draws.table * self.cdf_steps + draws.walk_steps) * c.cdf_cycles_per_step as u64
     }
 
     /// Irradiance-cache decisions and the records of a tile, then where
@@ -156,23 +163,22 @@ impl Controller {
     /// Returns the comparisons the decision made and the record count.
     pub(super) fn decide(&mut self, slot: Slot, world: &World) -> (u64, u64) {
         let (scene, config) = (world.scene, world.config);
-        let distributions = distributions_built(config.sampling) as u64;
         let r = self.record(slot);
         let comparisons = decide_tile(&mut r.points, &r.ravg, config);
         let TileRecords { draws, slots } = tile_records(config, &r.points, &r.tables, &mut r.work);
         let records = draws.len() as u64;
-        r.rays = match config.reorder.binning {
-            Binning::Regenerate => TileRays::Passes {
-                passes: Box::new(BinPasses::new(config, draws, config.reorder.bins())),
+        r.rays = if config.reorder.binning == Binning::Sort {
+            let (rays, binned) = order_rays(scene, config, draws);
+            TileRays::Sorted {
+                rays,
+                binned,
+                sent: 0,
+            }
+        } else {
+            let passes = TilePasses::new(config, draws, config.reorder.bins());
+            TileRays::Passes {
+                passes: Box::new(passes.expect("the binning makes passes")),
                 next: None,
-            },
-            Binning::Sort => {
-                let (rays, binned) = order_rays(scene, config, draws);
-                TileRays::Sorted {
-                    rays,
-                    binned,
-                    sent: 0,
-                }
             }
         };
         r.slots = slots;
@@ -180,7 +186,7 @@ impl Controller {
         // tile's directions are all drawn.
         r.tables = Vec::new();
         r.tables_held = 0;
-        r.pdfs_held = records * distributions;
+        r.drawing_records = records;
         r.interpolation_terms = r
             .points
             .iter()
@@ -196,6 +202,7 @@ impl Controller {
     pub(super) fn account_storage(&mut self, now: u64, config: &Config) {
         let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
         let pixel_bytes = DataKind::TileData.record_bytes() as u64;
+        let draw_bytes = record_draw_bytes(config);
         let (mut records, mut rays) = (0, 0);
         for r in self.records.iter().flatten() {
             records += match r.phase {
@@ -203,7 +210,8 @@ impl Controller {
                 _ => {
                     let received = (r.eye_sent - r.eye_outstanding) as u64;
                     received * (HIT_RECORD_BYTES + POINT_RESULT_BYTES)
-                        + (r.tables_held + r.pdfs_held) * cells * TABLE_CELL_BYTES
+                        + r.tables_held * cells * TABLE_CELL_BYTES
+                        + r.drawing_records * draw_bytes
                         + r.interpolation_terms * INTERPOLATION_ENTRY_BYTES
                 }
             };

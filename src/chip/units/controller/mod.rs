@@ -70,12 +70,12 @@ use crate::config::Binning;
 use crate::config::Config;
 use crate::memory::DataKind;
 use crate::render::accumulate::{HitPointState, RecordSlots};
-use crate::render::final_gather::{BinPasses, FinalGatherRay};
+use crate::render::final_gather::{Draws, FinalGatherRay, TilePasses};
 use crate::render::functional::{
     Tile, TileRecords, Work, decide_tile, order_rays, path_id, tile_pixels, tile_records,
 };
 use crate::render::importance::{
-    EnergyTable, brdf_sample_count, cdf_search_steps, distributions_built,
+    EnergyTable, brdf_sample_count, cdf_search_steps, cell_passes, distributions_built,
 };
 use crate::render::irradiance_cache::CacheDecision;
 
@@ -104,13 +104,39 @@ pub fn tile_record_bytes(config: &Config) -> u64 {
     let points =
         config.tile.size as u64 * config.tile.size as u64 * config.eye.samples_per_pixel as u64;
     let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
-    let tables = (distributions_built(config.sampling) as u64).max(1);
+    let tables = (cells * TABLE_CELL_BYTES).max(record_draw_bytes(config));
     let binned = if config.reorder.bins_hold_rays() {
         config.final_gather.rays as u64 * BINNED_RAY_BYTES
     } else {
         0
     };
-    points * (HIT_RECORD_BYTES + POINT_RESULT_BYTES + tables * cells * TABLE_CELL_BYTES + binned)
+    points * (HIT_RECORD_BYTES + POINT_RESULT_BYTES + tables + binned)
+}
+
+/// [bytes] What a record's draws hold in the tile memory from the
+/// decision to the tile's last draw: its pdfs ([`TABLE_CELL_BYTES`] a
+/// cell of each distribution built); bin first, its cells in bin order
+/// (each its cdf, its cell's index and its bin) and its cursor (the next
+/// sample and its entry).
+pub fn record_draw_bytes(config: &Config) -> u64 {
+    let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
+    match config.reorder.binning {
+        Binning::Regenerate | Binning::Sort => {
+            distributions_built(config.sampling) as u64 * cells * TABLE_CELL_BYTES
+        }
+        Binning::BinFirst => {
+            let bins = config.reorder.bins() as u64;
+            cells * (TABLE_CELL_BYTES + index_bytes(cells) + index_bytes(bins))
+                + index_bytes(config.final_gather.rays as u64)
+                + index_bytes(cells)
+        }
+    }
+}
+
+/// [bytes] An index below `n`: whole bytes, at least one.
+fn index_bytes(n: u64) -> u64 {
+    let bits = 64 - n.saturating_sub(1).leading_zeros() as u64;
+    bits.div_ceil(8).max(1)
 }
 
 /// The links of [`Controller::pending_gathers`].
@@ -176,9 +202,9 @@ struct TileRecord {
     interpolation_terms: u64,
     /// Where the final-gather rays come from, once decided.
     rays: TileRays,
-    /// Records whose pdfs are held, from the decision until the tile's
-    /// last direction is drawn (times the distributions each builds).
-    pdfs_held: u64,
+    /// Records whose draws ([`record_draw_bytes`]) are held, from the
+    /// decision until the tile's last direction is drawn.
+    drawing_records: u64,
     rays_outstanding: u32,
     slots: Vec<RecordSlots>,
     pixels: Vec<(u32, crate::math::Color)>,
@@ -199,10 +225,10 @@ enum TileRays {
         binned: Vec<u32>,
         sent: usize,
     },
-    /// `regenerate`: one pass per bin over the records, and the next ray
-    /// the passes found (drawn, waiting for room in the link).
+    /// `regenerate` or `bin-first`: one pass per bin over the records, and
+    /// the next ray the passes found (drawn, waiting for room in the link).
     Passes {
-        passes: Box<BinPasses>,
+        passes: Box<TilePasses>,
         next: Option<FinalGatherRay>,
     },
 }
@@ -225,7 +251,8 @@ pub struct ControllerStats {
     pub datapath_busy_cycles: u64,
     /// [bytes] Frame-buffer bytes the finished tiles wrote.
     pub tile_bytes_written: u64,
-    /// Final-gather directions drawn (every pass's, under `regenerate`).
+    /// Final-gather directions drawn (every pass's, under `regenerate`;
+    /// once each otherwise).
     pub directions_drawn: u64,
     /// [cycles] Datapath cycles of drawing them.
     pub draw_cycles: u64,
@@ -260,7 +287,8 @@ pub struct Controller {
     brdf_samples: u32,
     /// Steps of the cdf search of a ray drawn from the table.
     cdf_steps: u64,
-    /// [cells] Cells of the distributions one record's pdf build processes.
+    /// [cells] Cells one record's pdf build processes (each distribution's,
+    /// and bin first the BRDF's tabulation and the ordering by bin).
     pdf_cells: u64,
     next_id: u64,
     line_bytes: u32,
@@ -300,7 +328,7 @@ impl Controller {
                 config.final_gather.rays,
             ),
             cdf_steps: cdf_search_steps(cells) as u64,
-            pdf_cells: cells as u64 * distributions_built(config.sampling) as u64,
+            pdf_cells: cells as u64 * cell_passes(config.sampling, config.reorder.binning) as u64,
             next_id: 0,
             line_bytes: world.config.memory.line_bytes,
             frame_buffer_base: world.layout.frame_buffer,

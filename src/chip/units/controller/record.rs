@@ -67,7 +67,7 @@ impl TileRecord {
             tables_held: 0,
             interpolation_terms: 0,
             rays: TileRays::Undecided,
-            pdfs_held: 0,
+            drawing_records: 0,
             rays_outstanding: 0,
             slots: Vec::new(),
             pixels: Vec::new(),

@@ -82,10 +82,12 @@ fn a_one_pixel_tile_passes_every_phase_in_exact_cycles() {
 /// cost formula, term by term, with a distinct cost for each operation,
 /// under both binnings. Regenerated, every pass draws every record's
 /// directions again, so the draws are `bins` times the sorted ones and
-/// a ray goes when the draws of its pass up to it are done.
+/// a ray goes when the draws of its pass up to it are done. Bin first,
+/// each direction is drawn once, in its bin's pass, and the walks of the
+/// bin-ordered cdfs are charged step by step (checked in total).
 #[test]
 fn the_datapath_costs_follow_the_work() {
-    for binning in ["sort", "regenerate"] {
+    for binning in ["sort", "regenerate", "bin-first"] {
         datapath_costs_follow_the_work(binning);
     }
 }
@@ -255,6 +257,41 @@ fn datapath_costs_follow_the_work(binning: &str) {
     // record's samples), the draws since the last ray sent.
     let bins = 3;
     let mut gaps: Vec<u64> = Vec::new();
+    if binning == "bin-first" {
+        // The rays as the functional renderer draws them bin first.
+        let plan = crate::render::functional::plan_final_gathers(
+            world.scene,
+            config,
+            &mut points.clone(),
+            &ravg,
+            &tables,
+            &mut Work::default(),
+        );
+        let samples: Vec<(u32, u32)> = plan.rays.iter().map(|r| (r.point, r.sample)).collect();
+        let got: Vec<u32> = sent.iter().map(|s| s.1).collect();
+        assert_eq!(got, samples.iter().map(|s| s.1).collect::<Vec<_>>());
+        // One draw a sample, none again.
+        assert_eq!(controller.stats.directions_drawn, plan.records * 4);
+        // Each record's walk: a step to find each of its 4 samples' entries,
+        // one more for each entry passed (at most the 8 cells), a look in
+        // each of the 3 passes.
+        let draws = 2 * plan.records * 4;
+        let walk = controller.stats.draw_cycles - draws;
+        assert_eq!(walk % 7, 0, "{walk}");
+        let steps = walk / 7;
+        assert!(
+            (plan.records * (4 + 3)..=plan.records * (4 + 3 + 7)).contains(&steps),
+            "{steps} steps"
+        );
+        // 8 cells: the photon distribution, the BRDF's tabulation and the
+        // ordering by bin, each a pass over the cells.
+        let decide = 3 * plan.comparisons + 5 * 8 * 3 * plan.records;
+        assert_eq!(
+            controller.stats.datapath_busy_cycles,
+            decide + controller.stats.draw_cycles + resolve
+        );
+        return;
+    }
     let ray_cycles: u64 = if binning == "sort" {
         gaps.extend(plan.rays.iter().map(|r| draw(r.sample)));
         gaps.iter().sum()
