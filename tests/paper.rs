@@ -513,8 +513,8 @@ fn bin_first_draws_every_ray_once_in_the_pass_of_its_bin() {
     }
     assert!(records.len() >= 20, "{} records", records.len());
     let n = records.len();
-    let draw_all = |records: Vec<RecordDraws>| {
-        let mut passes = BinFirstPasses::new(&c, records, 7);
+    let draw_all_into = |records: Vec<RecordDraws>, bins: u32| {
+        let mut passes = BinFirstPasses::new(&c, records, bins);
         let mut sent = Vec::new();
         loop {
             match passes.next_ray(&scene) {
@@ -531,15 +531,14 @@ fn bin_first_draws_every_ray_once_in_the_pass_of_its_bin() {
         }
         (sent, passes.drawn)
     };
+    let draw_all = |records: Vec<RecordDraws>| draw_all_into(records, 7);
     let (sent, drawn) = draw_all(records.clone());
     // Every sample of every record drawn once, none again.
     assert_eq!(drawn.bin_first, n as u64 * 24);
     assert_eq!(drawn.brdf + drawn.table, 0);
-    // Each walk passes at most every entry once and looks at every record
-    // once a pass: at least a step a ray and a look.
-    let walks = drawn.walk_steps;
-    let entries = (c.importance.table_theta * c.importance.table_phi) as u64;
-    assert!(walks >= n as u64 * (24 + 7) && walks <= n as u64 * (24 + 7 + entries));
+    // A step for each cell's run of samples (32 cells) and a look at each
+    // record in each of the 7 passes.
+    assert_eq!(drawn.walk_steps, n as u64 * (32 + 7));
     let mut seen = std::collections::HashSet::new();
     let mut last_pass = 0;
     for (pass, ray) in &sent {
@@ -556,6 +555,27 @@ fn bin_first_draws_every_ray_once_in_the_pass_of_its_bin() {
         sent.len()
     );
     assert!(last_pass > 0, "the rays spread over several bins");
+    // Other bins send the same rays, in another order.
+    let mut other: Vec<_> = draw_all_into(records.clone(), 3)
+        .0
+        .into_iter()
+        .map(|(_, r)| r)
+        .collect();
+    let mut same = sent.iter().map(|(_, r)| *r).collect::<Vec<_>>();
+    let order = |v: &mut Vec<pmsim::render::final_gather::FinalGatherRay>| {
+        v.sort_by_key(|r| (r.point, r.sample));
+        v.iter()
+            .map(|r| {
+                (
+                    r.point,
+                    r.sample,
+                    r.direction.to_array(),
+                    r.weight.to_array(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(order(&mut other), order(&mut same));
     let (again, _) = draw_all(records);
     let key = |s: &[(u32, pmsim::render::final_gather::FinalGatherRay)]| {
         s.iter()
@@ -568,9 +588,10 @@ fn bin_first_draws_every_ray_once_in_the_pass_of_its_bin() {
 /// Bin-first bins hold no ray in any mode: the budget goes to the hashed
 /// queues whole (the same minimum as regenerated bins), the bins' peak is
 /// 0 in memory mode and on the chip, and the chip's tile records hold each
-/// record's bin-ordered cells (32 entries of a 4-byte cdf, a 1-byte cell
-/// and a 1-byte bin, and a 2-byte cursor: 194 bytes) from the decision to
-/// the tile's last draw, within the worst case the tile memory is sized for.
+/// record's cells (32 of a 4-byte cdf, listed by bin with a 1-byte cell
+/// index and a 1-byte bin, and a 3-byte cursor: 195 bytes) from the
+/// decision to the tile's last draw, within the worst case the tile memory
+/// is sized for.
 #[test]
 fn bin_first_bins_hold_no_rays_and_the_budget_goes_to_the_queues() {
     let scene = load_embedded_cornell().unwrap();
@@ -594,7 +615,7 @@ fn bin_first_bins_hold_no_rays_and_the_budget_goes_to_the_queues() {
 
     let chip = small_box(&["reorder.storage_kib=16", "tile.size=8"]);
     let per_record = pmsim::chip::units::controller::record_draw_bytes(&chip);
-    assert_eq!(per_record, 32 * (4 + 1 + 1) + 1 + 1);
+    assert_eq!(per_record, 32 * (4 + 1 + 1) + 1 + 2);
     let sim = crate::chip::simulate_quiet(&scene, &chip).expect("the chip runs");
     let peak = |unit: &str, buffer: &str| {
         sim.report

@@ -154,9 +154,9 @@ impl ChipWork {
         let controller = comparisons * c.decide_cycles_per_comparison as f64
             + records * tables * cells * c.pdf_cycles_per_cell as f64
             + if config.reorder.binning == Binning::BinFirst {
-                // One draw a ray, its walk step and the cells the walks
-                // pass, and a look at every record in every pass.
-                final_gather * (c.ray_cycles.max(1) + c.cdf_cycles_per_step) as f64
+                // One draw a ray, a step for each cell's run of samples
+                // and a look at every record in every pass.
+                final_gather * c.ray_cycles.max(1) as f64
                     + records
                         * (cells + config.reorder.bins() as f64)
                         * c.cdf_cycles_per_step as f64

@@ -268,14 +268,10 @@ impl BinPasses {
     }
 }
 
-/// One record's rays drawn bin first: its bin-ordered cells and a cursor,
-/// the next sample and the cdf entry that holds it.
-///
-/// Sample `k` of `N` takes the point `(k + xi) / N` of the cdf, `xi` the
-/// first number of the record's stream: each ray's bin is drawn from the
-/// bins' marginal and its cell from that bin's cells, stratified over the
-/// record's rays, so the samples' entries (and bins) never decrease with
-/// `k` and a pass only moves the cursor on.
+/// One record's rays drawn bin first: its cells listed by bin and a
+/// cursor, the entry (cell) under way and the run of its samples not yet
+/// drawn ([`BinFirstCells::samples`]; `xi`, the first number of the
+/// record's stream, places the record's stratified points).
 #[derive(Clone, Debug)]
 struct BinFirstRecord {
     point: u32,
@@ -284,8 +280,8 @@ struct BinFirstRecord {
     /// Key of the rays' streams (pixel and eye sample).
     key: u64,
     xi: f32,
-    next: u32,
     entry: usize,
+    left: Option<std::ops::Range<u32>>,
 }
 
 impl BinFirstRecord {
@@ -296,32 +292,16 @@ impl BinFirstRecord {
             cells: BinFirstCells::new(&d.sampler, bins),
             key: (d.pixel as u64) << 32 | d.eye_sample as u64,
             xi: d.stream(seed).next_f32(),
-            next: 0,
             entry: 0,
+            left: None,
         }
     }
 
-    /// Move the cursor to the entry that holds sample `self.next` of
-    /// `rays`: the comparisons it took (one a cdf entry passed, one for
-    /// the entry that holds it; the last entry takes what rounding leaves).
-    fn seek(&mut self, rays: u32) -> u64 {
-        let u = (self.next as f32 + self.xi) / rays as f32;
-        let last = self.cells.entries() - 1;
-        let mut steps = 1;
-        while self.entry < last && self.cells.cdf(self.entry) <= u {
-            self.entry += 1;
-            steps += 1;
-        }
-        steps
-    }
-
-    /// The ray of sample `self.next`, in the cursor's entry (None when it
-    /// cannot contribute).
-    fn draw(&self, scene: &Scene, seed: u64) -> Option<FinalGatherRay> {
-        let k = self.next;
+    /// The ray of sample `k` in cell `cell` (None when it cannot contribute).
+    fn draw(&self, scene: &Scene, seed: u64, cell: u32, k: u32) -> Option<FinalGatherRay> {
         let mut rng = Rng::new(seed, Domain::FinalGatherRay, self.key, k as u64);
         let (u1, u2) = rng.next_2d();
-        let g = self.cells.sample(k, self.entry, u1, u2)?;
+        let g = self.cells.sample(k, cell, u1, u2)?;
         Some(FinalGatherRay {
             point: self.point,
             sample: k,
@@ -334,18 +314,18 @@ impl BinFirstRecord {
 }
 
 /// Bin-first direction binning (`reorder.binning = bin-first`): the
-/// controller's passes over a tile's records, one per direction bin, each
-/// sending the rays whose bin is the pass's. A ray's bin and cell come
-/// from one walk of its record's bin-ordered cdf and its direction from
-/// its own stream ([`BinFirstRecord`]), so every direction is drawn once,
-/// in the pass of its bin: nothing waits, nothing is drawn again. A ray's
-/// bin is its cell's (the bin of the cell's centre), so a ray near a
-/// cell's edge may point into the next bin.
+/// controller's passes over a tile's records, one per direction bin. In
+/// pass `b` each record's cells of bin `b` are taken in turn, each
+/// giving its run of samples at once from the cdf, and those samples'
+/// directions are drawn, from each ray's own stream, and sent. So every
+/// direction is drawn once, in the pass of its bin: nothing waits,
+/// nothing is drawn again, and the rays (not their order) are the same
+/// whatever the bins. A ray's bin is its cell's (the bin of the cell's
+/// centre), so a ray near a cell's edge may point into the next bin.
 #[derive(Clone, Debug)]
 pub struct BinFirstPasses {
     records: Vec<BinFirstRecord>,
     bins: u32,
-    rays: u32,
     seed: u64,
     /// The cursor: the pass (bin) and the record.
     pass: u32,
@@ -359,29 +339,21 @@ pub struct BinFirstPasses {
 }
 
 impl BinFirstPasses {
-    /// Passes over `records` into `bins` bins (1: one pass, sample order).
+    /// Passes over `records` into `bins` bins (1: one pass, cell order).
     pub fn new(config: &Config, records: Vec<RecordDraws>, bins: u32) -> Self {
         let bins = bins.max(1);
-        let rays = config.final_gather.rays;
-        let mut spent = Draws::default();
-        let records = records
-            .iter()
-            .map(|d| {
-                let mut r = BinFirstRecord::new(d, bins, config.seed);
-                spent.walk_steps += r.seek(rays);
-                r
-            })
-            .collect();
         BinFirstPasses {
-            records,
+            records: records
+                .iter()
+                .map(|d| BinFirstRecord::new(d, bins, config.seed))
+                .collect(),
             bins,
-            rays,
             seed: config.seed,
             pass: 0,
             record: 0,
             looked: false,
-            drawn: spent,
-            spent,
+            spent: Draws::default(),
+            drawn: Draws::default(),
         }
     }
 
@@ -390,31 +362,39 @@ impl BinFirstPasses {
         self.pass >= self.bins || self.records.is_empty()
     }
 
-    /// The pass (direction bin) under way.
+    /// The pass (direction bin) under way: that of the last ray sent.
     pub fn pass(&self) -> u32 {
         self.pass
     }
 
     /// Draw the next ray of the current pass's bin: that ray and the
     /// draws and steps it took (since the last ray sent), or `None` and
-    /// those after the last ray sent.
+    /// those after the last ray sent. A step is a look at a record's next
+    /// cell in a pass, or the run of a cell's samples from its cdf.
     pub fn next_ray(&mut self, scene: &Scene) -> (Option<FinalGatherRay>, Draws) {
         while !self.done() {
-            let look = !self.looked;
-            self.looked = true;
-            let r = &mut self.records[self.record];
             let mut step = Draws {
-                walk_steps: look as u64,
+                walk_steps: !self.looked as u64,
                 ..Draws::default()
             };
+            self.looked = true;
+            let r = &mut self.records[self.record];
             let mut ray = None;
-            let in_pass = r.next < self.rays && r.cells.bin(r.entry) == self.pass;
-            if in_pass {
-                ray = r.draw(scene, self.seed);
-                step.bin_first = 1;
-                r.next += 1;
-                if r.next < self.rays {
-                    step.walk_steps += r.seek(self.rays);
+            if r.entry < r.cells.entries() && r.cells.bin(r.entry) == self.pass {
+                let cell = r.cells.cell(r.entry);
+                let left = r.left.get_or_insert_with(|| {
+                    step.walk_steps += 1;
+                    r.cells.samples(cell, r.xi)
+                });
+                match left.next() {
+                    Some(k) => {
+                        step.bin_first = 1;
+                        ray = r.draw(scene, self.seed, cell, k);
+                    }
+                    None => {
+                        r.entry += 1;
+                        r.left = None;
+                    }
                 }
             } else {
                 self.record += 1;

@@ -382,35 +382,40 @@ fn weigh(
 
 /// A record's directions drawn bin first (`reorder.binning = bin-first`):
 /// its sampling distribution tabulated over the energy table's cells
-/// ([`DirectionSampler::cell_weights`]), each cell in the direction bin of
-/// its centre, with the cells in bin order. One walk of this cdf draws a
-/// ray's bin from the bins' marginal and its cell from the cells of that
-/// bin, conditioned on it; the direction is uniform inside the cell, so
-/// its density is the cell's share over the cell's solid angle.
+/// ([`DirectionSampler::cell_weights`]) and the cells listed in the order
+/// of their direction bins (each cell in the bin of its centre). Sample
+/// `k` of `N` takes the point `(k + xi) / N` of the cdf (in cell order),
+/// so the samples of a cell are a run of consecutive `k` that its cdf
+/// gives at once ([`BinFirstCells::samples`]): a bin's samples, drawn
+/// from the bins' marginal and then from the bin's cells, stratified over
+/// the record's rays, are found without drawing any other bin's. The
+/// direction is uniform inside the cell, so its density is the cell's
+/// share over the cell's solid angle. Neither the samples nor their
+/// directions depend on the bins: only the order they are sent in.
 #[derive(Clone, Debug)]
 pub struct BinFirstCells {
     point: ShadingPoint,
     grid: CellGrid,
     frame: Frame,
-    /// Per entry, in bin order (cells in index order within a bin): its
-    /// cell, its bin, its probability and the cdf up to and including it.
-    cell: Vec<u32>,
-    bin: Vec<u32>,
+    /// Each cell's probability and the cdf up to and including it, in cell order.
     mass: Vec<f32>,
     cdf: Vec<f32>,
+    /// Per entry, in bin order (cells in index order within a bin): its
+    /// cell and its bin.
+    cell: Vec<u32>,
+    bin: Vec<u32>,
     count: u32,
 }
 
 impl BinFirstCells {
-    /// `sampler`'s distribution over its cells, ordered by their bins among `bins`.
+    /// `sampler`'s distribution over its cells, listed by their bins among `bins`.
     pub fn new(sampler: &DirectionSampler, bins: u32) -> Self {
-        let weights = sampler.cell_weights();
+        let mass = sampler.cell_weights();
         let label =
             |c: usize| direction_bin(sampler.grid.centre_direction(&sampler.frame, c), bins);
-        let mut order: Vec<u32> = (0..weights.len() as u32).collect();
+        let mut order: Vec<u32> = (0..mass.len() as u32).collect();
         order.sort_by_key(|&c| label(c as usize));
         let mut acc = 0.0;
-        let mass: Vec<f32> = order.iter().map(|&c| weights[c as usize]).collect();
         let cdf = mass
             .iter()
             .map(|m| {
@@ -422,10 +427,10 @@ impl BinFirstCells {
             point: sampler.point,
             grid: sampler.grid,
             frame: sampler.frame,
-            bin: order.iter().map(|&c| label(c as usize)).collect(),
-            cell: order,
             mass,
             cdf,
+            bin: order.iter().map(|&c| label(c as usize)).collect(),
+            cell: order,
             count: sampler.count,
         }
     }
@@ -452,22 +457,38 @@ impl BinFirstCells {
         self.cell[e]
     }
 
-    /// The cdf up to and including entry `e`.
-    pub fn cdf(&self, e: usize) -> f32 {
-        self.cdf[e]
+    /// The samples of `self.count` whose points `(k + xi) / count` of the
+    /// cdf fall in cell `c`: `ceil(count cdf(c - 1) - xi)` up to the next
+    /// cell's start (the last cell ends at `count`, whatever rounding left).
+    pub fn samples(&self, c: u32, xi: f32) -> std::ops::Range<u32> {
+        let n = self.count;
+        let start = |c: usize| -> u32 {
+            if c == 0 {
+                return 0;
+            }
+            let k = (n as f64 * self.cdf[c - 1] as f64 - xi as f64).ceil();
+            k.clamp(0.0, n as f64) as u32
+        };
+        let c = c as usize;
+        let end = if c + 1 == self.cdf.len() {
+            n
+        } else {
+            start(c + 1)
+        };
+        start(c)..end.max(start(c))
     }
 
-    /// [1/sr] The density of every direction in entry `e`'s cell.
-    pub fn density(&self, e: usize) -> f32 {
-        self.mass[e] / self.grid.cell_solid_angle()
+    /// [1/sr] The density of every direction in cell `c`.
+    pub fn density(&self, c: u32) -> f32 {
+        self.mass[c as usize] / self.grid.cell_solid_angle()
     }
 
-    /// Sample `sample` drawn in entry `e` at `(u1, u2)` inside its cell:
-    /// its weights, or None when it cannot contribute.
-    pub fn sample(&self, sample: u32, e: usize, u1: f32, u2: f32) -> Option<GatherDirection> {
-        let local = self.grid.direction_in_cell(self.cell[e] as usize, u1, u2);
+    /// Sample `sample` drawn in cell `c` at `(u1, u2)` inside it: its
+    /// weights, or None when it cannot contribute.
+    pub fn sample(&self, sample: u32, c: u32, u1: f32, u2: f32) -> Option<GatherDirection> {
+        let local = self.grid.direction_in_cell(c as usize, u1, u2);
         let direction = self.frame.to_world(local);
-        weigh(&self.point, sample, direction, self.density(e), self.count)
+        weigh(&self.point, sample, direction, self.density(c), self.count)
     }
 }
 

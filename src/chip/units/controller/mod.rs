@@ -115,9 +115,9 @@ pub fn tile_record_bytes(config: &Config) -> u64 {
 
 /// [bytes] What a record's draws hold in the tile memory from the
 /// decision to the tile's last draw: its pdfs ([`TABLE_CELL_BYTES`] a
-/// cell of each distribution built); bin first, its cells in bin order
-/// (each its cdf, its cell's index and its bin) and its cursor (the next
-/// sample and its entry).
+/// cell of each distribution built); bin first, its cdf over the cells,
+/// the cells listed by bin (each its index and its bin) and its cursor
+/// (the entry under way and the run of its samples left).
 pub fn record_draw_bytes(config: &Config) -> u64 {
     let cells = config.importance.table_theta as u64 * config.importance.table_phi as u64;
     match config.reorder.binning {
@@ -127,8 +127,8 @@ pub fn record_draw_bytes(config: &Config) -> u64 {
         Binning::BinFirst => {
             let bins = config.reorder.bins() as u64;
             cells * (TABLE_CELL_BYTES + index_bytes(cells) + index_bytes(bins))
-                + index_bytes(config.final_gather.rays as u64)
                 + index_bytes(cells)
+                + 2 * index_bytes(config.final_gather.rays as u64 + 1)
         }
     }
 }

@@ -83,8 +83,8 @@ fn a_one_pixel_tile_passes_every_phase_in_exact_cycles() {
 /// under both binnings. Regenerated, every pass draws every record's
 /// directions again, so the draws are `bins` times the sorted ones and
 /// a ray goes when the draws of its pass up to it are done. Bin first,
-/// each direction is drawn once, in its bin's pass, and the walks of the
-/// bin-ordered cdfs are charged step by step (checked in total).
+/// each direction is drawn once, in its bin's pass, and each cell's run
+/// of samples and each look at a record in a pass is a step.
 #[test]
 fn the_datapath_costs_follow_the_work() {
     for binning in ["sort", "regenerate", "bin-first"] {
@@ -272,16 +272,11 @@ fn datapath_costs_follow_the_work(binning: &str) {
         assert_eq!(got, samples.iter().map(|s| s.1).collect::<Vec<_>>());
         // One draw a sample, none again.
         assert_eq!(controller.stats.directions_drawn, plan.records * 4);
-        // Each record's walk: a step to find each of its 4 samples' entries,
-        // one more for each entry passed (at most the 8 cells), a look in
-        // each of the 3 passes.
-        let draws = 2 * plan.records * 4;
-        let walk = controller.stats.draw_cycles - draws;
-        assert_eq!(walk % 7, 0, "{walk}");
-        let steps = walk / 7;
-        assert!(
-            (plan.records * (4 + 3)..=plan.records * (4 + 3 + 7)).contains(&steps),
-            "{steps} steps"
+        // Each record: a draw of each of its 4 samples, a step for each of
+        // its 8 cells' runs of samples and a look in each of the 3 passes.
+        assert_eq!(
+            controller.stats.draw_cycles,
+            2 * plan.records * 4 + 7 * plan.records * (8 + 3)
         );
         // 8 cells: the photon distribution, the BRDF's tabulation and the
         // ordering by bin, each a pass over the cells.
