@@ -651,8 +651,8 @@ fn render_pixels(scene: &Scene, c: &Config) -> Vec<pmsim::math::Color> {
 /// and `glossy` (the tabulated BRDF share matters most on a glossy
 /// surface), at the validation tests' 64x64 and 8 samples: regenerated
 /// bins hold the bounds too, and the two images differ only by their
-/// random streams and densities, measured 0.0034 (cornell) and 0.0059
-/// (glossy) of 8x8-block error and at most 0.06% in a channel's mean,
+/// random streams and densities, measured 0.0031 (cornell) and 0.0053
+/// (glossy) of 8x8-block error and at most 0.12% in a channel's mean,
 /// held to 0.01 and 0.2%.
 #[test]
 fn bin_first_holds_the_validation_bounds_near_the_regenerated_image() {
