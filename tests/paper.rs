@@ -42,8 +42,8 @@ fn photon_bytes(r: &MemoryRun) -> (u64, u64) {
 /// storage for both reorderings together) on a 48x48 box whose 0.7 MB
 /// photon map is eleven times the 64 KiB photon cache: both reorderings
 /// cut photon-map traffic at least 6x under the raw demand (the papers:
-/// about 8x at 512x512; pmsim measures 9.9x here with the default
-/// regenerated bins, whose queues get the whole budget, and 6.7x with
+/// about 8x at 512x512; pmsim measured 9.9x here with regenerated bins,
+/// whose queues get the whole budget as bin-first ones' do, and 6.7x with
 /// `reorder.binning = sort`, whose bins take half of it).
 #[test]
 fn without_the_irradiance_cache_both_reorderings_cut_traffic_6x_under_raw() {

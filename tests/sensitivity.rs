@@ -125,14 +125,17 @@ fn advice_agrees_with_sensitivity(name: &str, sets: &[&str]) -> serde_json::Valu
     bottleneck
 }
 
-/// The report's advice agrees with what `pmsim sensitivity` measures on
-/// the default configuration: with regenerated bins the photon gatherer
-/// works most, but it starves behind the controller's passes (its misses
-/// are cheap), and a second tile's overlap, `controller.tiles_in_flight`,
-/// ranks first; the rule names the controller and that key.
+/// The report's advice agrees with what `pmsim sensitivity` measures with
+/// regenerated bins (`reorder.binning = regenerate`, the default before
+/// bin-first): the photon gatherer works most, but it starves behind the
+/// controller's passes (its misses are cheap), and a second tile's
+/// overlap, `controller.tiles_in_flight`, ranks first; the rule names the
+/// controller and that key. (Bin first, the default, the controller draws
+/// each ray once and the gatherer is compute-bound, as with sorted bins
+/// below.)
 #[test]
 fn the_bottleneck_names_the_resource_sensitivity_ranks_first() {
-    let b = advice_agrees_with_sensitivity("explore-advice", &[]);
+    let b = advice_agrees_with_sensitivity("explore-advice", &["reorder.binning=regenerate"]);
     assert_eq!(b["unit"], "controller", "{}", b["summary"]);
 }
 

@@ -119,7 +119,12 @@ fn relative_rmse(image: &[pmsim::math::Color], reference: &[pmsim::math::Color])
 
 /// Where indirect light comes from a small bright region (the `indirect`
 /// scene: all light bounces off one patch of ceiling), sampling by the photon
-/// energy table needs fewer final-gather rays than BRDF sampling.
+/// energy table needs fewer final-gather rays than BRDF sampling. The
+/// strategies are drawn as published, each ray on its own from the BRDF's
+/// lobe or the table (`reorder.binning = regenerate`); bin first, every
+/// strategy is tabulated over the table's cells and stratified, which
+/// helps BRDF sampling most (measured at 16 rays: the mixture's error 0.853
+/// of the BRDF's, 0.1137 against 0.1333).
 #[test]
 fn combined_importance_sampling_needs_fewer_final_gather_rays() {
     let scene = crate::common::committed_scene("indirect");
@@ -127,6 +132,7 @@ fn combined_importance_sampling_needs_fewer_final_gather_rays() {
         "image.width=32",
         "image.height=32",
         "irradiance_cache.enabled=false",
+        "reorder.binning=regenerate",
     ];
     let render = |sampling: &str, rays: u32| {
         let mut sets: Vec<String> = base.iter().map(|s| s.to_string()).collect();

@@ -11,7 +11,9 @@ use crate::config::{Binning, Config};
 use crate::math::Color;
 use crate::memory::MemoryObserver;
 use crate::render::accumulate::HitPointState;
-use crate::render::importance::{BinFirstCells, DirectionSampler, EnergyTable, brdf_sample_count};
+use crate::render::importance::{
+    BinFirstCells, DirectionSampler, EnergyTable, GatherDirection, brdf_sample_count,
+};
 use crate::render::reorder::direction_bin;
 use crate::render::{ShadingPoint, trace_through_specular};
 use crate::rng::{Domain, Rng};
@@ -30,6 +32,20 @@ pub struct FinalGatherRay {
     pub weight: Color,
     /// `cos / (pdf N_FG)`.
     pub irradiance_weight: f32,
+}
+
+impl FinalGatherRay {
+    /// The ray of hit point `point` at `shading` in direction `g`.
+    fn leaving(scene: &Scene, point: u32, shading: &ShadingPoint, g: &GatherDirection) -> Self {
+        FinalGatherRay {
+            point,
+            sample: g.sample,
+            origin: shading.ray_origin(scene, g.direction),
+            direction: g.direction,
+            weight: g.weight,
+            irradiance_weight: g.irradiance_weight,
+        }
+    }
 }
 
 /// The secondary point a final-gather ray reached.
@@ -124,14 +140,9 @@ impl RecordDraws {
         if bins > 1 && direction_bin(direction, bins) != bin {
             return None;
         }
-        self.sampler.weigh(k, direction).map(|g| FinalGatherRay {
-            point: self.point,
-            sample: k,
-            origin: self.shading.ray_origin(scene, g.direction),
-            direction: g.direction,
-            weight: g.weight,
-            irradiance_weight: g.irradiance_weight,
-        })
+        self.sampler
+            .weigh(k, direction)
+            .map(|g| FinalGatherRay::leaving(scene, self.point, &self.shading, &g))
     }
 
     /// Every ray of the record, in sample order (one pass, no bins).
@@ -302,14 +313,12 @@ impl BinFirstRecord {
         let mut rng = Rng::new(seed, Domain::FinalGatherRay, self.key, k as u64);
         let (u1, u2) = rng.next_2d();
         let g = self.cells.sample(k, cell, u1, u2)?;
-        Some(FinalGatherRay {
-            point: self.point,
-            sample: k,
-            origin: self.shading.ray_origin(scene, g.direction),
-            direction: g.direction,
-            weight: g.weight,
-            irradiance_weight: g.irradiance_weight,
-        })
+        Some(FinalGatherRay::leaving(
+            scene,
+            self.point,
+            &self.shading,
+            &g,
+        ))
     }
 }
 
