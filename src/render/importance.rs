@@ -11,9 +11,10 @@ use std::f32::consts::PI;
 
 use glam::Vec3;
 
-use crate::config::{ImportanceConfig, Sampling};
+use crate::config::{Binning, ImportanceConfig, Sampling};
 use crate::math::{Color, Frame, luminance};
 use crate::render::ShadingPoint;
+use crate::render::reorder::direction_bin;
 use crate::rng::Rng;
 
 /// Photon energy by incoming direction at one point.
@@ -79,8 +80,7 @@ impl EnergyTable {
     }
 
     fn centre_direction(&self, c: usize) -> Vec3 {
-        self.frame()
-            .to_world(self.grid.direction_in_cell(c, 0.5, 0.5))
+        self.grid.centre_direction(&self.frame(), c)
     }
 }
 
@@ -96,6 +96,11 @@ impl CellGrid {
     /// [sr] Solid angle of one cell.
     fn cell_solid_angle(&self) -> f32 {
         2.0 * PI / (self.theta * self.phi) as f32
+    }
+
+    /// World direction of the centre of cell `c` in `frame`.
+    fn centre_direction(&self, frame: &Frame, c: usize) -> Vec3 {
+        frame.to_world(self.direction_in_cell(c, 0.5, 0.5))
     }
 
     /// Local direction uniformly inside cell `c`.
@@ -163,6 +168,21 @@ pub fn distributions_built(sampling: Sampling) -> u32 {
         Sampling::Brdf => 0,
         Sampling::Photon | Sampling::CisMixture => 1,
         Sampling::CisProduct => 2,
+    }
+}
+
+/// Passes over a record's cells its pdf build makes: one per cell
+/// distribution built; bin first (`reorder.binning = bin-first`) also one
+/// to tabulate the BRDF when directions come from it and one to label the
+/// cells with their bins and order them ([`BinFirstCells`]).
+pub fn cell_passes(sampling: Sampling, binning: Binning) -> u32 {
+    let built = distributions_built(sampling);
+    match binning {
+        Binning::Regenerate | Binning::Sort => built,
+        Binning::BinFirst => {
+            let brdf = matches!(sampling, Sampling::Brdf | Sampling::CisMixture) as u32;
+            built + brdf + 1
+        }
     }
 }
 
@@ -291,20 +311,184 @@ impl DirectionSampler {
     /// Sample `sample` drawn in `direction`: its weights, or None when it
     /// cannot contribute.
     pub fn weigh(&self, sample: u32, direction: Vec3) -> Option<GatherDirection> {
-        let p = &self.point;
-        let pdf = self.pdf(direction);
-        let cos = direction.dot(p.normal);
-        if pdf.is_nan() || pdf <= 0.0 || cos <= 0.0 || direction.dot(p.geometric_normal) <= 0.0 {
-            return None;
-        }
-        let f = p.bsdf.eval(p.normal, p.wo, direction);
-        let n = self.count as f32;
-        Some(GatherDirection {
+        weigh(
+            &self.point,
             sample,
             direction,
-            weight: f * (cos / (pdf * n)),
-            irradiance_weight: cos / (pdf * n),
-        })
+            self.pdf(direction),
+            self.count,
+        )
+    }
+
+    /// [probability] Each cell's share of the distribution the directions
+    /// are drawn from, tabulated over the energy table's cells: the photon
+    /// or product distribution as they are; the BRDF's density at the
+    /// cell's centre (the cells have equal solid angles; exact for the
+    /// cosine lobe, whose density is linear in `cos theta`), plus 5% of
+    /// its mean so that a lobe narrower than a cell stays samplable; under
+    /// `cis-mixture` the two mixed in the BRDF's share of the samples.
+    fn cell_weights(&self) -> Vec<f32> {
+        let p = &self.point;
+        let cells = self.photon.pdf.len();
+        let brdf = || {
+            let at_centres: Vec<f32> = (0..cells)
+                .map(|c| {
+                    let d = self.grid.centre_direction(&self.frame, c);
+                    p.bsdf.pdf(p.normal, p.wo, d).max(0.0)
+                })
+                .collect();
+            let mean = at_centres.iter().sum::<f32>() / cells as f32;
+            let floored: Vec<f32> = at_centres.iter().map(|b| b + 0.05 * mean + 1e-12).collect();
+            Distribution::new(&floored).pdf
+        };
+        match self.sampling {
+            Sampling::Brdf => brdf(),
+            Sampling::Photon => self.photon.pdf.clone(),
+            Sampling::CisProduct => self.product.as_ref().expect("product").pdf.clone(),
+            Sampling::CisMixture => {
+                let nb = self.brdf_samples as f32 / self.count as f32;
+                brdf()
+                    .iter()
+                    .zip(&self.photon.pdf)
+                    .map(|(b, ph)| nb * b + (1.0 - nb) * ph)
+                    .collect()
+            }
+        }
+    }
+}
+
+/// Sample `sample` of `count` drawn in `direction` with density `pdf` at
+/// `p`: its weights, or None when it cannot contribute.
+fn weigh(
+    p: &ShadingPoint,
+    sample: u32,
+    direction: Vec3,
+    pdf: f32,
+    count: u32,
+) -> Option<GatherDirection> {
+    let cos = direction.dot(p.normal);
+    if pdf.is_nan() || pdf <= 0.0 || cos <= 0.0 || direction.dot(p.geometric_normal) <= 0.0 {
+        return None;
+    }
+    let f = p.bsdf.eval(p.normal, p.wo, direction);
+    let n = count as f32;
+    Some(GatherDirection {
+        sample,
+        direction,
+        weight: f * (cos / (pdf * n)),
+        irradiance_weight: cos / (pdf * n),
+    })
+}
+
+/// A record's directions drawn bin first (`reorder.binning = bin-first`):
+/// its sampling distribution tabulated over the energy table's cells
+/// ([`DirectionSampler::cell_weights`]) and the cells listed in the order
+/// of their direction bins (each cell in the bin of its centre). Sample
+/// `k` of `N` takes the point `(k + xi) / N` of the cdf (in cell order),
+/// so the samples of a cell are a run of consecutive `k` that its cdf
+/// gives at once ([`BinFirstCells::samples`]): a bin's samples, drawn
+/// from the bins' marginal and then from the bin's cells, stratified over
+/// the record's rays, are found without drawing any other bin's. The
+/// direction is uniform inside the cell, so its density is the cell's
+/// share over the cell's solid angle. Neither the samples nor their
+/// directions depend on the bins: only the order they are sent in.
+#[derive(Clone, Debug)]
+pub struct BinFirstCells {
+    point: ShadingPoint,
+    grid: CellGrid,
+    frame: Frame,
+    /// Each cell's probability and the cdf up to and including it, in cell order.
+    mass: Vec<f32>,
+    cdf: Vec<f32>,
+    /// Per entry, in bin order (cells in index order within a bin): its
+    /// cell and its bin.
+    cell: Vec<u32>,
+    bin: Vec<u32>,
+    count: u32,
+}
+
+impl BinFirstCells {
+    /// `sampler`'s distribution over its cells, listed by their bins among `bins`.
+    pub fn new(sampler: &DirectionSampler, bins: u32) -> Self {
+        let mass = sampler.cell_weights();
+        let label =
+            |c: usize| direction_bin(sampler.grid.centre_direction(&sampler.frame, c), bins);
+        let mut order: Vec<u32> = (0..mass.len() as u32).collect();
+        order.sort_by_key(|&c| label(c as usize));
+        let mut acc = 0.0;
+        let cdf = mass
+            .iter()
+            .map(|m| {
+                acc += m;
+                acc
+            })
+            .collect();
+        BinFirstCells {
+            point: sampler.point,
+            grid: sampler.grid,
+            frame: sampler.frame,
+            mass,
+            cdf,
+            bin: order.iter().map(|&c| label(c as usize)).collect(),
+            cell: order,
+            count: sampler.count,
+        }
+    }
+
+    /// The bin of the cell that holds world direction `d` (above the
+    /// surface): the bin of the cell's centre among `bins`.
+    pub fn bin_of(&self, d: Vec3, bins: u32) -> u32 {
+        let cell = self.grid.cell_of_local(self.frame.to_local(d));
+        direction_bin(self.grid.centre_direction(&self.frame, cell), bins)
+    }
+
+    /// Entries (cells).
+    pub fn entries(&self) -> usize {
+        self.cell.len()
+    }
+
+    /// The bin of entry `e`.
+    pub fn bin(&self, e: usize) -> u32 {
+        self.bin[e]
+    }
+
+    /// The cell of entry `e` in the energy table.
+    pub fn cell(&self, e: usize) -> u32 {
+        self.cell[e]
+    }
+
+    /// The samples of `self.count` whose points `(k + xi) / count` of the
+    /// cdf fall in cell `c`: `ceil(count cdf(c - 1) - xi)` up to the next
+    /// cell's start (the last cell ends at `count`, whatever rounding left).
+    pub fn samples(&self, c: u32, xi: f32) -> std::ops::Range<u32> {
+        let n = self.count;
+        let start = |c: usize| -> u32 {
+            if c == 0 {
+                return 0;
+            }
+            let k = (n as f64 * self.cdf[c - 1] as f64 - xi as f64).ceil();
+            k.clamp(0.0, n as f64) as u32
+        };
+        let c = c as usize;
+        let end = if c + 1 == self.cdf.len() {
+            n
+        } else {
+            start(c + 1)
+        };
+        start(c)..end.max(start(c))
+    }
+
+    /// [1/sr] The density of every direction in cell `c`.
+    pub fn density(&self, c: u32) -> f32 {
+        self.mass[c as usize] / self.grid.cell_solid_angle()
+    }
+
+    /// Sample `sample` drawn in cell `c` at `(u1, u2)` inside it: its
+    /// weights, or None when it cannot contribute.
+    pub fn sample(&self, sample: u32, c: u32, u1: f32, u2: f32) -> Option<GatherDirection> {
+        let local = self.grid.direction_in_cell(c as usize, u1, u2);
+        let direction = self.frame.to_world(local);
+        weigh(&self.point, sample, direction, self.density(c), self.count)
     }
 }
 
