@@ -33,15 +33,27 @@ impl IdRing {
         self.len == 0
     }
 
+    /// The slot of position `at` (wrapped by the mask).
+    #[inline(always)]
+    fn slot(&self, at: u32) -> usize {
+        let i = (at & self.mask) as usize;
+        debug_assert!(i < self.slots.len());
+        i
+    }
+
     #[inline]
     pub fn front(&self) -> Option<u32> {
-        (self.len > 0).then(|| self.slots[(self.head & self.mask) as usize])
+        // SAFETY: `slot` masks with `slots.len() - 1`, a power of two minus
+        // one, and the slots are never resized: always in bounds.
+        (self.len > 0).then(|| unsafe { *self.slots.get_unchecked(self.slot(self.head)) })
     }
 
     #[inline]
     pub fn push_back(&mut self, id: u32) {
         debug_assert!((self.len as usize) < self.slots.len(), "ring overflow");
-        self.slots[((self.head + self.len) & self.mask) as usize] = id;
+        let i = self.slot(self.head + self.len);
+        // SAFETY: as in `front`.
+        unsafe { *self.slots.get_unchecked_mut(i) = id };
         self.len += 1;
     }
 
@@ -50,7 +62,8 @@ impl IdRing {
         if self.len == 0 {
             return None;
         }
-        let id = self.slots[(self.head & self.mask) as usize];
+        // SAFETY: as in `front`.
+        let id = unsafe { *self.slots.get_unchecked(self.slot(self.head)) };
         self.head = self.head.wrapping_add(1);
         self.len -= 1;
         Some(id)
