@@ -7,6 +7,20 @@ pub type Color = Vec3;
 
 /// Rec. 709 luminance of a linear RGB colour.
 #[inline]
+/// The running sums of `values`, in order (a cdf from probabilities),
+/// added one after the other so every cdf built from the same values is
+/// the same, bit for bit.
+pub fn running_sum(values: impl IntoIterator<Item = f32>) -> Vec<f32> {
+    let mut acc = 0.0;
+    values
+        .into_iter()
+        .map(|v| {
+            acc += v;
+            acc
+        })
+        .collect()
+}
+
 pub fn luminance(c: Color) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }

@@ -170,6 +170,22 @@ pub struct Draws {
 }
 
 impl Draws {
+    /// The one draw of sample `k` of a record whose first `brdf_samples`
+    /// samples come from the BRDF and the rest from its cell distribution.
+    pub fn of_sample(k: u32, brdf_samples: u32) -> Draws {
+        if k < brdf_samples {
+            Draws {
+                brdf: 1,
+                ..Draws::default()
+            }
+        } else {
+            Draws {
+                table: 1,
+                ..Draws::default()
+            }
+        }
+    }
+
     pub fn total(&self) -> u64 {
         self.brdf + self.table + self.bin_first
     }
@@ -248,17 +264,7 @@ impl BinPasses {
             let rng = self.rng.get_or_insert_with(|| record.stream(self.seed));
             let (k, pass) = (self.sample, self.pass);
             let ray = record.draw(scene, k, rng, pass, self.bins);
-            let draw = if k < self.brdf_samples {
-                Draws {
-                    brdf: 1,
-                    ..Draws::default()
-                }
-            } else {
-                Draws {
-                    table: 1,
-                    ..Draws::default()
-                }
-            };
+            let draw = Draws::of_sample(k, self.brdf_samples);
             self.spent.add(draw);
             self.drawn.add(draw);
             self.sample += 1;

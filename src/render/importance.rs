@@ -125,14 +125,7 @@ impl Distribution {
     pub fn new(weights: &[f32]) -> Distribution {
         let total: f32 = weights.iter().sum();
         let pdf: Vec<f32> = weights.iter().map(|w| w / total).collect();
-        let mut acc = 0.0;
-        let cdf = pdf
-            .iter()
-            .map(|p| {
-                acc += p;
-                acc
-            })
-            .collect();
+        let cdf = crate::math::running_sum(pdf.iter().copied());
         Distribution { pdf, cdf }
     }
 
@@ -411,25 +404,20 @@ impl BinFirstCells {
     /// `sampler`'s distribution over its cells, listed by their bins among `bins`.
     pub fn new(sampler: &DirectionSampler, bins: u32) -> Self {
         let mass = sampler.cell_weights();
-        let label =
-            |c: usize| direction_bin(sampler.grid.centre_direction(&sampler.frame, c), bins);
-        let mut order: Vec<u32> = (0..mass.len() as u32).collect();
-        order.sort_by_key(|&c| label(c as usize));
-        let mut acc = 0.0;
-        let cdf = mass
-            .iter()
-            .map(|m| {
-                acc += m;
-                acc
-            })
+        // Each cell's bin, once (a sort's key is asked at every comparison).
+        let labels: Vec<u32> = (0..mass.len())
+            .map(|c| direction_bin(sampler.grid.centre_direction(&sampler.frame, c), bins))
             .collect();
+        let mut order: Vec<u32> = (0..mass.len() as u32).collect();
+        order.sort_by_key(|&c| labels[c as usize]);
+        let cdf = crate::math::running_sum(mass.iter().copied());
         BinFirstCells {
             point: sampler.point,
             grid: sampler.grid,
             frame: sampler.frame,
             mass,
             cdf,
-            bin: order.iter().map(|&c| label(c as usize)).collect(),
+            bin: order.iter().map(|&c| labels[c as usize]).collect(),
             cell: order,
             count: sampler.count,
         }

@@ -188,14 +188,7 @@ impl Scene {
             })
             .collect();
         let total: f32 = lights.iter().map(|l| luminance(l.power)).sum();
-        let mut acc = 0.0;
-        let light_cdf = lights
-            .iter()
-            .map(|l| {
-                acc += luminance(l.power) / total;
-                acc
-            })
-            .collect();
+        let light_cdf = crate::math::running_sum(lights.iter().map(|l| luminance(l.power) / total));
         Scene {
             name,
             dropped_triangles: DroppedTriangles::default(),

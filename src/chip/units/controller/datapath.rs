@@ -119,17 +119,7 @@ impl Controller {
             TileRays::Undecided => unreachable!("drawing follows the decision"),
             TileRays::Sorted { rays, sent, .. } => match rays.get(*sent) {
                 Some(ray) => {
-                    let draw = if ray.sample >= self.brdf_samples {
-                        Draws {
-                            table: 1,
-                            ..Draws::default()
-                        }
-                    } else {
-                        Draws {
-                            brdf: 1,
-                            ..Draws::default()
-                        }
-                    };
+                    let draw = Draws::of_sample(ray.sample, self.brdf_samples);
                     (self.draws_cycles(draw, c), 1)
                 }
                 None => (0, 0),
